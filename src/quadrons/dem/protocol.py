@@ -1,9 +1,62 @@
-"""The packing protocol of the paper's Section III (stub being implemented; API fixed)."""
+"""The packing protocol of the paper's Section III ("Numerical experiments"), with every choice it leaves open.
+
+One assembly (:func:`run_protocol`):
+
+1. **Sizes.** N diameters, ln D ~ N(0, sigma^2) (median D0 = 1, sigma = 0.2), seeded PCG64
+   (``numpy.random.default_rng(seed)``); radii r = D/2. Disc mass m = D^2, moment of inertia m r^2/2.
+2. **Initial state "on the verge of jamming"** at packing fraction phi0: a square periodic box of side
+   L = sqrt(sum(pi r^2) / phi0), centres uniform in the box (same generator), then a frictionless FIRE minimisation of
+   the harmonic overlap energy (:mod:`quadrons.dem.minimize`) until the largest overlap is below 1e-9 D0. At phi0 =
+   0.84 the minimisation can end in a jammed minimum instead (0.84 is at or just above frictionless jamming for this
+   size distribution): it then stops when every net force is below 1e-6 of the mean contact force (or after 200,000
+   iterations) and the residual overlap is recorded in the metadata (``initial_state``: ``max_overlap``,
+   ``overlap_free``, ``jammed_minimum``); the servo then unloads the stress to sigma_c like any other.
+3. **Compression.** All grains get friction mu; the stress servo of :mod:`quadrons.dem.box` drives both periodic
+   lengths so that sigma_xx and sigma_yy reach sigma_c = 1e-5 kn. Its largest strain rate is set by the inertial
+   number ``inertial_number`` at the target stress, I = edot_max D_mean sqrt(rho / sigma_c) (rho = 4/pi, the mass per
+   area), 1e-3 by default (quasi-static); the rate falls linearly to zero as the stress reaches the target.
+4. **Damping** (the paper gives none): a normal contact dashpot gamma_n = 0.5 / time (force gamma_n m_eff v_n, as
+   LAMMPS' gran/hooke/history; restitution about 0.6-0.8), no tangential dashpot, no global drag by default, and FIRE
+   velocity control (:mod:`quadrons.dem.integrate`) throughout, which removes kinetic energy whenever the power
+   F.v + tau.omega turns negative and so lets the soft modes at the low target stress settle quickly.
+5. **Time step** dt = 0.1 sqrt(m_min / kn) (m_min the lightest disc): about 1/30 of the shortest contact period.
+   Verlet skin 0.3 D0.
+6. **Convergence**, checked every ``check_every`` steps over that window of steps (the paper's criteria, made precise):
+
+   - position fluctuation: the largest per-step non-affine displacement |v_i| dt of any grain over the window,
+     divided by the mean diameter, < ``tol_position`` = 1e-9;
+   - force fluctuation: over the window, the largest per-step change |F_c(t) - F_c(t - dt)| of any contact-force
+     vector, divided by that step's mean contact-force magnitude, < ``tol_force`` = 1e-6 (a contact that forms or
+     breaks counts with its whole force);
+   - stress: max_a |sigma_aa / sigma_c - 1| < ``tol_stress`` = 1e-3.
+
+   The figures reached, the steps and the wall time are recorded in the packing's metadata.
+
+Checkpoints: with ``checkpoint=PATH`` the whole state (positions, velocities, spins, pair list with tangential springs
+and last forces, box, servo and FIRE state, step, and the generator state) is written there atomically every
+``checkpoint_every`` windows; a run that finds the file resumes and ends bit-identical to an uninterrupted run.
+"""
 
 from __future__ import annotations
 
-from dataclasses import dataclass, asdict
+import json
+import math
+import os
+import tempfile
+import time
+from dataclasses import asdict, dataclass, fields
 from pathlib import Path
+
+import numpy as np
+
+from ..packing import Packing
+from ..sizes import lognormal_diameters, parent_mean_diameter
+from .box import max_strain_rate
+from .minimize import fire_relax
+from .simulation import AREAL_DENSITY, Simulation
+
+__all__ = ["DEM_MODEL_VERSION", "INITIAL_STATES", "ProtocolParams", "run_protocol", "initial_state",
+           "ProtocolError"]
 
 #: Bumped whenever a change of the engine or protocol changes the packings it makes (part of the cache key).
 DEM_MODEL_VERSION = "dem-1"
@@ -11,10 +64,33 @@ DEM_MODEL_VERSION = "dem-1"
 #: Named initial states of the paper: loose, intermediate and dense.
 INITIAL_STATES = {"LIS": 0.76, "IIS": 0.82, "DIS": 0.84}
 
+#: Fewest grains accepted (a periodic box must exceed four of the largest radii; sizes vary, so a floor is simpler).
+MIN_GRAINS = 16
+
+
+class ProtocolError(RuntimeError):
+    """A run that cannot go on (e.g. a checkpoint of different parameters)."""
+
+
+def _finite(name, value, lo=None, hi=None, lo_open=False, hi_open=False):
+    if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)):
+        raise ValueError(f"{name} must be a number; got {value!r}")
+    value = float(value)
+    if not math.isfinite(value):
+        raise ValueError(f"{name} must be finite; got {value!r}")
+    if lo is not None and (value < lo or (lo_open and value == lo)):
+        raise ValueError(f"{name} must be {'>' if lo_open else '>='} {lo}; got {value!r}")
+    if hi is not None and (value > hi or (hi_open and value == hi)):
+        raise ValueError(f"{name} must be {'<' if hi_open else '<='} {hi}; got {value!r}")
+
 
 @dataclass(frozen=True)
 class ProtocolParams:
-    """Every parameter of one assembly. Units: D0 = 1 (median diameter), kn = 1, disc mass = D^2."""
+    """Every parameter of one assembly. Units: D0 = 1 (median diameter), kn = 1, disc mass = D^2.
+
+    The fields are the cache key (with :data:`DEM_MODEL_VERSION`): anything that changes the packing is here.
+    See the module docstring for what each choice means and why.
+    """
 
     n_grains: int
     mu: float
@@ -27,15 +103,232 @@ class ProtocolParams:
     tol_force: float = 1e-6        # max per-step contact-force change / mean contact force
     tol_stress: float = 1e-3       # |sigma_aa / sigma_c - 1| for both axes
     max_steps: int = 20_000_000
+    inertial_number: float = 1e-3  # largest inertial number of the compression
+    gamma_n: float = 0.5           # normal dashpot, 1/time
+    gamma_global: float = 0.0      # global drag on peculiar velocities, 1/time
+    fire: bool = True              # FIRE velocity control
+    dt_factor: float = 0.1         # dt = dt_factor sqrt(m_min / kn)
+    skin: float = 0.3              # Verlet skin / D0
+    check_every: int = 1000        # steps per convergence window
+
+    def __post_init__(self):
+        if isinstance(self.n_grains, bool) or int(self.n_grains) != self.n_grains:
+            raise ValueError(f"n_grains must be an integer; got {self.n_grains!r}")
+        if self.n_grains < MIN_GRAINS:
+            raise ValueError(f"n_grains must be >= {MIN_GRAINS} (too small for a periodic box); got {self.n_grains}")
+        _finite("mu", self.mu, lo=0.0)
+        _finite("initial_phi", self.initial_phi, lo=0.0, hi=0.9, lo_open=True, hi_open=True)
+        if isinstance(self.seed, bool) or int(self.seed) != self.seed or self.seed < 0:
+            raise ValueError(f"seed must be a non-negative integer; got {self.seed!r}")
+        _finite("size_sigma", self.size_sigma, lo=0.0)
+        _finite("sigma_c", self.sigma_c, lo=0.0, lo_open=True)
+        _finite("kt_ratio", self.kt_ratio, lo=0.0)
+        for name in ("tol_position", "tol_force", "tol_stress", "inertial_number", "dt_factor", "skin"):
+            _finite(name, getattr(self, name), lo=0.0, lo_open=True)
+        _finite("gamma_n", self.gamma_n, lo=0.0)
+        _finite("gamma_global", self.gamma_global, lo=0.0)
+        if self.dt_factor > 0.5:
+            raise ValueError(f"dt_factor must be <= 0.5 (stability of the contact springs); got {self.dt_factor}")
+        for name in ("max_steps", "check_every"):
+            val = getattr(self, name)
+            if isinstance(val, bool) or int(val) != val or val < 1:
+                raise ValueError(f"{name} must be a positive integer; got {val!r}")
 
     def to_dict(self) -> dict:
-        return asdict(self)
+        """Canonical plain-type dict (the cache key's input)."""
+        d = asdict(self)
+        for f in fields(self):
+            if f.type in ("int",) or isinstance(d[f.name], (np.integer,)):
+                d[f.name] = int(d[f.name])
+        d["n_grains"] = int(d["n_grains"])
+        d["seed"] = int(d["seed"])
+        d["max_steps"] = int(d["max_steps"])
+        d["check_every"] = int(d["check_every"])
+        d["fire"] = bool(d["fire"])
+        for k in ("mu", "initial_phi", "size_sigma", "sigma_c", "kt_ratio", "tol_position", "tol_force",
+                  "tol_stress", "inertial_number", "gamma_n", "gamma_global", "dt_factor", "skin"):
+            d[k] = float(d[k])
+        return d
 
 
-def run_protocol(params: ProtocolParams, checkpoint: str | Path | None = None, progress: bool = True):
+# ----------------------------------------------------------------------------- initial state
+def initial_state(params: ProtocolParams) -> tuple[np.ndarray, np.ndarray, np.ndarray, dict]:
+    """Sizes, box and the frictionlessly relaxed random initial positions of an assembly.
+
+    Returns
+    -------
+    positions (N, 2), radii (N,), box (2,), info (dict: the relaxation's figures and the generator state)
+    """
+    rng = np.random.default_rng(int(params.seed))
+    radii = 0.5 * lognormal_diameters(params.n_grains, sigma=params.size_sigma, rng=rng)
+    side = math.sqrt(math.pi * float(np.sum(radii**2)) / params.initial_phi)
+    if side <= 4 * radii.max():
+        raise ValueError(
+            f"n_grains = {params.n_grains} is too small for the box: side {side:.3g} <= 4 x largest radius "
+            f"{radii.max():.3g}")
+    box = np.array([side, side])
+    x0 = rng.uniform(0.0, side, size=(params.n_grains, 2))
+    t0 = time.perf_counter()
+    x, info = fire_relax(x0, radii, box, overlap_tol=1e-9, force_tol=1e-6, max_iter=200_000, skin=params.skin)
+    info["wall_s"] = time.perf_counter() - t0
+    info["phi0"] = float(params.initial_phi)
+    info["box"] = [float(side), float(side)]
+    info["rng_state"] = rng.bit_generator.state
+    return x, radii, box, info
+
+
+def _make_simulation(params: ProtocolParams, x, radii, box) -> Simulation:
+    m_min = AREAL_DENSITY * math.pi * float(radii.min()) ** 2
+    dt = params.dt_factor * math.sqrt(m_min)  # kn = 1
+    dmean = float(np.mean(2 * radii))
+    edot_max = max_strain_rate(params.inertial_number, dmean, AREAL_DENSITY, params.sigma_c)
+    return Simulation(x, radii, box, mu=params.mu, kn=1.0, kt_ratio=params.kt_ratio, gamma_n=params.gamma_n,
+                      dt=dt, skin=params.skin, gamma_global=params.gamma_global, fire=params.fire,
+                      sigma_c=params.sigma_c, edot_max=edot_max)
+
+
+# ----------------------------------------------------------------------------- checkpoints
+def _atomic_savez(path: Path, arrays: dict) -> None:
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(prefix=path.name + ".", suffix=".tmp", dir=path.parent)
+    try:
+        with os.fdopen(fd, "wb") as fh:
+            np.savez(fh, **arrays)
+            fh.flush()
+            os.fsync(fh.fileno())
+        os.replace(tmp, path)
+    except BaseException:
+        try:
+            os.unlink(tmp)
+        except FileNotFoundError:
+            pass
+        raise
+
+
+def _save_checkpoint(path: Path, sim: Simulation, meta: dict) -> None:
+    arrays = sim.state()
+    arrays["meta"] = np.array(json.dumps(meta))
+    _atomic_savez(path, arrays)
+
+
+def _load_checkpoint(path: Path, params: ProtocolParams) -> tuple[Simulation, dict]:
+    try:
+        with np.load(path, allow_pickle=False) as z:
+            d = {k: z[k] for k in z.files}
+        meta = json.loads(str(d.pop("meta")))
+    except Exception as exc:  # a checkpoint is written atomically, so this is a foreign or damaged file
+        raise ProtocolError(f"checkpoint {path} is unreadable ({exc.__class__.__name__}: {exc})") from None
+    if meta.get("params") != params.to_dict() or meta.get("model_version") != DEM_MODEL_VERSION:
+        raise ProtocolError(f"checkpoint {path} belongs to other parameters or another model version")
+    return Simulation.from_state(d), meta
+
+
+# ----------------------------------------------------------------------------- the run
+def _convergence(sim: Simulation, st, params: ProtocolParams, dmean: float) -> dict:
+    s = sim.stress
+    err = max(abs(s[0] / params.sigma_c - 1.0), abs(s[3] / params.sigma_c - 1.0))
+    return {
+        "position_fluctuation": st.max_step_displacement / dmean,
+        "force_fluctuation": st.max_force_change_relative,
+        "stress_error": float(err),
+        "stress": [float(v) for v in s],
+        "n_contacts": st.n_contacts,
+        "mean_force": st.mean_force,
+        "kinetic_energy": st.kinetic_energy,
+        "elastic_energy": st.elastic_energy,
+        "max_overlap": st.max_overlap,
+        "n_sliding": st.n_sliding,
+    }
+
+
+def _converged(c: dict, params: ProtocolParams) -> bool:
+    return (c["position_fluctuation"] < params.tol_position and c["force_fluctuation"] < params.tol_force
+            and c["stress_error"] < params.tol_stress and c["n_contacts"] > 0)
+
+
+def run_protocol(params: ProtocolParams, checkpoint: str | Path | None = None, progress: bool = True,
+                 checkpoint_every: int = 100) -> Packing:
     """Make one assembly: initial state at ``initial_phi``, then compression to ``sigma_c`` until static.
 
-    Returns a :class:`quadrons.packing.Packing`. With ``checkpoint`` set, the full state is written there
-    atomically every so many steps and a run finding a checkpoint resumes from it bit-identically.
+    Parameters
+    ----------
+    params : ProtocolParams
+    checkpoint : path or None
+        Where to keep the resumable state (written atomically every ``checkpoint_every`` windows of
+        ``params.check_every`` steps, and removed when the run ends). A run that finds it resumes from it.
+    progress : bool
+        Show a tqdm bar (steps, with the current fluctuation figures).
+
+    Returns
+    -------
+    Packing
+        Positions, radii, box, the force-carrying contacts (touching pairs, i < j) with the force on i from j, and
+        metadata: ``params``, ``model_version``, ``steps``, ``wall_s``, ``converged``, ``convergence`` (figures
+        reached), ``initial_state``, ``protocol`` (derived values: dt, edot_max, ...). A run that hits ``max_steps``
+        returns its last state with ``converged = False``.
     """
-    raise NotImplementedError
+    if not isinstance(params, ProtocolParams):
+        raise TypeError("params must be a ProtocolParams")
+    ckpt = Path(checkpoint) if checkpoint is not None else None
+    t_start = time.perf_counter()
+    if ckpt is not None and ckpt.exists():
+        sim, meta = _load_checkpoint(ckpt, params)
+    else:
+        x, radii, box, info = initial_state(params)
+        sim = _make_simulation(params, x, radii, box)
+        meta = {"params": params.to_dict(), "model_version": DEM_MODEL_VERSION, "initial_state": info,
+                "wall_s": 0.0, "converged": False, "convergence": None}
+        if ckpt is not None:
+            _save_checkpoint(ckpt, sim, meta)
+    wall_before = float(meta["wall_s"])
+    dmean = float(np.mean(2 * sim.r))
+    from ..progress import progress_bar  # light; tqdm
+
+    bar = progress_bar(total=params.max_steps, initial=sim.step, disable=not progress,
+                       desc=f"mu={params.mu:g} phi0={params.initial_phi:g} N={params.n_grains}", unit="step")
+    windows = 0
+    conv = meta.get("convergence")
+    converged = bool(meta.get("converged"))
+    try:
+        while not converged and sim.step < params.max_steps:
+            n = min(params.check_every, params.max_steps - sim.step)
+            st = sim.run(n)
+            conv = _convergence(sim, st, params, dmean)
+            converged = _converged(conv, params)
+            windows += 1
+            bar.update(n)
+            bar.set_postfix(dx=f"{conv['position_fluctuation']:.1e}", df=f"{conv['force_fluctuation']:.1e}",
+                            ds=f"{conv['stress_error']:.1e}", refresh=False)
+            if ckpt is not None and (windows % checkpoint_every == 0) and not converged:
+                meta.update(wall_s=wall_before + time.perf_counter() - t_start, convergence=conv)
+                _save_checkpoint(ckpt, sim, meta)
+    finally:
+        bar.close()
+    wall = wall_before + time.perf_counter() - t_start
+    pairs, forces = sim.contacts()
+    carrying = np.any(forces != 0.0, axis=1)
+    meta.update(
+        steps=int(sim.step),
+        wall_s=float(wall),
+        converged=bool(converged),
+        convergence=conv,
+        protocol={
+            "dt": sim.dt,
+            "edot_max": float(sim.prm[7]),
+            "inertial_number_max": float(params.inertial_number),
+            "mean_diameter": dmean,
+            "areal_density": AREAL_DENSITY,
+            "mean_overlap_per_mean_diameter": float(np.mean(sim.overlaps()) / dmean) if pairs.size else 0.0,
+            "fire_resets": int(sim.fire[2]),
+            "damping": {"gamma_n": params.gamma_n, "gamma_t": 0.0, "gamma_global": params.gamma_global,
+                        "fire": params.fire},
+        },
+    )
+    packing = Packing(positions=sim.x.copy(), radii=sim.r.copy(), box=sim.box.copy(),
+                      contacts=pairs[carrying], forces=forces[carrying], metadata=meta)
+    if ckpt is not None:
+        try:
+            ckpt.unlink()
+        except FileNotFoundError:
+            pass
+    return packing

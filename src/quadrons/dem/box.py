@@ -1,0 +1,65 @@
+"""The doubly periodic box: minimum image, wrapping, and the stress servo on both periodic lengths.
+
+Conventions (used throughout ``quadrons.dem``):
+- Positions live in [0, Lx) x [0, Ly); a pair separation is taken to its minimum image.
+- The box deforms affinely: one step of box strain rate ``edot = (edot_x, edot_y)`` maps every position
+  ``x_a -> x_a (1 + edot_a dt)`` and ``L_a -> L_a (1 + edot_a dt)``. Velocities are *peculiar* (non-affine) velocities;
+  the affine relative velocity ``edot * l`` of a pair with branch vector ``l`` enters the contact law explicitly, so
+  contact dashpots and the tangential springs see the whole relative motion and the tangential history is continuous
+  through box rescaling.
+- Stress is the contact (Love-Weber) stress, compressive positive:
+  :math:`\\sigma_{ab} = \\frac{1}{A}\\sum_c f^{c}_a l^{c}_b` with :math:`f^c` the force on grain j from grain i and
+  :math:`l^c = x_j - x_i` (minimum image). Stored flat as (xx, xy, yx, yy). Units: force / length (kn = 1).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+
+__all__ = ["min_image", "wrap_positions", "servo_strain_rate", "max_strain_rate"]
+
+
+@njit(cache=True, inline="always")
+def min_image(d: float, length: float) -> float:
+    """Minimum-image separation along one periodic axis (length units)."""
+    return d - length * math.floor(d / length + 0.5)
+
+
+@njit(cache=True)
+def wrap_positions(x: np.ndarray, box: np.ndarray) -> None:
+    """Wrap positions (N, 2) into [0, Lx) x [0, Ly) in place."""
+    for i in range(x.shape[0]):
+        for a in range(2):
+            la = box[a]
+            xa = x[i, a] - la * math.floor(x[i, a] / la)
+            if xa >= la:  # floor round-off at the upper edge
+                xa -= la
+            x[i, a] = xa
+
+
+@njit(cache=True, inline="always")
+def servo_strain_rate(sigma_aa: float, sigma_c: float, edot_max: float) -> float:
+    """Box strain rate of one periodic length (1/time).
+
+    A first-order stress servo with saturation:
+    ``edot = edot_max * clip((sigma_aa - sigma_c) / sigma_c, -1, 1)``. Below the target the box shrinks, above it
+    the box grows; far from the target (a loose gas, no stress) it moves at the capped rate ``edot_max``, which sets
+    the largest inertial number of the compression (see :func:`max_strain_rate`). The affine response of the box
+    has no inertia, so the loop is first order and does not overshoot; the loop gain per step is
+    ``B edot_max dt / sigma_c`` (B the bulk modulus, about kn/2), far below the stability limit 2.
+    """
+    e = (sigma_aa - sigma_c) / sigma_c
+    if e > 1.0:
+        e = 1.0
+    elif e < -1.0:
+        e = -1.0
+    return edot_max * e
+
+
+def max_strain_rate(inertial_number: float, mean_diameter: float, density: float, sigma_c: float) -> float:
+    """Strain rate (1/time) at which the inertial number :math:`I = \\dot\\varepsilon\\, \\bar D \\sqrt{\\rho/\\sigma_c}`
+    equals ``inertial_number`` at the target stress (2D: rho = mass per area, sigma_c = force per length)."""
+    return inertial_number / (mean_diameter * math.sqrt(density / sigma_c))

@@ -1,0 +1,246 @@
+"""Time integration: velocity Verlet for translation and rotation, fused with the servo, the Verlet-list upkeep
+and the damping, in one compiled loop over a chunk of steps.
+
+One step (``dt``):
+
+1. half kick ``v += dt/2 (F/m - gamma_g v)``, ``w += dt/2 (tau/I - gamma_g w)``;
+2. box strain rate ``edot`` from the current stress (the servo of :mod:`quadrons.dem.box`; zero if off);
+3. drift ``x <- (x + v dt)(1 + edot dt)``, ``L <- L (1 + edot dt)``, wrap;
+4. rebuild the Verlet list if needed, carrying the per-pair history;
+5. contact forces at the new positions with the half-step velocities (dashpots, tangential increments);
+6. second half kick;
+7. optionally FIRE velocity control (Bitzek et al., PRL 97, 170201, 2006) on the generalised velocity (v, w):
+   with power ``P = F.v + tau.w > 0`` mix ``v <- (1 - alpha) v + alpha |v| F/|F|`` (likewise ``w``), and after
+   ``n_min`` positive steps shrink ``alpha``; with ``P <= 0`` freeze all velocities and reset ``alpha``.
+   The time step stays fixed (the tangential springs integrate real displacements).
+
+``gamma_g`` is a weak global viscous drag on the peculiar (non-affine) velocities, in 1/time.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+
+from .box import servo_strain_rate
+from .forces import contact_forces
+from .neighbours import build_pairs, transfer_history
+
+__all__ = ["run_chunk", "PRM", "STAT", "FIRE"]
+
+# integer constants (numba reads module-level ints as compile-time constants; the classes below mirror them)
+_KN, _KT, _MU, _GAMMA_N, _DT, _SKIN, _SIGMA_C, _EDOT_MAX, _GAMMA_G, _FIRE_ON, _SERVO_ON = range(11)
+_FIRE_ALPHA0, _FIRE_FALPHA, _FIRE_NMIN = 11, 12, 13
+_F_ALPHA, _F_NPOS, _F_RESETS = 0, 1, 2
+(_S_MAX_STEP_DISP, _S_MAX_DFORCE, _S_REBUILDS, _S_N_CONTACTS, _S_SUM_FORCE, _S_ENERGY, _S_MAX_OVERLAP,
+ _S_KINETIC, _S_N_SLIDING, _S_MAX_DFORCE_REL) = range(10)
+_S_SIZE = 10
+
+
+
+class PRM:
+    """Indices into the float parameter vector ``prm`` of :func:`run_chunk`."""
+
+    KN, KT, MU, GAMMA_N, DT, SKIN, SIGMA_C, EDOT_MAX, GAMMA_G, FIRE_ON, SERVO_ON = range(11)
+    FIRE_ALPHA0, FIRE_FALPHA, FIRE_NMIN = 11, 12, 13
+    SIZE = 14
+
+
+class FIRE:
+    """Indices into the FIRE state vector (alpha, positive-step count, total resets)."""
+
+    ALPHA, NPOS, RESETS = range(3)
+    SIZE = 3
+
+
+class STAT:
+    """Indices into the statistics vector returned by :func:`run_chunk` (over the chunk's steps)."""
+
+    (MAX_STEP_DISP, MAX_DFORCE, REBUILDS, N_CONTACTS, SUM_FORCE, ENERGY, MAX_OVERLAP, KINETIC, N_SLIDING,
+     MAX_DFORCE_REL) = range(10)
+    SIZE = 10
+
+
+@njit(cache=True)
+def _needs_rebuild(dsp, box, box_ref, cut, skin):
+    n = dsp.shape[0]
+    m2 = 0.0
+    for i in range(n):
+        d2 = dsp[i, 0] * dsp[i, 0] + dsp[i, 1] * dsp[i, 1]
+        if d2 > m2:
+            m2 = d2
+    shrink = 0.0
+    for a in range(2):
+        s = 1.0 - box[a] / box_ref[a]
+        if s > shrink:
+            shrink = s
+    return 2.0 * math.sqrt(m2) + shrink * cut > skin
+
+
+@njit(cache=True)
+def run_chunk(x, v, w, r, m, inertia, box, box_ref, pi, pj, hist, f, tq, stress, dsp, edot, prm, fire, nsteps):
+    """Advance the state by ``nsteps`` steps in place.
+
+    Arrays ``x, v, dsp, f`` are (N, 2); ``w, r, m, inertia, tq`` (N,); ``box, box_ref, edot`` (2,); ``stress`` (4,);
+    ``hist`` (P, 4) aligned with the pair list ``pi, pj``. ``f, tq, stress`` must hold the forces of the current
+    state on entry (they do on exit). The pair list may be rebuilt, so the (possibly new) ``pi, pj, hist`` are
+    returned, with a statistics vector (see :class:`STAT`). ``max_dforce`` there is the largest per-step change of
+    any contact force; ``MAX_DFORCE_REL`` divides each step's largest change by that step's mean contact force.
+    """
+    n = x.shape[0]
+    kn = prm[_KN]
+    kt = prm[_KT]
+    mu = prm[_MU]
+    gamma_n = prm[_GAMMA_N]
+    dt = prm[_DT]
+    skin = prm[_SKIN]
+    sigma_c = prm[_SIGMA_C]
+    edot_max = prm[_EDOT_MAX]
+    gamma_g = prm[_GAMMA_G]
+    fire_on = prm[_FIRE_ON] != 0.0
+    servo_on = prm[_SERVO_ON] != 0.0
+    alpha0 = prm[_FIRE_ALPHA0]
+    falpha = prm[_FIRE_FALPHA]
+    nmin = prm[_FIRE_NMIN]
+    cut = 2.0 * r.max() + skin
+    hdt = 0.5 * dt
+    stats = np.zeros(_S_SIZE)
+    max_step_disp2 = 0.0
+    max_df = 0.0
+    max_df_rel = 0.0
+    rebuilds = 0
+    n_contacts = 0
+    sum_force = 0.0
+    energy = 0.0
+    max_overlap = 0.0
+    n_sliding = 0
+    for _ in range(nsteps):
+        # 1. half kick
+        for i in range(n):
+            im = 1.0 / m[i]
+            v[i, 0] += hdt * (f[i, 0] * im - gamma_g * v[i, 0])
+            v[i, 1] += hdt * (f[i, 1] * im - gamma_g * v[i, 1])
+            w[i] += hdt * (tq[i] / inertia[i] - gamma_g * w[i])
+        # 2. servo
+        if servo_on:
+            edot[0] = servo_strain_rate(stress[0], sigma_c, edot_max)
+            edot[1] = servo_strain_rate(stress[3], sigma_c, edot_max)
+        else:
+            edot[0] = 0.0
+            edot[1] = 0.0
+        gx = 1.0 + edot[0] * dt
+        gy = 1.0 + edot[1] * dt
+        # 3. drift (+ affine map), wrap, and the largest displacement since the last Verlet build
+        lx = box[0] * gx
+        ly = box[1] * gy
+        dsp_max2 = 0.0
+        for i in range(n):
+            ddx = v[i, 0] * dt
+            ddy = v[i, 1] * dt
+            s2 = ddx * ddx + ddy * ddy
+            if s2 > max_step_disp2:
+                max_step_disp2 = s2
+            xa = (x[i, 0] + ddx) * gx
+            ya = (x[i, 1] + ddy) * gy
+            if xa < 0.0 or xa >= lx:
+                xa -= lx * math.floor(xa / lx)
+                if xa >= lx:
+                    xa -= lx
+            if ya < 0.0 or ya >= ly:
+                ya -= ly * math.floor(ya / ly)
+                if ya >= ly:
+                    ya -= ly
+            x[i, 0] = xa
+            x[i, 1] = ya
+            da = (dsp[i, 0] + ddx) * gx
+            db = (dsp[i, 1] + ddy) * gy
+            dsp[i, 0] = da
+            dsp[i, 1] = db
+            d2 = da * da + db * db
+            if d2 > dsp_max2:
+                dsp_max2 = d2
+        box[0] = lx
+        box[1] = ly
+        # 4. Verlet list upkeep: a listed separation shrinks at most by 2 max|dsp| plus the affine shrink
+        shrink = 0.0
+        for a in range(2):
+            sa = 1.0 - box[a] / box_ref[a]
+            if sa > shrink:
+                shrink = sa
+        if 2.0 * math.sqrt(dsp_max2) + shrink * cut > skin:
+            npi, npj = build_pairs(x, r, box, skin)
+            hist = transfer_history(pi, pj, hist, npi, npj, n)
+            pi = npi
+            pj = npj
+            for i in range(n):
+                dsp[i, 0] = 0.0
+                dsp[i, 1] = 0.0
+            box_ref[0] = box[0]
+            box_ref[1] = box[1]
+            rebuilds += 1
+        # 5. forces
+        n_contacts, sum_force, dfc, energy, max_overlap, n_sliding = contact_forces(
+            x, v, w, r, m, box, edot, pi, pj, hist, kn, kt, mu, gamma_n, dt, f, tq, stress
+        )
+        if dfc > max_df:
+            max_df = dfc
+        if n_contacts > 0 and sum_force > 0.0:
+            rel = dfc / (sum_force / n_contacts)
+            if rel > max_df_rel:
+                max_df_rel = rel
+        # 6. second half kick (and the norms FIRE needs)
+        power = 0.0
+        vn2 = 0.0
+        fn2 = 0.0
+        wn2 = 0.0
+        tn2 = 0.0
+        for i in range(n):
+            im = 1.0 / m[i]
+            v0 = v[i, 0] + hdt * (f[i, 0] * im - gamma_g * v[i, 0])
+            v1 = v[i, 1] + hdt * (f[i, 1] * im - gamma_g * v[i, 1])
+            wi = w[i] + hdt * (tq[i] / inertia[i] - gamma_g * w[i])
+            v[i, 0] = v0
+            v[i, 1] = v1
+            w[i] = wi
+            power += f[i, 0] * v0 + f[i, 1] * v1 + tq[i] * wi
+            vn2 += v0 * v0 + v1 * v1
+            fn2 += f[i, 0] * f[i, 0] + f[i, 1] * f[i, 1]
+            wn2 += wi * wi
+            tn2 += tq[i] * tq[i]
+        # 7. FIRE velocity control
+        if fire_on:
+            if power > 0.0:
+                a = fire[_F_ALPHA]
+                cv = a * math.sqrt(vn2 / fn2) if fn2 > 0.0 else 0.0
+                cw = a * math.sqrt(wn2 / tn2) if tn2 > 0.0 else 0.0
+                for i in range(n):
+                    v[i, 0] = (1.0 - a) * v[i, 0] + cv * f[i, 0]
+                    v[i, 1] = (1.0 - a) * v[i, 1] + cv * f[i, 1]
+                    w[i] = (1.0 - a) * w[i] + cw * tq[i]
+                fire[_F_NPOS] += 1.0
+                if fire[_F_NPOS] > nmin:
+                    fire[_F_ALPHA] = a * falpha
+            else:
+                for i in range(n):
+                    v[i, 0] = 0.0
+                    v[i, 1] = 0.0
+                    w[i] = 0.0
+                fire[_F_ALPHA] = alpha0
+                fire[_F_NPOS] = 0.0
+                fire[_F_RESETS] += 1.0
+    kin = 0.0
+    for i in range(n):
+        kin += 0.5 * m[i] * (v[i, 0] * v[i, 0] + v[i, 1] * v[i, 1]) + 0.5 * inertia[i] * w[i] * w[i]
+    stats[_S_MAX_STEP_DISP] = math.sqrt(max_step_disp2)
+    stats[_S_MAX_DFORCE] = max_df
+    stats[_S_MAX_DFORCE_REL] = max_df_rel
+    stats[_S_REBUILDS] = rebuilds
+    stats[_S_N_CONTACTS] = n_contacts
+    stats[_S_SUM_FORCE] = sum_force
+    stats[_S_ENERGY] = energy
+    stats[_S_MAX_OVERLAP] = max_overlap
+    stats[_S_KINETIC] = kin
+    stats[_S_N_SLIDING] = n_sliding
+    return pi, pj, hist, stats

@@ -1,0 +1,231 @@
+"""A DEM simulation of discs in a doubly periodic box: the state and the handle that advances it.
+
+Units: length D0 = 1 (median diameter), stiffness kn = 1, mass of a disc m = D^2 (so the areal density is
+4/pi); time is in units of sqrt(m/kn) for a unit disc. Moment of inertia of a disc I = m r^2 / 2.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from .box import wrap_positions
+from .forces import contact_forces
+from .integrate import FIRE, PRM, STAT, run_chunk
+from .neighbours import HISTORY_WIDTH, build_pairs
+
+__all__ = ["Simulation", "ChunkStats", "AREAL_DENSITY", "disc_masses"]
+
+#: Mass per unit area (disc mass = D^2).
+AREAL_DENSITY = 4.0 / math.pi
+
+
+def disc_masses(radii: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Masses m = D^2 = 4 r^2 and moments of inertia I = m r^2 / 2 of discs with radii ``radii`` (N,)."""
+    m = AREAL_DENSITY * math.pi * radii**2
+    return m, 0.5 * m * radii**2
+
+
+@dataclass(frozen=True)
+class ChunkStats:
+    """What happened during one call of :meth:`Simulation.run` (maxima over its steps, the rest at its end)."""
+
+    max_step_displacement: float  # largest per-step non-affine displacement of any grain (length units)
+    max_force_change: float  # largest per-step change of any contact-force vector (force units)
+    max_force_change_relative: float  # the same, each step divided by that step's mean contact force
+    rebuilds: int
+    n_contacts: int
+    mean_force: float
+    elastic_energy: float
+    kinetic_energy: float
+    max_overlap: float
+    n_sliding: int
+
+
+class Simulation:
+    """Discs with translation and rotation, linear spring-dashpot contacts with Coulomb friction.
+
+    Parameters
+    ----------
+    positions : ndarray (N, 2)
+        Centres (wrapped into the box on entry).
+    radii : ndarray (N,)
+        Radii (length units).
+    box : ndarray (2,)
+        Periodic lengths (Lx, Ly).
+    mu : float
+        Coulomb friction coefficient (>= 0).
+    kn : float
+        Normal stiffness (force / length).
+    kt_ratio : float
+        ks / kn (the paper: 1/4).
+    gamma_n : float
+        Normal dashpot, 1/time (force = gamma_n m_eff v_n).
+    dt : float or None
+        Time step; default 0.1 sqrt(m_min / kn).
+    skin : float
+        Verlet skin (length units).
+    gamma_global : float
+        Global viscous drag on peculiar velocities, 1/time.
+    fire : bool
+        FIRE velocity control (see :mod:`quadrons.dem.integrate`).
+    sigma_c, edot_max : float
+        Servo target stress (force/length) and largest box strain rate (1/time); the servo is on only if
+        ``edot_max > 0``.
+    velocities, spins : ndarray or None
+        Initial (N, 2) and (N,) velocities and angular velocities (default zero).
+    """
+
+    def __init__(self, positions, radii, box, *, mu, kn=1.0, kt_ratio=0.25, gamma_n=0.5, dt=None, skin=0.3,
+                 gamma_global=0.0, fire=False, sigma_c=1e-5, edot_max=0.0, velocities=None, spins=None,
+                 fire_alpha0=0.1, fire_falpha=0.99, fire_nmin=5):
+        self.r = np.ascontiguousarray(radii, dtype=np.float64).copy()
+        n = self.r.shape[0]
+        self.x = np.ascontiguousarray(positions, dtype=np.float64).reshape(n, 2).copy()
+        self.box = np.asarray(box, dtype=np.float64).reshape(2).copy()
+        wrap_positions(self.x, self.box)
+        self.m, self.inertia = disc_masses(self.r)
+        if dt is None:
+            dt = 0.1 * math.sqrt(self.m.min() / kn)
+        self.v = np.zeros((n, 2)) if velocities is None else np.array(velocities, dtype=np.float64).reshape(n, 2)
+        self.w = np.zeros(n) if spins is None else np.array(spins, dtype=np.float64).reshape(n)
+        self.prm = np.zeros(PRM.SIZE)
+        self.prm[PRM.KN] = kn
+        self.prm[PRM.KT] = kn * kt_ratio
+        self.prm[PRM.MU] = mu
+        self.prm[PRM.GAMMA_N] = gamma_n
+        self.prm[PRM.DT] = dt
+        self.prm[PRM.SKIN] = skin
+        self.prm[PRM.SIGMA_C] = sigma_c
+        self.prm[PRM.EDOT_MAX] = edot_max
+        self.prm[PRM.GAMMA_G] = gamma_global
+        self.prm[PRM.FIRE_ON] = 1.0 if fire else 0.0
+        self.prm[PRM.SERVO_ON] = 1.0 if edot_max > 0 else 0.0
+        self.prm[PRM.FIRE_ALPHA0] = fire_alpha0
+        self.prm[PRM.FIRE_FALPHA] = fire_falpha
+        self.prm[PRM.FIRE_NMIN] = fire_nmin
+        self.fire = np.array([fire_alpha0, 0.0, 0.0])
+        self.edot = np.zeros(2)
+        self.step = 0
+        self.pi, self.pj = build_pairs(self.x, self.r, self.box, skin)
+        self.hist = np.zeros((self.pi.shape[0], HISTORY_WIDTH))
+        self.box_ref = self.box.copy()
+        self.dsp = np.zeros((n, 2))
+        self.f = np.zeros((n, 2))
+        self.tq = np.zeros(n)
+        self.stress = np.zeros(4)
+        self._evaluate_forces()
+
+    # ------------------------------------------------------------------ state
+    def _evaluate_forces(self) -> None:
+        # the tangential increments v_t dt are zero only if velocities are: evaluate with a zero time step
+        contact_forces(self.x, self.v, self.w, self.r, self.m, self.box, self.edot, self.pi, self.pj, self.hist,
+                       self.prm[PRM.KN], self.prm[PRM.KT], self.prm[PRM.MU], self.prm[PRM.GAMMA_N], 0.0,
+                       self.f, self.tq, self.stress)
+
+    @property
+    def n(self) -> int:
+        return int(self.r.shape[0])
+
+    @property
+    def dt(self) -> float:
+        return float(self.prm[PRM.DT])
+
+    def set(self, **kw) -> None:
+        """Change control parameters between runs: mu, gamma_n, gamma_global, fire, sigma_c, edot_max, dt."""
+        keys = {"mu": PRM.MU, "gamma_n": PRM.GAMMA_N, "gamma_global": PRM.GAMMA_G, "sigma_c": PRM.SIGMA_C,
+                "edot_max": PRM.EDOT_MAX, "dt": PRM.DT}
+        for k, val in kw.items():
+            if k == "fire":
+                self.prm[PRM.FIRE_ON] = 1.0 if val else 0.0
+                self.fire[:] = (self.prm[PRM.FIRE_ALPHA0], 0.0, self.fire[FIRE.RESETS])
+            elif k in keys:
+                self.prm[keys[k]] = float(val)
+                if k == "edot_max":
+                    self.prm[PRM.SERVO_ON] = 1.0 if val > 0 else 0.0
+            else:
+                raise ValueError(f"unknown simulation parameter {k!r}")
+
+    _STATE_ARRAYS = ("x", "v", "w", "r", "box", "box_ref", "pi", "pj", "hist", "f", "tq", "stress", "dsp",
+                     "edot", "prm", "fire")
+
+    def state(self) -> dict[str, np.ndarray]:
+        """Every array that determines the future (copies), plus the step counter: enough to resume exactly."""
+        d = {k: np.array(getattr(self, k), copy=True) for k in self._STATE_ARRAYS}
+        d["step"] = np.array(self.step, dtype=np.int64)
+        return d
+
+    @classmethod
+    def from_state(cls, d: dict[str, np.ndarray]) -> "Simulation":
+        """Rebuild a simulation from :meth:`state` exactly (no force re-evaluation)."""
+        sim = cls.__new__(cls)
+        for k in cls._STATE_ARRAYS:
+            setattr(sim, k, np.array(d[k], copy=True))
+        sim.pi = sim.pi.astype(np.int64)
+        sim.pj = sim.pj.astype(np.int64)
+        sim.m, sim.inertia = disc_masses(sim.r)
+        sim.step = int(d["step"])
+        return sim
+
+    # ---------------------------------------------------------------- running
+    def run(self, n_steps: int) -> ChunkStats:
+        """Advance ``n_steps`` steps (compiled loop); return the chunk's statistics."""
+        n_steps = int(n_steps)
+        if n_steps < 0:
+            raise ValueError(f"n_steps must be >= 0; got {n_steps}")
+        self.pi, self.pj, self.hist, st = run_chunk(
+            self.x, self.v, self.w, self.r, self.m, self.inertia, self.box, self.box_ref, self.pi, self.pj,
+            self.hist, self.f, self.tq, self.stress, self.dsp, self.edot, self.prm, self.fire, n_steps)
+        self.step += n_steps
+        nc = int(st[STAT.N_CONTACTS])
+        return ChunkStats(
+            max_step_displacement=float(st[STAT.MAX_STEP_DISP]),
+            max_force_change=float(st[STAT.MAX_DFORCE]),
+            max_force_change_relative=float(st[STAT.MAX_DFORCE_REL]),
+            rebuilds=int(st[STAT.REBUILDS]),
+            n_contacts=nc,
+            mean_force=float(st[STAT.SUM_FORCE] / nc) if nc else 0.0,
+            elastic_energy=float(st[STAT.ENERGY]),
+            kinetic_energy=float(st[STAT.KINETIC]),
+            max_overlap=float(st[STAT.MAX_OVERLAP]),
+            n_sliding=int(st[STAT.N_SLIDING]),
+        )
+
+    # ------------------------------------------------------------ diagnostics
+    def contacts(self) -> tuple[np.ndarray, np.ndarray]:
+        """Touching pairs (M, 2) with i < j and the force on i from j (M, 2) at the last force evaluation."""
+        dx = self.x[self.pj] - self.x[self.pi]
+        dx -= self.box * np.floor(dx / self.box + 0.5)
+        touching = np.hypot(dx[:, 0], dx[:, 1]) < self.r[self.pi] + self.r[self.pj]
+        pairs = np.stack([self.pi[touching], self.pj[touching]], axis=1).astype(np.int64)
+        return pairs, self.hist[touching, 2:4].copy()
+
+    def overlaps(self) -> np.ndarray:
+        """Overlaps of the touching pairs, aligned with :meth:`contacts`."""
+        dx = self.x[self.pj] - self.x[self.pi]
+        dx -= self.box * np.floor(dx / self.box + 0.5)
+        d = self.r[self.pi] + self.r[self.pj] - np.hypot(dx[:, 0], dx[:, 1])
+        return d[d > 0]
+
+    def kinetic_energy(self) -> float:
+        return float(0.5 * np.sum(self.m * np.sum(self.v**2, axis=1)) + 0.5 * np.sum(self.inertia * self.w**2))
+
+    def elastic_energy(self) -> float:
+        """Normal plus tangential spring energy of the current contacts."""
+        kn, kt = self.prm[PRM.KN], self.prm[PRM.KT]
+        dlt = self.overlaps()
+        pairs, _ = self.contacts()
+        dx = self.x[self.pj] - self.x[self.pi]
+        dx -= self.box * np.floor(dx / self.box + 0.5)
+        touching = np.hypot(dx[:, 0], dx[:, 1]) < self.r[self.pi] + self.r[self.pj]
+        s2 = np.sum(self.hist[touching, :2] ** 2, axis=1)
+        return float(0.5 * kn * np.sum(dlt**2) + 0.5 * kt * np.sum(s2))
+
+    def momentum(self) -> np.ndarray:
+        return (self.m[:, None] * self.v).sum(axis=0)
+
+    def mean_stress(self) -> float:
+        """Isotropic contact stress (sigma_xx + sigma_yy) / 2 (force/length, compressive positive)."""
+        return float(0.5 * (self.stress[0] + self.stress[3]))

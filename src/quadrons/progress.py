@@ -1,0 +1,14 @@
+"""Progress bars for long work (tqdm), one place to configure them."""
+
+from __future__ import annotations
+
+from tqdm.auto import tqdm
+
+__all__ = ["progress_bar"]
+
+
+def progress_bar(**kwargs):
+    """A tqdm bar with the project's defaults (``mininterval`` 0.5 s, dynamic width)."""
+    kwargs.setdefault("mininterval", 0.5)
+    kwargs.setdefault("dynamic_ncols", True)
+    return tqdm(**kwargs)
