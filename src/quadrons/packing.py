@@ -2,42 +2,102 @@
 
 Ground floor of the package: imports nothing of ``quadrons``.
 
-File format (stable; DESIGN.md "File formats"): a ``.npz`` with
-``positions`` (N, 2) float64 in [0, Lx) x [0, Ly); ``radii`` (N,); ``box`` (2,) = (Lx, Ly);
-``contacts`` (M, 2) int64 with i < j, force-carrying; ``forces`` (M, 2), the force on grain i from grain j;
-``metadata`` a JSON string. A file without ``contacts`` gets them from geometry (overlap > -tol).
+File formats (stable; DESIGN.md "File formats")
+-----------------------------------------------
+Our ``.npz``:
+    ``positions`` (N, 2) float64 in [0, Lx) x [0, Ly); ``radii`` (N,); ``box`` (2,) = (Lx, Ly);
+    ``contacts`` (M, 2) int64 with i < j, force-carrying; ``forces`` (M, 2), the force on grain i from grain j;
+    ``metadata`` a JSON string (a 0-d unicode array). ``contacts`` and ``forces`` may be absent: a file without
+    ``contacts`` gets them from geometry (overlap > -tol, :func:`quadrons.network.contacts_from_geometry`).
+A 2D LAMMPS ``dump custom`` text file:
+    ``ITEM: TIMESTEP`` / ``ITEM: NUMBER OF ATOMS`` / ``ITEM: BOX BOUNDS pp pp pp`` (orthogonal, periodic in x and y)
+    / ``ITEM: ATOMS id ... x y ... radius`` (or ``diameter``; coordinates ``x y``, ``xu yu``, scaled ``xs ys`` or
+    ``xsu ysu``). The last frame is used; positions are shifted to the box origin and wrapped; grains are ordered
+    by atom id. A LAMMPS dump carries no contacts.
 
-NOTE (skeleton): the I/O, validation and LAMMPS import are being completed; the field layout below is fixed.
+Every problem with a file or with the arrays raises a one-line :class:`ValueError` naming it.
 """
 
 from __future__ import annotations
 
+import json
+import math
+import os
+import tempfile
+import zipfile
 from dataclasses import dataclass, field
+from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-__all__ = ["Packing"]
+__all__ = ["Packing", "load_packing"]
+
+#: Keys a packing ``.npz`` must have.
+REQUIRED_KEYS = ("positions", "radii", "box")
+
+
+def _one_line(exc: BaseException) -> str:
+    """First line of an exception's message (our errors are one line long)."""
+    text = str(exc).strip() or type(exc).__name__
+    return text.splitlines()[0]
+
+
+def _float_array(value: Any, name: str) -> np.ndarray:
+    try:
+        arr = np.array(value, dtype=np.float64, copy=True)
+    except (TypeError, ValueError) as exc:
+        raise ValueError(f"{name} must be an array of numbers ({_one_line(exc)})") from None
+    return arr
+
+
+def _first_bad(mask: np.ndarray) -> int:
+    """Index of the first grain (row) where ``mask`` is true."""
+    rows = np.flatnonzero(mask.reshape(mask.shape[0], -1).any(axis=1))
+    return int(rows[0])
+
+
+def _json_default(obj: Any) -> Any:
+    """Let numpy scalars and arrays (and paths) through ``json.dumps``."""
+    if isinstance(obj, np.generic):
+        return obj.item()
+    if isinstance(obj, np.ndarray):
+        return obj.tolist()
+    if isinstance(obj, Path):
+        return str(obj)
+    raise TypeError(f"{type(obj).__name__} is not JSON-serialisable")
 
 
 @dataclass(frozen=True, eq=False)
 class Packing:
     """A doubly periodic packing of discs.
 
+    Construction validates every array and wraps the positions into the box (a position outside
+    [0, L) is mapped back by the periodicity rather than rejected). The stored arrays are private,
+    read-only copies.
+
     Attributes
     ----------
     positions : ndarray, shape (N, 2), float64
         Disc centres, wrapped into [0, Lx) x [0, Ly) (length units, D0 = 1).
     radii : ndarray, shape (N,), float64
-        Disc radii (length units).
+        Disc radii (length units), all > 0.
     box : ndarray, shape (2,), float64
-        Periodic lengths (Lx, Ly).
+        Periodic lengths (Lx, Ly). Each must exceed 4 x the largest radius (twice the largest diameter), so that a
+        pair of discs has a unique minimum image within contact distance.
     contacts : ndarray, shape (M, 2), int64, or None
-        Force-carrying contacts (i, j) with i < j; None if unknown (then derived from geometry).
+        Force-carrying contacts (i, j) with 0 <= i < j < N, no pair listed twice; None if unknown (then derived
+        from geometry by :mod:`quadrons.network`).
     forces : ndarray, shape (M, 2), float64, or None
-        Contact force on grain i from grain j (force units, kn = 1), aligned with ``contacts``.
+        Contact force on grain i from grain j (force units, kn = 1), aligned with ``contacts``. Requires ``contacts``.
     metadata : dict
         JSON-serialisable provenance: protocol parameters, seed, model version, convergence figures.
+
+    Raises
+    ------
+    ValueError
+        One line naming the first problem found: wrong shape, non-finite value, non-positive radius (with the grain
+        index), box too small, contact out of range or not i < j, duplicate contact, forces misaligned.
     """
 
     positions: np.ndarray
@@ -47,6 +107,114 @@ class Packing:
     forces: np.ndarray | None = None
     metadata: dict[str, Any] = field(default_factory=dict)
 
+    def __post_init__(self) -> None:
+        set_ = object.__setattr__
+
+        radii = _float_array(self.radii, "radii")
+        if radii.ndim != 1:
+            raise ValueError(f"radii must have shape (N,); got {radii.shape}")
+        n = radii.shape[0]
+        if n == 0:
+            raise ValueError("packing has no grains")
+        bad = ~np.isfinite(radii)
+        if bad.any():
+            i = _first_bad(bad)
+            raise ValueError(f"radii must be finite; grain {i} has {float(radii[i])!r}")
+        bad = radii <= 0
+        if bad.any():
+            i = _first_bad(bad)
+            raise ValueError(f"radii must be positive; grain {i} has {float(radii[i])!r}")
+
+        positions = _float_array(self.positions, "positions")
+        if positions.shape != (n, 2):
+            raise ValueError(f"positions must have shape (N, 2) = ({n}, 2) to match radii; got {positions.shape}")
+        bad = ~np.isfinite(positions)
+        if bad.any():
+            i = _first_bad(bad)
+            raise ValueError(f"positions must be finite; grain {i} has {positions[i].tolist()}")
+
+        box = _float_array(self.box, "box")
+        if box.shape != (2,):
+            raise ValueError(f"box must have shape (2,) = (Lx, Ly); got {box.shape}")
+        if not np.all(np.isfinite(box)) or np.any(box <= 0):
+            raise ValueError(f"box lengths must be positive and finite; got {box.tolist()}")
+        rmax = float(radii.max())
+        if box.min() <= 4.0 * rmax:
+            raise ValueError(
+                f"box {box.tolist()} is too small: each length must exceed 4 x the largest radius "
+                f"({4.0 * rmax!r}) for a unique minimum image"
+            )
+
+        # Wrap into [0, L). fmod is exact, so positions already inside are untouched bit for bit; a tiny
+        # negative coordinate can round to exactly L, which is mapped to 0.
+        outside = (positions < 0) | (positions >= box)
+        if outside.any():
+            wrapped = np.mod(positions, box)
+            wrapped = np.where(wrapped >= box, wrapped - box, wrapped)
+            positions = np.where(outside, wrapped, positions)
+
+        contacts = self.contacts
+        forces = self.forces
+        if contacts is not None:
+            try:
+                raw = np.asarray(contacts)
+            except (TypeError, ValueError):
+                raise ValueError("contacts must be an (M, 2) array of grain indices") from None
+            if raw.size == 0:
+                raw = raw.reshape(0, 2)
+            if raw.ndim != 2 or raw.shape[1] != 2:
+                raise ValueError(f"contacts must have shape (M, 2); got {raw.shape}")
+            if raw.dtype.kind == "f":
+                if not np.all(np.isfinite(raw)) or np.any(raw != np.round(raw)):
+                    raise ValueError("contacts must hold integer grain indices")
+            elif raw.dtype.kind not in "iu" and raw.size:
+                raise ValueError(f"contacts must hold integer grain indices; got dtype {raw.dtype}")
+            contacts = np.array(raw, dtype=np.int64, copy=True)
+            if contacts.size:
+                bad = (contacts < 0) | (contacts >= n)
+                if bad.any():
+                    k = _first_bad(bad)
+                    raise ValueError(f"contact {k} {contacts[k].tolist()} refers to a grain outside 0..{n - 1}")
+                bad = contacts[:, 0] >= contacts[:, 1]
+                if bad.any():
+                    k = int(np.flatnonzero(bad)[0])
+                    raise ValueError(f"contacts must be listed as (i, j) with i < j; contact {k} is {contacts[k].tolist()}")
+                code = contacts[:, 0] * n + contacts[:, 1]
+                order = np.argsort(code, kind="stable")
+                dup = np.flatnonzero(code[order][1:] == code[order][:-1])
+                if dup.size:
+                    k = int(order[dup[0] + 1])
+                    raise ValueError(f"contact {k} {contacts[k].tolist()} is listed twice")
+        if forces is not None:
+            if contacts is None:
+                raise ValueError("forces given without contacts")
+            forces = _float_array(forces, "forces")
+            if forces.size == 0 and contacts.shape[0] == 0:
+                forces = forces.reshape(0, 2)
+            if forces.shape != contacts.shape:
+                raise ValueError(f"forces must have shape {contacts.shape} to match contacts; got {forces.shape}")
+            bad = ~np.isfinite(forces)
+            if bad.any():
+                k = _first_bad(bad)
+                raise ValueError(f"forces must be finite; contact {k} has {forces[k].tolist()}")
+
+        metadata = self.metadata
+        if metadata is None:
+            metadata = {}
+        if not isinstance(metadata, dict):
+            raise ValueError(f"metadata must be a dict; got {type(metadata).__name__}")
+
+        for arr in (positions, radii, box, contacts, forces):
+            if arr is not None:
+                arr.setflags(write=False)
+        set_(self, "positions", positions)
+        set_(self, "radii", radii)
+        set_(self, "box", box)
+        set_(self, "contacts", contacts)
+        set_(self, "forces", forces)
+        set_(self, "metadata", dict(metadata))
+
+    # ------------------------------------------------------------------ properties
     @property
     def n_grains(self) -> int:
         return int(self.radii.shape[0])
@@ -59,3 +227,255 @@ class Packing:
     def phi(self) -> float:
         """Packing fraction: total disc area / box area."""
         return float(np.pi * np.sum(self.radii**2) / self.box_area)
+
+    # ------------------------------------------------------------------ I/O
+    def metadata_json(self) -> str:
+        """The metadata as a canonical JSON string (sorted keys; numpy scalars become numbers)."""
+        try:
+            return json.dumps(self.metadata, sort_keys=True, default=_json_default, allow_nan=True)
+        except (TypeError, ValueError) as exc:
+            raise ValueError(f"metadata is not JSON-serialisable: {_one_line(exc)}") from None
+
+    def save(self, path: str | os.PathLike) -> Path:
+        """Write the packing ``.npz`` of DESIGN.md to ``path``, atomically.
+
+        The file is written to a temporary file in the same folder and moved onto ``path`` with
+        :func:`os.replace`, so ``path`` is either the complete new file or untouched; concurrent writers of the
+        same path each produce a complete file. ``path`` is used as given (no ``.npz`` is appended).
+
+        Returns
+        -------
+        pathlib.Path
+            The path written.
+        """
+        path = Path(path)
+        meta = self.metadata_json()
+        arrays: dict[str, np.ndarray] = {
+            "positions": self.positions,
+            "radii": self.radii,
+            "box": self.box,
+            "metadata": np.array(meta),
+        }
+        if self.contacts is not None:
+            arrays["contacts"] = self.contacts
+        if self.forces is not None:
+            arrays["forces"] = self.forces
+        folder = path.parent if str(path.parent) else Path(".")
+        fd, tmp = tempfile.mkstemp(dir=folder, prefix=f".{path.name}.", suffix=".tmp")
+        try:
+            with os.fdopen(fd, "wb") as fh:
+                np.savez(fh, **arrays)
+                fh.flush()
+                os.fsync(fh.fileno())
+            os.replace(tmp, path)
+        except BaseException:
+            try:
+                os.unlink(tmp)
+            except FileNotFoundError:
+                pass
+            raise
+        return path
+
+    @classmethod
+    def load(cls, path: str | os.PathLike) -> "Packing":
+        """Read a packing: our ``.npz`` (with or without contacts) or a 2D LAMMPS ``dump custom`` file.
+
+        The format is recognised from the file's content, not its name.
+
+        Raises
+        ------
+        ValueError
+            One line naming the problem: missing file, unknown format, truncated or corrupt file, missing key or
+            column, non-finite values, non-positive radius, box too small, triclinic or non-periodic LAMMPS box.
+        """
+        path = Path(path)
+        try:
+            with open(path, "rb") as fh:
+                head = fh.read(4)
+        except FileNotFoundError:
+            raise ValueError(f"packing file {str(path)!r} does not exist") from None
+        except IsADirectoryError:
+            raise ValueError(f"packing file {str(path)!r} is a directory") from None
+        except OSError as exc:
+            raise ValueError(f"cannot read packing file {str(path)!r}: {_one_line(exc)}") from None
+        if head.startswith(b"PK"):
+            return _load_npz(path)
+        if head.startswith(b"ITEM"):
+            return _load_lammps_dump(path)
+        if not head:
+            raise ValueError(f"packing file {str(path)!r} is empty")
+        raise ValueError(
+            f"packing file {str(path)!r} is neither a .npz archive nor a LAMMPS dump (it must start with 'ITEM:')"
+        )
+
+
+def load_packing(path: str | os.PathLike) -> Packing:
+    """Read a packing file; see :meth:`Packing.load`."""
+    return Packing.load(path)
+
+
+# ---------------------------------------------------------------------- readers
+def _load_npz(path: Path) -> Packing:
+    where = f"packing file {str(path)!r}"
+    try:
+        with np.load(path, allow_pickle=False) as data:
+            keys = set(data.files)
+            missing = [k for k in REQUIRED_KEYS if k not in keys]
+            if missing:
+                raise ValueError(f"{where} lacks {', '.join(repr(k) for k in missing)}")
+            if "forces" in keys and "contacts" not in keys:
+                raise ValueError(f"{where} has 'forces' but no 'contacts'")
+            arrays = {k: data[k] for k in ("positions", "radii", "box", "contacts", "forces", "metadata") if k in keys}
+    except ValueError as exc:
+        msg = _one_line(exc)
+        if msg.startswith(where):
+            raise ValueError(msg) from None
+        raise ValueError(f"{where} is truncated or corrupt: {msg}") from None
+    except (OSError, EOFError, zipfile.BadZipFile, KeyError) as exc:
+        raise ValueError(f"{where} is truncated or corrupt: {_one_line(exc)}") from None
+
+    metadata: dict[str, Any] = {}
+    if "metadata" in arrays:
+        raw = arrays["metadata"]
+        if raw.dtype.kind not in "US" or raw.shape != ():
+            raise ValueError(f"{where}: 'metadata' must be a JSON string")
+        text = raw.item()
+        if isinstance(text, bytes):
+            text = text.decode("utf-8")
+        try:
+            metadata = json.loads(text) if text else {}
+        except json.JSONDecodeError as exc:
+            raise ValueError(f"{where}: 'metadata' is not valid JSON ({_one_line(exc)})") from None
+        if not isinstance(metadata, dict):
+            raise ValueError(f"{where}: 'metadata' must be a JSON object")
+    try:
+        return Packing(
+            positions=arrays["positions"],
+            radii=arrays["radii"],
+            box=arrays["box"],
+            contacts=arrays.get("contacts"),
+            forces=arrays.get("forces"),
+            metadata=metadata,
+        )
+    except ValueError as exc:
+        raise ValueError(f"{where}: {_one_line(exc)}") from None
+
+
+#: Coordinate columns of a LAMMPS dump, in order of preference: (x name, y name, scaled?).
+_LAMMPS_COORDS = (("x", "y", False), ("xu", "yu", False), ("xs", "ys", True), ("xsu", "ysu", True))
+
+
+def _load_lammps_dump(path: Path) -> Packing:
+    where = f"LAMMPS dump {str(path)!r}"
+    try:
+        text = path.read_text(encoding="utf-8", errors="strict")
+    except (OSError, UnicodeDecodeError) as exc:
+        raise ValueError(f"cannot read {where}: {_one_line(exc)}") from None
+    lines = text.splitlines()
+    starts = [k for k, line in enumerate(lines) if line.strip() == "ITEM: TIMESTEP"]
+    if not starts:
+        raise ValueError(f"{where} has no 'ITEM: TIMESTEP' line")
+    k = starts[-1]
+    end = len(lines)
+
+    def need(idx: int, what: str) -> str:
+        if idx >= end:
+            raise ValueError(f"{where} is truncated: the last frame ends before {what}")
+        return lines[idx]
+
+    try:
+        timestep = int(need(k + 1, "its timestep").split()[0])
+    except (ValueError, IndexError):
+        raise ValueError(f"{where}: bad timestep line {lines[k + 1]!r}") from None
+    if not need(k + 2, "'ITEM: NUMBER OF ATOMS'").startswith("ITEM: NUMBER OF ATOMS"):
+        raise ValueError(f"{where}: expected 'ITEM: NUMBER OF ATOMS' at line {k + 3}, got {lines[k + 2]!r}")
+    try:
+        n = int(need(k + 3, "the number of atoms").split()[0])
+    except (ValueError, IndexError):
+        raise ValueError(f"{where}: bad number of atoms {lines[k + 3]!r}") from None
+    if n < 1:
+        raise ValueError(f"{where}: the last frame has {n} atoms")
+
+    bounds_line = need(k + 4, "'ITEM: BOX BOUNDS'")
+    if not bounds_line.startswith("ITEM: BOX BOUNDS"):
+        raise ValueError(f"{where}: expected 'ITEM: BOX BOUNDS' at line {k + 5}, got {bounds_line!r}")
+    flags = bounds_line[len("ITEM: BOX BOUNDS"):].split()
+    if any(f in ("xy", "xz", "yz") for f in flags):
+        raise ValueError(f"{where}: triclinic boxes ({bounds_line.strip()!r}) are not supported; dump an orthogonal box")
+    if len(flags) >= 2 and (flags[0] != "pp" or flags[1] != "pp"):
+        raise ValueError(f"{where}: the box must be periodic in x and y ('pp pp'); got {' '.join(flags)!r}")
+    lo_hi = []
+    for a in range(2):
+        line = need(k + 5 + a, "the box bounds")
+        parts = line.split()
+        try:
+            lo, hi = float(parts[0]), float(parts[1])
+        except (ValueError, IndexError):
+            raise ValueError(f"{where}: bad box bounds line {line!r}") from None
+        if len(parts) > 2:
+            raise ValueError(f"{where}: triclinic boxes (tilt factor in {line!r}) are not supported")
+        if not (math.isfinite(lo) and math.isfinite(hi)) or hi <= lo:
+            raise ValueError(f"{where}: box bounds must be finite with hi > lo; got {line.strip()!r}")
+        lo_hi.append((lo, hi))
+    atoms_idx = k + 5 + 3
+    atoms_line = need(atoms_idx, "'ITEM: ATOMS'")
+    if not atoms_line.startswith("ITEM: ATOMS"):
+        raise ValueError(f"{where}: expected 'ITEM: ATOMS' at line {atoms_idx + 1}, got {atoms_line!r}")
+    columns = atoms_line[len("ITEM: ATOMS"):].split()
+    col = {name: c for c, name in enumerate(columns)}
+    if "id" not in col:
+        raise ValueError(f"{where} has no 'id' column")
+    coord = next(((cx, cy, s) for cx, cy, s in _LAMMPS_COORDS if cx in col and cy in col), None)
+    if coord is None:
+        raise ValueError(f"{where} has no coordinate columns (x y, xu yu, xs ys or xsu ysu)")
+    if "radius" in col:
+        size_col, size_factor = col["radius"], 1.0
+    elif "diameter" in col:
+        size_col, size_factor = col["diameter"], 0.5
+    else:
+        raise ValueError(f"{where} has neither a 'radius' nor a 'diameter' column")
+
+    body = lines[atoms_idx + 1: atoms_idx + 1 + n]
+    if len(body) < n:
+        raise ValueError(f"{where} is truncated: the last frame lists {len(body)} of {n} atoms")
+    trailing = [line for line in lines[atoms_idx + 1 + n:] if line.strip()]
+    if trailing:
+        raise ValueError(f"{where}: {len(trailing)} unexpected lines after the last frame's {n} atoms")
+    rows = [line.split() for line in body]
+    ncol = len(columns)
+    for r, row in enumerate(rows):
+        if len(row) != ncol:
+            raise ValueError(
+                f"{where}: atom line {atoms_idx + 2 + r} has {len(row)} values for {ncol} columns (truncated or garbled)"
+            )
+    try:
+        table = np.array(rows, dtype=np.float64)
+    except ValueError as exc:
+        raise ValueError(f"{where}: non-numeric atom data ({_one_line(exc)})") from None
+
+    ids = table[:, col["id"]]
+    order = np.argsort(ids, kind="stable")
+    if np.any(ids[order][1:] == ids[order][:-1]):
+        raise ValueError(f"{where}: atom ids repeat in the last frame")
+    table = table[order]
+    (xlo, xhi), (ylo, yhi) = lo_hi
+    box = np.array([xhi - xlo, yhi - ylo])
+    cx, cy, scaled = coord
+    x = table[:, col[cx]]
+    y = table[:, col[cy]]
+    if scaled:
+        positions = np.column_stack([x * box[0], y * box[1]])
+    else:
+        positions = np.column_stack([x - xlo, y - ylo])
+    radii = table[:, size_col] * size_factor
+    metadata = {
+        "source": "lammps-dump",
+        "file": str(path),
+        "timestep": timestep,
+        "box_origin": [xlo, ylo],
+        "atom_ids": ids[order].astype(np.int64).tolist(),
+    }
+    try:
+        return Packing(positions=positions, radii=radii, box=box, metadata=metadata)
+    except ValueError as exc:
+        raise ValueError(f"{where}: {_one_line(exc)}") from None

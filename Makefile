@@ -1,0 +1,100 @@
+# quadrons: the three commands of the project.
+#
+#   make test               the fast test suite (pytest -m "not slow"), book build at the smoke preset included
+#   make test-all           every test, slow ones too
+#   make book [PRESET=P]    execute notebooks/*.ipynb with papermill at preset P (default: default) into
+#                           book/_generated/, then build the HTML book into _build/html/
+#   make bench [BENCH_ARGS=...]   DEM throughput benchmark (benchmarks/dem_throughput.py)
+#
+# Each target first bootstraps .venv from environment.lock (hash-checked) when .venv is missing or the lock
+# has changed since it was installed, and unpacks a pinned MathJax for the book (npm registry, hash-checked).
+# To start the environment from scratch: `make clean-venv test`.
+
+SHELL := /bin/bash
+.SHELLFLAGS := -eu -o pipefail -c
+.DEFAULT_GOAL := help
+
+PYTHON ?= python3
+VENV := .venv
+PY := $(VENV)/bin/python
+VENV_STAMP := $(VENV)/.installed-from-lock
+
+PRESET ?= default
+NOTEBOOKS := $(sort $(wildcard notebooks/*.ipynb))
+GENERATED_DIR := book/_generated
+JB_FLAGS := -W -n --keep-going
+
+# MathJax is served from the built book (an offline reader would otherwise see raw TeX). The npm tarball is
+# pinned by version and sha256; only the bundle Sphinx loads (tex-mml-chtml.js), its fonts and the
+# components it loads on demand are unpacked into book/_static/mathjax/ (ignored by git).
+MATHJAX_VERSION := 3.2.2
+MATHJAX_SHA256 := 1b9c0a1c44df864e915690558e72adb9cc5203360daefd385084ced3b6c64c09
+MATHJAX_DIR := book/_static/mathjax
+MATHJAX_STAMP := $(MATHJAX_DIR)/.mathjax-$(MATHJAX_VERSION)
+MATHJAX_PARTS := tex-mml-chtml.js input output/chtml a11y ui sre adaptors
+
+BENCH_ARGS ?=
+
+.PHONY: help venv mathjax test test-all book html bench clean clean-venv
+
+help:
+	@sed -n '3,8p' Makefile | sed 's/^# \{0,1\}//'
+
+venv: $(VENV_STAMP)
+
+# The stamp is newer than the lock once the lock's exact pins are installed; a changed lock reinstalls.
+# The lock pins setuptools and wheel too, so the package is built with those (no build isolation, no
+# unpinned download).
+$(VENV_STAMP): environment.lock pyproject.toml
+	@if [ ! -x $(PY) ]; then echo "Creating $(VENV) from environment.lock"; $(PYTHON) -m venv $(VENV); fi
+	$(PY) -m pip install --require-hashes -r environment.lock
+	$(PY) -m pip install --no-deps --no-build-isolation -e .
+	@touch $@
+
+mathjax: $(MATHJAX_STAMP)
+
+$(MATHJAX_STAMP):
+	@command -v npm >/dev/null || { echo "npm is needed once to fetch MathJax (Debian: apt-get install npm)"; exit 1; }
+	@rm -rf $(MATHJAX_DIR) && mkdir -p $(MATHJAX_DIR)
+	@tmp=$$(mktemp -d) && trap 'rm -rf "$$tmp"' EXIT && \
+	  (cd "$$tmp" && npm pack --silent mathjax@$(MATHJAX_VERSION) >/dev/null) && \
+	  echo "$(MATHJAX_SHA256)  $$tmp/mathjax-$(MATHJAX_VERSION).tgz" | sha256sum --check --quiet && \
+	  tar -xzf "$$tmp/mathjax-$(MATHJAX_VERSION).tgz" -C "$$tmp" && \
+	  cp "$$tmp/package/LICENSE" $(MATHJAX_DIR)/ && \
+	  for part in $(MATHJAX_PARTS); do \
+	    mkdir -p "$(MATHJAX_DIR)/$$(dirname $$part)" && cp -R "$$tmp/package/es5/$$part" "$(MATHJAX_DIR)/$$part"; \
+	  done
+	@touch $@
+	@echo "MathJax $(MATHJAX_VERSION) unpacked into $(MATHJAX_DIR)"
+
+test: $(VENV_STAMP) $(MATHJAX_STAMP)
+	$(PY) -m pytest -m "not slow"
+
+test-all: $(VENV_STAMP) $(MATHJAX_STAMP)
+	$(PY) -m pytest
+
+# Notebooks run from the repository root, so relative paths (data/cache/) mean the same as on the CLI.
+# papermill writes its output as it goes: it writes a hidden partial file, renamed into place on success.
+book: $(VENV_STAMP) $(MATHJAX_STAMP)
+	@mkdir -p $(GENERATED_DIR)
+	@for nb in $(NOTEBOOKS); do \
+	  name=$$(basename "$$nb"); partial="$(GENERATED_DIR)/.$${name%.ipynb}.partial.ipynb"; \
+	  echo "papermill $$nb (preset $(PRESET))"; \
+	  $(PY) -m papermill --cwd . -k python3 -p preset $(PRESET) "$$nb" "$$partial"; \
+	  mv -f "$$partial" "$(GENERATED_DIR)/$$name"; \
+	done
+	$(MAKE) html
+
+# Build the HTML from the executed notebooks already in book/_generated/ (no execution).
+html: $(VENV_STAMP) $(MATHJAX_STAMP)
+	$(VENV)/bin/jupyter-book build . $(JB_FLAGS)
+	@echo "Book: _build/html/index.html"
+
+bench: $(VENV_STAMP)
+	$(PY) benchmarks/dem_throughput.py $(BENCH_ARGS)
+
+clean:
+	rm -rf _build $(GENERATED_DIR)
+
+clean-venv:
+	rm -rf $(VENV)

@@ -1,0 +1,407 @@
+"""Runs of the packing protocol over a parameter grid, through a content-addressed cache, on any executor.
+
+Cache
+-----
+One assembly is identified by its :class:`~quadrons.dem.protocol.ProtocolParams` and the engine's
+:data:`~quadrons.dem.protocol.DEM_MODEL_VERSION`: the key is the SHA-256 of the canonical JSON (sorted keys, no
+spaces) of ``{"model_version": ..., "params": params.to_dict()}``, with every field cast to its declared type (so
+``mu=10`` and ``mu=10.0`` are one run). Layout::
+
+    <cache>/packings/<key>.npz       the packing (DESIGN.md's .npz), written atomically: complete or absent
+    <cache>/checkpoints/<key>.ckpt   the run's checkpoint while it runs (deleted once the packing is cached)
+
+The cache folder is, in order: the ``cache_dir`` argument; the ``QUADRONS_CACHE`` environment variable;
+``data/cache`` in the source checkout when the package is imported from one (``<repo>/src/quadrons`` next to
+``<repo>/pyproject.toml``, the editable install of this project), so notebooks executed from any folder share it;
+otherwise ``data/cache`` under the current working directory.
+
+Executors
+---------
+``run(specs, executor=None)`` accepts any :class:`concurrent.futures.Executor` (a Dask cluster through
+``distributed.Client(address).get_executor()``). Without one, a single missing run (or any number with
+``workers=1``) is computed inline and several go to a local :class:`~concurrent.futures.ProcessPoolExecutor`
+(spawned processes; ``os.cpu_count()`` workers unless ``workers`` says otherwise; each worker gets
+``cpu_count // workers`` numba/OpenMP threads). Workers only compute and return the packing; the calling process
+writes the cache, so results land in the caller's cache wherever the runs ran.
+"""
+
+from __future__ import annotations
+
+import csv
+import dataclasses
+import hashlib
+import io
+import json
+import math
+import multiprocessing
+import os
+import tempfile
+import warnings
+from concurrent.futures import Executor, ProcessPoolExecutor, as_completed
+from pathlib import Path
+from typing import Any, Callable, Iterable, Sequence
+
+from .packing import Packing
+
+__all__ = [
+    "SUMMARY_COLUMNS",
+    "cache_key",
+    "canonical_params",
+    "check_protocol_params",
+    "default_cache_dir",
+    "packing_path",
+    "checkpoint_path",
+    "compute_packing",
+    "pack",
+    "run",
+    "summary_table",
+    "write_summary_csv",
+]
+
+#: Columns of the ensemble summary CSV.
+SUMMARY_COLUMNS = ("initial_phi", "mu", "seed", "n_grains", "phi", "z_mean", "rattler_fraction", "steps", "wall_s")
+
+
+# ---------------------------------------------------------------------- parameters
+def _field_kind(f: dataclasses.Field) -> str | None:
+    t = f.type if isinstance(f.type, str) else getattr(f.type, "__name__", "")
+    t = t.replace(" ", "")
+    if t in ("int",):
+        return "int"
+    if t in ("float",):
+        return "float"
+    return None
+
+
+def canonical_params(params) -> dict[str, Any]:
+    """``params.to_dict()`` with int and float fields cast to their declared types (numpy scalars too)."""
+    d = params.to_dict()
+    for f in dataclasses.fields(params):
+        if f.name not in d:
+            continue
+        kind = _field_kind(f)
+        v = d[f.name]
+        if kind == "int" and not isinstance(v, bool) and float(v) == int(v):
+            d[f.name] = int(v)
+        elif kind == "float" and not isinstance(v, bool):
+            d[f.name] = float(v)
+    return d
+
+
+def cache_key(params, model_version: str | None = None) -> str:
+    """SHA-256 hex digest naming one assembly: canonical parameters + DEM model version."""
+    if model_version is None:
+        from .dem.protocol import DEM_MODEL_VERSION as model_version
+    doc = {"model_version": str(model_version), "params": canonical_params(params)}
+    text = json.dumps(doc, sort_keys=True, separators=(",", ":"), allow_nan=False)
+    return hashlib.sha256(text.encode("utf-8")).hexdigest()
+
+
+def _check_int(name: str, value: Any, minimum: int) -> int:
+    if isinstance(value, bool):
+        raise ValueError(f"{name} must be an integer; got {value!r}")
+    try:
+        ok = float(value) == int(value)
+    except (TypeError, ValueError, OverflowError):
+        ok = False
+    if not ok:
+        raise ValueError(f"{name} must be an integer; got {value!r}")
+    if int(value) < minimum:
+        raise ValueError(f"{name} must be >= {minimum}; got {value!r}")
+    return int(value)
+
+
+def check_protocol_params(params) -> None:
+    r"""Reject, before any computing, parameters the protocol cannot run (one-line ValueError naming the problem).
+
+    The value checks of every field (n_grains integer >= 16, mu finite >= 0, initial_phi in (0, 0.9), seed
+    integer >= 0, positive tolerances, ...) live in :class:`~quadrons.dem.protocol.ProtocolParams` itself, so an
+    invalid ``params`` cannot even be built. What only the sizes can tell is checked here: the square box that holds
+    the seed's discs at ``initial_phi`` (side :math:`L = \sqrt{\sum \pi r^2 / \phi_0}`, the same draw as
+    :func:`quadrons.dem.protocol.initial_state`) must be longer than 4 x the largest radius, else N is too small for
+    the box.
+    """
+    d = params.to_dict()
+    from .sizes import lognormal_diameters
+
+    diam = lognormal_diameters(int(d["n_grains"]), sigma=float(d.get("size_sigma", 0.2)), rng=int(d.get("seed", 0)))
+    side = math.sqrt(math.pi / 4 * float((diam**2).sum()) / float(d["initial_phi"]))
+    rmax = float(diam.max()) / 2
+    if side <= 4 * rmax:
+        raise ValueError(
+            f"n_grains={d['n_grains']} is too small for its box: the box side {side:.3g} must exceed 4 x the largest "
+            f"radius ({4 * rmax:.3g})"
+        )
+
+
+# ---------------------------------------------------------------------- cache layout
+def _repo_root() -> Path | None:
+    here = Path(__file__).resolve()
+    if here.parent.parent.name == "src":
+        root = here.parents[2]
+        if (root / "pyproject.toml").is_file():
+            return root
+    return None
+
+
+def default_cache_dir() -> Path:
+    """``$QUADRONS_CACHE``, else ``<repo>/data/cache`` from a source checkout, else ``./data/cache``."""
+    env = os.environ.get("QUADRONS_CACHE")
+    if env:
+        return Path(env).expanduser()
+    root = _repo_root()
+    return (root if root is not None else Path.cwd()) / "data" / "cache"
+
+
+def _cache_dir(cache_dir: str | os.PathLike | None) -> Path:
+    return Path(cache_dir).expanduser() if cache_dir is not None else default_cache_dir()
+
+
+def packing_path(params, cache_dir: str | os.PathLike | None = None) -> Path:
+    """Where the cache keeps the packing of ``params``."""
+    return _cache_dir(cache_dir) / "packings" / f"{cache_key(params)}.npz"
+
+
+def checkpoint_path(params, cache_dir: str | os.PathLike | None = None) -> Path:
+    """Where the run of ``params`` keeps its checkpoint."""
+    return _cache_dir(cache_dir) / "checkpoints" / f"{cache_key(params)}.ckpt"
+
+
+# ---------------------------------------------------------------------- running
+def compute_packing(params, checkpoint: str | os.PathLike | None = None, progress: bool = False) -> Packing:
+    """Run the protocol for one assembly (top-level, so it pickles to process pools and Dask workers).
+
+    ``quadrons.dem.protocol.run_protocol`` is looked up at call time.
+    """
+    from .dem import protocol
+
+    if checkpoint is not None:
+        Path(checkpoint).parent.mkdir(parents=True, exist_ok=True)
+    return protocol.run_protocol(params, checkpoint=checkpoint, progress=progress)
+
+
+def pack(
+    n_grains: int,
+    mu: float,
+    initial_phi: float,
+    seed: int = 0,
+    *,
+    cache: bool | str | os.PathLike = False,
+    checkpoint: str | os.PathLike | None = None,
+    progress: bool = True,
+    **params: Any,
+) -> Packing:
+    """Make one assembly: a static packing of ``n_grains`` discs with friction ``mu`` compressed from ``initial_phi``.
+
+    Parameters
+    ----------
+    n_grains, mu, initial_phi, seed
+        See :class:`~quadrons.dem.protocol.ProtocolParams`; further fields go in ``params``.
+    cache : bool or path
+        False (default): compute directly. True: go through the default cache (:func:`default_cache_dir`); a path:
+        through that cache folder.
+    checkpoint : path, optional
+        Checkpoint file for a direct computation (the cache uses its own).
+    progress : bool
+        tqdm progress of the run.
+
+    Returns
+    -------
+    Packing
+    """
+    from .dem.protocol import ProtocolParams
+
+    spec = ProtocolParams(n_grains=n_grains, mu=mu, initial_phi=initial_phi, seed=seed, **params)
+    check_protocol_params(spec)
+    if cache is not False:
+        cache_dir = None if cache is True else cache
+        return run([spec], cache_dir=cache_dir, progress=progress)[0]
+    return compute_packing(spec, checkpoint=checkpoint, progress=progress)
+
+
+def _init_worker(threads: int) -> None:
+    """Process-pool initializer: share the cores between workers (set before numba is imported)."""
+    for var in ("NUMBA_NUM_THREADS", "OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
+        os.environ[var] = str(threads)
+
+
+def _load_cached(path: Path) -> Packing | None:
+    if not path.is_file():
+        return None
+    try:
+        return Packing.load(path)
+    except ValueError as exc:  # should not happen with atomic writes; recompute rather than fail
+        warnings.warn(f"ignoring unreadable cache entry ({exc}); recomputing", RuntimeWarning, stacklevel=3)
+        return None
+
+
+def run(
+    specs: Sequence,
+    executor: Executor | None = None,
+    cache_dir: str | os.PathLike | None = None,
+    progress: bool = True,
+    *,
+    workers: int | None = None,
+    runner: Callable[..., Packing] | None = None,
+) -> list[Packing]:
+    """Packings for ``specs``, reused from the cache or computed and cached.
+
+    Parameters
+    ----------
+    specs : sequence of ProtocolParams
+        The runs (duplicates are computed once).
+    executor : concurrent.futures.Executor, optional
+        Where missing runs are computed; it is not shut down. Default: inline when one run is missing or
+        ``workers == 1``, else a local process pool of ``workers`` (default ``os.cpu_count()``) spawned processes.
+    cache_dir : path, optional
+        Cache folder (default :func:`default_cache_dir`).
+    progress : bool
+        A tqdm bar over runs (and, for a single inline run, the run's own bar).
+    workers : int, optional
+        Size of the default process pool.
+    runner : callable, optional
+        ``runner(params, checkpoint=..., progress=...) -> Packing``; default :func:`compute_packing`. Must be a
+        top-level function for process pools.
+
+    Returns
+    -------
+    list of Packing
+        In the order of ``specs``.
+    """
+    specs = list(specs)
+    for spec in specs:
+        check_protocol_params(spec)
+    if workers is not None:
+        workers = _check_int("workers", workers, 1)
+    runner = compute_packing if runner is None else runner
+    root = _cache_dir(cache_dir)
+    keys = [cache_key(s) for s in specs]
+    unique: dict[str, Any] = {}
+    for key, spec in zip(keys, specs):
+        unique.setdefault(key, spec)
+
+    results: dict[str, Packing] = {}
+    for key in unique:
+        cached = _load_cached(root / "packings" / f"{key}.npz")
+        if cached is not None:
+            results[key] = cached
+    missing = [k for k in unique if k not in results]
+
+    bar = None
+    if progress:
+        from tqdm.auto import tqdm
+
+        bar = tqdm(total=len(unique), initial=len(results), desc="assemblies", unit="run")
+
+    def store(key: str, packing: Packing) -> None:
+        target = root / "packings" / f"{key}.npz"
+        target.parent.mkdir(parents=True, exist_ok=True)
+        packing.save(target)
+        ckpt = root / "checkpoints" / f"{key}.ckpt"
+        try:
+            ckpt.unlink()
+        except FileNotFoundError:
+            pass
+        results[key] = packing
+        if bar is not None:
+            bar.update(1)
+
+    try:
+        if missing:
+            (root / "checkpoints").mkdir(parents=True, exist_ok=True)
+            ckpts = {k: str(root / "checkpoints" / f"{k}.ckpt") for k in missing}
+            own_pool = None
+            n_workers = min(workers or os.cpu_count() or 1, len(missing))
+            if executor is None and n_workers == 1:
+                # one run, or one worker: inline, in order (the run's own progress bar only for a single run)
+                for key in missing:
+                    store(key, runner(unique[key], checkpoint=ckpts[key], progress=progress and len(missing) == 1))
+            else:
+                if executor is None:
+                    threads = max(1, (os.cpu_count() or 1) // n_workers)
+                    own_pool = ProcessPoolExecutor(
+                        max_workers=n_workers,
+                        mp_context=multiprocessing.get_context("spawn"),
+                        initializer=_init_worker,
+                        initargs=(threads,),
+                    )
+                    executor = own_pool
+                futures = {}
+                try:
+                    for k in missing:
+                        futures[executor.submit(runner, unique[k], checkpoint=ckpts[k], progress=False)] = k
+                    for fut in as_completed(futures):
+                        store(futures[fut], fut.result())
+                except BaseException:
+                    for fut in futures:
+                        fut.cancel()
+                    raise
+                finally:
+                    if own_pool is not None:
+                        own_pool.shutdown(wait=True, cancel_futures=True)
+    finally:
+        if bar is not None:
+            bar.close()
+    return [results[k] for k in keys]
+
+
+# ---------------------------------------------------------------------- summary
+def summary_table(packings: Iterable[Packing]) -> list[dict[str, Any]]:
+    """One row per packing with :data:`SUMMARY_COLUMNS`.
+
+    ``initial_phi``, ``mu``, ``seed`` come from ``metadata["params"]``, ``steps`` and ``wall_s`` from the metadata
+    (None where absent); ``phi`` is total disc area / box area; ``z_mean`` and ``rattler_fraction`` are over the
+    force-carrying network with rattlers removed iteratively (:func:`quadrons.network.contact_network`).
+    """
+    from .network import contact_network
+
+    rows = []
+    for p in packings:
+        meta = p.metadata or {}
+        params = meta.get("params", {}) or {}
+        net = contact_network(p)
+        rows.append(
+            {
+                "initial_phi": params.get("initial_phi"),
+                "mu": params.get("mu"),
+                "seed": params.get("seed"),
+                "n_grains": p.n_grains,
+                "phi": p.phi,
+                "z_mean": net.z_mean,
+                "rattler_fraction": net.rattler_fraction,
+                "steps": meta.get("steps"),
+                "wall_s": meta.get("wall_s"),
+            }
+        )
+    return rows
+
+
+def write_summary_csv(rows: Iterable[dict[str, Any]] | Iterable[Packing], path: str | os.PathLike) -> Path:
+    """Write the summary CSV (header :data:`SUMMARY_COLUMNS`) atomically; accepts rows or packings.
+
+    Floats are written with ``repr`` (shortest exact round trip); missing values as empty fields.
+    """
+    rows = list(rows)
+    if rows and isinstance(rows[0], Packing):
+        rows = summary_table(rows)
+    buf = io.StringIO()
+    writer = csv.DictWriter(buf, fieldnames=list(SUMMARY_COLUMNS), extrasaction="ignore", lineterminator="\n")
+    writer.writeheader()
+    for row in rows:
+        writer.writerow({k: ("" if row.get(k) is None else row.get(k)) for k in SUMMARY_COLUMNS})
+    path = Path(path)
+    folder = path.parent if str(path.parent) else Path(".")
+    fd, tmp = tempfile.mkstemp(dir=folder, prefix=f".{path.name}.", suffix=".tmp")
+    try:
+        with os.fdopen(fd, "w", encoding="utf-8", newline="") as fh:
+            fh.write(buf.getvalue())
+            fh.flush()
+            os.fsync(fh.fileno())
+        os.replace(tmp, path)
+    except BaseException:
+        try:
+            os.unlink(tmp)
+        except FileNotFoundError:
+            pass
+        raise
+    return path

@@ -1,0 +1,135 @@
+"""The book builds: every chapter notebook executed by papermill at the ``smoke`` preset, then Jupyter Book
+with warnings as errors (``-W -n --keep-going``), exactly as ``make book PRESET=smoke`` does.
+
+The build runs in a temporary copy of the book's sources (``_config.yml``, ``_toc.yml``, ``book/``), so
+it neither reads nor overwrites the developer's ``book/_generated/`` and ``_build/``. The notebooks run
+with the repository root as working directory, like ``make book``, so they share the packing cache.
+"""
+
+from __future__ import annotations
+
+import re
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+import yaml
+
+REPO = Path(__file__).resolve().parents[1]
+GENERATED = "book/_generated/"
+MATHJAX = Path("book/_static/mathjax/tex-mml-chtml.js")
+BUILD_TIMEOUT_S = 600
+
+
+def _toc_files(node) -> list[str]:
+    """Every ``file:`` entry of a ``_toc.yml`` tree, in order."""
+    found = []
+    if isinstance(node, dict):
+        if "file" in node:
+            found.append(str(node["file"]))
+        if "root" in node:
+            found.append(str(node["root"]))
+        for value in node.values():
+            if isinstance(value, (dict, list)):
+                found.extend(_toc_files(value))
+    elif isinstance(node, list):
+        for item in node:
+            found.extend(_toc_files(item))
+    return found
+
+
+def notebook_chapters() -> list[str]:
+    """Names (``01_packing``, ...) of the toc's chapters that papermill generates from ``notebooks/``."""
+    toc = yaml.safe_load((REPO / "_toc.yml").read_text(encoding="utf8"))
+    return [f[len(GENERATED):].removesuffix(".ipynb") for f in _toc_files(toc) if f.startswith(GENERATED)]
+
+
+def test_toc_has_the_packing_chapter():
+    assert "01_packing" in notebook_chapters()
+
+
+def test_every_notebook_chapter_has_its_notebook():
+    missing = [name for name in notebook_chapters() if not (REPO / "notebooks" / f"{name}.ipynb").is_file()]
+    assert not missing, f"_toc.yml names chapters with no notebook in notebooks/: {missing}"
+
+
+@pytest.fixture(scope="module")
+def built_book(tmp_path_factory):
+    """Execute the chapters at the smoke preset into a copy of the book tree and build its HTML."""
+    import papermill
+
+    assert (REPO / MATHJAX).is_file(), f"{MATHJAX} is missing: run `make mathjax` (make test does it)"
+    site = tmp_path_factory.mktemp("book")
+    for name in ("_config.yml", "_toc.yml"):
+        shutil.copy2(REPO / name, site / name)
+    shutil.copytree(
+        REPO / "book",
+        site / "book",
+        ignore=shutil.ignore_patterns("_generated", "_build", ".ipynb_checkpoints", "__pycache__"),
+    )
+    (site / GENERATED).mkdir(parents=True)
+    for name in notebook_chapters():
+        source = REPO / "notebooks" / f"{name}.ipynb"
+        assert source.is_file(), f"notebooks/{name}.ipynb is missing: the book's chapter {name} cannot be built"
+        papermill.execute_notebook(
+            str(source),
+            str(site / GENERATED / f"{name}.ipynb"),
+            parameters={"preset": "smoke"},
+            kernel_name="python3",
+            cwd=str(REPO),
+            progress_bar=False,
+        )
+    jupyter_book = Path(sys.executable).with_name("jupyter-book")
+    proc = subprocess.run(
+        [str(jupyter_book), "build", str(site), "-W", "-n", "--keep-going"],
+        capture_output=True,
+        text=True,
+        timeout=BUILD_TIMEOUT_S,
+    )
+    return site, proc
+
+
+def test_book_builds_without_warnings(built_book):
+    site, proc = built_book
+    log = re.sub(r"\x1b\[[0-9;]*m", "", proc.stdout + proc.stderr)[-6000:]
+    assert proc.returncode == 0, f"jupyter-book build -W -n failed:\n{log}"
+    assert (site / "_build/html/index.html").is_file()
+
+
+def test_packing_chapter_is_in_the_book_with_a_figure(built_book):
+    site, _ = built_book
+    page = site / "_build/html/book/_generated/01_packing.html"
+    assert page.is_file(), "the packing chapter was not rendered"
+    html = page.read_text(encoding="utf8")
+    images = re.findall(r'<img[^>]*\bsrc="([^"]+)"', html)
+    assert images, "the packing chapter has no figure"
+    for src in images:
+        assert (page.parent / src).resolve().is_file(), f"figure {src} of the packing chapter is not in the build"
+
+
+def test_mathjax_is_served_from_the_book(built_book):
+    site, _ = built_book
+    html_root = site / "_build/html"
+    pages = sorted(html_root.rglob("*.html"))
+    assert pages
+    for page in pages:
+        html = page.read_text(encoding="utf8")
+        assert "cdn.jsdelivr.net" not in html and "mathjax@" not in html, f"{page.name} loads MathJax from a CDN"
+        scripts = re.findall(r'<script[^>]*\bsrc="([^"?]*mathjax[^"?]*)', html, flags=re.IGNORECASE)
+        if page.name in {"methods.html", "intro.html", "01_packing.html"}:
+            assert scripts, f"{page.name} has maths but loads no MathJax"
+        for src in scripts:
+            assert "://" not in src, f"{page.name} loads MathJax from {src}"
+            assert (page.parent / src).resolve().is_file(), f"{page.name} refers to {src}, absent from the build"
+    fonts = list((html_root / "_static/mathjax/output/chtml/fonts/woff-v2").glob("*.woff"))
+    assert fonts, "MathJax's CHTML fonts are not in the build"
+
+
+def test_references_list_the_whole_bibliography(built_book):
+    site, _ = built_book
+    bib = (REPO / "book/references.bib").read_text(encoding="utf8")
+    n_entries = len(re.findall(r"^@\w+\{", bib, flags=re.MULTILINE))
+    html = (site / "_build/html/book/references.html").read_text(encoding="utf8")
+    assert html.count('role="doc-biblioentry"') == n_entries == 47

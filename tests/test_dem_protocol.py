@@ -1,0 +1,175 @@
+"""The packing protocol: final states are static, have the paper's coordination, and are reproducible."""
+
+import math
+
+import numpy as np
+import pytest
+
+from quadrons import ensemble
+from quadrons.dem import protocol
+from quadrons.dem.protocol import ProtocolParams, run_protocol
+from quadrons.dem.simulation import Simulation
+from quadrons.network import contact_network
+from quadrons.presets import get_preset
+
+
+@pytest.fixture(scope="module")
+def smoke_lis():
+    """The smoke preset's LIS assemblies at mu = 0.01 and mu = 10 (through the cache the notebooks share)."""
+    specs = get_preset("smoke").specs(mu_values=[0.01, 10.0], initial_phis=[0.76])
+    packings = ensemble.run(specs, progress=False)
+    return dict(zip([0.01, 10.0], packings))
+
+
+def _static_residuals(p):
+    """Net force and torque on every non-rattler, relative to the mean contact force (and mean radius)."""
+    net = contact_network(p)
+    c, f = p.contacts, p.forces
+    i, j = c[:, 0], c[:, 1]
+    l = p.positions[j] - p.positions[i]
+    l -= p.box * np.floor(l / p.box + 0.5)
+    d = np.hypot(l[:, 0], l[:, 1])
+    n = l / d[:, None]
+    delta = p.radii[i] + p.radii[j] - d
+    force = np.zeros((p.n_grains, 2))
+    np.add.at(force, i, f)
+    np.add.at(force, j, -f)
+    cross = n[:, 0] * f[:, 1] - n[:, 1] * f[:, 0]
+    torque = np.zeros(p.n_grains)
+    np.add.at(torque, i, (p.radii[i] - delta / 2) * cross)
+    np.add.at(torque, j, (p.radii[j] - delta / 2) * cross)
+    fmean = np.mean(np.hypot(f[:, 0], f[:, 1]))
+    alive = ~net.rattlers
+    fn = -np.sum(f * n, axis=1)
+    ft = np.abs(cross)
+    return (np.abs(force[alive]).max() / fmean, np.abs(torque[alive]).max() / (fmean * p.radii.mean()), fn, ft,
+            delta, net)
+
+
+@pytest.mark.parametrize("mu, z_range, phi_range", [(0.01, (3.85, 4.0), (0.82, 0.86)), (10.0, (3.0, 3.4), (0.76, 0.81))])
+def test_final_state_coordination_and_packing_fraction(smoke_lis, mu, z_range, phi_range):
+    p = smoke_lis[mu]
+    net = contact_network(p)
+    assert p.metadata["converged"], p.metadata["convergence"]
+    assert z_range[0] <= net.z_mean <= z_range[1]
+    assert phi_range[0] <= p.phi <= phi_range[1]
+
+
+@pytest.mark.parametrize("mu", [0.01, 10.0])
+def test_final_state_is_static(smoke_lis, mu):
+    p = smoke_lis[mu]
+    fres, tres, fn, ft, delta, net = _static_residuals(p)
+    assert fres < 1e-4
+    assert tres < 1e-4
+    assert np.all(fn > 0)
+    assert np.all(ft <= mu * fn * (1 + 1e-9))  # every contact inside its friction cone
+    # the target stress sets the overlaps: mean overlap ~ sigma_c / kn in units of D (here 1e-5)
+    assert 2e-6 < delta.mean() / (2 * p.radii.mean()) < 3e-5
+    conv = p.metadata["convergence"]
+    assert conv["position_fluctuation"] < 1e-9 and conv["force_fluctuation"] < 1e-6 and conv["stress_error"] < 1e-3
+    # the contact stress of the stored forces is the target stress
+    c = p.contacts
+    l = p.positions[c[:, 1]] - p.positions[c[:, 0]]
+    l -= p.box * np.floor(l / p.box + 0.5)
+    sigma = -(p.forces[:, :, None] * l[:, None, :]).sum(axis=0) / p.box_area
+    np.testing.assert_allclose(np.diag(sigma), p.metadata["params"]["sigma_c"], rtol=1e-3)
+
+
+def test_friction_lowers_coordination_and_density(smoke_lis):
+    lo, hi = smoke_lis[0.01], smoke_lis[10.0]
+    assert contact_network(hi).z_mean < contact_network(lo).z_mean - 0.4
+    assert hi.phi < lo.phi
+
+
+def _small(**kw):
+    base = dict(n_grains=60, mu=0.5, initial_phi=0.82, seed=3, check_every=200)
+    base.update(kw)
+    return ProtocolParams(**base)
+
+
+def test_same_seed_gives_bit_identical_packing():
+    a = run_protocol(_small(), progress=False)
+    b = run_protocol(_small(), progress=False)
+    assert np.array_equal(a.positions, b.positions) and np.array_equal(a.radii, b.radii)
+    assert np.array_equal(a.contacts, b.contacts) and np.array_equal(a.forces, b.forces)
+    c = run_protocol(_small(seed=4), progress=False)
+    assert not np.array_equal(a.radii, c.radii)
+
+
+def test_checkpoint_resume_is_bit_identical(tmp_path, monkeypatch):
+    params = _small(mu=0.1, initial_phi=0.78)
+    ref = run_protocol(params, progress=False)
+    assert ref.metadata["steps"] > 2000  # long enough to be interrupted after several windows
+    ckpt = tmp_path / "run.ckpt"
+    real_run = Simulation.run
+    calls = {"n": 0}
+
+    def interrupted(self, n):
+        calls["n"] += 1
+        if calls["n"] == 7:
+            raise KeyboardInterrupt
+        return real_run(self, n)
+
+    monkeypatch.setattr(Simulation, "run", interrupted)
+    with pytest.raises(KeyboardInterrupt):
+        run_protocol(params, checkpoint=ckpt, progress=False, checkpoint_every=2)
+    assert ckpt.exists()
+    monkeypatch.setattr(Simulation, "run", real_run)
+    resumed = run_protocol(params, checkpoint=ckpt, progress=False, checkpoint_every=2)
+    assert not ckpt.exists()
+    assert resumed.metadata["steps"] == ref.metadata["steps"]
+    for k in ("positions", "radii", "box", "contacts", "forces"):
+        assert np.array_equal(getattr(resumed, k), getattr(ref, k)), k
+
+
+def test_checkpoint_of_other_parameters_is_refused(tmp_path, monkeypatch):
+    ckpt = tmp_path / "run.ckpt"
+    real_run = Simulation.run
+
+    def stop(self, n):
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(Simulation, "run", stop)
+    with pytest.raises(KeyboardInterrupt):
+        run_protocol(_small(), checkpoint=ckpt, progress=False)
+    monkeypatch.setattr(Simulation, "run", real_run)
+    with pytest.raises(protocol.ProtocolError, match="other parameters"):
+        run_protocol(_small(mu=0.2), checkpoint=ckpt, progress=False)
+
+
+def test_metadata_records_convergence_steps_and_wall_time():
+    p = run_protocol(_small(), progress=False)
+    m = p.metadata
+    assert m["model_version"] == protocol.DEM_MODEL_VERSION
+    assert m["params"] == _small().to_dict()
+    assert m["steps"] > 0 and m["wall_s"] > 0
+    for k in ("position_fluctuation", "force_fluctuation", "stress_error"):
+        assert math.isfinite(m["convergence"][k])
+    assert m["initial_state"]["overlap_free"] or m["initial_state"]["jammed_minimum"]
+
+
+@pytest.mark.parametrize(
+    "kw, match",
+    [
+        (dict(n_grains=-5), "n_grains"),
+        (dict(n_grains=3), "n_grains"),
+        (dict(mu=-0.1), "mu must be >= 0"),
+        (dict(mu=float("nan")), "mu must be finite"),
+        (dict(initial_phi=0.95), "initial_phi"),
+        (dict(initial_phi=0.0), "initial_phi"),
+        (dict(size_sigma=-0.2), "size_sigma"),
+        (dict(size_sigma=float("inf")), "size_sigma"),
+        (dict(sigma_c=0.0), "sigma_c"),
+        (dict(dt_factor=2.0), "dt_factor"),
+        (dict(seed=-1), "seed"),
+    ],
+)
+def test_bad_parameters_name_the_problem(kw, match):
+    with pytest.raises(ValueError, match=match):
+        _small(**kw)
+
+
+def test_too_few_grains_for_the_box():
+    # 16 grains of a very wide distribution: the box is smaller than 4 of the largest radius
+    with pytest.raises(ValueError, match="too small for the box"):
+        run_protocol(_small(n_grains=16, size_sigma=1.5, initial_phi=0.8), progress=False)

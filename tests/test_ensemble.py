@@ -1,0 +1,283 @@
+"""Ensemble: content-addressed cache, executors, checkpoints, summary CSV, parameter checks.
+
+The DEM is replaced by a fake runner (a small synthetic packing) so these tests do not depend on the engine; one
+slow test runs the real protocol at tiny N.
+"""
+
+from __future__ import annotations
+
+import csv
+import dataclasses
+import threading
+from concurrent.futures import ThreadPoolExecutor
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import quadrons.dem.protocol as protocol
+from quadrons import ensemble
+from quadrons.dem.protocol import ProtocolParams
+from quadrons.ensemble import (
+    SUMMARY_COLUMNS,
+    cache_key,
+    check_protocol_params,
+    run,
+    summary_table,
+    write_summary_csv,
+)
+from quadrons.network import contact_network
+from quadrons.packing import Packing
+
+CALLS: list[tuple] = []
+_LOCK = threading.Lock()
+
+
+def fake_packing(params: ProtocolParams) -> Packing:
+    """A triangular lattice of touching discs with one seeded rattler in a hole; metadata like the protocol's."""
+    nx, ny = 6, 4
+    j, i = np.mgrid[0:ny, 0:nx]
+    pos = np.column_stack([(i + 0.5 * (j % 2)).ravel(), (j * np.sqrt(3) / 2).ravel()])
+    box = np.array([nx, ny * np.sqrt(3) / 2])
+    rng = np.random.default_rng(params.seed)
+    hole = pos[0] + np.array([0.5, np.sqrt(3) / 6]) + rng.uniform(-0.01, 0.01, 2)
+    positions = np.vstack([pos, hole])
+    radii = np.append(np.full(nx * ny, 0.5), 0.05)
+    p = Packing(positions=positions, radii=radii, box=box)
+    contacts = contact_network(p, tol=1e-9).contacts
+    forces = np.tile([params.mu, 1.0], (contacts.shape[0], 1))
+    meta = {"params": params.to_dict(), "model_version": protocol.DEM_MODEL_VERSION, "steps": 100 + params.seed,
+            "wall_s": 0.25, "convergence": {"stress_error": 1e-4}}
+    return Packing(positions=positions, radii=radii, box=box, contacts=contacts, forces=forces, metadata=meta)
+
+
+def fake_run_protocol(params, checkpoint=None, progress=True):
+    with _LOCK:
+        CALLS.append((params, checkpoint, progress))
+    return fake_packing(params)
+
+
+@pytest.fixture
+def fake(monkeypatch, tmp_path):
+    CALLS.clear()
+    monkeypatch.setattr(protocol, "run_protocol", fake_run_protocol)
+    monkeypatch.setenv("QUADRONS_CACHE", str(tmp_path / "cache"))
+    return tmp_path / "cache"
+
+
+def spec(**kw):
+    base = dict(n_grains=200, mu=0.5, initial_phi=0.82, seed=0)
+    base.update(kw)
+    return ProtocolParams(**base)
+
+
+def same_packing(a: Packing, b: Packing) -> bool:
+    return all(
+        np.array_equal(getattr(a, k), getattr(b, k)) for k in ("positions", "radii", "box", "contacts", "forces")
+    ) and a.metadata == b.metadata
+
+
+# ---------------------------------------------------------------- cache key
+def test_cache_key_changes_with_every_parameter_and_the_model_version():
+    s = spec()
+    k0 = cache_key(s)
+    assert len(k0) == 64 and k0 == cache_key(spec())
+    for f in dataclasses.fields(ProtocolParams):
+        v = getattr(s, f.name)
+        if isinstance(v, bool):
+            new = not v
+        elif isinstance(v, int):
+            new = v + 1
+        else:
+            new = v * 0.9 + 1e-3  # stays valid for every field
+        assert cache_key(dataclasses.replace(s, **{f.name: new})) != k0, f.name
+    assert cache_key(s, model_version="dem-other") != k0
+
+
+def test_cache_key_follows_the_module_model_version(monkeypatch):
+    k0 = cache_key(spec())
+    monkeypatch.setattr(protocol, "DEM_MODEL_VERSION", protocol.DEM_MODEL_VERSION + "-bumped")
+    assert cache_key(spec()) != k0
+
+
+def test_cache_key_is_canonical_over_numeric_types():
+    assert cache_key(spec(mu=10)) == cache_key(spec(mu=10.0)) == cache_key(spec(mu=np.float64(10)))
+    assert cache_key(spec(n_grains=np.int64(200), seed=np.int64(0))) == cache_key(spec())
+
+
+# ---------------------------------------------------------------- run + cache
+def test_second_run_computes_nothing(fake):
+    first = run([spec()], progress=False)
+    assert len(CALLS) == 1
+    entry = fake / "packings" / f"{cache_key(spec())}.npz"
+    assert entry.is_file()
+    second = run([spec()], progress=False)
+    assert len(CALLS) == 1
+    assert same_packing(first[0], second[0])
+
+
+def test_results_follow_spec_order_and_duplicates_run_once(fake):
+    specs = [spec(mu=m, seed=s) for m in (0.01, 10.0) for s in (0, 1)]
+    with ThreadPoolExecutor(2) as pool:
+        out = run(specs + [specs[0]], executor=pool, progress=False)
+    assert len(CALLS) == 4
+    assert [(p.metadata["params"]["mu"], p.metadata["params"]["seed"]) for p in out] == [
+        (0.01, 0), (0.01, 1), (10.0, 0), (10.0, 1), (0.01, 0)
+    ]
+    # a mixed call: cached entries are loaded, only the new one computed
+    CALLS.clear()
+    more = run(specs + [spec(mu=0.2)], workers=1, progress=True)
+    assert [c[0] for c in CALLS] == [spec(mu=0.2)]
+    assert all(same_packing(a, b) for a, b in zip(out[:4], more[:4]))
+
+
+def test_checkpoint_is_passed_and_removed_after_caching(fake):
+    seen = []
+
+    def runner(params, checkpoint=None, progress=True):
+        seen.append(Path(checkpoint))
+        Path(checkpoint).write_bytes(b"state")  # as the protocol would
+        return fake_packing(params)
+
+    run([spec()], runner=runner, progress=False)
+    key = cache_key(spec())
+    assert seen == [fake / "checkpoints" / f"{key}.ckpt"]
+    assert not seen[0].exists()
+
+
+def test_a_failing_run_leaves_no_entry_but_keeps_finished_ones(fake):
+    def runner(params, checkpoint=None, progress=True):
+        if params.mu == 0.2:
+            raise RuntimeError("diverged")
+        return fake_packing(params)
+
+    good, bad = spec(mu=0.1), spec(mu=0.2)
+    with ThreadPoolExecutor(1) as pool:
+        with pytest.raises(RuntimeError, match="diverged"):
+            run([good, bad], executor=pool, runner=runner, progress=False)
+    assert (fake / "packings" / f"{cache_key(good)}.npz").is_file()
+    assert not (fake / "packings" / f"{cache_key(bad)}.npz").exists()
+    assert not [p for p in (fake / "packings").iterdir() if p.suffix != ".npz"]  # no temp files left
+
+
+def test_concurrent_writers_of_one_key_leave_one_complete_entry(fake):
+    barrier = threading.Barrier(4)
+
+    def runner(params, checkpoint=None, progress=True):
+        barrier.wait(timeout=30)  # all four finish together and race to write the same entry
+        return fake_packing(params)
+
+    with ThreadPoolExecutor(4) as pool:
+        outs = list(pool.map(lambda _: run([spec()], runner=runner, progress=False)[0], range(4)))
+    files = sorted(p.name for p in (fake / "packings").iterdir())
+    assert files == [f"{cache_key(spec())}.npz"]
+    assert same_packing(Packing.load(fake / "packings" / files[0]), outs[0])
+
+
+def test_corrupt_entry_is_recomputed(fake):
+    run([spec()], progress=False)
+    entry = fake / "packings" / f"{cache_key(spec())}.npz"
+    entry.write_bytes(entry.read_bytes()[:100])
+    with pytest.warns(RuntimeWarning, match="recomputing"):
+        out = run([spec()], progress=False)
+    assert len(CALLS) == 2 and same_packing(out[0], fake_packing(spec()))
+
+
+def test_cache_dir_argument_beats_environment(fake, tmp_path):
+    other = tmp_path / "other"
+    run([spec()], cache_dir=other, progress=False)
+    assert (other / "packings" / f"{cache_key(spec())}.npz").is_file()
+    assert not (fake / "packings").exists()
+
+
+def test_default_cache_dir(monkeypatch, tmp_path):
+    monkeypatch.setenv("QUADRONS_CACHE", str(tmp_path / "x"))
+    assert ensemble.default_cache_dir() == tmp_path / "x"
+    monkeypatch.delenv("QUADRONS_CACHE")
+    root = Path(ensemble.__file__).resolve().parents[2]
+    expected = root / "data" / "cache" if (root / "pyproject.toml").is_file() else Path.cwd() / "data" / "cache"
+    assert ensemble.default_cache_dir() == expected
+
+
+def test_local_process_pool(fake):
+    specs = [spec(seed=1), spec(seed=2)]
+    out = run(specs, runner=fake_run_protocol, workers=2, progress=False)
+    assert CALLS == []  # computed in the spawned workers, not here
+    assert [p.metadata["steps"] for p in out] == [101, 102]
+    assert all((fake / "packings" / f"{cache_key(s)}.npz").is_file() for s in specs)
+
+
+def test_pack_direct_and_cached(fake):
+    from quadrons import pack
+
+    p = pack(200, 0.5, 0.82, seed=3, progress=False)
+    assert len(CALLS) == 1 and CALLS[0][1] is None
+    assert not fake.exists()
+    q = pack(200, 0.5, 0.82, seed=3, cache=True, progress=False)
+    r = pack(200, 0.5, 0.82, seed=3, cache=True, progress=False)
+    assert len(CALLS) == 2 and same_packing(p, q) and same_packing(q, r)
+
+
+# ---------------------------------------------------------------- parameter checks
+def test_box_too_small_for_the_seed_sizes_is_caught_before_running():
+    # 16 discs with sigma = 1: the seed-0 draw has a disc too large for its own periodic box
+    bad = spec(n_grains=16, initial_phi=0.84, size_sigma=1.0)
+    with pytest.raises(ValueError, match=r"n_grains=16 is too small for its box") as info:
+        check_protocol_params(bad)
+    assert "\n" not in str(info.value)
+    # the engine draws the same sizes and refuses the same run
+    with pytest.raises(ValueError, match="too small"):
+        protocol.initial_state(bad)
+    check_protocol_params(spec(n_grains=16, initial_phi=0.84, size_sigma=1.0, seed=1))
+    check_protocol_params(spec(n_grains=30, initial_phi=0.84))
+
+
+def test_run_rejects_bad_specs_before_computing(fake):
+    with pytest.raises(ValueError, match="too small for its box"):
+        run([spec(), spec(n_grains=16, initial_phi=0.84, size_sigma=1.0)], progress=False)
+    assert CALLS == []
+
+
+# ---------------------------------------------------------------- summary
+def test_summary_table_and_csv(fake, tmp_path):
+    specs = [spec(mu=0.01), spec(mu=10.0, seed=4)]
+    packings = run(specs, workers=1, progress=False)
+    rows = summary_table(packings)
+    assert [tuple(r) for r in rows] == [SUMMARY_COLUMNS] * 2
+    net = contact_network(packings[1])
+    assert rows[1]["mu"] == 10.0 and rows[1]["seed"] == 4 and rows[1]["initial_phi"] == 0.82
+    assert rows[1]["n_grains"] == 25 and rows[1]["z_mean"] == 6.0 == net.z_mean
+    assert rows[1]["rattler_fraction"] == pytest.approx(1 / 25)
+    assert rows[1]["steps"] == 104 and rows[1]["wall_s"] == 0.25
+    assert rows[1]["phi"] == packings[1].phi
+
+    out = write_summary_csv(packings, tmp_path / "summary.csv")
+    with open(out, newline="") as fh:
+        read = list(csv.DictReader(fh))
+    assert list(read[0]) == list(SUMMARY_COLUMNS)
+    assert float(read[1]["phi"]) == rows[1]["phi"]  # repr round-trips exactly
+    assert float(read[0]["mu"]) == 0.01
+    assert [p.name for p in tmp_path.iterdir() if p.name.startswith(".summary")] == []
+
+
+def test_summary_of_foreign_packing_has_empty_protocol_fields(tmp_path):
+    p = Packing(positions=[[1, 1], [2, 1]], radii=[0.5, 0.5], box=[6.0, 6.0])
+    row = summary_table([p])[0]
+    assert row["mu"] is None and row["steps"] is None and row["n_grains"] == 2
+    write_summary_csv([row], tmp_path / "s.csv")
+    assert (tmp_path / "s.csv").read_text().splitlines()[1].startswith(",,,2,")
+
+
+# ---------------------------------------------------------------- the real engine
+@pytest.mark.slow
+def test_real_protocol_tiny_assembly_through_the_cache(tmp_path):
+    s = ProtocolParams(n_grains=100, mu=0.5, initial_phi=0.82, seed=0)
+    first = run([s], cache_dir=tmp_path, progress=False)[0]
+    again = run([s], cache_dir=tmp_path, progress=False)[0]
+    assert first.n_grains == 100 and 0.8 < first.phi < 0.9
+    assert first.metadata["params"] == s.to_dict()
+    assert first.metadata["model_version"] == protocol.DEM_MODEL_VERSION
+    assert same_packing(first, again)
+    assert first.contacts is not None and first.forces is not None
+    net = contact_network(first)
+    assert 3.0 <= net.z_mean <= 4.2

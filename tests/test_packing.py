@@ -1,0 +1,346 @@
+"""Packing: validation, wrapping, the .npz format (atomic writes, bad files) and LAMMPS dump import."""
+
+from __future__ import annotations
+
+import json
+import os
+import re
+
+import numpy as np
+import pytest
+
+from quadrons.packing import Packing, load_packing
+
+
+def random_packing(n=30, seed=1, with_contacts=True):
+    rng = np.random.default_rng(seed)
+    radii = 0.5 * np.exp(0.2 * rng.standard_normal(n))
+    box = np.array([9.0, 7.5])
+    positions = rng.random((n, 2)) * box
+    kwargs = {}
+    if with_contacts:
+        i = rng.integers(0, n - 1, size=40)
+        j = i + 1 + rng.integers(0, 3, size=40)
+        j = np.minimum(j, n - 1)
+        pairs = np.unique(np.column_stack([i, j]), axis=0)
+        pairs = pairs[pairs[:, 0] < pairs[:, 1]]
+        kwargs = dict(contacts=pairs, forces=rng.standard_normal((len(pairs), 2)))
+    meta = {"params": {"n_grains": n, "mu": 0.5, "initial_phi": 0.82, "seed": seed}, "steps": 1234,
+            "wall_s": 1.5, "convergence": {"stress_error": 3.2e-4, "note": "ünïcode"}}
+    return Packing(positions=positions, radii=radii, box=box, metadata=meta, **kwargs)
+
+
+def assert_bit_identical(a: Packing, b: Packing):
+    for name in ("positions", "radii", "box", "contacts", "forces"):
+        x, y = getattr(a, name), getattr(b, name)
+        if x is None:
+            assert y is None, name
+            continue
+        assert x.dtype == y.dtype and x.shape == y.shape, name
+        assert x.tobytes() == y.tobytes(), name
+    assert a.metadata == b.metadata
+
+
+# ---------------------------------------------------------------- construction
+def test_arrays_are_typed_and_read_only():
+    p = random_packing()
+    assert p.positions.dtype == np.float64 and p.contacts.dtype == np.int64
+    with pytest.raises(ValueError):
+        p.positions[0, 0] = 1.0
+
+
+def test_positions_are_wrapped_not_rejected():
+    box = np.array([10.0, 8.0])
+    pos = np.array([[-0.5, 3.0], [10.5, -8.25], [4.0, 17.0], [-1e-300, 2.0], [3.1, 7.999]])
+    p = Packing(positions=pos, radii=np.full(5, 0.4), box=box)
+    assert np.all(p.positions >= 0) and np.all(p.positions < box)
+    # periodic images of the inputs
+    shift = (pos - p.positions) / box
+    assert np.allclose(shift, np.round(shift), atol=1e-12)
+    # coordinates already inside are untouched, bit for bit
+    assert p.positions[4].tobytes() == pos[4].tobytes()
+    assert p.positions[3, 0] == 0.0  # -1e-300 mod 10 rounds to 10.0, which is mapped to 0
+
+
+@pytest.mark.parametrize(
+    "kwargs, pattern",
+    [
+        (dict(radii=[0.5, 0.4, -0.3, 0.5]), r"radii must be positive; grain 2 has -0\.3"),
+        (dict(radii=[0.5, 0.0, 0.4, 0.5]), r"radii must be positive; grain 1"),
+        (dict(radii=[0.5, 0.5, 0.5, np.nan]), r"radii must be finite; grain 3"),
+        (dict(positions=[[1, 1], [2, np.nan], [3, 3], [4, 4]]), r"positions must be finite; grain 1"),
+        (dict(positions=[[1, 1], [2, 2], [3, 3]]), r"positions must have shape"),
+        (dict(box=[10.0, -1.0]), r"box lengths must be positive"),
+        (dict(box=[10.0, np.inf]), r"box lengths must be positive and finite"),
+        (dict(box=[10.0]), r"box must have shape"),
+        (dict(box=[10.0, 2.0]), r"too small.*4 x the largest radius"),
+        (dict(contacts=[[0, 1], [2, 1]]), r"i < j; contact 1"),
+        (dict(contacts=[[0, 1], [1, 4]]), r"contact 1 .* outside 0\.\.3"),
+        (dict(contacts=[[0, 1], [1, 2], [0, 1]]), r"listed twice"),
+        (dict(contacts=[[0, 1, 2]]), r"contacts must have shape"),
+        (dict(contacts=[[0.5, 1]]), r"integer grain indices"),
+        (dict(forces=[[1.0, 0.0]]), r"forces given without contacts"),
+        (dict(contacts=[[0, 1], [1, 2]], forces=[[1.0, 0.0]]), r"forces must have shape"),
+        (dict(contacts=[[0, 1]], forces=[[np.inf, 0.0]]), r"forces must be finite; contact 0"),
+        (dict(radii=[]), r"no grains|shape"),
+        (dict(metadata=[1, 2]), r"metadata must be a dict"),
+    ],
+)
+def test_bad_arrays_give_one_line_errors(kwargs, pattern):
+    base = dict(positions=[[1, 1], [2, 2], [3, 3], [4, 4]], radii=[0.5] * 4, box=[10.0, 10.0])
+    base.update(kwargs)
+    if "radii" in kwargs and len(kwargs["radii"]) == 0:
+        base["positions"] = np.zeros((0, 2))
+    with pytest.raises(ValueError, match=pattern) as info:
+        Packing(**base)
+    assert "\n" not in str(info.value)
+
+
+def test_box_must_exceed_four_largest_radii_strictly():
+    pos = [[0.5, 0.5], [1.5, 1.5]]
+    with pytest.raises(ValueError, match="too small"):
+        Packing(positions=pos, radii=[0.5, 0.5], box=[2.0, 3.0])  # exactly 4 r_max
+    Packing(positions=pos, radii=[0.5, 0.5], box=[2.0 + 1e-9, 3.0])
+
+
+# ---------------------------------------------------------------- npz
+def test_round_trip_is_bit_identical(tmp_path):
+    p = random_packing()
+    path = tmp_path / "p.npz"
+    p.save(path)
+    q = load_packing(path)
+    assert_bit_identical(p, q)
+    # and stable: saving the loaded packing gives the same arrays again
+    q.save(tmp_path / "q.npz")
+    assert_bit_identical(p, Packing.load(tmp_path / "q.npz"))
+
+
+def test_round_trip_without_contacts(tmp_path):
+    p = random_packing(with_contacts=False)
+    p.save(tmp_path / "p.npz")
+    q = load_packing(tmp_path / "p.npz")
+    assert q.contacts is None and q.forces is None
+    assert_bit_identical(p, q)
+    with np.load(tmp_path / "p.npz") as data:
+        assert set(data.files) == {"positions", "radii", "box", "metadata"}
+        assert json.loads(str(data["metadata"][()]))["steps"] == 1234
+
+
+def test_metadata_with_numpy_scalars_is_saved_as_json(tmp_path):
+    p = Packing(positions=[[1, 1], [3, 3]], radii=[0.5, 0.5], box=[5.0, 5.0],
+                metadata={"steps": np.int64(7), "phi": np.float64(0.84), "v": np.arange(3)})
+    p.save(tmp_path / "m.npz")
+    assert load_packing(tmp_path / "m.npz").metadata == {"steps": 7, "phi": 0.84, "v": [0, 1, 2]}
+
+
+def test_save_does_not_append_suffix(tmp_path):
+    p = random_packing()
+    p.save(tmp_path / "plain")
+    assert (tmp_path / "plain").is_file() and not (tmp_path / "plain.npz").exists()
+    assert_bit_identical(p, load_packing(tmp_path / "plain"))
+
+
+def test_interrupted_write_leaves_nothing_half_written(tmp_path, monkeypatch):
+    p = random_packing()
+    target = tmp_path / "p.npz"
+    real_savez = np.savez
+
+    def failing_savez(file, **arrays):
+        real_savez(file, **arrays)  # the bytes are written ...
+        raise RuntimeError("disk full")  # ... and then the writer dies
+
+    monkeypatch.setattr(np, "savez", failing_savez)
+    with pytest.raises(RuntimeError, match="disk full"):
+        p.save(target)
+    assert list(tmp_path.iterdir()) == []
+
+    # an existing file survives a failed overwrite untouched
+    monkeypatch.setattr(np, "savez", real_savez)
+    p.save(target)
+    before = target.read_bytes()
+    monkeypatch.setattr(np, "savez", failing_savez)
+    with pytest.raises(RuntimeError):
+        random_packing(seed=5).save(target)
+    assert target.read_bytes() == before
+    assert sorted(x.name for x in tmp_path.iterdir()) == ["p.npz"]
+
+
+def _save_raw(path, **arrays):
+    with open(path, "wb") as fh:
+        np.savez(fh, **arrays)
+
+
+@pytest.fixture
+def good_arrays():
+    p = random_packing()
+    return dict(positions=p.positions, radii=p.radii, box=p.box, contacts=p.contacts, forces=p.forces,
+                metadata=np.array(json.dumps(p.metadata)))
+
+
+@pytest.mark.parametrize(
+    "change, pattern",
+    [
+        (lambda a: a.pop("radii"), r"lacks 'radii'"),
+        (lambda a: (a.pop("positions"), a.pop("box")), r"lacks 'positions', 'box'"),
+        (lambda a: a.pop("contacts"), r"has 'forces' but no 'contacts'"),
+        (lambda a: a.__setitem__("radii", np.where(np.arange(len(a["radii"])) == 4, -0.2, a["radii"])),
+         r"radii must be positive; grain 4"),
+        (lambda a: a.__setitem__("positions", np.where(np.arange(len(a["radii"]))[:, None] == 7, np.nan,
+                                                       a["positions"])), r"positions must be finite; grain 7"),
+        (lambda a: a.__setitem__("metadata", np.array("{not json")), r"'metadata' is not valid JSON"),
+        (lambda a: a.__setitem__("metadata", np.array("[1, 2]")), r"'metadata' must be a JSON object"),
+        (lambda a: a.__setitem__("box", np.array([1.0, 1.0])), r"box .* too small"),
+    ],
+)
+def test_bad_npz_files_name_the_problem(tmp_path, good_arrays, change, pattern):
+    change(good_arrays)
+    path = tmp_path / "bad.npz"
+    _save_raw(path, **good_arrays)
+    with pytest.raises(ValueError, match=pattern) as info:
+        load_packing(path)
+    assert "\n" not in str(info.value) and "bad.npz" in str(info.value)
+
+
+@pytest.mark.parametrize("keep", [0.3, 0.6, 0.95])
+def test_truncated_npz_is_reported(tmp_path, keep):
+    p = random_packing(n=400)
+    full = tmp_path / "full.npz"
+    p.save(full)
+    data = full.read_bytes()
+    cut = tmp_path / "cut.npz"
+    cut.write_bytes(data[: int(len(data) * keep)])
+    with pytest.raises(ValueError, match="truncated or corrupt") as info:
+        load_packing(cut)
+    assert "\n" not in str(info.value)
+
+
+def test_other_unreadable_files(tmp_path):
+    with pytest.raises(ValueError, match="does not exist"):
+        load_packing(tmp_path / "missing.npz")
+    (tmp_path / "empty.npz").write_bytes(b"")
+    with pytest.raises(ValueError, match="is empty"):
+        load_packing(tmp_path / "empty.npz")
+    (tmp_path / "text.txt").write_text("hello world\n")
+    with pytest.raises(ValueError, match="neither a .npz archive nor a LAMMPS dump"):
+        load_packing(tmp_path / "text.txt")
+    with pytest.raises(ValueError, match="is a directory"):
+        load_packing(tmp_path)
+
+
+# ---------------------------------------------------------------- LAMMPS dumps
+def dump_frame(timestep, ids, cols, table, bounds, header="pp pp pp"):
+    lines = ["ITEM: TIMESTEP", str(timestep), "ITEM: NUMBER OF ATOMS", str(len(ids)), f"ITEM: BOX BOUNDS {header}"]
+    lines += [f"{lo!r} {hi!r}" for lo, hi in bounds]
+    lines.append("ITEM: ATOMS " + " ".join(cols))
+    for row in table:
+        lines.append(" ".join(repr(v) if isinstance(v, float) else str(v) for v in row))
+    return "\n".join(lines) + "\n"
+
+
+@pytest.fixture
+def lammps_state():
+    rng = np.random.default_rng(3)
+    n = 12
+    ids = rng.permutation(np.arange(1, n + 1))  # LAMMPS writes atoms in any order
+    bounds = [(-5.0, 7.0), (2.0, 11.0), (-0.5, 0.5)]
+    radii = 0.3 + 0.2 * rng.random(n)
+    # unwrapped positions, some outside the box
+    x = rng.uniform(-8.0, 12.0, n)
+    y = rng.uniform(0.0, 14.0, n)
+    return ids, bounds, radii, x, y
+
+
+def expected_positions(ids, bounds, x, y):
+    order = np.argsort(ids)
+    L = np.array([bounds[0][1] - bounds[0][0], bounds[1][1] - bounds[1][0]])
+    pos = np.column_stack([x - bounds[0][0], y - bounds[1][0]])[order]
+    return np.mod(pos, L), L, order
+
+
+@pytest.mark.parametrize("size_col", ["radius", "diameter"])
+def test_lammps_dump_last_frame_with_radius_or_diameter(tmp_path, lammps_state, size_col):
+    ids, bounds, radii, x, y = lammps_state
+    size = radii if size_col == "radius" else 2 * radii
+    cols = ["id", "type", "x", "y", "z", size_col, "vx"]
+    first = dump_frame(0, ids, cols, [(i, 1, 0.0, 0.0, 0.0, 0.4, 0.0) for i in ids], bounds)
+    rows = [(int(i), 1, float(xx), float(yy), 0.0, float(s), 0.1) for i, xx, yy, s in zip(ids, x, y, size)]
+    path = tmp_path / "dump.lammpstrj"
+    path.write_text(first + dump_frame(5000, ids, cols, rows, bounds))
+    p = load_packing(path)
+    pos, L, order = expected_positions(ids, bounds, x, y)
+    assert p.n_grains == len(ids)
+    np.testing.assert_array_equal(p.box, L)
+    np.testing.assert_allclose(p.positions, pos, rtol=0, atol=1e-12)
+    np.testing.assert_allclose(p.radii, radii[order], rtol=1e-15)
+    assert p.contacts is None
+    assert p.metadata["timestep"] == 5000 and p.metadata["atom_ids"] == sorted(int(i) for i in ids)
+
+
+def test_lammps_scaled_coordinates(tmp_path, lammps_state):
+    ids, bounds, radii, x, y = lammps_state
+    L = [bounds[0][1] - bounds[0][0], bounds[1][1] - bounds[1][0]]
+    xs, ys = (x - bounds[0][0]) / L[0], (y - bounds[1][0]) / L[1]
+    rows = [(int(i), float(a), float(b), float(r)) for i, a, b, r in zip(ids, xs, ys, radii)]
+    path = tmp_path / "scaled.dump"
+    path.write_text(dump_frame(10, ids, ["id", "xs", "ys", "radius"], rows, bounds))
+    p = load_packing(path)
+    pos, _, _ = expected_positions(ids, bounds, x, y)
+    # periodic distance between expected and read positions is round-off
+    d = p.positions - pos
+    d -= p.box * np.round(d / p.box)
+    assert np.abs(d).max() < 1e-12
+
+
+@pytest.mark.parametrize(
+    "mutate, pattern",
+    [
+        (lambda t: t.replace("BOX BOUNDS pp pp pp", "BOX BOUNDS xy xz yz pp pp pp"), r"triclinic"),
+        (lambda t: t.replace("BOX BOUNDS pp pp pp", "BOX BOUNDS ff pp pp"), r"periodic in x and y"),
+        (lambda t: t.replace(" radius", " mass"), r"neither a 'radius' nor a 'diameter' column"),
+        (lambda t: t.replace("ATOMS id x y", "ATOMS idx x_ y_"), r"no 'id' column|no coordinate columns"),
+        (lambda t: t.replace("ATOMS id x y", "ATOMS id a b"), r"no coordinate columns"),
+        (lambda t: "\n".join(t.splitlines()[:-3]) + "\n", r"truncated: the last frame lists 9 of 12 atoms"),
+        (lambda t: t[: t.rindex("\n", 0, len(t) - 1)] + "\n5 0.1\n", r"atom line \d+ has 2 values"),
+        (lambda t: "\n".join(t.splitlines()[:6]) + "\n", r"truncated: the last frame ends before"),
+        (lambda t: t.replace("ITEM: NUMBER OF ATOMS\n12", "ITEM: NUMBER OF ATOMS\ntwelve"), r"bad number of atoms"),
+        (lambda t: t + "garbage line\n", r"unexpected lines"),
+        (lambda t: t.replace("ITEM: TIMESTEP", "ITEM: TIMESTEPS"), r"bad timestep|TIMESTEP"),
+    ],
+)
+def test_bad_lammps_dumps_name_the_problem(tmp_path, lammps_state, mutate, pattern):
+    ids, bounds, radii, x, y = lammps_state
+    rows = [(int(i), float(a), float(b), float(r)) for i, a, b, r in zip(ids, x, y, radii)]
+    text = dump_frame(10, ids, ["id", "x", "y", "radius"], rows, bounds)
+    path = tmp_path / "bad.dump"
+    path.write_text(mutate(text))
+    with pytest.raises(ValueError, match=pattern) as info:
+        load_packing(path)
+    assert "\n" not in str(info.value)
+
+
+def test_lammps_nan_and_negative_radius(tmp_path, lammps_state):
+    ids, bounds, radii, x, y = lammps_state
+    r = radii.copy()
+    r[int(np.flatnonzero(ids == 4)[0])] = -0.1  # atom id 4 becomes grain 3 once sorted by id
+    rows = [(int(i), float(a), float(b), float(s)) for i, a, b, s in zip(ids, x, y, r)]
+    path = tmp_path / "neg.dump"
+    path.write_text(dump_frame(1, ids, ["id", "x", "y", "radius"], rows, bounds))
+    with pytest.raises(ValueError, match=r"radii must be positive; grain 3 has -0\.1"):
+        load_packing(path)
+    xx = x.copy()
+    xx[0] = np.nan
+    rows = [(int(i), float(a), float(b), float(s)) for i, a, b, s in zip(ids, xx, y, radii)]
+    path.write_text(dump_frame(1, ids, ["id", "x", "y", "radius"], rows, bounds))
+    with pytest.raises(ValueError, match=r"positions must be finite"):
+        load_packing(path)
+
+
+def test_lammps_repeated_ids(tmp_path, lammps_state):
+    ids, bounds, radii, x, y = lammps_state
+    ids = ids.copy()
+    ids[1] = ids[0]
+    rows = [(int(i), float(a), float(b), float(s)) for i, a, b, s in zip(ids, x, y, radii)]
+    path = tmp_path / "rep.dump"
+    path.write_text(dump_frame(1, ids, ["id", "x", "y", "radius"], rows, bounds))
+    with pytest.raises(ValueError, match="atom ids repeat"):
+        load_packing(path)
