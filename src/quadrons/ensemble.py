@@ -289,9 +289,9 @@ def run(
 
     bar = None
     if progress:
-        from tqdm.auto import tqdm
+        from .progress import progress_bar
 
-        bar = tqdm(total=len(unique), initial=len(results), desc="assemblies", unit="run")
+        bar = progress_bar(total=len(unique), initial=len(results), desc="assemblies", unit="run")
 
     def store(key: str, packing: Packing) -> None:
         target = root / "packings" / f"{key}.npz"
