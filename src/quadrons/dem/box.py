@@ -22,13 +22,13 @@ from numba import njit
 __all__ = ["min_image", "wrap_positions", "servo_strain_rate", "max_strain_rate"]
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, inline="always", error_model="numpy")
 def min_image(d: float, length: float) -> float:
     """Minimum-image separation along one periodic axis (length units)."""
     return d - length * math.floor(d / length + 0.5)
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def wrap_positions(x: np.ndarray, box: np.ndarray) -> None:
     """Wrap positions (N, 2) into [0, Lx) x [0, Ly) in place."""
     for i in range(x.shape[0]):
@@ -40,18 +40,18 @@ def wrap_positions(x: np.ndarray, box: np.ndarray) -> None:
             x[i, a] = xa
 
 
-@njit(cache=True, inline="always")
-def servo_strain_rate(sigma_aa: float, sigma_c: float, edot_max: float) -> float:
+@njit(cache=True, inline="always", error_model="numpy")
+def servo_strain_rate(sigma_aa: float, sigma_c: float, edot_max: float, gain: float) -> float:
     """Box strain rate of one periodic length (1/time).
 
     A first-order stress servo with saturation:
-    ``edot = edot_max * clip((sigma_aa - sigma_c) / sigma_c, -1, 1)``. Below the target the box shrinks, above it
-    the box grows; far from the target (a loose gas, no stress) it moves at the capped rate ``edot_max``, which sets
-    the largest inertial number of the compression (see :func:`max_strain_rate`). The affine response of the box
-    has no inertia, so the loop is first order and does not overshoot; the loop gain per step is
-    ``B edot_max dt / sigma_c`` (B the bulk modulus, about kn/2), far below the stability limit 2.
+    ``edot = edot_max * clip(gain * (sigma_aa - sigma_c) / sigma_c, -1, 1)``. Below the target the box shrinks, above it
+    the box grows; farther than ``1/gain`` (relative) from the target it moves at the capped rate ``edot_max``,
+    which sets the largest inertial number of the compression (see :func:`max_strain_rate`). The affine response of
+    the box has no inertia, so the loop is first order and does not overshoot; the loop gain per step is
+    ``gain B edot_max dt / sigma_c`` (B the bulk modulus, about kn/2), far below the stability limit 2.
     """
-    e = (sigma_aa - sigma_c) / sigma_c
+    e = gain * (sigma_aa - sigma_c) / sigma_c
     if e > 1.0:
         e = 1.0
     elif e < -1.0:

@@ -26,12 +26,11 @@ import math
 import numpy as np
 from numba import njit
 
-from .box import min_image
 
 __all__ = ["contact_forces"]
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def contact_forces(x, v, w, r, m, box, edot, pi, pj, hist, kn, kt, mu, gamma_n, dt, f, tq, stress):
     """Evaluate every listed pair; accumulate forces (N, 2), torques (N,) and the contact stress (4,).
 
@@ -64,6 +63,8 @@ def contact_forces(x, v, w, r, m, box, edot, pi, pj, hist, kn, kt, mu, gamma_n, 
     syy = 0.0
     lx = box[0]
     ly = box[1]
+    hlx = 0.5 * lx
+    hly = 0.5 * ly
     n_contacts = 0
     n_sliding = 0
     sum_force = 0.0
@@ -73,8 +74,17 @@ def contact_forces(x, v, w, r, m, box, edot, pi, pj, hist, kn, kt, mu, gamma_n, 
     for k in range(pi.shape[0]):
         i = pi[k]
         j = pj[k]
-        dx = min_image(x[j, 0] - x[i, 0], lx)
-        dy = min_image(x[j, 1] - x[i, 1], ly)
+        # positions are wrapped into the box, so |dx| < L and one conditional shift is the minimum image
+        dx = x[j, 0] - x[i, 0]
+        if dx >= hlx:
+            dx -= lx
+        elif dx < -hlx:
+            dx += lx
+        dy = x[j, 1] - x[i, 1]
+        if dy >= hly:
+            dy -= ly
+        elif dy < -hly:
+            dy += ly
         d2 = dx * dx + dy * dy
         rs = r[i] + r[j]
         if d2 >= rs * rs:

@@ -32,7 +32,7 @@ __all__ = ["run_chunk", "PRM", "STAT", "FIRE"]
 
 # integer constants (numba reads module-level ints as compile-time constants; the classes below mirror them)
 _KN, _KT, _MU, _GAMMA_N, _DT, _SKIN, _SIGMA_C, _EDOT_MAX, _GAMMA_G, _FIRE_ON, _SERVO_ON = range(11)
-_FIRE_ALPHA0, _FIRE_FALPHA, _FIRE_NMIN = 11, 12, 13
+_FIRE_ALPHA0, _FIRE_FALPHA, _FIRE_NMIN, _SERVO_GAIN = 11, 12, 13, 14
 _F_ALPHA, _F_NPOS, _F_RESETS = 0, 1, 2
 (_S_MAX_STEP_DISP, _S_MAX_DFORCE, _S_REBUILDS, _S_N_CONTACTS, _S_SUM_FORCE, _S_ENERGY, _S_MAX_OVERLAP,
  _S_KINETIC, _S_N_SLIDING, _S_MAX_DFORCE_REL) = range(10)
@@ -44,8 +44,8 @@ class PRM:
     """Indices into the float parameter vector ``prm`` of :func:`run_chunk`."""
 
     KN, KT, MU, GAMMA_N, DT, SKIN, SIGMA_C, EDOT_MAX, GAMMA_G, FIRE_ON, SERVO_ON = range(11)
-    FIRE_ALPHA0, FIRE_FALPHA, FIRE_NMIN = 11, 12, 13
-    SIZE = 14
+    FIRE_ALPHA0, FIRE_FALPHA, FIRE_NMIN, SERVO_GAIN = 11, 12, 13, 14
+    SIZE = 15
 
 
 class FIRE:
@@ -63,7 +63,7 @@ class STAT:
     SIZE = 10
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _needs_rebuild(dsp, box, box_ref, cut, skin):
     n = dsp.shape[0]
     m2 = 0.0
@@ -79,7 +79,7 @@ def _needs_rebuild(dsp, box, box_ref, cut, skin):
     return 2.0 * math.sqrt(m2) + shrink * cut > skin
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def run_chunk(x, v, w, r, m, inertia, box, box_ref, pi, pj, hist, f, tq, stress, dsp, edot, prm, fire, nsteps):
     """Advance the state by ``nsteps`` steps in place.
 
@@ -104,8 +104,11 @@ def run_chunk(x, v, w, r, m, inertia, box, box_ref, pi, pj, hist, f, tq, stress,
     alpha0 = prm[_FIRE_ALPHA0]
     falpha = prm[_FIRE_FALPHA]
     nmin = prm[_FIRE_NMIN]
+    servo_gain = prm[_SERVO_GAIN]
     cut = 2.0 * r.max() + skin
     hdt = 0.5 * dt
+    inv_m = 1.0 / m
+    inv_i = 1.0 / inertia
     stats = np.zeros(_S_SIZE)
     max_step_disp2 = 0.0
     max_df = 0.0
@@ -119,14 +122,14 @@ def run_chunk(x, v, w, r, m, inertia, box, box_ref, pi, pj, hist, f, tq, stress,
     for _ in range(nsteps):
         # 1. half kick
         for i in range(n):
-            im = 1.0 / m[i]
+            im = inv_m[i]
             v[i, 0] += hdt * (f[i, 0] * im - gamma_g * v[i, 0])
             v[i, 1] += hdt * (f[i, 1] * im - gamma_g * v[i, 1])
-            w[i] += hdt * (tq[i] / inertia[i] - gamma_g * w[i])
+            w[i] += hdt * (tq[i] * inv_i[i] - gamma_g * w[i])
         # 2. servo
         if servo_on:
-            edot[0] = servo_strain_rate(stress[0], sigma_c, edot_max)
-            edot[1] = servo_strain_rate(stress[3], sigma_c, edot_max)
+            edot[0] = servo_strain_rate(stress[0], sigma_c, edot_max, servo_gain)
+            edot[1] = servo_strain_rate(stress[3], sigma_c, edot_max, servo_gain)
         else:
             edot[0] = 0.0
             edot[1] = 0.0
@@ -196,19 +199,26 @@ def run_chunk(x, v, w, r, m, inertia, box, box_ref, pi, pj, hist, f, tq, stress,
         fn2 = 0.0
         wn2 = 0.0
         tn2 = 0.0
-        for i in range(n):
-            im = 1.0 / m[i]
-            v0 = v[i, 0] + hdt * (f[i, 0] * im - gamma_g * v[i, 0])
-            v1 = v[i, 1] + hdt * (f[i, 1] * im - gamma_g * v[i, 1])
-            wi = w[i] + hdt * (tq[i] / inertia[i] - gamma_g * w[i])
-            v[i, 0] = v0
-            v[i, 1] = v1
-            w[i] = wi
-            power += f[i, 0] * v0 + f[i, 1] * v1 + tq[i] * wi
-            vn2 += v0 * v0 + v1 * v1
-            fn2 += f[i, 0] * f[i, 0] + f[i, 1] * f[i, 1]
-            wn2 += wi * wi
-            tn2 += tq[i] * tq[i]
+        if fire_on:
+            for i in range(n):
+                im = inv_m[i]
+                v0 = v[i, 0] + hdt * (f[i, 0] * im - gamma_g * v[i, 0])
+                v1 = v[i, 1] + hdt * (f[i, 1] * im - gamma_g * v[i, 1])
+                wi = w[i] + hdt * (tq[i] * inv_i[i] - gamma_g * w[i])
+                v[i, 0] = v0
+                v[i, 1] = v1
+                w[i] = wi
+                power += f[i, 0] * v0 + f[i, 1] * v1 + tq[i] * wi
+                vn2 += v0 * v0 + v1 * v1
+                fn2 += f[i, 0] * f[i, 0] + f[i, 1] * f[i, 1]
+                wn2 += wi * wi
+                tn2 += tq[i] * tq[i]
+        else:
+            for i in range(n):
+                im = inv_m[i]
+                v[i, 0] += hdt * (f[i, 0] * im - gamma_g * v[i, 0])
+                v[i, 1] += hdt * (f[i, 1] * im - gamma_g * v[i, 1])
+                w[i] += hdt * (tq[i] * inv_i[i] - gamma_g * w[i])
         # 7. FIRE velocity control
         if fire_on:
             if power > 0.0:

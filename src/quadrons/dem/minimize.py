@@ -20,7 +20,7 @@ from .neighbours import HISTORY_WIDTH, build_pairs
 __all__ = ["fire_relax"]
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _fire_loop(x, r, box, skin, dt0, max_iter, overlap_tol, force_tol, pi, pj):
     n = x.shape[0]
     v = np.zeros((n, 2))

@@ -10,15 +10,22 @@ One assembly (:func:`run_protocol`):
    0.84 the minimisation can end in a jammed minimum instead (0.84 is at or just above frictionless jamming for this
    size distribution): it then stops when every net force is below 1e-6 of the mean contact force (or after 200,000
    iterations) and the residual overlap is recorded in the metadata (``initial_state``: ``max_overlap``,
-   ``overlap_free``, ``jammed_minimum``); the servo then unloads the stress to sigma_c like any other.
+   ``overlap_free``, ``jammed_minimum``); the servo then unloads the stress to sigma_c like any other. The grains
+   are then numbered cell by cell (:func:`quadrons.dem.neighbours.spatial_order`), for memory locality.
 3. **Compression.** All grains get friction mu; the stress servo of :mod:`quadrons.dem.box` drives both periodic
    lengths so that sigma_xx and sigma_yy reach sigma_c = 1e-5 kn. Its largest strain rate is set by the inertial
    number ``inertial_number`` at the target stress, I = edot_max D_mean sqrt(rho / sigma_c) (rho = 4/pi, the mass per
    area), 1e-3 by default (quasi-static); the rate falls linearly to zero as the stress reaches the target.
 4. **Damping** (the paper gives none): a normal contact dashpot gamma_n = 0.5 / time (force gamma_n m_eff v_n, as
-   LAMMPS' gran/hooke/history; restitution about 0.6-0.8), no tangential dashpot, no global drag by default, and FIRE
-   velocity control (:mod:`quadrons.dem.integrate`) throughout, which removes kinetic energy whenever the power
-   F.v + tau.omega turns negative and so lets the soft modes at the low target stress settle quickly.
+   LAMMPS' gran/hooke/history; restitution about 0.6-0.8), no tangential dashpot, and a weak global viscous drag
+   gamma_g = 0.005 / time on the peculiar velocities and spins. That is about critical damping of the slowest
+   mode the target stress sets, 2 sqrt(sigma_c / rho) / D_mean = 0.0055: the soft modes that ring for a long time
+   at the low target stress are damped in a few periods, while the compression is not slowed. Measured at N = 400
+   from LIS (steps to the static state, mu = 0.01 / 0.1 / 0.2 / 0.5 / 10): gamma_g = 0.005 needs 924k / 440k /
+   582k / 798k / 259k; FIRE velocity control instead (``fire=True``, gamma_g = 0) 572k / 510k / 625k / 628k / 877k
+   and stops the mu = 0.01 compaction early (phi 0.832 against 0.840); at mu = 10, gamma_g = 0.002 / 0.02 need
+   419k / 554k and 0.05 (overdamped) does not converge in 3M steps. FIRE (:mod:`quadrons.dem.integrate`) stays
+   available as an option.
 5. **Time step** dt = 0.1 sqrt(m_min / kn) (m_min the lightest disc): about 1/30 of the shortest contact period.
    Verlet skin 0.3 D0.
 6. **Convergence**, checked every ``check_every`` steps over that window of steps (the paper's criteria, made precise):
@@ -53,13 +60,14 @@ from ..packing import Packing
 from ..sizes import lognormal_diameters, parent_mean_diameter
 from .box import max_strain_rate
 from .minimize import fire_relax
+from .neighbours import spatial_order
 from .simulation import AREAL_DENSITY, Simulation
 
 __all__ = ["DEM_MODEL_VERSION", "INITIAL_STATES", "ProtocolParams", "run_protocol", "initial_state",
            "ProtocolError"]
 
 #: Bumped whenever a change of the engine or protocol changes the packings it makes (part of the cache key).
-DEM_MODEL_VERSION = "dem-1"
+DEM_MODEL_VERSION = "dem-3"
 
 #: Named initial states of the paper: loose, intermediate and dense.
 INITIAL_STATES = {"LIS": 0.76, "IIS": 0.82, "DIS": 0.84}
@@ -104,9 +112,10 @@ class ProtocolParams:
     tol_stress: float = 1e-3       # |sigma_aa / sigma_c - 1| for both axes
     max_steps: int = 20_000_000
     inertial_number: float = 1e-3  # largest inertial number of the compression
+    servo_gain: float = 1.0        # relative gain of the stress servo
     gamma_n: float = 0.5           # normal dashpot, 1/time
-    gamma_global: float = 0.0      # global drag on peculiar velocities, 1/time
-    fire: bool = True              # FIRE velocity control
+    gamma_global: float = 0.005    # global drag on peculiar velocities, 1/time
+    fire: bool = False             # FIRE velocity control (instead of, or with, the drag)
     dt_factor: float = 0.1         # dt = dt_factor sqrt(m_min / kn)
     skin: float = 0.3              # Verlet skin / D0
     check_every: int = 1000        # steps per convergence window
@@ -123,7 +132,7 @@ class ProtocolParams:
         _finite("size_sigma", self.size_sigma, lo=0.0)
         _finite("sigma_c", self.sigma_c, lo=0.0, lo_open=True)
         _finite("kt_ratio", self.kt_ratio, lo=0.0)
-        for name in ("tol_position", "tol_force", "tol_stress", "inertial_number", "dt_factor", "skin"):
+        for name in ("tol_position", "tol_force", "tol_stress", "inertial_number", "dt_factor", "skin", "servo_gain"):
             _finite(name, getattr(self, name), lo=0.0, lo_open=True)
         _finite("gamma_n", self.gamma_n, lo=0.0)
         _finite("gamma_global", self.gamma_global, lo=0.0)
@@ -146,7 +155,7 @@ class ProtocolParams:
         d["check_every"] = int(d["check_every"])
         d["fire"] = bool(d["fire"])
         for k in ("mu", "initial_phi", "size_sigma", "sigma_c", "kt_ratio", "tol_position", "tol_force",
-                  "tol_stress", "inertial_number", "gamma_n", "gamma_global", "dt_factor", "skin"):
+                  "tol_stress", "inertial_number", "servo_gain", "gamma_n", "gamma_global", "dt_factor", "skin"):
             d[k] = float(d[k])
         return d
 
@@ -170,6 +179,9 @@ def initial_state(params: ProtocolParams) -> tuple[np.ndarray, np.ndarray, np.nd
     x0 = rng.uniform(0.0, side, size=(params.n_grains, 2))
     t0 = time.perf_counter()
     x, info = fire_relax(x0, radii, box, overlap_tol=1e-9, force_tol=1e-6, max_iter=200_000, skin=params.skin)
+    # number the grains cell by cell, for memory locality in the pair loop (labels are arbitrary)
+    order = spatial_order(x, box, float(np.mean(2 * radii)))
+    x, radii = x[order], radii[order]
     info["wall_s"] = time.perf_counter() - t0
     info["phi0"] = float(params.initial_phi)
     info["box"] = [float(side), float(side)]
@@ -184,7 +196,7 @@ def _make_simulation(params: ProtocolParams, x, radii, box) -> Simulation:
     edot_max = max_strain_rate(params.inertial_number, dmean, AREAL_DENSITY, params.sigma_c)
     return Simulation(x, radii, box, mu=params.mu, kn=1.0, kt_ratio=params.kt_ratio, gamma_n=params.gamma_n,
                       dt=dt, skin=params.skin, gamma_global=params.gamma_global, fire=params.fire,
-                      sigma_c=params.sigma_c, edot_max=edot_max)
+                      sigma_c=params.sigma_c, edot_max=edot_max, servo_gain=params.servo_gain)
 
 
 # ----------------------------------------------------------------------------- checkpoints

@@ -71,16 +71,16 @@ class Simulation:
         Global viscous drag on peculiar velocities, 1/time.
     fire : bool
         FIRE velocity control (see :mod:`quadrons.dem.integrate`).
-    sigma_c, edot_max : float
-        Servo target stress (force/length) and largest box strain rate (1/time); the servo is on only if
-        ``edot_max > 0``.
+    sigma_c, edot_max, servo_gain : float
+        Servo target stress (force/length), largest box strain rate (1/time) and relative gain (see
+        :func:`quadrons.dem.box.servo_strain_rate`); the servo is on only if ``edot_max > 0``.
     velocities, spins : ndarray or None
         Initial (N, 2) and (N,) velocities and angular velocities (default zero).
     """
 
     def __init__(self, positions, radii, box, *, mu, kn=1.0, kt_ratio=0.25, gamma_n=0.5, dt=None, skin=0.3,
                  gamma_global=0.0, fire=False, sigma_c=1e-5, edot_max=0.0, velocities=None, spins=None,
-                 fire_alpha0=0.1, fire_falpha=0.99, fire_nmin=5):
+                 fire_alpha0=0.1, fire_falpha=0.99, fire_nmin=5, servo_gain=1.0):
         self.r = np.ascontiguousarray(radii, dtype=np.float64).copy()
         n = self.r.shape[0]
         self.x = np.ascontiguousarray(positions, dtype=np.float64).reshape(n, 2).copy()
@@ -106,6 +106,7 @@ class Simulation:
         self.prm[PRM.FIRE_ALPHA0] = fire_alpha0
         self.prm[PRM.FIRE_FALPHA] = fire_falpha
         self.prm[PRM.FIRE_NMIN] = fire_nmin
+        self.prm[PRM.SERVO_GAIN] = servo_gain
         self.fire = np.array([fire_alpha0, 0.0, 0.0])
         self.edot = np.zeros(2)
         self.step = 0
@@ -136,7 +137,7 @@ class Simulation:
     def set(self, **kw) -> None:
         """Change control parameters between runs: mu, gamma_n, gamma_global, fire, sigma_c, edot_max, dt."""
         keys = {"mu": PRM.MU, "gamma_n": PRM.GAMMA_N, "gamma_global": PRM.GAMMA_G, "sigma_c": PRM.SIGMA_C,
-                "edot_max": PRM.EDOT_MAX, "dt": PRM.DT}
+                "edot_max": PRM.EDOT_MAX, "dt": PRM.DT, "servo_gain": PRM.SERVO_GAIN}
         for k, val in kw.items():
             if k == "fire":
                 self.prm[PRM.FIRE_ON] = 1.0 if val else 0.0
