@@ -236,6 +236,50 @@ class Packing:
         except (TypeError, ValueError) as exc:
             raise ValueError(f"metadata is not JSON-serialisable: {_one_line(exc)}") from None
 
+    def replicate(self, nx: int, ny: int) -> "Packing":
+        """The same periodic packing tiled ``nx`` x ``ny`` times (a packing of nx ny N grains in an nx Lx x ny Ly box).
+
+        Grain ``k`` of copy ``(a, b)`` is grain ``(a ny + b) N + k``, at ``x_k + (a Lx, b Ly)``. Each contact
+        (i, j) of copy (a, b) joins i to the copy of j that holds its minimum image, so the contact network (and
+        every structure statistic) of the replica is the original's, repeated. Forces are repeated; metadata
+        gains ``replicated_from`` = (nx, ny).
+        """
+        for name, k in (("nx", nx), ("ny", ny)):
+            if isinstance(k, bool) or int(k) != k or k < 1:
+                raise ValueError(f"{name} must be a positive integer; got {k!r}")
+        nx, ny = int(nx), int(ny)
+        n = self.n_grains
+        shifts = np.array([(a, b) for a in range(nx) for b in range(ny)], dtype=np.float64)
+        positions = (self.positions[None, :, :] + shifts[:, None, :] * self.box).reshape(-1, 2)
+        radii = np.tile(self.radii, nx * ny)
+        contacts = forces = None
+        if self.contacts is not None:
+            c = self.contacts
+            d = self.positions[c[:, 1]] - self.positions[c[:, 0]]
+            jump = np.round(d / self.box).astype(np.int64)  # j's minimum image lies in the copy (a, b) - jump
+            blocks = []
+            for a in range(nx):
+                for b in range(ny):
+                    ta = (a - jump[:, 0]) % nx
+                    tb = (b - jump[:, 1]) % ny
+                    blocks.append(np.column_stack([(a * ny + b) * n + c[:, 0], (ta * ny + tb) * n + c[:, 1]]))
+            contacts = np.vstack(blocks) if blocks else np.zeros((0, 2), np.int64)
+            forces = None if self.forces is None else np.tile(self.forces, (nx * ny, 1))
+            swap = contacts[:, 0] > contacts[:, 1]
+            contacts[swap] = contacts[swap][:, ::-1]
+            if forces is not None:
+                forces[swap] = -forces[swap]  # the force on the new first grain
+        meta = dict(self.metadata)
+        meta["replicated_from"] = [nx, ny]
+        return Packing(
+            positions=positions,
+            radii=radii,
+            box=self.box * np.array([nx, ny]),
+            contacts=contacts,
+            forces=forces,
+            metadata=meta,
+        )
+
     def save(self, path: str | os.PathLike) -> Path:
         """Write the packing ``.npz`` of DESIGN.md to ``path``, atomically.
 

@@ -1,0 +1,559 @@
+"""The quadron tessellation of a periodic disc packing (the paper's Section II, Fig. 1).
+
+Analysis side: works on any :class:`~quadrons.packing.Packing` and knows nothing of the DEM.
+
+Construction (DESIGN.md "Quadrons"; the paper's steps (i)-(v) of Section II):
+
+1. **The network.** Force-carrying contacts (the packing's list, or geometry: overlap > -tol), rattlers removed
+   iteratively (:mod:`quadrons.network`). Of the remaining graph only the *largest connected component* is
+   tessellated; any other component is an **island** (a cluster that touches nothing of the spanning network),
+   dropped and counted (``n_islands``, ``n_island_grains``). In a static packing an island carries no force, so
+   islands only appear with geometric contacts; dropping them keeps every cell a topological disc.
+2. **Contact points** on the line of centres at :math:`x_i + (r_i - \\delta/2)\\,n_{ij}`; **grain centroid**
+   :math:`\\bar x_g` = mean of the grain's contact points in the network.
+3. **Cells** are the faces of the contact graph on the torus. Each contact (i, j) gives two half-edges,
+   i -> j and j -> i, with the minimum-image branch vector. At every grain the outgoing half-edges are sorted by
+   angle; the face to the *left* of a half-edge u -> g continues with the half-edge of g that comes next
+   *clockwise* from g -> u. Following that permutation visits every face once, anticlockwise. The **cell order**
+   e is the number of half-edges of the face = the number of grain visits: a grain met twice (a bridge, or a
+   grain joining two loops) counts twice. **Cell centroid** = mean of the e contact points met around the face
+   (one per visit; a bridge's contact point, met from both sides, counts twice).
+4. **Quadrons.** Each half-edge h = (u -> g) is one quadron of grain g in the cell to its left: the two
+   angularly consecutive contacts of g that bound the cell are a = (u, g) and b = next(h) = (g, w).
+   :math:`\\vec r^q = p_a - p_b` circulates the grain **anticlockwise** (the paper's Fig. 1 caption; its text
+   says clockwise, a slip: NOTES item 7) and therefore the cell clockwise;
+   :math:`\\vec R^q = \\bar x_c - \\bar x_g`. The structure tensor :math:`C^q = (\\epsilon\\cdot\\vec r^q)\\otimes\\vec R^q`
+   with the paper's :math:`\\epsilon = ((0, 1), (-1, 0))` (eq. C) has
+   :math:`\\tfrac12\\mathrm{Tr}\\,C^q = \\tfrac12 (\\vec R^q \\times \\vec r^q)`, the **signed area** of the quadron
+   (eq. Vq), positive for a convex cell; with this orientation the signed areas sum to **+ the box area**
+   exactly (the quadrons tile the torus). :math:`V_q = |\\,\\cdot\\,|` enters the statistics.
+
+Exact identities (tested): Σ signed V_q = box area; V - E + F = 0 on the torus when every cell is contractible,
+so ē = 2 z̄/(z̄ - 2) with z̄ = 2E/V of the tessellated network (NOTES item 8); the number of quadrons is 2E = V z̄.
+
+A face whose boundary walk adds up to a non-zero lattice vector (it winds around the torus: the network does not
+span the box in some direction) has no well-defined centroid; such cells are flagged (``wraps``), kept in the
+tables, and excluded from :attr:`Tessellation.valid`. A spanning network of a jammed packing has none.
+
+Cell shape (beyond the paper; the "cell shape analysis" it defers): each cell's region is the polygon of its
+quadrons, whose vertices alternate contact points and grain centroids around the cell. Its area second-moment
+tensor about its area centroid, :math:`J = \\int (x - \\bar x)\\otimes(x - \\bar x)\\,dA`, defines the ellipse of the
+same second moments; the **aspect ratio** is :math:`\\sqrt{\\lambda_{max}/\\lambda_{min}}` of J (1 for a regular
+polygon, a/b for an ellipse of semi-axes a >= b).
+
+Units: lengths in the packing's units, areas in the same units squared. No Python loop runs over grains or
+quadrons: one numba kernel walks the faces (O(E)); the rest is vectorised numpy.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Any
+
+import numba as nb
+import numpy as np
+
+from .network import ContactNetwork, contact_geometry, contact_network, grain_centroids
+from .packing import Packing
+
+__all__ = ["Tessellation", "tessellate", "EPSILON"]
+
+#: The paper's antisymmetric matrix of eq. (C): C^q = (EPSILON . r^q) (x) R^q.
+EPSILON = np.array([[0.0, 1.0], [-1.0, 0.0]])
+
+
+@nb.njit(cache=True)
+def _walk_faces(next_he, vec):  # pragma: no cover - compiled
+    """Cycles of the face permutation ``next_he``.
+
+    Returns face id per half-edge, the half-edges grouped by face in traversal order, the face pointer array
+    (CSR), and for each half-edge the displacement of its target grain from the source grain of the face's
+    first half-edge, summed along the walk (so a contractible face closes with a zero sum).
+    """
+    n_he = next_he.shape[0]
+    face = np.full(n_he, -1, dtype=np.int64)
+    order = np.empty(n_he, dtype=np.int64)
+    offset = np.empty((n_he, 2), dtype=np.float64)
+    ptr = np.empty(n_he + 1, dtype=np.int64)
+    nf = 0
+    k = 0
+    for h0 in range(n_he):
+        if face[h0] >= 0:
+            continue
+        ptr[nf] = k
+        h = h0
+        ox = 0.0
+        oy = 0.0
+        while True:
+            if face[h] >= 0:
+                return face, order, offset, ptr[: nf + 1], -1  # not a permutation: caller raises
+            face[h] = nf
+            ox += vec[h, 0]
+            oy += vec[h, 1]
+            offset[h, 0] = ox
+            offset[h, 1] = oy
+            order[k] = h
+            k += 1
+            h = next_he[h]
+            if h == h0:
+                break
+        nf += 1
+    ptr[nf] = k
+    return face, order, offset, ptr[: nf + 1], nf
+
+
+@dataclass(frozen=True, eq=False)
+class Tessellation:
+    """The quadron tessellation of a packing: per-quadron and per-cell tables.
+
+    Quadrons are indexed by half-edge: ``q`` in ``0 .. n_quadrons - 1``; quadron ``2k`` belongs to the second grain
+    of ``contacts[k]`` and quadron ``2k + 1`` to the first. Cells are indexed ``0 .. n_cells - 1``.
+
+    Attributes
+    ----------
+    network : ContactNetwork
+        Contacts, rattlers and coordination of the whole packing (:func:`quadrons.network.contact_network`).
+    box : ndarray, shape (2,)
+        Periodic lengths (Lx, Ly).
+    in_network : ndarray, shape (N,), bool
+        Grains that are vertices of the tessellated network (non-rattlers of the largest component).
+    n_islands : int
+        Connected components of the non-rattler graph other than the largest one (dropped).
+    n_island_grains : int
+        Grains in those components.
+    contacts : ndarray, shape (E, 2), int64
+        The tessellated contacts (i < j), a subset of ``network.contacts``.
+    contact_index : ndarray, shape (E,), int64
+        Row of each tessellated contact in ``network.contacts`` (and hence in the packing's force list).
+    contact_points : ndarray, shape (E, 2)
+        Contact points, wrapped into the box.
+    grain_centroids : ndarray, shape (N, 2)
+        Mean of each network grain's contact points (wrapped into the box); the disc centre for other grains.
+    grain : ndarray, shape (Q,), int64
+        The grain of each quadron.
+    cell : ndarray, shape (Q,), int64
+        The cell of each quadron.
+    cell_order : ndarray, shape (Q,), int64
+        Order e of the quadron's cell.
+    contact_a, contact_b : ndarray, shape (Q,), int64
+        The two angularly consecutive contacts of the grain that bound the quadron (rows of ``contacts``);
+        r = p_a - p_b.
+    r : ndarray, shape (Q, 2)
+        Inter-contact vector :math:`\\vec r^q`, anticlockwise around the grain.
+    R : ndarray, shape (Q, 2)
+        :math:`\\vec R^q` = cell centroid - grain centroid.
+    signed_area : ndarray, shape (Q,)
+        :math:`\\tfrac12 \\vec R^q \\times \\vec r^q = \\tfrac12 \\mathrm{Tr}\\, C^q` (eq. Vq); they sum to the box area.
+    order : ndarray, shape (F,), int64
+        Cell orders e (grain visits).
+    cell_ptr : ndarray, shape (F + 1,), int64
+        Quadrons of cell f are ``cell_quadrons[cell_ptr[f]:cell_ptr[f + 1]]``, in anticlockwise order.
+    cell_quadrons : ndarray, shape (Q,), int64
+    cell_centroid : ndarray, shape (F, 2)
+        Mean of the contact points met around the cell, wrapped into the box.
+    cell_area : ndarray, shape (F,)
+        Signed area of the cell (sum of its quadrons' signed areas).
+    cell_distinct_grains : ndarray, shape (F,), int64
+        Distinct grains around the cell (< order when a grain is visited twice).
+    wraps : ndarray, shape (F,), bool
+        The boundary walk winds around the torus (no centroid; excluded from ``valid``).
+    second_moment : ndarray, shape (F, 2, 2)
+        Area second-moment tensor J of the cell polygon about its area centroid (length^4).
+    aspect_ratio : ndarray, shape (F,)
+        :math:`\\sqrt{\\lambda_{max}/\\lambda_{min}}` of J (nan for a wrapping or degenerate cell).
+    mean_grain_area : float
+        Mean disc area over all N grains (the normalisation of v, DESIGN.md ``summary.json``).
+    """
+
+    network: ContactNetwork
+    box: np.ndarray
+    in_network: np.ndarray
+    n_islands: int
+    n_island_grains: int
+    contacts: np.ndarray
+    contact_index: np.ndarray
+    contact_points: np.ndarray
+    grain_centroids: np.ndarray
+    grain: np.ndarray
+    cell: np.ndarray
+    cell_order: np.ndarray
+    contact_a: np.ndarray
+    contact_b: np.ndarray
+    r: np.ndarray
+    R: np.ndarray
+    signed_area: np.ndarray
+    order: np.ndarray
+    cell_ptr: np.ndarray
+    cell_quadrons: np.ndarray
+    cell_centroid: np.ndarray
+    cell_area: np.ndarray
+    cell_distinct_grains: np.ndarray
+    wraps: np.ndarray
+    second_moment: np.ndarray
+    aspect_ratio: np.ndarray
+    mean_grain_area: float
+    radii: np.ndarray
+
+    # ------------------------------------------------------------------ counts
+    @property
+    def n_quadrons(self) -> int:
+        return int(self.grain.shape[0])
+
+    @property
+    def n_cells(self) -> int:
+        return int(self.order.shape[0])
+
+    @property
+    def n_vertices(self) -> int:
+        """Grains of the tessellated network, V."""
+        return int(self.in_network.sum())
+
+    @property
+    def n_edges(self) -> int:
+        """Contacts of the tessellated network, E."""
+        return int(self.contacts.shape[0])
+
+    @property
+    def euler_characteristic(self) -> int:
+        """V - E + F: 0 on the torus when the network is connected and every cell is a disc."""
+        return self.n_vertices - self.n_edges + self.n_cells
+
+    @property
+    def box_area(self) -> float:
+        return float(self.box[0] * self.box[1])
+
+    @property
+    def z_mean(self) -> float:
+        """2E/V over the tessellated network (equals ``network.z_mean`` when there are no islands)."""
+        return 2.0 * self.n_edges / self.n_vertices if self.n_vertices else float("nan")
+
+    @property
+    def e_mean(self) -> float:
+        """Mean cell order 2E/F over all cells (= Σ e / F)."""
+        return float(self.order.mean()) if self.n_cells else float("nan")
+
+    @property
+    def n_wrapping_cells(self) -> int:
+        return int(self.wraps.sum())
+
+    # ------------------------------------------------------------------ derived per-quadron quantities
+    @property
+    def area(self) -> np.ndarray:
+        """Quadron volumes :math:`V_q = |\\tfrac12 \\vec r^q \\times \\vec R^q|`, shape (Q,)."""
+        return np.abs(self.signed_area)
+
+    @property
+    def valid(self) -> np.ndarray:
+        """Quadrons of non-wrapping cells (all of them for a spanning network), shape (Q,) bool."""
+        return ~self.wraps[self.cell]
+
+    @property
+    def v(self) -> np.ndarray:
+        """:math:`v = V_q/\\bar V_g` with :math:`\\bar V_g` the mean disc area of all grains, shape (Q,)."""
+        return self.area / self.mean_grain_area
+
+    @property
+    def structure_tensor(self) -> np.ndarray:
+        """:math:`C^q = (\\epsilon\\cdot\\vec r^q)\\otimes\\vec R^q` (eq. C), shape (Q, 2, 2); ½ Tr C = signed area."""
+        er = self.r @ EPSILON.T
+        return er[:, :, None] * self.R[:, None, :]
+
+    @property
+    def nonrattler_mean_grain_area(self) -> float:
+        """Mean disc area of the tessellated grains, the exact :math:`\\bar V_g` of v̄ = 1/(φ′ z̄) (NOTES item 10)."""
+        return float(np.pi * np.mean(self.radii[self.in_network] ** 2))
+
+    @property
+    def phi_network(self) -> float:
+        """Disc area of the tessellated grains / box area."""
+        return float(np.pi * np.sum(self.radii[self.in_network] ** 2) / self.box_area)
+
+    # ------------------------------------------------------------------ tables
+    def quadron_table(self) -> dict[str, np.ndarray]:
+        """One row per quadron (the columns of ``quadrons.csv``): grain, cell, cell_order, area, rx, ry, Rx, Ry."""
+        return {
+            "grain": self.grain,
+            "cell": self.cell,
+            "cell_order": self.cell_order,
+            "area": self.area,
+            "rx": self.r[:, 0],
+            "ry": self.r[:, 1],
+            "Rx": self.R[:, 0],
+            "Ry": self.R[:, 1],
+        }
+
+    def cell_table(self) -> dict[str, np.ndarray]:
+        """One row per cell: order, centroid, signed area, distinct grains, wraps, aspect ratio."""
+        return {
+            "cell": np.arange(self.n_cells),
+            "order": self.order,
+            "cx": self.cell_centroid[:, 0],
+            "cy": self.cell_centroid[:, 1],
+            "area": self.cell_area,
+            "distinct_grains": self.cell_distinct_grains,
+            "wraps": self.wraps,
+            "aspect_ratio": self.aspect_ratio,
+        }
+
+    def summary(self) -> dict[str, Any]:
+        """The keys of ``summary.json`` (DESIGN.md "File formats"), plus extras under their own names.
+
+        DESIGN keys: n_grains, n_rattlers, rattler_fraction, z_mean (over non-rattlers, islands included),
+        phi, phi_prime (exact), n_cells, e_mean, n_quadrons, mean_grain_area, v_mean, sum_area (Σ |V_q|),
+        box_area. Extras: the single-pass rattler count, islands, the Euler characteristic, z̄ and ē of the
+        tessellated network with Euler's ē = 2z̄/(z̄-2), the approximate φ′ = (1-η_r)φ, the signed area sum,
+        the non-rattler mean grain area and the exact v̄ identity.
+        """
+        net = self.network
+        valid = self.valid
+        area = self.area
+        v_mean = float(area.mean() / self.mean_grain_area) if self.n_quadrons else float("nan")
+        z_t = self.z_mean
+        out: dict[str, Any] = {
+            "n_grains": net.n_grains,
+            "n_rattlers": net.n_rattlers,
+            "rattler_fraction": net.rattler_fraction,
+            "z_mean": net.z_mean,
+            "phi": net.phi,
+            "phi_prime": net.phi_prime,
+            "n_cells": self.n_cells,
+            "e_mean": self.e_mean,
+            "n_quadrons": self.n_quadrons,
+            "mean_grain_area": self.mean_grain_area,
+            "v_mean": v_mean,
+            "sum_area": float(area.sum()),
+            "box_area": self.box_area,
+            # extras
+            "n_rattlers_single_pass": net.n_rattlers_single_pass,
+            "n_contacts": int(net.contacts.shape[0]),
+            "contacts_from_geometry": net.from_geometry,
+            "contact_tolerance": net.tol,
+            "n_islands": self.n_islands,
+            "n_island_grains": self.n_island_grains,
+            "n_network_grains": self.n_vertices,
+            "n_network_contacts": self.n_edges,
+            "euler_characteristic": self.euler_characteristic,
+            "n_wrapping_cells": self.n_wrapping_cells,
+            "n_cells_with_repeated_grain": int(np.sum(self.cell_distinct_grains < self.order)),
+            "z_mean_network": z_t,
+            "e_mean_euler": 2.0 * z_t / (z_t - 2.0) if z_t > 2 else float("nan"),
+            "phi_prime_approx": (1.0 - net.rattler_fraction) * net.phi,
+            "signed_area_sum": float(self.signed_area.sum()),
+            "nonrattler_mean_grain_area": self.nonrattler_mean_grain_area,
+            "v_mean_nonrattler": float(area.mean() / self.nonrattler_mean_grain_area) if self.n_quadrons else float("nan"),
+            "v_mean_identity_exact": 1.0 / (self.phi_network * z_t) if self.n_quadrons else float("nan"),
+            "v_mean_identity_approx": 1.0 / ((1.0 - net.rattler_fraction) * net.phi * net.z_mean)
+            if net.z_mean > 0
+            else float("nan"),
+            "n_valid_quadrons": int(valid.sum()),
+            "aspect_ratio_mean": float(np.nanmean(self.aspect_ratio[~self.wraps])) if (~self.wraps).any() else float("nan"),
+        }
+        return out
+
+
+def _largest_component(n: int, contacts: np.ndarray, alive: np.ndarray) -> tuple[np.ndarray, int]:
+    """Mask of the largest connected component among ``alive`` grains, and the number of other components."""
+    from scipy.sparse import coo_matrix
+    from scipy.sparse.csgraph import connected_components
+
+    if contacts.shape[0] == 0:
+        return np.zeros(n, dtype=bool), 0
+    g = coo_matrix((np.ones(contacts.shape[0]), (contacts[:, 0], contacts[:, 1])), shape=(n, n))
+    ncomp, labels = connected_components(g, directed=False)
+    labels = np.where(alive, labels, -1)
+    counts = np.bincount(labels[alive], minlength=ncomp)
+    big = int(np.argmax(counts))
+    n_other = int(np.sum(counts > 0)) - 1
+    return labels == big, n_other
+
+
+def tessellate(
+    packing: Packing,
+    tol: float | None = None,
+    from_geometry: bool | None = None,
+    network: ContactNetwork | None = None,
+) -> Tessellation:
+    """Build the quadron tessellation of a periodic packing.
+
+    Parameters
+    ----------
+    packing : Packing
+        Any periodic packing: ours (with its force-carrying contact list) or another code's.
+    tol : float, optional
+        Geometric contact tolerance (length units) when contacts come from geometry: a pair touches if its
+        overlap exceeds -tol. Default :data:`quadrons.network.DEFAULT_TOL_FACTOR` x the mean diameter.
+    from_geometry : bool, optional
+        True: derive contacts from geometry even if the packing lists some; False: use the packing's list.
+        Default: the list if present, else geometry.
+    network : ContactNetwork, optional
+        A precomputed :func:`quadrons.network.contact_network` of ``packing`` (then ``tol`` and ``from_geometry``
+        are ignored).
+
+    Returns
+    -------
+    Tessellation
+
+    Raises
+    ------
+    ValueError
+        If no grain survives rattler removal (no force-carrying network), or if two contacts of one grain point
+        in the same direction (coincident discs).
+    """
+    if network is None:
+        network = contact_network(packing, tol=tol, from_geometry=from_geometry)
+    n = packing.n_grains
+    if network.contacts.shape[0] == 0:
+        raise ValueError("the packing has no contacts at all: nothing to tessellate")
+    alive = ~network.rattlers
+    if not alive.any():
+        raise ValueError(
+            f"every grain is a rattler ({network.contacts.shape[0]} contacts, none in a loop): no force-carrying network"
+        )
+    act = network.contacts[network.active]
+    act_index = np.flatnonzero(network.active)
+    in_net, n_islands = _largest_component(n, act, alive)
+    keep = in_net[act[:, 0]]  # both ends lie in the same component
+    contacts = np.ascontiguousarray(act[keep])
+    contact_index = act_index[keep]
+    n_island_grains = int(alive.sum() - in_net.sum())
+
+    geom = contact_geometry(packing, contacts)
+    centroids = grain_centroids(packing, contacts, geometry=geom)  # unwrapped image of each centre
+    c_off = centroids - packing.positions
+    x = packing.positions
+    rad = packing.radii
+    box = packing.box
+
+    m = contacts.shape[0]
+    n_he = 2 * m
+    i, j = contacts[:, 0], contacts[:, 1]
+    # half-edge 2k: i -> j, 2k + 1: j -> i
+    src = np.empty(n_he, dtype=np.int64)
+    dst = np.empty(n_he, dtype=np.int64)
+    src[0::2], src[1::2] = i, j
+    dst[0::2], dst[1::2] = j, i
+    vec = np.empty((n_he, 2))
+    vec[0::2], vec[1::2] = geom.branch, -geom.branch
+    normal = np.empty((n_he, 2))
+    normal[0::2], normal[1::2] = geom.normal, -geom.normal
+    delta = np.repeat(geom.overlap, 2)
+    arm_src = (rad[src] - delta / 2)[:, None] * normal  # contact point - centre of src
+    arm_dst = -(rad[dst] - delta / 2)[:, None] * normal  # contact point - centre of dst
+
+    # Angular order of the outgoing half-edges at every grain.
+    angle = np.arctan2(vec[:, 1], vec[:, 0])
+    by_src = np.lexsort((angle, src))
+    s_sorted = src[by_src]
+    dup = (s_sorted[1:] == s_sorted[:-1]) & (angle[by_src][1:] == angle[by_src][:-1])
+    if dup.any():
+        g = int(s_sorted[1:][dup][0])
+        raise ValueError(f"grain {g} has two contacts in the same direction (coincident neighbours)")
+    deg = np.bincount(src, minlength=n)
+    start = np.concatenate(([0], np.cumsum(deg)[:-1]))
+    pos = np.empty(n_he, dtype=np.int64)
+    pos[by_src] = np.arange(n_he) - start[s_sorted]
+    twin = np.arange(n_he) ^ 1
+    v = dst
+    next_he = by_src[start[v] + (pos[twin] - 1) % deg[v]]
+
+    face, order_he, offset, ptr, nf = _walk_faces(next_he, np.ascontiguousarray(vec))
+    if nf < 0:  # pragma: no cover - next_he is a permutation by construction
+        raise RuntimeError("internal error: the face map is not a permutation")
+    order_cells = np.diff(ptr)
+    first = order_he[ptr[:-1]]  # first half-edge of each face
+    # Unwrapped centre of the target grain of each half-edge, in the frame of its face's first source.
+    base = x[src[first]]
+    y_g = base[face] + offset
+    total = offset[order_he[ptr[1:] - 1]]  # closing sum of each face
+    winding = np.rint(total / box).astype(np.int64)
+    wraps = np.any(winding != 0, axis=1)
+
+    p_a = y_g + arm_dst  # the contact point of half-edge h, seen from its target grain g
+    p_b = y_g + arm_src[next_he]  # the contact point of next(h), leaving g
+    g_cen = y_g + c_off[dst]
+    # Cell centroid: mean of the contact points met around the face (one per visit).
+    csum = np.zeros((nf, 2))
+    for a in range(2):
+        csum[:, a] = np.bincount(face, weights=p_a[:, a], minlength=nf)
+    cell_c = csum / order_cells[:, None]
+    r = p_a - p_b
+    R = cell_c[face] - g_cen
+    signed = 0.5 * (R[:, 0] * r[:, 1] - R[:, 1] * r[:, 0])
+
+    # Cell polygon p_a(h), G(dst h), p_a(next h), ... : triangles (C, p_a, G) and (C, G, p_b) per quadron, in
+    # coordinates relative to the cell centroid; exact area and second moments of each signed triangle.
+    c_q = cell_c[face]
+    a0 = p_a - c_q
+    a1 = g_cen - c_q
+    a2 = p_b - c_q
+    area_q = np.zeros(n_he)
+    mom = np.zeros((n_he, 3))  # area-weighted sums of x, y (first) and xx, yy, xy (second) about the centroid
+    first_m = np.zeros((n_he, 2))
+    for p, q in ((a0, a1), (a1, a2)):
+        cross = p[:, 0] * q[:, 1] - p[:, 1] * q[:, 0]  # twice the signed area of triangle (0, p, q)
+        area_q += cross / 2
+        first_m += (cross / 6)[:, None] * (p + q)
+        mom[:, 0] += cross / 12 * (p[:, 0] ** 2 + p[:, 0] * q[:, 0] + q[:, 0] ** 2)
+        mom[:, 1] += cross / 12 * (p[:, 1] ** 2 + p[:, 1] * q[:, 1] + q[:, 1] ** 2)
+        mom[:, 2] += cross / 24 * (2 * p[:, 0] * p[:, 1] + p[:, 0] * q[:, 1] + q[:, 0] * p[:, 1] + 2 * q[:, 0] * q[:, 1])
+    cell_area = np.bincount(face, weights=signed, minlength=nf)
+    poly_area = np.bincount(face, weights=area_q, minlength=nf)
+    fm = np.column_stack([np.bincount(face, weights=first_m[:, a], minlength=nf) for a in range(2)])
+    sm = np.column_stack([np.bincount(face, weights=mom[:, a], minlength=nf) for a in range(3)])
+    with np.errstate(invalid="ignore", divide="ignore"):
+        ctr = fm / poly_area[:, None]  # area centroid relative to the contact-point centroid
+        jxx = sm[:, 0] - poly_area * ctr[:, 0] ** 2
+        jyy = sm[:, 1] - poly_area * ctr[:, 1] ** 2
+        jxy = sm[:, 2] - poly_area * ctr[:, 0] * ctr[:, 1]
+        second = np.stack([np.stack([jxx, jxy], -1), np.stack([jxy, jyy], -1)], -2)
+        tr = (jxx + jyy) / 2
+        disc = np.sqrt(((jxx - jyy) / 2) ** 2 + jxy**2)
+        lmax, lmin = tr + disc, tr - disc
+        aspect = np.sqrt(lmax / lmin)
+    bad = wraps | ~(poly_area > 0) | ~(lmin > 0) | ~np.isfinite(aspect)
+    aspect = np.where(bad, np.nan, aspect)
+    second[wraps] = np.nan
+
+    # Distinct grains per face (order - repeats).
+    key = face * n + dst
+    uniq = np.unique(key)
+    distinct = np.bincount(uniq // n, minlength=nf).astype(np.int64)
+
+    e_q = order_cells[face]
+    out_arrays = dict(
+        contact_points=np.mod(geom.points, box),
+        grain_centroids=np.where(in_net[:, None], np.mod(centroids, box), x),
+        grain=dst,
+        cell=face,
+        cell_order=e_q.astype(np.int64),
+        contact_a=np.arange(n_he) // 2,
+        contact_b=next_he // 2,
+        r=r,
+        R=R,
+        signed_area=signed,
+        order=order_cells.astype(np.int64),
+        cell_ptr=ptr.astype(np.int64),
+        cell_quadrons=order_he,
+        cell_centroid=np.mod(cell_c, box),
+        cell_area=cell_area,
+        cell_distinct_grains=distinct,
+        wraps=wraps,
+        second_moment=second,
+        aspect_ratio=aspect,
+    )
+    for arr in out_arrays.values():
+        arr.setflags(write=False)
+    return Tessellation(
+        network=network,
+        box=box,
+        in_network=in_net,
+        n_islands=n_islands,
+        n_island_grains=n_island_grains,
+        contacts=contacts,
+        contact_index=contact_index,
+        mean_grain_area=float(np.pi * np.mean(rad**2)),
+        radii=rad,
+        **out_arrays,
+    )
+
