@@ -169,3 +169,152 @@ def test_console_script_error_has_no_traceback(tmp_path):
     assert proc.stderr.strip().splitlines() == [proc.stderr.strip()]
     assert proc.stderr.startswith("quadrons: error: mu must be >= 0")
     assert proc.stdout == ""
+
+
+# ---------------------------------------------------------------------------------------------- quadrons analyze
+@pytest.fixture(scope="module")
+def dem_packing():
+    """The smoke preset's IIS mu = 0.5 assembly (a real DEM packing, from the shared cache)."""
+    from quadrons.presets import get_preset
+
+    spec = get_preset("smoke").specs(mu_values=[0.5], initial_phis=[0.82])
+    return ensemble.run(spec, progress=False)[0]
+
+
+def _read_table(path):
+    with open(path, newline="") as fh:
+        rows = list(csv.DictReader(fh))
+    return rows
+
+
+def _analyze(tmp_path, capsys, packing_file, *extra):
+    out = tmp_path / ("out_" + os.path.basename(str(packing_file)))
+    assert main(["analyze", str(packing_file), "--out", str(out), *extra]) == 0
+    printed = capsys.readouterr().out
+    import json
+
+    summary = json.loads((out / "summary.json").read_text())
+    return out, summary, printed
+
+
+def _multiset(rows):
+    keys = np.array([(int(r["cell_order"]), float(r["area"])) for r in rows])
+    keys[:, 1] = np.round(keys[:, 1], 9)
+    return keys[np.lexsort((keys[:, 1], keys[:, 0]))]
+
+
+def test_analyze_our_packing(tmp_path, capsys, dem_packing):
+    from quadrons.tessellation import tessellate
+
+    f = tmp_path / "p.npz"
+    dem_packing.save(f)
+    out, s, printed = _analyze(tmp_path, capsys, f)
+    t = tessellate(dem_packing)
+    rows = _read_table(out / "quadrons.csv")
+    assert list(rows[0]) == ["grain", "cell", "cell_order", "area", "rx", "ry", "Rx", "Ry"]
+    assert len(rows) == s["n_quadrons"] == t.n_quadrons
+    areas = np.array([float(r["area"]) for r in rows])
+    assert areas.sum() == pytest.approx(s["sum_area"], rel=1e-12) and s["sum_area"] == pytest.approx(s["box_area"])
+    for key in ("n_grains", "n_rattlers", "rattler_fraction", "z_mean", "phi", "phi_prime", "n_cells", "e_mean",
+                "n_quadrons", "mean_grain_area", "v_mean", "sum_area", "box_area"):
+        assert key in s
+    assert s["v_mean"] == pytest.approx(areas.mean() / s["mean_grain_area"], rel=1e-12)
+    assert s["mean_grain_area"] == pytest.approx(np.pi * np.mean(dem_packing.radii**2), rel=1e-14)
+    assert s["phi_prime"] < s["phi"]
+    # r x R reproduces the area (the CSV carries enough digits)
+    rx, ry, Rx, Ry = (np.array([float(r[k]) for r in rows]) for k in ("rx", "ry", "Rx", "Ry"))
+    assert np.allclose(0.5 * np.abs(rx * Ry - ry * Rx), areas, rtol=1e-12)
+    cells = _read_table(out / "cells.csv")
+    assert len(cells) == s["n_cells"]
+    orders = np.array([int(c["order"]) for c in cells])
+    assert orders.mean() == pytest.approx(s["e_mean"]) and s["e_mean"] == pytest.approx(s["e_mean_euler"])
+    assert "n_quadrons" in printed and "e_mean" in printed
+
+
+def test_analyze_without_contacts_and_from_a_lammps_dump(tmp_path, capsys, dem_packing):
+    """The same packing as an .npz without contacts and as a LAMMPS dump (shuffled ids, offset box, diameters)."""
+    bare = Packing(positions=dem_packing.positions, radii=dem_packing.radii, box=dem_packing.box)
+    bare.save(tmp_path / "bare.npz")
+    out_bare, s_bare, _ = _analyze(tmp_path, capsys, tmp_path / "bare.npz")
+    assert s_bare["contacts_from_geometry"] is True
+
+    rng = np.random.default_rng(5)
+    n = dem_packing.n_grains
+    ids = rng.permutation(np.arange(1, n + 1)) * 3  # ids need not be contiguous
+    lo = np.array([-7.25, 3.5])
+    pos = dem_packing.positions + lo
+    lines = ["ITEM: TIMESTEP", "0", "ITEM: NUMBER OF ATOMS", "1", "ITEM: BOX BOUNDS pp pp pp",
+             "0 1", "0 1", "-0.5 0.5", "ITEM: ATOMS id x y", "1 0.5 0.5"]  # an earlier frame, ignored
+    lines += ["ITEM: TIMESTEP", "1000", "ITEM: NUMBER OF ATOMS", str(n), "ITEM: BOX BOUNDS pp pp pp",
+              f"{lo[0]:.17g} {lo[0] + dem_packing.box[0]:.17g}", f"{lo[1]:.17g} {lo[1] + dem_packing.box[1]:.17g}",
+              "-0.5 0.5",
+              "ITEM: ATOMS id type x y z diameter"]
+    # grain k of the packing has id ids[k]; the atoms are written in a random order
+    for k in rng.permutation(n):
+        lines.append(f"{ids[k]} 1 {pos[k, 0]:.17g} {pos[k, 1]:.17g} 0.0 {2 * dem_packing.radii[k]:.17g}")
+    (tmp_path / "dump.lammpstrj").write_text("\n".join(lines) + "\n")
+    out_dump, s_dump, _ = _analyze(tmp_path, capsys, tmp_path / "dump.lammpstrj")
+    for key in ("n_grains", "n_rattlers", "z_mean", "n_cells", "n_quadrons"):
+        assert s_dump[key] == s_bare[key], key
+    assert s_dump["phi"] == pytest.approx(s_bare["phi"], rel=1e-12)
+    assert np.allclose(_multiset(_read_table(out_dump / "quadrons.csv")), _multiset(_read_table(out_bare / "quadrons.csv")),
+                       atol=1e-8)
+    # grains.csv maps the 0-based grain index to the dump's atom id (ascending)
+    grains = _read_table(out_dump / "grains.csv")
+    assert [int(g["file_id"]) for g in grains] == sorted(ids.tolist())
+    # geometric contacts of a DEM packing (overlap > -1e-6 D): the force-carrying ones, perhaps plus pairs closer
+    # than 1e-6 D; at sigma_c / kn = 1e-5 every force-carrying contact overlaps by ~1e-5 D
+    assert s_bare["n_contacts"] >= dem_packing.contacts.shape[0]
+    from quadrons.network import contact_network
+
+    assert s_bare["z_mean"] == pytest.approx(contact_network(dem_packing).z_mean, abs=0.02)
+
+
+def _bad_files(tmp_path, dem_packing):
+    files = {}
+    with open(tmp_path / "nan.npz", "wb") as fh:
+        np.savez(fh, positions=np.full((3, 2), np.nan), radii=np.ones(3), box=np.array([9.0, 9.0]))
+    files["nan.npz"] = "positions must be finite; grain 0"
+    radii = dem_packing.radii.copy()
+    radii[17] = -0.3
+    with open(tmp_path / "negative.npz", "wb") as fh:
+        np.savez(fh, positions=dem_packing.positions, radii=radii, box=dem_packing.box)
+    files["negative.npz"] = "radii must be positive; grain 17 has -0.3"
+    with open(tmp_path / "nokey.npz", "wb") as fh:
+        np.savez(fh, positions=dem_packing.positions, box=dem_packing.box)
+    files["nokey.npz"] = "lacks 'radii'"
+    dem_packing.save(tmp_path / "full.npz")
+    data = (tmp_path / "full.npz").read_bytes()
+    (tmp_path / "cut.npz").write_bytes(data[: len(data) // 2])
+    files["cut.npz"] = "truncated or corrupt"
+    Packing(positions=dem_packing.positions, radii=2 * dem_packing.radii, box=dem_packing.box).save(tmp_path / "fat.npz")
+    files["fat.npz"] = "overlap by"
+    with open(tmp_path / "smallbox.npz", "wb") as fh:
+        np.savez(fh, positions=np.zeros((2, 2)) + 0.1, radii=np.ones(2), box=np.array([3.0, 3.0]))
+    files["smallbox.npz"] = "too small"
+    Packing(positions=dem_packing.positions, radii=0.3 * dem_packing.radii, box=dem_packing.box).save(tmp_path / "gas.npz")
+    files["gas.npz"] = "no contacts at all"
+    (tmp_path / "dump.txt").write_text("ITEM: TIMESTEP\n5\nITEM: NUMBER OF ATOMS\n3\nITEM: BOX BOUNDS pp pp pp\n0 10\n")
+    files["dump.txt"] = "truncated"
+    return files
+
+
+def test_analyze_bad_files_write_nothing(tmp_path, capsys, dem_packing):
+    for name, pattern in _bad_files(tmp_path, dem_packing).items():
+        out = tmp_path / f"out_{name}"
+        line = error_line(capsys, ["analyze", str(tmp_path / name), "--out", str(out)])
+        assert pattern in line, (name, line)
+        assert not out.exists(), name
+
+
+def test_analyze_keeps_previous_results_when_it_fails(tmp_path, capsys, dem_packing):
+    f = tmp_path / "p.npz"
+    dem_packing.save(f)
+    out = tmp_path / "res"
+    assert main(["analyze", str(f), "--out", str(out)]) == 0
+    before = {p.name: p.read_bytes() for p in out.iterdir()}
+    Packing(positions=dem_packing.positions, radii=2 * dem_packing.radii, box=dem_packing.box).save(tmp_path / "fat.npz")
+    error_line(capsys, ["analyze", str(tmp_path / "fat.npz"), "--out", str(out)])
+    after = {p.name: p.read_bytes() for p in out.iterdir()}
+    assert before == after  # no temporary file left, nothing half-replaced
+    assert sorted(before) == ["cells.csv", "grains.csv", "quadrons.csv", "summary.json"]

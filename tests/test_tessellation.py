@@ -39,6 +39,9 @@ def graph_packing(pos, contacts, box, radius=0.1):
     """A packing with an explicit contact list. Equal radii put every contact point at the midpoint of its pair."""
     c = np.sort(np.asarray(contacts, dtype=np.int64), axis=1)
     c = np.unique(c, axis=0)
+    d = np.asarray(pos)[c[:, 1]] - np.asarray(pos)[c[:, 0]]
+    d -= box * np.round(d / box)
+    radius = min(radius, 0.45 * float(np.hypot(d[:, 0], d[:, 1]).min()))  # no overlaps: midpoints stay put
     return Packing(positions=pos, radii=np.full(len(pos), radius), box=box, contacts=c)
 
 
@@ -193,10 +196,10 @@ def test_island_is_dropped_and_counted():
 
 def test_cells_crossing_the_boundary_are_whole():
     """Translate a jittered lattice so that cells straddle the periodic boundary: nothing changes."""
-    p = triangular(6, 6, jitter=0.05, seed=3)
-    t0 = tessellate(p)
+    p = triangular(6, 6, jitter=0.05, seed=3)  # overlaps up to ~20%: switch the overlap guard off
+    t0 = tessellate(p, max_overlap=None)
     shifted = Packing(positions=p.positions + np.array([2.71, -1.3]), radii=p.radii, box=p.box)
-    t1 = tessellate(shifted)
+    t1 = tessellate(shifted, max_overlap=None)
     assert np.allclose(multiset(t0), multiset(t1))
     check_identities(t1, p.box_area)
 
@@ -234,6 +237,14 @@ def test_grain_with_collinear_contacts():
     # each pentagon's contact points: (1/4, 0), (3/4, 0), (1, 1/2), (1/2, 1), (0, 1/2) -> centroid (1/2, 2/5), so
     # R = (0, 2/5) from the inserted grain, r has length 1/2, and each of its two quadrons has area 1/10
     assert mine.sum() == 2 and np.allclose(t.area[mine], 0.1, rtol=1e-12)
+
+
+def test_overlapping_everything_is_a_clear_error():
+    """Radii given as diameters: every neighbour pair overlaps by half its radii sum."""
+    p = triangular(6, 6)
+    doubled = Packing(positions=p.positions, radii=2 * p.radii, box=p.box)
+    with pytest.raises(ValueError, match=r"overlap by 50% of their radii sum"):
+        tessellate(doubled)
 
 
 def test_no_network_is_a_clear_error():

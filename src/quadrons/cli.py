@@ -6,6 +6,12 @@
 ``quadrons ensemble --preset P --out SUMMARY.csv [--cache DIR] [--workers K] [--scheduler tcp://host:8786]``
     Runs (or reuses from the cache) the preset's assemblies and writes the summary CSV. With ``--scheduler`` (or
     ``QUADRONS_SCHEDULER``) the runs go to a Dask distributed cluster.
+``quadrons analyze PACKING --out DIR [--tol TOL] [--from-geometry] [--max-overlap X]``
+    Tessellates a packing (our .npz, one without contacts, or a 2D LAMMPS dump) and writes ``DIR/quadrons.csv``
+    (one row per quadron: grain, cell, cell_order, area, rx, ry, Rx, Ry; sorted by grain), ``DIR/cells.csv`` (one row
+    per cell), ``DIR/grains.csv`` (one row per grain: index, the file's atom id, rattler flag, centroid) and
+    ``DIR/summary.json`` (DESIGN.md's keys and extras). Everything is computed before anything is written, and
+    each file is written atomically: a bad packing leaves DIR untouched.
 ``quadrons info PACKING [--tol TOL]``
     Reads a packing (our .npz, one without contacts, or a 2D LAMMPS dump) and prints N, phi, phi', z_mean and the
     rattler counts.
@@ -83,6 +89,19 @@ def build_parser() -> argparse.ArgumentParser:
                    help="Dask scheduler, e.g. tcp://host:8786 (default: $QUADRONS_SCHEDULER, else local processes)")
     e.add_argument("--no-progress", action="store_true", help="no progress bar")
 
+    a = sub.add_parser("analyze", help="tessellate a packing: quadrons.csv, cells.csv, grains.csv, summary.json",
+                       description="Tessellate a packing (our .npz, an .npz without contacts, or a 2D LAMMPS dump "
+                                   "with id, x y and radius or diameter columns; the last frame) into quadrons.")
+    a.add_argument("packing", metavar="PACKING", help="packing file")
+    a.add_argument("--out", required=True, metavar="DIR", help="output folder (created if missing)")
+    a.add_argument("--tol", type=_finite_float, default=None,
+                   help="geometric contact tolerance (length units): pairs with overlap > -TOL touch "
+                        "(default 1e-6 x the mean diameter); used for files without contacts")
+    a.add_argument("--from-geometry", action="store_true",
+                   help="derive contacts from geometry even if the file lists them")
+    a.add_argument("--max-overlap", type=_finite_float, default=None, metavar="X",
+                   help="largest accepted overlap / (r_i + r_j) (default 0.1); a negative value disables the check")
+
     i = sub.add_parser("info", help="read a packing file and print its contact statistics",
                        description="Read a packing (our .npz, an .npz without contacts, or a 2D LAMMPS dump) and "
                                    "print N, phi, phi', z_mean and the rattler counts.")
@@ -159,6 +178,132 @@ def _cmd_ensemble(args) -> int:
     return 0
 
 
+def _json_safe(value):
+    """JSON has no NaN or infinity: write them as null; numpy scalars as Python numbers."""
+    import numpy as np
+
+    if isinstance(value, dict):
+        return {k: _json_safe(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [_json_safe(v) for v in value]
+    if isinstance(value, (np.bool_, bool)):
+        return bool(value)
+    if isinstance(value, np.integer):
+        return int(value)
+    if isinstance(value, (float, np.floating)):
+        return float(value) if math.isfinite(value) else None
+    return value
+
+
+def analysis_files(packing, tessellation, source: str) -> dict[str, str]:
+    """The text of ``quadrons.csv``, ``cells.csv`` and ``summary.json`` for a tessellated packing."""
+    import io
+    import json
+
+    import numpy as np
+
+    from . import __version__
+    from .tessellation import DEFAULT_MAX_OVERLAP  # noqa: F401 - documented default
+
+    def table(cols: dict, ints: set[str]) -> str:
+        buf = io.StringIO()
+        names = list(cols)
+        buf.write(",".join(names) + "\n")
+        arr = np.column_stack([np.asarray(cols[n], dtype=np.float64) for n in names]) if names else np.zeros((0, 0))
+        fmt = ",".join("%d" if n in ints else "%.17g" for n in names)
+        np.savetxt(buf, arr, fmt=fmt, delimiter=",")
+        return buf.getvalue().replace("nan", "")
+
+    t = tessellation
+    by_grain = np.argsort(t.grain, kind="stable")
+    q = {k: v[by_grain] for k, v in t.quadron_table().items()}
+    ids = packing.metadata.get("atom_ids")
+    ids = np.asarray(ids, dtype=np.int64) if ids is not None and len(ids) == packing.n_grains else np.arange(packing.n_grains)
+    g = {
+        "grain": np.arange(packing.n_grains),
+        "file_id": ids,
+        "x": packing.positions[:, 0],
+        "y": packing.positions[:, 1],
+        "radius": packing.radii,
+        "rattler": t.network.rattlers.astype(np.int64),
+        "in_network": t.in_network.astype(np.int64),
+        "contacts": t.network.degree,
+        "centroid_x": t.grain_centroids[:, 0],
+        "centroid_y": t.grain_centroids[:, 1],
+    }
+    c = t.cell_table()
+    c["wraps"] = c["wraps"].astype(np.int64)
+    summary = t.summary()
+    summary.update(
+        {
+            "source": source,
+            "quadrons_version": __version__,
+            "conventions": {
+                "r": "p_a - p_b: anticlockwise around the grain (clockwise around the cell)",
+                "R": "cell centroid - grain centroid",
+                "area": "|V_q| = |R x r| / 2; the signed areas sum to box_area",
+                "v": "V_q / mean_grain_area (mean disc area over all grains)",
+                "cell_order": "grain visits around the cell (a grain met twice counts twice)",
+                "islands": "components other than the largest are dropped and counted",
+                "grain": "0-based index in the file's order (LAMMPS dumps: ascending atom id; grains.csv maps "
+                "grain to file_id)",
+            },
+        }
+    )
+    return {
+        "quadrons.csv": table(q, {"grain", "cell", "cell_order"}),
+        "grains.csv": table(g, {"grain", "file_id", "rattler", "in_network", "contacts"}),
+        "cells.csv": table(c, {"cell", "order", "distinct_grains", "wraps"}),
+        "summary.json": json.dumps(_json_safe(summary), indent=2, sort_keys=False, allow_nan=False) + "\n",
+    }
+
+
+def _cmd_analyze(args) -> int:
+    from pathlib import Path
+
+    from .atomic import atomic_write
+    from .packing import load_packing
+    from .tessellation import DEFAULT_MAX_OVERLAP, tessellate
+
+    out = Path(args.out)
+    if out.exists() and not out.is_dir():
+        raise ValueError(f"--out {str(out)!r} exists and is not a folder")
+    if not out.parent.is_dir() and not out.exists():
+        raise ValueError(f"the parent of --out {str(out)!r} does not exist")
+    packing = load_packing(args.packing)
+    max_overlap = DEFAULT_MAX_OVERLAP if args.max_overlap is None else args.max_overlap
+    if max_overlap < 0:
+        max_overlap = None
+    t = tessellate(packing, tol=args.tol, from_geometry=True if args.from_geometry else None, max_overlap=max_overlap)
+    files = analysis_files(packing, t, source=str(args.packing))
+    out.mkdir(exist_ok=True)
+    for name, text in files.items():
+        with atomic_write(out / name, "w", encoding="utf-8", newline="") as fh:
+            fh.write(text)
+    s = t.summary()
+    lines = [
+        ("n_grains", s["n_grains"]),
+        ("contacts", f"{s['n_contacts']} ({'from geometry' if s['contacts_from_geometry'] else 'from the file'})"),
+        ("n_rattlers", f"{s['n_rattlers']} (single pass {s['n_rattlers_single_pass']})"),
+        ("z_mean", f"{s['z_mean']:.6f}"),
+        ("phi", f"{s['phi']:.6f}"),
+        ("phi_prime", f"{s['phi_prime']:.6f}"),
+        ("n_cells", s["n_cells"]),
+        ("e_mean", f"{s['e_mean']:.6f} (Euler 2z/(z-2): {s['e_mean_euler']:.6f})"),
+        ("n_quadrons", s["n_quadrons"]),
+        ("v_mean", f"{s['v_mean']:.6f}"),
+        ("area check", f"sum of signed areas {s['signed_area_sum']:.10g} vs box {s['box_area']:.10g}"),
+        ("out", str(out)),
+    ]
+    if s["n_islands"]:
+        lines.insert(3, ("islands", f"{s['n_islands']} dropped ({s['n_island_grains']} grains)"))
+    if s["n_wrapping_cells"]:
+        lines.append(("warning", f"{s['n_wrapping_cells']} cells wind around the box: the network does not span it"))
+    for key, value in lines:
+        print(f"{key:<17} {value}")
+    return 0
+
+
 def _cmd_info(args) -> int:
     from .network import contact_network
     from .packing import load_packing
@@ -189,6 +334,8 @@ def main(argv: Sequence[str] | None = None) -> int:
             return _cmd_pack(args)
         if args.command == "ensemble":
             return _cmd_ensemble(args)
+        if args.command == "analyze":
+            return _cmd_analyze(args)
         if args.command == "info":
             return _cmd_info(args)
         raise _UsageError(f"unknown command {args.command!r}")

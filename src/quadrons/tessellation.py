@@ -57,7 +57,11 @@ import numpy as np
 from .network import ContactNetwork, contact_geometry, contact_network, grain_centroids
 from .packing import Packing
 
-__all__ = ["Tessellation", "tessellate", "EPSILON"]
+__all__ = ["Tessellation", "tessellate", "EPSILON", "DEFAULT_MAX_OVERLAP"]
+
+#: Largest relative overlap delta/(r_i + r_j) accepted by :func:`tessellate`. Our packings overlap by about 1e-5;
+#: 10% is far beyond any packing of (nearly) hard discs and catches radii given as diameters (100% overlaps).
+DEFAULT_MAX_OVERLAP = 0.1
 
 #: The paper's antisymmetric matrix of eq. (C): C^q = (EPSILON . r^q) (x) R^q.
 EPSILON = np.array([[0.0, 1.0], [-1.0, 0.0]])
@@ -101,6 +105,171 @@ def _walk_faces(next_he, vec):  # pragma: no cover - compiled
         nf += 1
     ptr[nf] = k
     return face, order, offset, ptr[: nf + 1], nf
+
+
+@nb.njit(cache=True)
+def _sort_by_angle(by_src, start, angle):  # pragma: no cover - compiled
+    """Sort each grain's slice of ``by_src`` by angle in place (insertion sort: degrees are small).
+
+    Returns the first grain with two half-edges of equal angle, or -1.
+    """
+    n = start.shape[0] - 1
+    for g in range(n):
+        lo = start[g]
+        hi = start[g + 1]
+        for k in range(lo + 1, hi):
+            h = by_src[k]
+            a = angle[h]
+            m = k - 1
+            while m >= lo and angle[by_src[m]] > a:
+                by_src[m + 1] = by_src[m]
+                m -= 1
+            by_src[m + 1] = h
+        for k in range(lo + 1, hi):
+            if angle[by_src[k]] == angle[by_src[k - 1]]:
+                return g
+    return -1
+
+
+@nb.njit(cache=True)
+def _next_half_edge(by_src, start, src, dst):  # pragma: no cover - compiled
+    """The face permutation: after u -> g comes the half-edge of g next clockwise from g -> u (face on the left)."""
+    n_he = by_src.shape[0]
+    pos = np.empty(n_he, dtype=np.int64)
+    for k in range(n_he):
+        h = by_src[k]
+        pos[h] = k - start[src[h]]
+    nxt = np.empty(n_he, dtype=np.int64)
+    for h in range(n_he):
+        g = dst[h]
+        d = start[g + 1] - start[g]
+        p = pos[h ^ 1] - 1
+        if p < 0:
+            p += d
+        nxt[h] = by_src[start[g] + p]
+    return nxt
+
+
+@nb.njit(cache=True)
+def _quadron_geometry(face, order, offset, ptr, nxt, src, dst, x, box, arm_src, arm_dst, c_off):  # pragma: no cover
+    """Per-quadron r, R, signed area and per-cell centroid, area, distinct grains, winding, second moments.
+
+    Cell f's quadrons are ``order[ptr[f]:ptr[f+1]]``; quadron h (half-edge u -> g) has the contact points
+    p_a = contact of h and p_b = contact of next(h), both seen from g's unwrapped centre in the frame of the face.
+    The cell polygon p_a, G, p_b, ... is split into triangles (C, p_a, G) and (C, G, p_b) about the contact-point
+    centroid C for the exact area moments.
+    """
+    nf = ptr.shape[0] - 1
+    n_he = nxt.shape[0]
+    r = np.empty((n_he, 2))
+    R = np.empty((n_he, 2))
+    signed = np.empty(n_he)
+    cell_c = np.empty((nf, 2))
+    cell_area = np.zeros(nf)
+    distinct = np.empty(nf, dtype=np.int64)
+    wraps = np.zeros(nf, dtype=np.bool_)
+    second = np.full((nf, 2, 2), np.nan)
+    aspect = np.full(nf, np.nan)
+    pa = np.empty((n_he, 2))
+    pb = np.empty((n_he, 2))
+    gc = np.empty((n_he, 2))
+    for f in range(nf):
+        lo = ptr[f]
+        hi = ptr[f + 1]
+        e = hi - lo
+        h0 = order[lo]
+        bx = x[src[h0], 0]
+        by = x[src[h0], 1]
+        last = order[hi - 1]
+        wx = np.rint(offset[last, 0] / box[0])
+        wy = np.rint(offset[last, 1] / box[1])
+        wraps[f] = wx != 0.0 or wy != 0.0
+        cx = 0.0
+        cy = 0.0
+        for k in range(lo, hi):
+            h = order[k]
+            g = dst[h]
+            yx = bx + offset[h, 0]
+            yy = by + offset[h, 1]
+            hn = nxt[h]
+            pa[h, 0] = yx + arm_dst[h, 0]
+            pa[h, 1] = yy + arm_dst[h, 1]
+            pb[h, 0] = yx + arm_src[hn, 0]
+            pb[h, 1] = yy + arm_src[hn, 1]
+            gc[h, 0] = yx + c_off[g, 0]
+            gc[h, 1] = yy + c_off[g, 1]
+            cx += pa[h, 0]
+            cy += pa[h, 1]
+        cx /= e
+        cy /= e
+        cell_c[f, 0] = cx
+        cell_c[f, 1] = cy
+        # distinct grains: e is small, a quadratic scan is cheapest
+        nd = 0
+        for k in range(lo, hi):
+            g = dst[order[k]]
+            seen = False
+            for m in range(lo, k):
+                if dst[order[m]] == g:
+                    seen = True
+                    break
+            if not seen:
+                nd += 1
+        distinct[f] = nd
+        area = 0.0
+        s1x = 0.0
+        s1y = 0.0
+        sxx = 0.0
+        syy = 0.0
+        sxy = 0.0
+        for k in range(lo, hi):
+            h = order[k]
+            rx = pa[h, 0] - pb[h, 0]
+            ry = pa[h, 1] - pb[h, 1]
+            Rx = cx - gc[h, 0]
+            Ry = cy - gc[h, 1]
+            r[h, 0] = rx
+            r[h, 1] = ry
+            R[h, 0] = Rx
+            R[h, 1] = Ry
+            sa = 0.5 * (Rx * ry - Ry * rx)
+            signed[h] = sa
+            area += sa
+            # triangles (C, p_a, G) and (C, G, p_b), relative to C
+            for t in range(2):
+                if t == 0:
+                    px = pa[h, 0] - cx
+                    py = pa[h, 1] - cy
+                    qx = gc[h, 0] - cx
+                    qy = gc[h, 1] - cy
+                else:
+                    px = gc[h, 0] - cx
+                    py = gc[h, 1] - cy
+                    qx = pb[h, 0] - cx
+                    qy = pb[h, 1] - cy
+                cr = px * qy - py * qx
+                s1x += cr / 6.0 * (px + qx)
+                s1y += cr / 6.0 * (py + qy)
+                sxx += cr / 12.0 * (px * px + px * qx + qx * qx)
+                syy += cr / 12.0 * (py * py + py * qy + qy * qy)
+                sxy += cr / 24.0 * (2.0 * px * py + px * qy + qx * py + 2.0 * qx * qy)
+        cell_area[f] = area
+        if not wraps[f] and area > 0.0:
+            mx = s1x / area
+            my = s1y / area
+            jxx = sxx - area * mx * mx
+            jyy = syy - area * my * my
+            jxy = sxy - area * mx * my
+            second[f, 0, 0] = jxx
+            second[f, 1, 1] = jyy
+            second[f, 0, 1] = jxy
+            second[f, 1, 0] = jxy
+            tr = 0.5 * (jxx + jyy)
+            disc = np.sqrt(0.25 * (jxx - jyy) ** 2 + jxy * jxy)
+            lmin = tr - disc
+            if lmin > 0.0:
+                aspect[f] = np.sqrt((tr + disc) / lmin)
+    return r, R, signed, cell_c, cell_area, distinct, wraps, second, aspect
 
 
 @dataclass(frozen=True, eq=False)
@@ -373,6 +542,7 @@ def tessellate(
     tol: float | None = None,
     from_geometry: bool | None = None,
     network: ContactNetwork | None = None,
+    max_overlap: float | None = DEFAULT_MAX_OVERLAP,
 ) -> Tessellation:
     """Build the quadron tessellation of a periodic packing.
 
@@ -389,6 +559,10 @@ def tessellate(
     network : ContactNetwork, optional
         A precomputed :func:`quadrons.network.contact_network` of ``packing`` (then ``tol`` and ``from_geometry``
         are ignored).
+    max_overlap : float or None
+        Largest accepted relative overlap :math:`\\delta_{ij}/(r_i + r_j)` of a tessellated contact (default
+        :data:`DEFAULT_MAX_OVERLAP`); a larger one means the file is not a packing of touching discs (radii given
+        as diameters, wrong units), and the straight contact edges could cross. None: no check.
 
     Returns
     -------
@@ -397,8 +571,8 @@ def tessellate(
     Raises
     ------
     ValueError
-        If no grain survives rattler removal (no force-carrying network), or if two contacts of one grain point
-        in the same direction (coincident discs).
+        If there are no contacts, if no grain survives rattler removal (no force-carrying network), if a contact
+        overlaps by more than ``max_overlap``, or if two contacts of one grain point in the same direction.
     """
     if network is None:
         network = contact_network(packing, tol=tol, from_geometry=from_geometry)
@@ -419,6 +593,15 @@ def tessellate(
     n_island_grains = int(alive.sum() - in_net.sum())
 
     geom = contact_geometry(packing, contacts)
+    if max_overlap is not None and contacts.shape[0]:
+        rel = geom.overlap / (packing.radii[contacts[:, 0]] + packing.radii[contacts[:, 1]])
+        k = int(np.argmax(rel))
+        if rel[k] > max_overlap:
+            a, b = (int(g) for g in contacts[k])
+            raise ValueError(
+                f"grains {a} and {b} overlap by {100 * rel[k]:.3g}% of their radii sum (more than "
+                f"{100 * max_overlap:.3g}%): not a packing of touching discs (radii given as diameters? wrong units?)"
+            )
     centroids = grain_centroids(packing, contacts, geometry=geom)  # unwrapped image of each centre
     c_off = centroids - packing.positions
     x = packing.positions
@@ -441,84 +624,23 @@ def tessellate(
     arm_src = (rad[src] - delta / 2)[:, None] * normal  # contact point - centre of src
     arm_dst = -(rad[dst] - delta / 2)[:, None] * normal  # contact point - centre of dst
 
-    # Angular order of the outgoing half-edges at every grain.
+    # Angular order of the outgoing half-edges at every grain (CSR by source, insertion sort by angle inside).
     angle = np.arctan2(vec[:, 1], vec[:, 0])
-    by_src = np.lexsort((angle, src))
-    s_sorted = src[by_src]
-    dup = (s_sorted[1:] == s_sorted[:-1]) & (angle[by_src][1:] == angle[by_src][:-1])
-    if dup.any():
-        g = int(s_sorted[1:][dup][0])
-        raise ValueError(f"grain {g} has two contacts in the same direction (coincident neighbours)")
     deg = np.bincount(src, minlength=n)
-    start = np.concatenate(([0], np.cumsum(deg)[:-1]))
-    pos = np.empty(n_he, dtype=np.int64)
-    pos[by_src] = np.arange(n_he) - start[s_sorted]
-    twin = np.arange(n_he) ^ 1
-    v = dst
-    next_he = by_src[start[v] + (pos[twin] - 1) % deg[v]]
+    start = np.concatenate(([0], np.cumsum(deg)))
+    by_src = np.argsort(src, kind="stable")
+    dup_grain = _sort_by_angle(by_src, start, angle)
+    if dup_grain >= 0:
+        raise ValueError(f"grain {dup_grain} has two contacts in the same direction (coincident neighbours)")
+    next_he = _next_half_edge(by_src, start, src, dst)
 
     face, order_he, offset, ptr, nf = _walk_faces(next_he, np.ascontiguousarray(vec))
     if nf < 0:  # pragma: no cover - next_he is a permutation by construction
         raise RuntimeError("internal error: the face map is not a permutation")
+    (r, R, signed, cell_c, cell_area, distinct, wraps, second, aspect) = _quadron_geometry(
+        face, order_he, offset, ptr, next_he, src, dst, x, box, arm_src, arm_dst, c_off
+    )
     order_cells = np.diff(ptr)
-    first = order_he[ptr[:-1]]  # first half-edge of each face
-    # Unwrapped centre of the target grain of each half-edge, in the frame of its face's first source.
-    base = x[src[first]]
-    y_g = base[face] + offset
-    total = offset[order_he[ptr[1:] - 1]]  # closing sum of each face
-    winding = np.rint(total / box).astype(np.int64)
-    wraps = np.any(winding != 0, axis=1)
-
-    p_a = y_g + arm_dst  # the contact point of half-edge h, seen from its target grain g
-    p_b = y_g + arm_src[next_he]  # the contact point of next(h), leaving g
-    g_cen = y_g + c_off[dst]
-    # Cell centroid: mean of the contact points met around the face (one per visit).
-    csum = np.zeros((nf, 2))
-    for a in range(2):
-        csum[:, a] = np.bincount(face, weights=p_a[:, a], minlength=nf)
-    cell_c = csum / order_cells[:, None]
-    r = p_a - p_b
-    R = cell_c[face] - g_cen
-    signed = 0.5 * (R[:, 0] * r[:, 1] - R[:, 1] * r[:, 0])
-
-    # Cell polygon p_a(h), G(dst h), p_a(next h), ... : triangles (C, p_a, G) and (C, G, p_b) per quadron, in
-    # coordinates relative to the cell centroid; exact area and second moments of each signed triangle.
-    c_q = cell_c[face]
-    a0 = p_a - c_q
-    a1 = g_cen - c_q
-    a2 = p_b - c_q
-    area_q = np.zeros(n_he)
-    mom = np.zeros((n_he, 3))  # area-weighted sums of x, y (first) and xx, yy, xy (second) about the centroid
-    first_m = np.zeros((n_he, 2))
-    for p, q in ((a0, a1), (a1, a2)):
-        cross = p[:, 0] * q[:, 1] - p[:, 1] * q[:, 0]  # twice the signed area of triangle (0, p, q)
-        area_q += cross / 2
-        first_m += (cross / 6)[:, None] * (p + q)
-        mom[:, 0] += cross / 12 * (p[:, 0] ** 2 + p[:, 0] * q[:, 0] + q[:, 0] ** 2)
-        mom[:, 1] += cross / 12 * (p[:, 1] ** 2 + p[:, 1] * q[:, 1] + q[:, 1] ** 2)
-        mom[:, 2] += cross / 24 * (2 * p[:, 0] * p[:, 1] + p[:, 0] * q[:, 1] + q[:, 0] * p[:, 1] + 2 * q[:, 0] * q[:, 1])
-    cell_area = np.bincount(face, weights=signed, minlength=nf)
-    poly_area = np.bincount(face, weights=area_q, minlength=nf)
-    fm = np.column_stack([np.bincount(face, weights=first_m[:, a], minlength=nf) for a in range(2)])
-    sm = np.column_stack([np.bincount(face, weights=mom[:, a], minlength=nf) for a in range(3)])
-    with np.errstate(invalid="ignore", divide="ignore"):
-        ctr = fm / poly_area[:, None]  # area centroid relative to the contact-point centroid
-        jxx = sm[:, 0] - poly_area * ctr[:, 0] ** 2
-        jyy = sm[:, 1] - poly_area * ctr[:, 1] ** 2
-        jxy = sm[:, 2] - poly_area * ctr[:, 0] * ctr[:, 1]
-        second = np.stack([np.stack([jxx, jxy], -1), np.stack([jxy, jyy], -1)], -2)
-        tr = (jxx + jyy) / 2
-        disc = np.sqrt(((jxx - jyy) / 2) ** 2 + jxy**2)
-        lmax, lmin = tr + disc, tr - disc
-        aspect = np.sqrt(lmax / lmin)
-    bad = wraps | ~(poly_area > 0) | ~(lmin > 0) | ~np.isfinite(aspect)
-    aspect = np.where(bad, np.nan, aspect)
-    second[wraps] = np.nan
-
-    # Distinct grains per face (order - repeats).
-    key = face * n + dst
-    uniq = np.unique(key)
-    distinct = np.bincount(uniq // n, minlength=nf).astype(np.int64)
 
     e_q = order_cells[face]
     out_arrays = dict(

@@ -49,13 +49,13 @@ from __future__ import annotations
 import json
 import math
 import os
-import tempfile
 import time
 from dataclasses import asdict, dataclass, fields
 from pathlib import Path
 
 import numpy as np
 
+from ..atomic import atomic_write
 from ..packing import Packing
 from ..sizes import lognormal_diameters, parent_mean_diameter
 from .box import max_strain_rate
@@ -202,19 +202,8 @@ def _make_simulation(params: ProtocolParams, x, radii, box) -> Simulation:
 # ----------------------------------------------------------------------------- checkpoints
 def _atomic_savez(path: Path, arrays: dict) -> None:
     path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=path.name + ".", suffix=".tmp", dir=path.parent)
-    try:
-        with os.fdopen(fd, "wb") as fh:
-            np.savez(fh, **arrays)
-            fh.flush()
-            os.fsync(fh.fileno())
-        os.replace(tmp, path)
-    except BaseException:
-        try:
-            os.unlink(tmp)
-        except FileNotFoundError:
-            pass
-        raise
+    with atomic_write(path, "wb") as fh:
+        np.savez(fh, **arrays)
 
 
 def _save_checkpoint(path: Path, sim: Simulation, meta: dict) -> None:
