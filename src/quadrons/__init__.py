@@ -5,6 +5,7 @@ Public API (lazily imported, so ``import quadrons`` stays light: numpy only, no 
 * :class:`Packing`, :func:`load_packing` (``quadrons.packing``): a periodic disc packing and its file formats.
 * :func:`pack` (``quadrons.ensemble``): make one static packing with the DEM protocol.
 * :class:`ContactNetwork`, :func:`contact_network` (``quadrons.network``): force-carrying contacts, rattlers, z.
+* :func:`tessellate`, :class:`Tessellation` (``quadrons.tessellation``): cells and quadrons of any packing.
 * :func:`get_preset` (``quadrons.presets``): the named scales ``smoke``, ``default``, ``paper``.
 """
 
@@ -25,6 +26,8 @@ _LAZY = {
     "ContactNetwork": "quadrons.network",
     "contact_network": "quadrons.network",
     "get_preset": "quadrons.presets",
+    "tessellate": "quadrons.tessellation",
+    "Tessellation": "quadrons.tessellation",
 }
 
 __all__ = ["__version__", "Packing", "load_packing", *_LAZY]

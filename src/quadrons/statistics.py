@@ -299,6 +299,10 @@ class PuFit(_Result):
         The histogram that was fitted.
     used : ndarray of bool, shape (nbins,)
         Bins that entered the fit (at least ``min_count`` values and a positive error).
+    at_bound : tuple[str, ...]
+        Shape parameters that ended on their lower bound (e.g. ``("b",)``: the data prefer the gamma law). They are
+        held there for the covariance (their error is nan); ``alpha_error`` is conditional on that, while
+        ``alpha_boot_error`` refits the full model.
     """
 
     form: str
@@ -316,6 +320,7 @@ class PuFit(_Result):
     norm: float
     pdf: Pdf
     used: np.ndarray
+    at_bound: tuple
 
     def density(self, u: Any) -> np.ndarray:
         """The fitted :math:`P(u)` at ``u`` (array-like, dimensionless), as fitted (not renormalised)."""
@@ -782,16 +787,17 @@ def bootstrap_mean(x: Any, groups: Any = None, n_boot: int = 200, seed: Any = 0)
     mean = float(x.mean())
     if n_boot == 0:
         return MeanEstimate(mean, math.nan)
-    if codes is None:
-        sums, sizes = x, np.ones_like(x)
-    else:
-        sums = np.bincount(codes, weights=x, minlength=n_units)
-        sizes = np.bincount(codes, minlength=n_units).astype(float)
     rng = _rng(seed)
     reps = np.empty(n_boot)
-    for b in range(n_boot):
-        w = np.bincount(rng.integers(0, n_units, size=n_units), minlength=n_units)
-        reps[b] = (w @ sums) / (w @ sizes)
+    if codes is None:
+        for b in range(n_boot):
+            reps[b] = x[rng.integers(0, x.size, size=x.size)].mean()
+    else:  # group sums and sizes; a resample's mean is sum(w * sums) / sum(w * sizes)
+        sums = np.bincount(codes, weights=x, minlength=n_units)
+        sizes = np.bincount(codes, minlength=n_units).astype(float)
+        for b in range(n_boot):
+            w = np.bincount(rng.integers(0, n_units, size=n_units), minlength=n_units).astype(float)
+            reps[b] = np.einsum("i,i", w, sums) / np.einsum("i,i", w, sizes)  # einsum: no BLAS threads in the loop
     return MeanEstimate(mean, float(reps.std(ddof=1)))
 
 
@@ -831,7 +837,7 @@ def cell_order_distribution(order: Any, n_boot: int = 200, seed: Any = 0) -> Ord
         for b in range(n_boot):
             reps[b] = np.bincount(codes[rng.integers(0, n, size=n)], minlength=e.size) / n
         q_err = reps.std(axis=0, ddof=1)
-        e_mean_err = float((reps @ e).std(ddof=1))
+        e_mean_err = float(np.einsum("bi,i->b", reps, e.astype(float)).std(ddof=1))
     return OrderDistribution(e=e, q=q, error=q_err, e_mean=e_mean, e_mean_error=e_mean_err, n_cells=n, n_boot=n_boot)
 
 
@@ -1160,8 +1166,33 @@ def fit_pu(
         return model(None, *p)[idx.astype(int)]
 
     bounds = (list(spec.lower), [np.inf] * n_par)
-    fit = _fit_result(fitted, x_used.astype(float), pdf.density[used], pdf.error[used], _pu_start(u, spec), bounds, spec.names)
+    xd, yd, ed = x_used.astype(float), pdf.density[used], pdf.error[used]
+    fit = _fit_result(fitted, xd, yd, ed, _pu_start(u, spec), bounds, spec.names)
     p = list(fit.params.values())
+    # A shape parameter on its lower bound (b = 0 is the gamma law) leaves the linearised covariance singular:
+    # at b = 0, dP/db = dP/dalpha = -A u^2 exp(-alpha u). Fix it there and refit the others for the covariance.
+    at_bound = tuple(
+        name for name, value, low in zip(spec.names[1:-1], p[1:-1], spec.lower[1:-1]) if value - low <= 1e-6
+    )
+    if at_bound:
+        free = [i for i, name in enumerate(spec.names) if name not in at_bound]
+        full = np.array(p)
+
+        def reduced(idx, *q):
+            full_q = full.copy()
+            full_q[free] = q
+            return fitted(idx, *full_q)
+
+        sub = _fit_result(
+            reduced, xd, yd, ed, [p[i] for i in free],
+            ([spec.lower[i] for i in free], [np.inf] * len(free)), [spec.names[i] for i in free],
+        )
+        cov = np.full((n_par, n_par), np.nan)
+        cov[np.ix_(free, free)] = sub.covariance
+        params = {name: (sub.params[name] if name in sub.params else float(full[i])) for i, name in enumerate(spec.names)}
+        errors = {name: sub.errors.get(name, math.nan) for name in spec.names}
+        fit = dataclasses.replace(sub, params=params, errors=errors, covariance=cov)
+        p = list(params.values())
 
     alpha_boot = math.nan
     if n_boot_fit:
@@ -1171,9 +1202,9 @@ def fit_pu(
         alphas = np.empty(n_boot_fit)
         for b in builtins.range(n_boot_fit):
             try:
-                pb, _ = optimize.curve_fit(
-                    fitted, x_used.astype(float), reps[b, used], p0=p, sigma=pdf.error[used],
-                    absolute_sigma=True, bounds=bounds, method="trf", maxfev=20000,
+                pb, _ = optimize.curve_fit(  # the full model: parameters at a bound may leave it
+                    fitted, xd, reps[b, used], p0=p, sigma=ed, absolute_sigma=True, bounds=bounds, method="trf",
+                    maxfev=20000,
                 )
                 alphas[b] = pb[-1]
             except RuntimeError:  # pragma: no cover - a resample the optimiser cannot fit
@@ -1205,6 +1236,7 @@ def fit_pu(
         norm=norm,
         pdf=pdf,
         used=used,
+        at_bound=at_bound,
     )
 
 
