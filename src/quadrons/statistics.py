@@ -473,7 +473,9 @@ class ShapeGammaCorrelation(_Result):
 # ----------------------------------------------------------------------------------------------------------------
 
 
-def _float_1d(x: Any, name: str, *, positive: bool = False, nonnegative: bool = False, allow_empty: bool = False) -> np.ndarray:
+def _float_1d(
+    x: Any, name: str, *, positive: bool = False, nonnegative: bool = False, allow_empty: bool = False
+) -> np.ndarray:
     """``x`` as a 1-D float64 array, finite, optionally > 0 or >= 0; a one-line ValueError otherwise."""
     try:
         arr = np.asarray(x, dtype=float)
@@ -576,7 +578,9 @@ def _edges(x: np.ndarray, bins: Any, range_: Any) -> np.ndarray:
         raise ValueError(f"bins (edges) needs at least 2 edges; got {edges.size}")
     if (np.diff(edges) <= 0).any():
         k = int(np.argmax(np.diff(edges) <= 0))
-        raise ValueError(f"bins (edges) must increase strictly; edges {k} and {k + 1} are {edges[k]} and {edges[k + 1]}")
+        raise ValueError(
+            f"bins (edges) must increase strictly; edges {k} and {k + 1} are {edges[k]} and {edges[k + 1]}"
+        )
     return edges
 
 
@@ -888,7 +892,8 @@ def collapse_variable(e: Any, e_mean: float) -> np.ndarray:
 
 
 def collapsed_order_density(dist: OrderDistribution) -> CollapsedOrder:
-    """The collapsed cell-order density :math:`y = \\bar e\\,e\\,Q(e)` at :math:`e' = (e-\\bar e)/\\bar e^2` (Sec. IV B).
+    """The collapsed cell-order density :math:`y = \\bar e\\,e\\,Q(e)` at :math:`e' = (e-\\bar e)/\\bar e^2`
+    (Sec. IV B).
 
     Parameters
     ----------
@@ -920,8 +925,8 @@ def truncated_gaussian(
               \\exp\\left(-\\frac{e'^2}{2\\sigma_r^2}\\right),
 
     normalised to 1 on :math:`e' > e'_c`. For :math:`e'_c = -0.076` this is the paper's printed form, with
-    :math:`1 + \\mathrm{erf}(0.076/\\sqrt2\\sigma_r) = \\mathrm{erfc}(-0.076/\\sqrt2\\sigma_r)`: the printed normalisation
-    is consistent only with a cut at **-0.076** (``NOTES.md`` item 5; a cut at +0.076 needs 1 - erf).
+    :math:`1 + \\mathrm{erf}(0.076/\\sqrt2\\sigma_r) = \\mathrm{erfc}(-0.076/\\sqrt2\\sigma_r)`: the printed
+    normalisation is consistent only with a cut at **-0.076** (``NOTES.md`` item 5; a cut at +0.076 needs 1 - erf).
 
     Parameters
     ----------
@@ -984,7 +989,8 @@ def fit_sigma_r(
     e_cut: float = PAPER_E_CUT,
     sigma0: float = PAPER_SIGMA_R,
 ) -> FitResult:
-    """Least-squares fit of the width :math:`\\sigma_r` of the truncated Gaussian to collapsed Q(e) data (eq. ``gaussian``).
+    """Least-squares fit of the width :math:`\\sigma_r` of the truncated Gaussian to collapsed Q(e) data
+    (eq. ``gaussian``).
 
     The curve is evaluated (not truncated) at every data point, and no point is dropped (``NOTES.md`` item 5).
     Points from several systems may be concatenated: the collapse says they share one curve.
@@ -1022,7 +1028,8 @@ def fit_sigma_r(
     e_cut = float(e_cut)
     if free_cut:
         model = lambda t, s, c: truncated_gaussian(t, s, c)  # noqa: E731
-        return _fit_result(model, x, yv, err, [sigma0, e_cut], ([1e-6, -np.inf], [np.inf, np.inf]), ["sigma_r", "e_cut"])
+        bounds = ([1e-6, -np.inf], [np.inf, np.inf])
+        return _fit_result(model, x, yv, err, [sigma0, e_cut], bounds, ["sigma_r", "e_cut"])
     model = lambda t, s: truncated_gaussian(t, s, e_cut)  # noqa: E731
     return _fit_result(model, x, yv, err, [sigma0], ([1e-6], [np.inf]), ["sigma_r"])
 
@@ -1102,7 +1109,8 @@ def fit_pu(
     min_count: int = 5,
     n_boot_fit: int = 0,
 ) -> PuFit:
-    """Fit :math:`P(u) = f(u)\\,e^{-\\alpha u}` with a rational :math:`f` to the histogram of ``u`` (eq. ``CollapsedPu``).
+    """Fit :math:`P(u) = f(u)\\,e^{-\\alpha u}` with a rational :math:`f` to the histogram of ``u``
+    (eq. ``CollapsedPu``).
 
     The paper says only that :math:`f` is rational (``NOTES.md`` item 14). The default here is
 
@@ -1118,7 +1126,9 @@ def fit_pu(
 
     The fit is weighted least squares of the model averaged over each bin (5-point Gauss-Legendre) against the
     histogram density, with the bootstrap errors as weights, over the bins with at least ``min_count`` values.
-    The amplitude is free; ``norm`` reports how close to 1 the fitted curve integrates.
+    The amplitude is free; ``norm`` reports how close to 1 the fitted curve integrates. Near b = 0 the factor
+    :math:`1/(1+bu) \approx e^{-bu}` trades off against :math:`\alpha`; when the data put b on its bound (a gamma law),
+    b is held at 0 for the covariance and listed in ``at_bound``; ``n_boot_fit`` refits let it move.
 
     Parameters
     ----------
@@ -1158,7 +1168,9 @@ def fit_pu(
     used = (pdf.counts >= min_count) & (pdf.error > 0)
     n_par = len(spec.names)
     if used.sum() <= n_par:
-        raise ValueError(f"only {int(used.sum())} bins have >= {min_count} values; need more than {n_par} to fit {form!r}")
+        raise ValueError(
+            f"only {int(used.sum())} bins have >= {min_count} values; need more than {n_par} to fit {form!r}"
+        )
     model = _bin_averaged(spec, pdf.edges)
     x_used = np.flatnonzero(used)  # curve_fit passes xdata through; the model ignores it and we index its output
 
@@ -1171,12 +1183,16 @@ def fit_pu(
     p = list(fit.params.values())
     # A shape parameter on its lower bound (b = 0 is the gamma law) leaves the linearised covariance singular:
     # at b = 0, dP/db = dP/dalpha = -A u^2 exp(-alpha u). Fix it there and refit the others for the covariance.
+    # "On the bound": within 1e-4 of it (u is of order 1, so b u or c/u change by < 1e-4); held exactly at it.
     at_bound = tuple(
-        name for name, value, low in zip(spec.names[1:-1], p[1:-1], spec.lower[1:-1]) if value - low <= 1e-6
+        name for name, value, low in zip(spec.names[1:-1], p[1:-1], spec.lower[1:-1]) if value - low <= 1e-4
     )
     if at_bound:
         free = [i for i, name in enumerate(spec.names) if name not in at_bound]
         full = np.array(p)
+        for i, name in enumerate(spec.names):
+            if name in at_bound:
+                full[i] = spec.lower[i]
 
         def reduced(idx, *q):
             full_q = full.copy()
@@ -1189,7 +1205,7 @@ def fit_pu(
         )
         cov = np.full((n_par, n_par), np.nan)
         cov[np.ix_(free, free)] = sub.covariance
-        params = {name: (sub.params[name] if name in sub.params else float(full[i])) for i, name in enumerate(spec.names)}
+        params = {name: sub.params.get(name, float(full[i])) for i, name in enumerate(spec.names)}
         errors = {name: sub.errors.get(name, math.nan) for name in spec.names}
         fit = dataclasses.replace(sub, params=params, errors=errors, covariance=cov)
         p = list(params.values())
@@ -1597,7 +1613,8 @@ def collapse_metric(
             for b in builtins.range(n_boot):
                 w1, w2 = res.weights(), res.weights()
                 if metric == "ks":
-                    d = np.max(np.abs(_weighted_ecdf_at_run_ends(w1, s.run_end) - _weighted_ecdf_at_run_ends(w2, s.run_end)))
+                    f1 = _weighted_ecdf_at_run_ends(w1, s.run_end)
+                    d = np.max(np.abs(f1 - _weighted_ecdf_at_run_ends(w2, s.run_end)))
                 else:
                     inside = s.idx >= 0
                     d1 = np.bincount(s.idx[inside], weights=w1[inside], minlength=widths.size) / (w1.sum() * widths)
@@ -1706,7 +1723,8 @@ def shape_gamma_correlation(
     n_boot: int = 1000,
     seed: Any = 0,
 ) -> ShapeGammaCorrelation:
-    """Correlation between :math:`\\gamma(e)` and the mean cell aspect ratio at each e, across systems (beyond the paper).
+    """Correlation between :math:`\\gamma(e)` and the mean cell aspect ratio at each e, across systems
+    (beyond the paper).
 
     The paper reports (Sec. IV C, without data) "a strong correlation between :math:`\\gamma(e)` and the mean aspect
     ratio of the ellipses for any given e". Here, for each system k (e.g. each μ), the mean aspect ratio
@@ -1729,7 +1747,8 @@ def shape_gamma_correlation(
         :math:`\\gamma_k(e)` aligned with ``e_values`` (nan for a missing order), or a :class:`GammaRatio` (aligned by
         its ``e``; its errors are used unless ``gamma_err_by_system`` is given).
     order_by_system, aspect_by_system : sequence of array_like, length k
-        Per system, the order and the aspect ratio (>= 1) of each cell.
+        Per system, the order and the aspect ratio (>= 1) of each cell; cells with a nan aspect ratio (cells that
+        wrap around the torus have none) are left out.
     gamma_err_by_system : sequence of array_like of shape (m,), optional
         Standard errors of ``gamma``; default those of GammaRatio inputs, else 0.
     min_cells : int
@@ -1769,7 +1788,8 @@ def shape_gamma_correlation(
             if arr.shape != (m,):
                 raise ValueError(f"gamma_by_system[{i}] must have shape ({m},) to match e_values; got {arr.shape}")
             if np.isinf(arr).any():
-                raise ValueError(f"gamma_by_system[{i}] must be finite or nan; element {int(np.argmax(np.isinf(arr)))} is inf")
+                j = int(np.argmax(np.isinf(arr)))
+                raise ValueError(f"gamma_by_system[{i}] must be finite or nan; element {j} is inf")
             gam[i] = arr
     if gamma_err_by_system is not None:
         if len(gamma_err_by_system) != k:
@@ -1788,11 +1808,16 @@ def shape_gamma_correlation(
     asp_err = np.full((k, m), np.nan)
     for i in builtins.range(k):
         order = _int_1d(order_by_system[i], f"order_by_system[{i}]", minimum=1)
-        aspect = _float_1d(aspect_by_system[i], f"aspect_by_system[{i}]")
+        aspect = np.asarray(aspect_by_system[i], dtype=float)
+        if aspect.ndim != 1:
+            raise ValueError(f"aspect_by_system[{i}] must be 1-D; got shape {aspect.shape}")
         _same_length(order, aspect, f"order_by_system[{i}]", f"aspect_by_system[{i}]")
-        if (aspect < 1 - 1e-12).any():
-            j = int(np.argmax(aspect < 1 - 1e-12))
-            raise ValueError(f"aspect_by_system[{i}] must be >= 1; element {j} is {aspect[j]}")
+        bad = np.isinf(aspect) | (aspect < 1 - 1e-12)
+        if bad.any():
+            j = int(np.argmax(bad))
+            raise ValueError(f"aspect_by_system[{i}] must be >= 1 and finite (or nan); element {j} is {aspect[j]}")
+        known = np.isfinite(aspect)  # nan: no aspect ratio (the tessellation gives nan for cells that wrap)
+        order, aspect = order[known], aspect[known]
         for j, e in enumerate(ev):
             a = aspect[order == e]
             if a.size >= max(min_cells, 2):
