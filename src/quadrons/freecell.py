@@ -1,0 +1,669 @@
+"""The free cell model (FCM): cells with geometry and no mechanics (the paper's Section V, Figs. 18-21).
+
+A **free cell of order e** is a closed ring of e discs, disc j touching discs j - 1 and j + 1 (indices mod e) and
+no other. Its radii are drawn independently from the packing's size distribution (log-normal diameters,
+:func:`quadrons.sizes.lognormal_diameters`). With the side lengths :math:`l_j = r_j + r_{j+1}` of the polygon of
+centres, side j (from centre j to centre j + 1) has direction :math:`\\omega_j = \\sum_{k \\le j} \\theta_k`;
+:math:`\\theta_j` is the turning angle at centre j. A cell closes when (paper, eqs. fcm01-fcm02)
+
+.. math::  \\sum_{j=1}^{e} \\theta_j = 2\\pi, \\qquad \\sum_{j=1}^{e} l_j (\\cos\\omega_j, \\sin\\omega_j) = 0 .
+
+Three equations fix three of the e angles; e - 3 are free. **Our choices** (the paper says neither how the free
+angles are drawn nor which three are solved; NOTES item 13):
+
+* ``angles="simplex"`` (default): draw the whole vector :math:`\\theta = 2\\pi\\,(E_1, \\dots, E_e)/\\sum E_k`
+  with :math:`E_k` i.i.d. unit exponentials, i.e. uniform on the simplex :math:`\\sum\\theta = 2\\pi`,
+  :math:`\\theta > 0` (the polygon's turning angles with no preferred shape), keep e - 3 of them and let Newton
+  re-solve the other three, starting from their drawn values. Alternative ``angles="uniform"``: the free angles
+  i.i.d. uniform on (0, π) (each vertex's turning angle anywhere between straight and folded back), Newton
+  starting from an equal share of the remainder.
+* ``solved="consecutive"`` (default): the three solved angles are the last three, at centres e - 2, e - 1, e
+  (labels are random, so "last" means "three neighbouring vertices"). Alternative ``solved="spread"``: three
+  vertices as far apart as possible (0, ⌊e/3⌋, ⌊2e/3⌋).
+* **Newton-Raphson** on two unknowns, the third solved angle being :math:`2\\pi` minus the others so that
+  eq. fcm01 holds exactly; analytic Jacobian; a step is capped at 0.5 rad; converged when the closure residual
+  is below 1e-14 (x the perimeter); 50 iterations at most. A singular Jacobian or no convergence is a **Newton
+  failure** (counted). The root's angles are reduced to (-π, π]; a root whose angles then sum to
+  :math:`2\\pi(1 + 2k)`, k ≠ 0 (a polygon winding more than once) is rejected (``winding``).
+* **Acceptance** (the paper's): every disc touches its two neighbours (by construction, up to the closure
+  residual, required < 1e-12 length units) and no other disc touches or overlaps it (distance between
+  non-neighbours > (r_i + r_j)(1 + 1e-10)), and the polygon of centres does not cross itself. Turning angles may
+  be negative (non-convex cells), as in a packing.
+
+**Quadrons** of a free cell: contact points :math:`p_j = c_j + r_j (\\cos\\omega_j, \\sin\\omega_j)` (between discs j
+and j + 1), cell centroid C = mean of the e contact points, and for disc j the quadron with
+:math:`\\vec r = p_{j-1} - p_j` (anticlockwise around the disc, as in :mod:`quadrons.tessellation`) and
+:math:`\\vec R = C - G_j`, :math:`V = \\tfrac12 \\vec R \\times \\vec r`. The grain vertex :math:`G_j` is the disc
+centre :math:`c_j` (``vertex="centre"``, the paper's choice: the only sensible one for a disc with two contacts)
+or the contact-point centroid :math:`(p_{j-1} + p_j)/2` (``vertex="centroid"``, what the DEM analysis uses).
+Both are always computed. Volumes are normalised by the **parent** distribution's mean grain area,
+:math:`v = |V| / \\bar V_g`, :math:`\\bar V_g = (\\pi/4) e^{2\\sigma^2}` (0.851 for σ = 0.2).
+
+Random numbers come from ``numpy.random.default_rng(seed)`` (PCG64) in fixed-size blocks, consumed in order, so a
+seed gives the same cells on every run; the numba kernel itself draws nothing.
+
+Units: lengths in D0 = 1 (median diameter), areas in D0^2, v dimensionless.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Any
+
+import numba as nb
+import numpy as np
+
+from .sizes import DEFAULT_SIGMA, parent_mean_grain_area
+
+__all__ = [
+    "FreeCells",
+    "free_cells",
+    "cell_geometry",
+    "solve_cell",
+    "v_rpc",
+    "ANGLE_SCHEMES",
+    "SOLVED_SCHEMES",
+    "VERTICES",
+    "STATUS",
+]
+
+ANGLE_SCHEMES = ("simplex", "uniform")
+SOLVED_SCHEMES = ("consecutive", "spread")
+VERTICES = ("centre", "centroid")
+
+#: Outcome codes of one attempt.
+STATUS = {"accepted": 0, "newton": 1, "winding": 2, "overlap": 3, "crossing": 4, "residual": 5}
+
+_MAX_ITER = 50
+_MAX_STEP = 0.5
+_NEWTON_TOL = 1e-14
+_RESIDUAL_TOL = 1e-12
+_OVERLAP_TOL = 1e-10
+_BLOCK = 65536
+
+
+def v_rpc(e: int | np.ndarray) -> np.ndarray | float:
+    """v^RPC(e) = cot(π/e)/π: the quadron volume of a regular e-cell of equal touching discs over the disc area."""
+    e_arr = np.asarray(e, dtype=np.float64)
+    if np.any(e_arr < 3):
+        raise ValueError(f"cell order must be >= 3; got {e!r}")
+    out = 1.0 / np.tan(np.pi / e_arr) / np.pi
+    return float(out) if np.ndim(out) == 0 else out
+
+
+def _solved_indices(e: int, solved: str) -> tuple[int, int, int]:
+    if solved == "consecutive":
+        return e - 3, e - 2, e - 1
+    return 0, e // 3, (2 * e) // 3
+
+
+# ---------------------------------------------------------------------------------------------------- kernels
+@nb.njit(cache=True)
+def _closure(l, theta, e):  # pragma: no cover - compiled
+    fx = 0.0
+    fy = 0.0
+    w = 0.0
+    for j in range(e):
+        w += theta[j]
+        fx += l[j] * math.cos(w)
+        fy += l[j] * math.sin(w)
+    return fx, fy
+
+
+@nb.njit(cache=True)
+def _newton(l, theta, e, ia, ib, ic):  # pragma: no cover - compiled
+    """Solve theta[ia], theta[ib] (theta[ic] = 2 pi - the rest) for closure. Returns (converged, residual)."""
+    per = 0.0
+    for j in range(e):
+        per += l[j]
+    tol = _NEWTON_TOL * per
+    rest = 0.0
+    for j in range(e):
+        if j != ic:
+            rest += theta[j]
+    theta[ic] = 2.0 * math.pi - rest
+    sin_w = np.empty(e)
+    cos_w = np.empty(e)
+    for it in range(_MAX_ITER + 1):
+        w = 0.0
+        fx = 0.0
+        fy = 0.0
+        for j in range(e):
+            w += theta[j]
+            sin_w[j] = math.sin(w)
+            cos_w[j] = math.cos(w)
+            fx += l[j] * cos_w[j]
+            fy += l[j] * sin_w[j]
+        res = math.sqrt(fx * fx + fy * fy)
+        if res < tol:
+            return True, res
+        if it == _MAX_ITER:
+            return False, res
+        # d omega_j / d theta_a = [a <= j] - [c <= j]
+        jxa = 0.0
+        jya = 0.0
+        jxb = 0.0
+        jyb = 0.0
+        for j in range(e):
+            da = (1.0 if ia <= j else 0.0) - (1.0 if ic <= j else 0.0)
+            db = (1.0 if ib <= j else 0.0) - (1.0 if ic <= j else 0.0)
+            jxa += -l[j] * sin_w[j] * da
+            jya += l[j] * cos_w[j] * da
+            jxb += -l[j] * sin_w[j] * db
+            jyb += l[j] * cos_w[j] * db
+        det = jxa * jyb - jxb * jya
+        if not (abs(det) > 1e-300):
+            return False, res
+        sa = -(fx * jyb - fy * jxb) / det
+        sb = -(jxa * fy - jya * fx) / det
+        big = max(abs(sa), abs(sb))
+        if big > _MAX_STEP:
+            sa *= _MAX_STEP / big
+            sb *= _MAX_STEP / big
+        if not (math.isfinite(sa) and math.isfinite(sb)):
+            return False, res
+        theta[ia] += sa
+        theta[ib] += sb
+        theta[ic] -= sa + sb
+    return False, res
+
+
+@nb.njit(cache=True)
+def _reachable(l, theta, e):  # pragma: no cover - compiled
+    """With the last three angles solved, sides e-3 and e-2 are free in direction, side e-1 points along +x and
+    the others are fixed: a root exists only if |l_{e-3} - l_{e-2}| <= |K| <= l_{e-3} + l_{e-2}, K the sum of
+    the fixed sides (the two-circle condition)."""
+    kx = l[e - 1]
+    ky = 0.0
+    w = 0.0
+    for j in range(e - 3):
+        w += theta[j]
+        kx += l[j] * math.cos(w)
+        ky += l[j] * math.sin(w)
+    k = math.hypot(kx, ky)
+    a = l[e - 3]
+    b = l[e - 2]
+    return abs(a - b) <= k <= a + b
+
+
+@nb.njit(cache=True)
+def _segments_cross(ax, ay, bx, by, cx, cy, dx, dy):  # pragma: no cover - compiled
+    d1 = (dx - cx) * (ay - cy) - (dy - cy) * (ax - cx)
+    d2 = (dx - cx) * (by - cy) - (dy - cy) * (bx - cx)
+    d3 = (bx - ax) * (cy - ay) - (by - ay) * (cx - ax)
+    d4 = (bx - ax) * (dy - ay) - (by - ay) * (dx - ax)
+    return (d1 > 0) != (d2 > 0) and (d3 > 0) != (d4 > 0)
+
+
+@nb.njit(cache=True)
+def _geometry(r, theta, e, cxy, pxy, area_c, area_g):  # pragma: no cover - compiled
+    """Centres, contact points and the quadron signed areas (disc-centre and contact-centroid vertices)."""
+    w = 0.0
+    x = 0.0
+    y = 0.0
+    for j in range(e):
+        w += theta[j]
+        cxy[j, 0] = x
+        cxy[j, 1] = y
+        ux = math.cos(w)
+        uy = math.sin(w)
+        pxy[j, 0] = x + r[j] * ux
+        pxy[j, 1] = y + r[j] * uy
+        lj = r[j] + r[(j + 1) % e]
+        x += lj * ux
+        y += lj * uy
+    mx = 0.0
+    my = 0.0
+    for j in range(e):
+        mx += pxy[j, 0]
+        my += pxy[j, 1]
+    mx /= e
+    my /= e
+    for j in range(e):
+        jm = (j - 1 + e) % e
+        rx = pxy[jm, 0] - pxy[j, 0]
+        ry = pxy[jm, 1] - pxy[j, 1]
+        Rx = mx - cxy[j, 0]
+        Ry = my - cxy[j, 1]
+        area_c[j] = 0.5 * (Rx * ry - Ry * rx)
+        gx = 0.5 * (pxy[jm, 0] + pxy[j, 0])
+        gy = 0.5 * (pxy[jm, 1] + pxy[j, 1])
+        Rx = mx - gx
+        Ry = my - gy
+        area_g[j] = 0.5 * (Rx * ry - Ry * rx)
+    return math.hypot(x, y)  # closure residual: the last centre back at the first
+
+
+@nb.njit(cache=True)
+def _check(r, cxy, e):  # pragma: no cover - compiled
+    """0 if no non-neighbour discs touch or overlap and the centre polygon is simple; else a STATUS code."""
+    for i in range(e):
+        for j in range(i + 2, e):
+            if i == 0 and j == e - 1:
+                continue
+            dx = cxy[j, 0] - cxy[i, 0]
+            dy = cxy[j, 1] - cxy[i, 1]
+            s = (r[i] + r[j]) * (1.0 + _OVERLAP_TOL)
+            if dx * dx + dy * dy <= s * s:
+                return 3
+    for i in range(e):
+        i2 = (i + 1) % e
+        for j in range(i + 2, e):
+            j2 = (j + 1) % e
+            if j2 == i:
+                continue
+            if _segments_cross(cxy[i, 0], cxy[i, 1], cxy[i2, 0], cxy[i2, 1],
+                               cxy[j, 0], cxy[j, 1], cxy[j2, 0], cxy[j2, 1]):
+                return 4
+    return 0
+
+
+@nb.njit(cache=True, parallel=True)
+def _attempts(e, radii, draws, uniform_free, ia, ib, ic, out_theta, out_ac, out_ag, out_res, status):  # pragma: no cover
+    """Run len(radii) attempts in parallel chunks; each attempt depends only on its own draws, so the result is
+    independent of the number of threads."""
+    n = radii.shape[0]
+    n_chunks = (n + 1023) // 1024
+    for c in nb.prange(n_chunks):
+        lo = c * 1024
+        hi = min(n, lo + 1024)
+        _attempt_range(lo, hi, e, radii, draws, uniform_free, ia, ib, ic, out_theta, out_ac, out_ag, out_res, status)
+
+
+@nb.njit(cache=True)
+def _attempt_range(lo, hi, e, radii, draws, uniform_free, ia, ib, ic, out_theta, out_ac, out_ag, out_res, status):  # pragma: no cover
+    """Attempts lo..hi-1: write every attempt's angles, areas, residual and status."""
+    consecutive = ia == e - 3 and ib == e - 2 and ic == e - 1
+    l = np.empty(e)
+    theta = np.empty(e)
+    cxy = np.empty((e, 2))
+    pxy = np.empty((e, 2))
+    ac = np.empty(e)
+    ag = np.empty(e)
+    two_pi = 2.0 * math.pi
+    for k in range(lo, hi):
+        r = radii[k]
+        for j in range(e):
+            l[j] = r[j] + r[(j + 1) % e]
+        if uniform_free:
+            free = 0.0
+            for j in range(e):
+                if j != ia and j != ib and j != ic:
+                    theta[j] = math.pi * draws[k, j]
+                    free += theta[j]
+            share = (two_pi - free) / 3.0
+            theta[ia] = share
+            theta[ib] = share
+            theta[ic] = share
+        else:
+            tot = 0.0
+            for j in range(e):
+                tot += draws[k, j]
+            for j in range(e):
+                theta[j] = two_pi * draws[k, j] / tot
+        if e == 3:
+            # unique: the triangle of the three side lengths (law of cosines), anticlockwise
+            a = l[0]
+            b = l[1]
+            c = l[2]
+            # interior angle at centre j is between sides j-1 and j; turning angle = pi - interior
+            # centre 1 (between sides 0 and 1): opposite side is the one joining centres 0 and 2, i.e. side 2
+            ang1 = math.acos(min(1.0, max(-1.0, (a * a + b * b - c * c) / (2 * a * b))))
+            ang2 = math.acos(min(1.0, max(-1.0, (b * b + c * c - a * a) / (2 * b * c))))
+            theta[0] = 0.0
+            theta[1] = math.pi - ang1
+            theta[2] = math.pi - ang2
+            theta[0] = two_pi - theta[1] - theta[2]
+            ok = True
+        elif consecutive and not _reachable(l, theta, e):
+            ok = False  # no closing position of the two free sides exists: Newton cannot converge
+        else:
+            ok, _ = _newton(l, theta, e, ia, ib, ic)
+        if not ok:
+            status[k] = 1
+            continue
+        tot = 0.0
+        for j in range(e):
+            t = theta[j] - two_pi * math.floor(theta[j] / two_pi)  # in [0, 2 pi)
+            if t > math.pi:
+                t -= two_pi
+            elif t <= -math.pi:
+                t += two_pi
+            theta[j] = t
+            tot += t
+        if abs(tot - two_pi) > 1e-9:
+            status[k] = 2
+            continue
+        res = _geometry(r, theta, e, cxy, pxy, ac, ag)
+        out_res[k] = res
+        for j in range(e):
+            out_theta[k, j] = theta[j]
+            out_ac[k, j] = ac[j]
+            out_ag[k, j] = ag[j]
+        if not (res < _RESIDUAL_TOL):
+            status[k] = 5
+            continue
+        status[k] = _check(r, cxy, e)
+
+
+# ---------------------------------------------------------------------------------------------------- results
+@dataclass(frozen=True, eq=False)
+class FreeCells:
+    """An ensemble of accepted free cells of one order.
+
+    Attributes
+    ----------
+    order : int
+        e.
+    radii : ndarray, shape (n_cells, e)
+        Disc radii (D0 = 1), disc j touching discs j ± 1.
+    angles : ndarray, shape (n_cells, e)
+        Turning angles θ_j in (-π, π], summing to 2π.
+    area_centre : ndarray, shape (n_cells, e)
+        Signed quadron areas with the disc centre as the grain vertex (the paper's FCM), D0^2.
+    area_centroid : ndarray, shape (n_cells, e)
+        The same with the contact-point centroid as the grain vertex (as in the DEM analysis).
+    closure_residual : ndarray, shape (n_cells,)
+        |Σ_j l_j (cos ω_j, sin ω_j)| of each accepted cell (length units; all < 1e-12).
+    n_attempts : int
+        Cells generated, accepted or not.
+    rejected : dict
+        Attempts rejected, by reason: ``newton`` (no convergence: the Newton failures), ``winding``, ``overlap``
+        (a non-neighbour disc touches or overlaps), ``crossing`` (self-crossing polygon), ``residual``.
+    vertex : str
+        The grain vertex of :attr:`v`: "centre" or "centroid".
+    mean_grain_area : float
+        Parent mean grain area (π/4) D0^2 e^{2σ²} that normalises v.
+    parameters : dict
+        order, n_cells, seed, sigma, median, angles, solved, vertex.
+    """
+
+    order: int
+    radii: np.ndarray
+    angles: np.ndarray
+    area_centre: np.ndarray
+    area_centroid: np.ndarray
+    closure_residual: np.ndarray
+    n_attempts: int
+    rejected: dict[str, int]
+    vertex: str
+    mean_grain_area: float
+    parameters: dict[str, Any] = field(default_factory=dict)
+
+    @property
+    def n_cells(self) -> int:
+        return int(self.radii.shape[0])
+
+    @property
+    def acceptance_rate(self) -> float:
+        return self.n_cells / self.n_attempts if self.n_attempts else float("nan")
+
+    @property
+    def n_newton_failures(self) -> int:
+        return int(self.rejected.get("newton", 0))
+
+    @property
+    def area(self) -> np.ndarray:
+        """|V_q| with the chosen vertex, shape (n_cells, e)."""
+        return np.abs(self.area_centre if self.vertex == "centre" else self.area_centroid)
+
+    @property
+    def v(self) -> np.ndarray:
+        """v = |V_q| / parent mean grain area, flattened, shape (n_cells * e,)."""
+        return (self.area / self.mean_grain_area).ravel()
+
+    @property
+    def v_mean(self) -> float:
+        return float(self.v.mean()) if self.n_cells else float("nan")
+
+    @property
+    def v_rpc(self) -> float:
+        return float(v_rpc(self.order))
+
+    @property
+    def gamma(self) -> float:
+        """γ_FCM(e) = v̄(e) / v^RPC(e)."""
+        return self.v_mean / self.v_rpc
+
+    def centres(self, k: int) -> np.ndarray:
+        """Disc centres of accepted cell ``k``, shape (e, 2), the first at the origin, side e along +x."""
+        return cell_geometry(self.radii[k], self.angles[k])["centres"]
+
+    def summary(self) -> dict[str, Any]:
+        """order, n_cells, acceptance_rate, v_mean, v_rpc, gamma, the other vertex's figures and the parameters."""
+        other = "centroid" if self.vertex == "centre" else "centre"
+        alt = np.abs(self.area_centroid if other == "centroid" else self.area_centre) / self.mean_grain_area
+        v_alt = float(alt.mean()) if self.n_cells else float("nan")
+        return {
+            "order": self.order,
+            "n_cells": self.n_cells,
+            "n_attempts": self.n_attempts,
+            "acceptance_rate": self.acceptance_rate,
+            "n_newton_failures": self.n_newton_failures,
+            "rejected": dict(self.rejected),
+            "vertex": self.vertex,
+            "v_mean": self.v_mean,
+            "v_rpc": self.v_rpc,
+            "gamma": self.gamma,
+            f"v_mean_{other}": v_alt,
+            f"gamma_{other}": v_alt / self.v_rpc,
+            "mean_grain_area": self.mean_grain_area,
+            "max_closure_residual": float(self.closure_residual.max()) if self.n_cells else float("nan"),
+            **{k: v for k, v in self.parameters.items() if k not in ("order", "vertex")},
+        }
+
+
+def _check_choice(value: str, name: str, allowed: tuple[str, ...]) -> str:
+    if value not in allowed:
+        raise ValueError(f"{name} must be one of {', '.join(allowed)}; got {value!r}")
+    return value
+
+
+def _check_int(value: Any, name: str, minimum: int) -> int:
+    if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or int(value) < minimum:
+        raise ValueError(f"{name} must be an integer >= {minimum}; got {value!r}")
+    return int(value)
+
+
+def free_cells(
+    order: int,
+    n_cells: int,
+    seed: int = 0,
+    sigma: float = DEFAULT_SIGMA,
+    median: float = 1.0,
+    angles: str = "simplex",
+    solved: str = "consecutive",
+    vertex: str = "centre",
+    max_attempts: int | None = None,
+    progress: bool = False,
+) -> FreeCells:
+    """Generate ``n_cells`` accepted free cells of order ``order`` (the paper's Section V).
+
+    Parameters
+    ----------
+    order : int
+        Cell order e >= 3.
+    n_cells : int
+        Accepted cells wanted (>= 1).
+    seed : int
+        Seed of ``numpy.random.default_rng``; the same arguments give the same cells.
+    sigma, median : float
+        Log-normal diameters: ln D ~ N(ln median, sigma²) (the packing's: 0.2 and 1).
+    angles : {"simplex", "uniform"}
+        How the e - 3 free turning angles are drawn (module docstring).
+    solved : {"consecutive", "spread"}
+        Which three angles Newton solves.
+    vertex : {"centre", "centroid"}
+        The grain vertex of :attr:`FreeCells.v` (both areas are kept).
+    max_attempts : int, optional
+        Give up (ValueError) after this many attempts; default 1000 x n_cells + 10^6.
+    progress : bool
+        tqdm progress bar over accepted cells.
+
+    Returns
+    -------
+    FreeCells
+    """
+    e = _check_int(order, "order (the cell order e)", 3)
+    n_cells = _check_int(n_cells, "n_cells", 1)
+    seed = _check_int(seed, "seed", 0)
+    sigma = float(sigma)
+    if not math.isfinite(sigma) or sigma < 0:
+        raise ValueError(f"size-distribution sigma must be finite and >= 0; got {sigma!r}")
+    median = float(median)
+    if not math.isfinite(median) or median <= 0:
+        raise ValueError(f"median diameter must be positive and finite; got {median!r}")
+    _check_choice(angles, "angles", ANGLE_SCHEMES)
+    _check_choice(solved, "solved", SOLVED_SCHEMES)
+    _check_choice(vertex, "vertex", VERTICES)
+    if max_attempts is None:
+        max_attempts = 1000 * n_cells + 1_000_000
+    max_attempts = _check_int(max_attempts, "max_attempts", 1)
+    ia, ib, ic = _solved_indices(e, solved)
+
+    rng = np.random.default_rng(seed)
+    blocks_r, blocks_t, blocks_ac, blocks_ag, blocks_res = [], [], [], [], []
+    counts = np.zeros(len(STATUS), dtype=np.int64)
+    accepted = 0
+    attempts = 0
+    bar = None
+    if progress:
+        from .progress import tqdm
+
+        bar = tqdm(total=n_cells, desc=f"free cells e={e}", unit="cell")
+    try:
+        while accepted < n_cells:
+            if attempts >= max_attempts:
+                raise ValueError(
+                    f"only {accepted} of {n_cells} free cells of order {e} accepted in {attempts} attempts "
+                    f"(acceptance {accepted / attempts:.2e}); raise max_attempts"
+                )
+            m = min(_BLOCK, max_attempts - attempts)
+            radii = 0.5 * median * np.exp(sigma * rng.standard_normal((m, e)))
+            draws = rng.random((m, e)) if angles == "uniform" else rng.standard_exponential((m, e))
+            theta = np.zeros((m, e))
+            ac = np.zeros((m, e))
+            ag = np.zeros((m, e))
+            res = np.full(m, np.nan)
+            status = np.zeros(m, dtype=np.int64)
+            _attempts(e, radii, draws, angles == "uniform", ia, ib, ic, theta, ac, ag, res, status)
+            ok = np.flatnonzero(status == 0)
+            need = n_cells - accepted
+            if ok.size > need:  # stop exactly at the n_cells-th acceptance; later attempts are not counted
+                last = ok[need - 1]
+                ok = ok[:need]
+                status = status[: last + 1]
+                m = last + 1
+            counts += np.bincount(status, minlength=len(STATUS))
+            attempts += m
+            accepted += ok.size
+            blocks_r.append(radii[ok])
+            blocks_t.append(theta[ok])
+            blocks_ac.append(ac[ok])
+            blocks_ag.append(ag[ok])
+            blocks_res.append(res[ok])
+            if bar is not None:
+                bar.update(ok.size)
+    finally:
+        if bar is not None:
+            bar.close()
+    names = {v: k for k, v in STATUS.items()}
+    rejected = {names[c]: int(counts[c]) for c in range(1, len(STATUS))}
+    arrays = [np.concatenate(b) for b in (blocks_r, blocks_t, blocks_ac, blocks_ag, blocks_res)]
+    for a in arrays:
+        a.setflags(write=False)
+    return FreeCells(
+        order=e,
+        radii=arrays[0],
+        angles=arrays[1],
+        area_centre=arrays[2],
+        area_centroid=arrays[3],
+        closure_residual=arrays[4],
+        n_attempts=attempts,
+        rejected=rejected,
+        vertex=vertex,
+        mean_grain_area=parent_mean_grain_area(sigma, median),
+        parameters={"order": e, "n_cells": n_cells, "seed": seed, "sigma": sigma, "median": median,
+                    "angles": angles, "solved": solved, "vertex": vertex},
+    )
+
+
+def cell_geometry(radii: Any, angles: Any) -> dict[str, Any]:
+    """Geometry and quadrons of one given cell (no solving): centres, contact points, areas, residual, validity.
+
+    Parameters
+    ----------
+    radii : array_like, shape (e,)
+        Disc radii, disc j touching disc j + 1 (mod e).
+    angles : array_like, shape (e,)
+        Turning angles θ_j (radians); side j has direction Σ_{k<=j} θ_k.
+
+    Returns
+    -------
+    dict
+        ``centres`` (e, 2), ``contact_points`` (e, 2) (point j between discs j and j + 1), ``centroid`` (2,),
+        ``area_centre`` and ``area_centroid`` (e,) signed quadron areas, ``closure_residual`` (length units),
+        ``angle_sum`` and ``valid`` (closure < 1e-12, angle sum 2π, no extra contact or overlap, no crossing).
+    """
+    r = np.ascontiguousarray(radii, dtype=np.float64)
+    t = np.ascontiguousarray(angles, dtype=np.float64)
+    if r.ndim != 1 or r.shape != t.shape:
+        raise ValueError(f"radii and angles must be 1-d arrays of one length; got {r.shape} and {t.shape}")
+    e = r.shape[0]
+    if e < 3:
+        raise ValueError(f"a cell needs at least 3 discs; got {e}")
+    if not np.all(np.isfinite(r)) or np.any(r <= 0):
+        raise ValueError("radii must be positive and finite")
+    if not np.all(np.isfinite(t)):
+        raise ValueError("angles must be finite")
+    cxy = np.empty((e, 2))
+    pxy = np.empty((e, 2))
+    ac = np.empty(e)
+    ag = np.empty(e)
+    res = _geometry(r, t, e, cxy, pxy, ac, ag)
+    status = _check(r, cxy, e)
+    total = float(t.sum())
+    valid = bool(res < _RESIDUAL_TOL and abs(total - 2 * math.pi) < 1e-9 and status == 0)
+    return {
+        "centres": cxy,
+        "contact_points": pxy,
+        "centroid": pxy.mean(axis=0),
+        "area_centre": ac,
+        "area_centroid": ag,
+        "closure_residual": float(res),
+        "angle_sum": total,
+        "valid": valid,
+    }
+
+
+def solve_cell(radii: Any, angles: Any, solved: str = "consecutive") -> tuple[np.ndarray, bool]:
+    """Close one cell: keep the free angles of ``angles`` and Newton-solve the three of ``solved``.
+
+    Returns the angles (the free ones as given, the solved ones Newton's root, all reduced to (-π, π]) and whether
+    Newton converged. The given solved angles, rescaled to make up 2π with the free ones, are the starting point.
+    For e = 3 the angles follow from the radii alone (``angles`` is ignored).
+    """
+    r = np.ascontiguousarray(radii, dtype=np.float64)
+    t = np.array(angles, dtype=np.float64)
+    e = r.shape[0]
+    if e < 3 or t.shape != (e,):
+        raise ValueError(f"need e >= 3 radii and e angles; got {r.shape} and {t.shape}")
+    _check_choice(solved, "solved", SOLVED_SCHEMES)
+    ia, ib, ic = _solved_indices(e, solved)
+    theta = np.zeros((1, e))
+    ac = np.zeros((1, e))
+    ag = np.zeros((1, e))
+    res = np.full(1, np.nan)
+    status = np.zeros(1, dtype=np.int64)
+    # feed the angles as "simplex" draws summing to 2 pi, so theta = draws: the free angles are kept and the solved
+    # ones, rescaled to make up the rest of 2 pi, are Newton's starting point
+    idx = [ia, ib, ic]
+    free = np.delete(np.arange(e), idx)
+    rest = 2 * math.pi - float(t[free].sum())
+    given = float(t[idx].sum())
+    t[idx] = t[idx] * (rest / given) if given != 0 else rest / 3
+    draws = t[None, :] / (t.sum() / (2 * math.pi))
+    _attempts(e, r[None, :], draws, False, ia, ib, ic, theta, ac, ag, res, status)
+    converged = status[0] != STATUS["newton"]
+    return theta[0], bool(converged)
