@@ -318,3 +318,51 @@ def test_analyze_keeps_previous_results_when_it_fails(tmp_path, capsys, dem_pack
     after = {p.name: p.read_bytes() for p in out.iterdir()}
     assert before == after  # no temporary file left, nothing half-replaced
     assert sorted(before) == ["cells.csv", "grains.csv", "quadrons.csv", "summary.json"]
+
+
+# ---------------------------------------------------------------------------------------------- quadrons fcm
+def test_fcm_writes_quadrons_and_summary(tmp_path, capsys):
+    import json
+
+    from quadrons.freecell import free_cells, v_rpc
+
+    out = tmp_path / "fcm"
+    assert main(["fcm", "--order", "5", "--cells", "300", "--seed", "9", "--out", str(out), "--no-progress"]) == 0
+    s = json.loads((out / "summary.json").read_text())
+    rows = _read_table(out / "quadrons.csv")
+    assert list(rows[0]) == ["cell", "disc", "area", "v"]
+    assert len(rows) == 5 * 300 == 5 * s["n_cells"]
+    v = np.array([float(r["v"]) for r in rows])
+    area = np.array([float(r["area"]) for r in rows])
+    assert np.allclose(v, area / s["mean_grain_area"], rtol=1e-12)
+    assert s["v_mean"] == pytest.approx(v.mean(), rel=1e-12)
+    assert s["v_rpc"] == pytest.approx(v_rpc(5)) and s["gamma"] == pytest.approx(s["v_mean"] / s["v_rpc"])
+    for key in ("order", "n_cells", "acceptance_rate", "v_mean", "v_rpc", "gamma", "seed", "sigma", "angles",
+                "solved", "vertex"):
+        assert key in s
+    assert s["vertex"] == "centre"
+    ref = free_cells(5, 300, seed=9)
+    assert np.allclose(area.reshape(300, 5), ref.area, rtol=1e-15)  # the CLI is the library, same seed
+    assert "gamma" in capsys.readouterr().out
+
+    out2 = tmp_path / "fcm_centroid"
+    assert main(["fcm", "--order", "5", "--cells", "300", "--seed", "9", "--out", str(out2), "--vertex", "centroid",
+                 "--no-progress"]) == 0
+    s2 = json.loads((out2 / "summary.json").read_text())
+    assert s2["vertex"] == "centroid" and s2["v_mean"] < s["v_mean"]
+
+
+@pytest.mark.parametrize(
+    "args, pattern",
+    [
+        (["--order", "2", "--cells", "10"], "order (the cell order e) must be an integer >= 3"),
+        (["--order", "6", "--cells", "0"], "n_cells must be an integer >= 1"),
+        (["--order", "6", "--cells", "10", "--sigma", "-1"], "sigma must be finite and >= 0"),
+        (["--order", "6", "--cells", "10", "--vertex", "middle"], "invalid choice"),
+    ],
+)
+def test_fcm_bad_arguments_write_nothing(tmp_path, capsys, args, pattern):
+    out = tmp_path / "fcm"
+    line = error_line(capsys, ["fcm", *args, "--out", str(out), "--no-progress"])
+    assert pattern in line
+    assert not out.exists()

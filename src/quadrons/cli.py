@@ -12,6 +12,11 @@
     per cell), ``DIR/grains.csv`` (one row per grain: index, the file's atom id, rattler flag, centroid) and
     ``DIR/summary.json`` (DESIGN.md's keys and extras). Everything is computed before anything is written, and
     each file is written atomically: a bad packing leaves DIR untouched.
+``quadrons fcm --order E --cells K --seed S --out DIR [--vertex centre|centroid] [--angles ...] [--solved ...]``
+    Generates K accepted free cells of order E (the free cell model, :mod:`quadrons.freecell`) and writes
+    ``DIR/quadrons.csv`` (cell, disc, area, v) and ``DIR/summary.json`` (order, n_cells, acceptance_rate, v_mean,
+    v_rpc, gamma, the Newton failures and the parameters); v is normalised by the parent distribution's mean
+    grain area.
 ``quadrons info PACKING [--tol TOL]``
     Reads a packing (our .npz, one without contacts, or a 2D LAMMPS dump) and prints N, phi, phi', z_mean and the
     rattler counts.
@@ -101,6 +106,23 @@ def build_parser() -> argparse.ArgumentParser:
                    help="derive contacts from geometry even if the file lists them")
     a.add_argument("--max-overlap", type=_finite_float, default=None, metavar="X",
                    help="largest accepted overlap / (r_i + r_j) (default 0.1); a negative value disables the check")
+
+    f = sub.add_parser("fcm", help="the free cell model: quadrons of random closed cells of one order",
+                       description="Generate accepted free cells of order E (paper, Section V) and write their "
+                                   "quadrons (quadrons.csv) and summary (summary.json).")
+    f.add_argument("--order", type=_integer, required=True, metavar="E", help="cell order e (>= 3)")
+    f.add_argument("--cells", type=_integer, required=True, metavar="K", help="accepted cells to generate")
+    f.add_argument("--seed", type=_integer, default=0, help="random seed (default 0)")
+    f.add_argument("--out", required=True, metavar="DIR", help="output folder (created if missing)")
+    f.add_argument("--vertex", choices=("centre", "centroid"), default="centre",
+                   help="grain vertex of the quadrons: the disc centre (the paper's choice, default) or the "
+                        "contact-point centroid")
+    f.add_argument("--angles", choices=("simplex", "uniform"), default="simplex",
+                   help="how the e-3 free turning angles are drawn (default simplex)")
+    f.add_argument("--solved", choices=("consecutive", "spread"), default="consecutive",
+                   help="which three angles Newton solves (default consecutive)")
+    f.add_argument("--sigma", type=_finite_float, default=0.2, help="sigma of ln D (default 0.2)")
+    f.add_argument("--no-progress", action="store_true", help="no progress bar")
 
     i = sub.add_parser("info", help="read a packing file and print its contact statistics",
                        description="Read a packing (our .npz, an .npz without contacts, or a 2D LAMMPS dump) and "
@@ -304,6 +326,44 @@ def _cmd_analyze(args) -> int:
     return 0
 
 
+def _cmd_fcm(args) -> int:
+    import io
+    import json
+    from pathlib import Path
+
+    import numpy as np
+
+    from . import __version__
+    from .atomic import atomic_write
+    from .freecell import free_cells
+
+    out = Path(args.out)
+    if out.exists() and not out.is_dir():
+        raise ValueError(f"--out {str(out)!r} exists and is not a folder")
+    if not out.exists() and not out.parent.is_dir():
+        raise ValueError(f"the parent of --out {str(out)!r} does not exist")
+    fc = free_cells(args.order, args.cells, seed=args.seed, sigma=args.sigma, angles=args.angles,
+                    solved=args.solved, vertex=args.vertex, progress=not args.no_progress)
+    n, e = fc.radii.shape
+    area = fc.area
+    buf = io.StringIO()
+    buf.write("cell,disc,area,v\n")
+    table = np.column_stack([np.repeat(np.arange(n), e), np.tile(np.arange(e), n), area.ravel(), fc.v])
+    np.savetxt(buf, table, fmt="%d,%d,%.17g,%.17g")
+    summary = _json_safe({**fc.summary(), "quadrons_version": __version__})
+    out.mkdir(exist_ok=True)
+    with atomic_write(out / "quadrons.csv", "w", encoding="utf-8", newline="") as fh:
+        fh.write(buf.getvalue())
+    with atomic_write(out / "summary.json", "w", encoding="utf-8") as fh:
+        fh.write(json.dumps(summary, indent=2, allow_nan=False) + "\n")
+    for key in ("order", "n_cells", "n_attempts", "acceptance_rate", "n_no_root", "n_newton_failures", "v_mean",
+                "v_rpc", "gamma"):
+        value = summary[key]
+        print(f"{key:<17} {value:.6g}" if isinstance(value, float) else f"{key:<17} {value}")
+    print(f"{'out':<17} {out}")
+    return 0
+
+
 def _cmd_info(args) -> int:
     from .network import contact_network
     from .packing import load_packing
@@ -336,6 +396,8 @@ def main(argv: Sequence[str] | None = None) -> int:
             return _cmd_ensemble(args)
         if args.command == "analyze":
             return _cmd_analyze(args)
+        if args.command == "fcm":
+            return _cmd_fcm(args)
         if args.command == "info":
             return _cmd_info(args)
         raise _UsageError(f"unknown command {args.command!r}")

@@ -12,7 +12,23 @@ Paper figures reproduced here (Matsushima & Blumenfeld, PRE 95, 032905, Section 
 
 - Fig. 2, mean coordination number against packing fraction: :func:`fig_z_vs_phi`;
 - Figs. 3-5, pictures of assemblies (discs, force-carrying contacts, rattlers): :func:`fig_assembly`,
-  and the three side by side: :func:`fig_assemblies`.
+  and the three side by side: :func:`fig_assemblies`;
+- Fig. 1, quadrons in a window of a real packing: :func:`fig_quadrons`;
+- Section IV A: P(v) (Fig. 6) :func:`fig_pv`; mean quadron volume against z (Fig. 7) :func:`fig_vmean_vs_z`;
+  z against the rattler-free packing fraction (Fig. 8) :func:`fig_z_vs_phi_prime`; rattler fraction against z
+  (Fig. 9) :func:`fig_rattlers_vs_z`; the collapsed P(u) with its fit (Fig. 10) :func:`fig_pu`;
+- Section IV B: Q(e) (Fig. 11) :func:`fig_qe`; Euler's relation (Fig. 12) :func:`fig_euler`; the collapse of
+  e_mean e Q(e) with the truncated Gaussian (Fig. 13) :func:`fig_qe_collapse`;
+- Section IV C: P(v|e) (Figs. 14, 15) :func:`fig_conditional_pdfs`; mean v by order with the regular-polygon bound
+  (Fig. 16) :func:`fig_vmean_by_order`; gamma(e) (Fig. 17) :func:`fig_gamma`;
+- beyond the paper: each collapse's spread against its sampling noise :func:`fig_collapse_metrics`; mean cell aspect
+  ratio against gamma(e) :func:`fig_shape_gamma`.
+
+The structure figures (Sections II and IV) read *system records*: :class:`quadrons.structure.SystemStructure`
+objects or mappings with the same names (scalars such as ``z_mean`` on the record or in its ``summary``; arrays
+``v``, ``u``, ``cell_order``, ``cell``, ``order``, ``aspect_ratio``), one point or one curve per record. Pool the seeds
+of an assembly first (:func:`quadrons.structure.pool_seeds`) for one curve per assembly. Figures only plot and
+compute the histograms they draw; fits and collapse metrics are passed in.
 
 Lengths are in the packing's units (median diameter D0 = 1); forces in units of kn = 1 (only their ratio to the mean
 force enters a picture).
@@ -26,6 +42,7 @@ from collections.abc import Iterator, Mapping, Sequence
 from typing import Any
 
 import matplotlib
+import matplotlib.ticker
 import numpy as np
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.collections import EllipseCollection, LineCollection
@@ -49,6 +66,22 @@ __all__ = [
     "fig_z_vs_phi",
     "fig_assembly",
     "fig_assemblies",
+    "STATE_LINESTYLES",
+    "PAPER_STATES",
+    "fig_quadrons",
+    "fig_pv",
+    "fig_vmean_vs_z",
+    "fig_z_vs_phi_prime",
+    "fig_rattlers_vs_z",
+    "fig_pu",
+    "fig_qe",
+    "fig_euler",
+    "fig_qe_collapse",
+    "fig_conditional_pdfs",
+    "fig_vmean_by_order",
+    "fig_gamma",
+    "fig_collapse_metrics",
+    "fig_shape_gamma",
 ]
 
 # ----------------------------------------------------------------------------------------------------------- style
@@ -531,4 +564,1156 @@ def fig_assemblies(panels: Sequence[Mapping[str, Any]], size: float = 4.6) -> Fi
                             wspace=0.04)
         for ax, panel in zip(axes, panels):
             fig_assembly(ax=ax, **panel)
+    return fig
+
+
+# ================================================================================ Sections II and IV: structure
+#
+# The structure figures read *system records*: one per assembly, a :class:`quadrons.structure.SystemStructure` or any
+# mapping with the same names (see that module's table). Scalars (z_mean, phi, phi_prime, rattler_fraction, e_mean,
+# v_mean, ...) are looked up on the record itself, then in its ``summary``; arrays are ``v``, ``u``, ``cell_order``,
+# ``cell`` (per quadron) and ``order``, ``aspect_ratio`` (per cell). Every record is one curve or one point: pool the
+# seeds of an assembly first (:func:`quadrons.structure.pool_seeds`) to get one curve per assembly.
+
+#: Line style of each initial state in the distribution figures (with its marker).
+STATE_LINESTYLES = {"LIS": "-", "IIS": ":", "DIS": "--"}
+
+#: The paper's systems of Figs. 6, 10 and 11 ("all the 10 systems generated from LIS and DIS").
+PAPER_STATES = ("LIS", "DIS")
+
+_QUADRON_FACE = "#cfe0ee"
+_R_COLOUR = PALETTE["vermillion"]
+_BIG_R_COLOUR = PALETTE["blue"]
+
+
+def _system_list(systems: Any) -> list[Any]:
+    if hasattr(systems, "to_dict") and hasattr(systems, "columns"):  # a DataFrame of scalar rows
+        return list(systems.to_dict("records"))
+    if isinstance(systems, Mapping) or hasattr(systems, "summary") or isinstance(systems, (str, bytes)):
+        raise ValueError("systems must be a list of system records, not a single record")
+    try:
+        out = list(systems)
+    except TypeError:
+        raise ValueError(f"systems must be a list of system records; got {type(systems).__name__}") from None
+    if not out:
+        raise ValueError("systems is empty: nothing to plot")
+    return out
+
+
+def _lookup(system: Any, key: str, k: int) -> Any:
+    """``system.key`` or ``system[key]``, else ``system.summary[key]``; ValueError if absent."""
+    if isinstance(system, Mapping):
+        if key in system and system[key] is not None:
+            return system[key]
+        summary = system.get("summary")
+    else:
+        if key in getattr(type(system), "__dataclass_fields__", {}) or (
+            not key.startswith("_") and key in dir(system) and key != "summary"
+        ):
+            value = getattr(system, key, None)
+            if value is not None:
+                return value
+        summary = getattr(system, "summary", None)
+    if isinstance(summary, Mapping) and summary.get(key) is not None:
+        return summary[key]
+    raise ValueError(f"system {k} has no {key!r}")
+
+
+def _scalar(system: Any, key: str, k: int) -> float:
+    value = _lookup(system, key, k)
+    try:
+        value = float(value)
+    except (TypeError, ValueError):
+        raise ValueError(f"system {k} has a non-numeric {key} = {value!r}") from None
+    if not math.isfinite(value):
+        raise ValueError(f"system {k} has non-finite {key} = {value!r}")
+    return value
+
+
+def _array(system: Any, key: str, k: int, integer: bool = False) -> np.ndarray:
+    arr = np.asarray(_lookup(system, key, k))
+    if arr.ndim != 1:
+        raise ValueError(f"system {k}: {key} must be 1-D; got shape {arr.shape}")
+    if integer:
+        if arr.size and not np.issubdtype(arr.dtype, np.integer):
+            raise ValueError(f"system {k}: {key} must be integers; got {arr.dtype}")
+        return arr.astype(np.int64, copy=False)
+    arr = arr.astype(float, copy=False)
+    if not np.all(np.isfinite(arr)):
+        raise ValueError(f"system {k}: {key} has non-finite values")
+    return arr
+
+
+def _state_of(system: Any, k: int) -> str:
+    try:
+        state = _lookup(system, "initial_state", k)
+        if not (isinstance(state, float) and math.isnan(state)):
+            return str(state)
+    except ValueError:
+        pass
+    try:
+        return initial_state_name(_scalar(system, "initial_phi", k))
+    except ValueError:
+        raise ValueError(f"system {k} has neither 'initial_state' nor 'initial_phi'") from None
+
+
+def _mu_of(system: Any, k: int) -> float:
+    mu = _scalar(system, "mu", k)
+    if mu < 0:
+        raise ValueError(f"system {k} has negative mu = {mu!r}")
+    return mu
+
+
+def _state_key(state: str) -> tuple[int, str]:
+    known = list(STATE_MARKERS)
+    return (known.index(state) if state in known else 99, state)
+
+
+def _tagged(systems: Any, states: Sequence[str] | None) -> list[tuple[int, Any, str, float]]:
+    """(index, record, state, mu) of the records whose initial state is in ``states`` (None: all)."""
+    rows = _system_list(systems)
+    out = [(k, s, _state_of(s, k), _mu_of(s, k)) for k, s in enumerate(rows)]
+    if states is not None:
+        if isinstance(states, str):
+            raise ValueError(f"states must be a sequence of names, e.g. ('LIS', 'DIS'); got {states!r}")
+        wanted = set(states)
+        out = [t for t in out if t[2] in wanted]
+        if not out:
+            raise ValueError(f"no system has an initial state in {tuple(states)}")
+    return out
+
+
+def _curve_kwargs(state: str, mu: float, **extra: Any) -> dict[str, Any]:
+    kw = dict(color=mu_colour(mu), linestyle=STATE_LINESTYLES.get(state, "-."), marker=state_marker(state),
+              markersize=4.0, markerfacecolor=mu_colour(mu), markeredgecolor="0.15", markeredgewidth=0.4,
+              linewidth=1.1)
+    kw.update(extra)
+    return kw
+
+
+def _legend(ax: Any, states: Sequence[str], mus: Sequence[float], extra: Sequence[Any] = (), lines: bool = False,
+            loc: str = "outside") -> None:
+    """Legend of initial states (marker, and line style if ``lines``), friction colours and ``extra`` handles."""
+    handles = [Line2D([], [], linestyle=STATE_LINESTYLES.get(s, "-.") if lines else "none", color="0.35",
+                      marker=state_marker(s), markersize=6 if not lines else 4.5, markerfacecolor="0.8",
+                      markeredgecolor="0.15", markeredgewidth=0.6,
+                      label=f"{s} ($\\phi_0 = {INITIAL_STATES[s]:.2f}$)" if s in INITIAL_STATES else s)
+               for s in states]
+    handles += [Line2D([], [], linestyle="-" if lines else "none", color=mu_colour(mu), marker="o" if not lines
+                       else None, markersize=6, markerfacecolor=mu_colour(mu), markeredgecolor="0.15",
+                       markeredgewidth=0.6, label=f"$\\mu = {mu:g}$") for mu in mus]
+    handles += list(extra)
+    if loc == "outside":
+        ax.legend(handles=handles, loc="center left", bbox_to_anchor=(1.02, 0.5), borderaxespad=0.0,
+                  handletextpad=0.4)
+    else:
+        ax.legend(handles=handles, loc=loc, handletextpad=0.4)
+
+
+def _states_mus(tagged: Sequence[tuple[int, Any, str, float]]) -> tuple[list[str], list[float]]:
+    return sorted({t[2] for t in tagged}, key=_state_key), sorted({t[3] for t in tagged})
+
+
+def _new_axes(ax: Any, figsize: tuple[float, float] = (5.6, 3.9)) -> tuple[Figure, Any]:
+    if ax is None:
+        fig = _new_figure(figsize, layout="constrained")
+        return fig, fig.add_subplot()
+    return ax.figure, ax
+
+
+def _check_bins(bins: Any) -> Any:
+    if isinstance(bins, (int, np.integer)) and not isinstance(bins, bool):
+        if bins < 1:
+            raise ValueError(f"bins must be a positive integer or edges; got {bins!r}")
+        return int(bins)
+    if isinstance(bins, str):
+        return bins
+    edges = np.asarray(bins, dtype=float)
+    if edges.ndim != 1 or edges.size < 2 or not np.all(np.diff(edges) > 0):
+        raise ValueError("bins must be a positive integer or strictly increasing edges")
+    return edges
+
+
+def _edges_for(x: np.ndarray, bins: Any, range_: Any) -> np.ndarray:
+    """Bin edges: the given edges, or ``bins`` equal bins (or a numpy rule) over ``range_``."""
+    if isinstance(bins, np.ndarray):
+        return bins
+    if range_ is not None:
+        lo, hi = (float(r) for r in range_)
+        if not (math.isfinite(lo) and math.isfinite(hi) and hi > lo):
+            raise ValueError(f"range must be two finite numbers, low < high; got {range_!r}")
+    else:
+        lo, hi = float(x.min()), float(x.max())
+        if hi <= lo:
+            lo, hi = lo - 0.5, hi + 0.5
+    if isinstance(bins, str):
+        return np.histogram_bin_edges(x, bins=bins, range=(lo, hi))
+    return np.linspace(lo, hi, bins + 1)
+
+
+def _check_n_boot(n_boot: Any) -> int:
+    if isinstance(n_boot, bool) or int(n_boot) != n_boot or n_boot < 0 or n_boot == 1:
+        raise ValueError(f"n_boot must be 0 (no error bars) or an integer >= 2; got {n_boot!r}")
+    return int(n_boot)
+
+
+def _scalar_figure(systems: Any, xkey: str, ykey: str, xlabel: str, ylabel: str, ax: Any = None,
+                   x_of: Any = None, y_of: Any = None) -> tuple[Figure, Any, list, list[str], list[float]]:
+    """One marker per record at (x, y), marker by state, colour by mu; a grey line per state through the means over
+    seeds in order of mu. Artists: ``"data:<state>:<mu>"`` (one Line2D per state and mu), ``"trend:<state>"``."""
+    rows = _system_list(systems)
+    points = []
+    for k, s in enumerate(rows):
+        x = x_of(s, k) if x_of is not None else _scalar(s, xkey, k)
+        y = y_of(s, k) if y_of is not None else _scalar(s, ykey, k)
+        points.append((_state_of(s, k), _mu_of(s, k), x, y, s, k))
+    states = sorted({p[0] for p in points}, key=_state_key)
+    mus = sorted({p[1] for p in points})
+    fig, ax = _new_axes(ax)
+    for state in states:
+        by_mu: dict[float, list] = {}
+        for p in points:
+            if p[0] == state:
+                by_mu.setdefault(p[1], []).append((p[2], p[3]))
+        if len(by_mu) > 1:
+            trend = np.array([np.mean(by_mu[mu], axis=0) for mu in sorted(by_mu)])
+            ax.plot(trend[:, 0], trend[:, 1], color="0.6", linewidth=0.8, zorder=2, gid=f"trend:{state}")
+        for mu in sorted(by_mu):
+            xy = np.array(by_mu[mu])
+            ax.plot(xy[:, 0], xy[:, 1], linestyle="none", marker=state_marker(state), markersize=7,
+                    markerfacecolor=mu_colour(mu), markeredgecolor="0.15", markeredgewidth=0.6, zorder=3,
+                    gid=f"data:{state}:{mu:g}")
+    ax.set_xlabel(xlabel)
+    ax.set_ylabel(ylabel)
+    ax.margins(x=0.08, y=0.1)
+    return fig, ax, points, states, mus
+
+
+# ------------------------------------------------------------------------------------------ Fig. 1: quadrons
+
+
+def fig_quadrons(tessellation: Any, packing: Packing, centre: Any = None, width: float = 8.0, ax: Any = None,
+                 size: float = 5.0, title: str | None = None) -> Figure:
+    """A window of a real packing with its quadrons (the paper's Fig. 1).
+
+    Each quadron q of grain g (the tessellation's conventions) is the quadrilateral :math:`(G, p_a, C, p_b)`:
+    :math:`G` the grain centroid, :math:`p_a` the contact point of ``contact_a`` (its periodic image nearest G),
+    :math:`p_b = p_a - \\vec r^q` (the contact point of ``contact_b``) and :math:`C = G + \\vec R^q` the centroid of
+    its cell. Its diagonals are drawn as arrows: :math:`\\vec r^q` in red, from :math:`p_b` to :math:`p_a`
+    (anticlockwise around the grain), and :math:`\\vec R^q` in blue, from G to C. Discs are grey, grains outside the
+    tessellated network (rattlers, islands) orange, contact points black dots; quadrons are shaded. Everything is
+    drawn at the periodic image nearest the window's centre and clipped to the window.
+
+    Parameters
+    ----------
+    tessellation : Tessellation
+        :func:`quadrons.tessellation.tessellate` of ``packing``.
+    packing : Packing
+        Positions (N, 2), radii (N,), box (2,), in length units.
+    centre : (float, float), optional
+        Centre of the square window (length units); default the box centre.
+    width : float
+        Side of the window (length units, > 0, at most the shorter box side).
+    ax : matplotlib.axes.Axes, optional
+        Draw into this axes; by default a new ``size`` x ``size`` inch figure.
+    size : float
+        Side in inches of a new figure.
+    title : str, optional
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+        Artists carry gids: ``"grains"``, ``"rattlers"`` (EllipseCollections), ``"quadrons"`` (PolyCollection, one
+        (4, 2) polygon per drawn quadron, in the order of ``gid_index``), ``"r"`` and ``"R"`` (Quivers, one arrow per
+        drawn quadron), ``"contact_points"`` (Line2D), ``"window"`` (the frame). The drawn quadron indices are stored
+        on the PolyCollection as the attribute ``quadron_index`` (ndarray of int).
+
+    Raises
+    ------
+    ValueError
+        A tessellation of another packing, a bad centre or a width outside (0, min(box)].
+    """
+    from matplotlib.collections import PolyCollection
+
+    box = np.asarray(packing.box, dtype=float)
+    positions = np.asarray(packing.positions, dtype=float)
+    radii = np.asarray(packing.radii, dtype=float)
+    for name in ("grain", "contact_a", "r", "R", "grain_centroids", "contact_points", "in_network"):
+        if not hasattr(tessellation, name):
+            raise ValueError(f"tessellation must be a Tessellation (it has no {name!r})")
+    if np.asarray(tessellation.in_network).shape != (len(radii),) or not np.allclose(tessellation.box, box):
+        raise ValueError("tessellation is not a tessellation of this packing (grain count or box differ)")
+    width = float(width)
+    if not (math.isfinite(width) and 0 < width <= box.min() + 1e-12):
+        raise ValueError(f"width must be in (0, {box.min():.4g}] (the shorter box side); got {width!r}")
+    c = box / 2 if centre is None else np.asarray(centre, dtype=float)
+    if c.shape != (2,) or not np.all(np.isfinite(c)):
+        raise ValueError(f"centre must be two finite numbers; got {centre!r}")
+    half = width / 2.0
+
+    def near(p: np.ndarray) -> np.ndarray:  # periodic image nearest the window centre
+        d = p - c
+        return c + d - box * np.round(d / box)
+
+    # discs: the image nearest the centre, kept if it reaches into the window
+    disc_c = near(positions)
+    shown = np.all(np.abs(disc_c - c) < half + radii[:, None], axis=1)
+    in_net = np.asarray(tessellation.in_network, dtype=bool)
+
+    # quadrons
+    valid = np.asarray(tessellation.valid) if hasattr(tessellation, "valid") else np.ones(len(tessellation.grain), bool)
+    G = np.asarray(tessellation.grain_centroids)[tessellation.grain]
+    pa = np.asarray(tessellation.contact_points)[tessellation.contact_a]
+    d = pa - G
+    pa = G + d - box * np.round(d / box)
+    pb = pa - np.asarray(tessellation.r)
+    C = G + np.asarray(tessellation.R)
+    shift = near(G) - G
+    polys = np.stack([G, pa, C, pb], axis=1) + shift[:, None, :]
+    lo, hi = polys.min(axis=1), polys.max(axis=1)
+    drawn = valid & np.all(hi > c - half, axis=1) & np.all(lo < c + half, axis=1)
+    index = np.flatnonzero(drawn)
+    polys = polys[index]
+
+    cp = near(np.asarray(tessellation.contact_points))
+    cp = cp[np.all(np.abs(cp - c) < half, axis=1)]
+
+    with style():
+        if ax is None:
+            fig = _new_figure((size, size + (0.3 if title else 0.0)))
+            top = 1.0 - (0.3 if title else 0.02) / (size + (0.3 if title else 0.0))
+            ax = fig.add_axes((0.02, 0.02, 0.96, top - 0.02))
+        else:
+            fig = ax.figure
+        ax.set_xlim(c[0] - half, c[0] + half)
+        ax.set_ylim(c[1] - half, c[1] + half)
+        ax.set_aspect("equal", adjustable="box")
+        ax.set_xticks([])
+        ax.set_yticks([])
+        for spine in ax.spines.values():
+            spine.set_visible(False)
+        frame = Rectangle((c[0] - half, c[1] - half), width, width, transform=ax.transData, fill=False,
+                          edgecolor="0.2", linewidth=0.8, zorder=6, gid="window")
+        ax.add_patch(frame)
+        pos = ax.get_position()
+        fig_w, fig_h = fig.get_size_inches()
+        pts_per_unit = 72.0 * min(pos.width * fig_w, pos.height * fig_h) / width
+        mean_d = 2.0 * radii.mean() if radii.size else 1.0
+
+        for mask, face, edge, gid, z in ((shown & in_net, _DISC_FACE, _DISC_EDGE, "grains", 1),
+                                         (shown & ~in_net, _RATTLER_FACE, _RATTLER_EDGE, "rattlers", 1)):
+            dd = 2.0 * radii[mask]
+            discs = EllipseCollection(dd, dd, np.zeros_like(dd), units="xy", offsets=disc_c[mask],
+                                      offset_transform=ax.transData, facecolors=face, edgecolors=edge,
+                                      linewidths=0.6, zorder=z, gid=gid)
+            discs.set_clip_path(frame)
+            ax.add_collection(discs, autolim=False)
+        quads = PolyCollection(polys, closed=True, facecolors=_QUADRON_FACE, edgecolors="0.45", linewidths=0.4,
+                               alpha=0.75, zorder=2, gid="quadrons")
+        quads.quadron_index = index
+        quads.set_clip_path(frame)
+        ax.add_collection(quads, autolim=False)
+        arrow = dict(angles="xy", scale_units="xy", scale=1.0, units="xy", width=0.025 * mean_d,
+                     headwidth=4.0, headlength=5.0, headaxislength=4.5, zorder=4)
+        r_vec = polys[:, 1] - polys[:, 3]
+        big_r = polys[:, 2] - polys[:, 0]
+        qr = ax.quiver(polys[:, 3, 0], polys[:, 3, 1], r_vec[:, 0], r_vec[:, 1], color=_R_COLOUR, gid="r", **arrow)
+        qR = ax.quiver(polys[:, 0, 0], polys[:, 0, 1], big_r[:, 0], big_r[:, 1], color=_BIG_R_COLOUR, gid="R",
+                       **arrow)
+        for q in (qr, qR):
+            q.set_clip_path(frame)
+        ax.plot(cp[:, 0], cp[:, 1], linestyle="none", marker="o", markersize=max(1.5, 0.06 * mean_d * pts_per_unit),
+                color=_FORCE_COLOUR, zorder=5, gid="contact_points", clip_path=frame)
+        handles = [Line2D([], [], color=_R_COLOUR, label=r"$\vec r^{\,q}$"),
+                   Line2D([], [], color=_BIG_R_COLOUR, label=r"$\vec R^{\,q}$"),
+                   Rectangle((0, 0), 1, 1, facecolor=_QUADRON_FACE, edgecolor="0.45", label="quadron"),
+                   Line2D([], [], linestyle="none", marker="o", markersize=3, color=_FORCE_COLOUR,
+                          label="contact point")]
+        if np.any(shown & ~in_net):
+            handles.append(Rectangle((0, 0), 1, 1, facecolor=_RATTLER_FACE, edgecolor=_RATTLER_EDGE, label="rattler"))
+        ax.legend(handles=handles, loc="upper center", bbox_to_anchor=(0.5, -0.005), ncol=len(handles),
+                  frameon=False, handlelength=1.4, columnspacing=1.0, fontsize=8.5)
+        if title:
+            ax.set_title(title)
+    return fig
+
+
+# ------------------------------------------------------------------------------------------- Figs. 6 and 10
+
+
+def _pdf_figure(tagged: list, key: str, bins: Any, range_: Any, n_boot: int, seed: Any, log: bool, ax: Any,
+                xlabel: str, ylabel: str) -> tuple[Figure, Any, np.ndarray]:
+    from quadrons import statistics
+
+    data = [(_array(s, key, k), _array(s, "cell", k, integer=True) if n_boot else None) for k, s, _, _ in tagged]
+    for (x, g), (k, *_rest) in zip(data, tagged):
+        if x.size == 0:
+            raise ValueError(f"system {k} has no {key} values")
+        if g is not None and g.shape != x.shape:
+            raise ValueError(f"system {k}: cell must have the shape of {key}")
+    bins = _check_bins(bins)
+    pooled = np.concatenate([x for x, _ in data])
+    if range_ is None and not isinstance(bins, np.ndarray):
+        range_ = (0.0, float(pooled.max()))
+    edges = _edges_for(pooled, bins, range_)
+    fig, ax = _new_axes(ax)
+    for (x, g), (k, s, state, mu) in zip(data, tagged):
+        pdf = statistics.histogram_pdf(x, edges, groups=g, n_boot=n_boot, seed=seed)
+        y = np.where(pdf.density > 0, pdf.density, np.nan) if log else pdf.density
+        ax.plot(pdf.centres, y, gid=f"pdf:{state}:{mu:g}:{k}",
+                **_curve_kwargs(state, mu, markevery=max(1, len(pdf.centres) // 12)))
+        if n_boot:
+            lo = np.clip(pdf.density - pdf.error, 1e-300 if log else -np.inf, None)
+            ax.fill_between(pdf.centres, lo, pdf.density + pdf.error, color=mu_colour(mu), alpha=0.18,
+                            linewidth=0, gid=f"error:{state}:{mu:g}:{k}")
+    if log:
+        ax.set_yscale("log")
+    ax.set_xlabel(xlabel)
+    ax.set_ylabel(ylabel)
+    ax.set_xlim(edges[0], edges[-1])
+    return fig, ax, edges
+
+
+def fig_pv(systems: Any, bins: Any = 50, range: Any = None, states: Sequence[str] | None = PAPER_STATES,  # noqa: A002
+           n_boot: int = 0, seed: Any = 0, log: bool = True, ax: Any = None) -> Figure:
+    """PDF of the normalised quadron volume :math:`v = V_q/\\bar V_g` (the paper's Fig. 6), log-y.
+
+    One curve per record (colour: mu; line style and marker: initial state), all on common bins.
+
+    Parameters
+    ----------
+    systems : sequence of system records
+        Each with ``v`` (Q,) (and ``cell`` (Q,) when ``n_boot > 0``), ``mu`` and the initial state.
+    bins : int or array_like
+        Number of equal bins over ``range`` or the edges; default 50.
+    range : (float, float), optional
+        Default ``(0, max v)`` over the plotted records.
+    states : sequence of str or None
+        Initial states to plot (default the paper's LIS and DIS); None: all.
+    n_boot : int
+        > 0: a band of +- one bootstrap standard error (cells resampled) around each curve.
+    seed : int
+        Bootstrap seed.
+    log : bool
+        Logarithmic y axis (empty bins are not drawn).
+    ax : matplotlib.axes.Axes, optional
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+        Curves carry gids ``"pdf:<state>:<mu>:<k>"`` (k: the record's index in ``systems``), bands
+        ``"error:<state>:<mu>:<k>"``.
+    """
+    n_boot = _check_n_boot(n_boot)
+    tagged = _tagged(systems, states)
+    with style():
+        fig, ax, _ = _pdf_figure(tagged, "v", bins, range, n_boot, seed, log, ax,
+                                 r"$v = V_q/\bar V_g$", r"$P(v)$")
+        _legend(ax, *_states_mus(tagged), lines=True)
+    return fig
+
+
+def fig_pu(systems: Any, fit: Any = None, bins: Any = 60, range: Any = None,  # noqa: A002
+           states: Sequence[str] | None = PAPER_STATES, n_boot: int = 0, seed: Any = 0, log: bool = True,
+           ax: Any = None) -> Figure:
+    """PDF of :math:`u = V_q/\\bar V_q` of every record, collapsed, with the fit :math:`P(u) = f(u)e^{-\\alpha u}`
+    (the paper's Fig. 10), log-y.
+
+    Parameters
+    ----------
+    systems : sequence of system records
+        Each with ``u`` (Q,) (and ``cell`` when ``n_boot > 0``), ``mu`` and the initial state.
+    fit : PuFit, optional
+        :func:`quadrons.statistics.fit_pu` of the pooled u; drawn as a black line over ``[0, max u]`` and named in the
+        legend with its form and :math:`\\alpha` (with its error).
+    bins, range, states, n_boot, seed, log, ax
+        As in :func:`fig_pv`; default 60 bins over ``(0, max u)``.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+        Gids ``"pdf:<state>:<mu>:<k>"``, ``"error:..."``, ``"fit"``.
+    """
+    if fit is not None and not (hasattr(fit, "alpha") and callable(getattr(fit, "density", None))):
+        raise ValueError(f"fit must be a PuFit (statistics.fit_pu) or None; got {type(fit).__name__}")
+    n_boot = _check_n_boot(n_boot)
+    tagged = _tagged(systems, states)
+    with style():
+        fig, ax, edges = _pdf_figure(tagged, "u", bins, range, n_boot, seed, log, ax,
+                                     r"$u = V_q/\bar V_q$", r"$P(u)$")
+        extra = []
+        if fit is not None:
+            grid = np.linspace(max(edges[0], 0.0), edges[-1], 400)
+            err = getattr(fit, "alpha_error", math.nan)
+            alpha_text = f"{fit.alpha:.3f}" + (f" \\pm {err:.3f}" if err is not None and math.isfinite(err) else "")
+            label = f"fit $f(u)\\,e^{{-\\alpha u}}$, $\\alpha = {alpha_text}$"
+            y = np.asarray(fit.density(grid), dtype=float)
+            if log:
+                y = np.where(y > 0, y, np.nan)
+            (line,) = ax.plot(grid, y, color=PALETTE["black"], linewidth=1.6, zorder=5, gid="fit", label=label)
+            extra.append(line)
+        _legend(ax, *_states_mus(tagged), extra=extra, lines=True)
+    return fig
+
+
+# ---------------------------------------------------------------------------------------- Figs. 7, 8, 9, 12
+
+
+def fig_vmean_vs_z(systems: Any, v_key: str = "v_mean", show_identity: bool = True, ax: Any = None) -> Figure:
+    """Mean quadron volume against mean coordination number, one point per record (the paper's Fig. 7).
+
+    Filled markers: the measured :math:`\\bar v` (``v_key``; default ``v_mean``, :math:`\\bar V_g` over all grains;
+    ``"v_mean_nonrattler"`` normalises by the non-rattler grains). Open markers (``show_identity``): the identity
+    :math:`\\bar v = 1/(\\phi'\\bar z)` with the exact rattler-free packing fraction :math:`\\phi'` of each record, which
+    the non-rattler normalisation satisfies exactly and the all-grain one up to the ratio of the two mean grain areas.
+
+    Parameters
+    ----------
+    systems : sequence of system records
+        Each with ``z_mean``, ``v_key``, ``phi_prime`` (if ``show_identity``), ``mu`` and the initial state.
+    v_key : str
+        Record key of :math:`\\bar v`.
+    show_identity : bool
+    ax : matplotlib.axes.Axes, optional
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+        Gids ``"data:<state>:<mu>"``, ``"trend:<state>"``, ``"identity:<state>:<mu>"``.
+    """
+    with style():
+        fig, ax, points, states, mus = _scalar_figure(systems, "z_mean", v_key,
+                                                      r"mean coordination number $\bar z$",
+                                                      r"mean quadron volume $\bar v$", ax)
+        extra = []
+        if show_identity:
+            by: dict[tuple[str, float], list] = {}
+            for state, mu, z, _, s, k in points:
+                phi_p = _scalar(s, "phi_prime", k)
+                if not 0 < phi_p <= 1:
+                    raise ValueError(f"system {k} has phi_prime = {phi_p!r} outside (0, 1]")
+                by.setdefault((state, mu), []).append((z, 1.0 / (phi_p * z)))
+            for (state, mu), xy in by.items():
+                xy = np.array(xy)
+                ax.plot(xy[:, 0], xy[:, 1], linestyle="none", marker=state_marker(state), markersize=11,
+                        markerfacecolor="none", markeredgecolor=mu_colour(mu), markeredgewidth=1.0, zorder=4,
+                        gid=f"identity:{state}:{mu:g}")
+            extra.append(Line2D([], [], linestyle="none", marker="o", markersize=9, markerfacecolor="none",
+                                markeredgecolor="0.3", markeredgewidth=1.0, label=r"$1/(\phi'\,\bar z)$"))
+        _legend(ax, states, mus, extra=extra)
+    return fig
+
+
+def fig_z_vs_phi_prime(systems: Any, show_phi: bool = False, ax: Any = None) -> Figure:
+    """Mean coordination number against the rattler-free packing fraction :math:`\\phi'` (the paper's Fig. 8).
+
+    One point per record; grey lines join the records of one initial state in order of mu; dashed lines mark the
+    isostatic bounds z = 4 and z = 3. With ``show_phi`` each record's (phi, z_mean) is added as a small grey open
+    marker, to compare with Fig. 2.
+
+    Parameters
+    ----------
+    systems : sequence of system records
+        Each with ``phi_prime``, ``z_mean`` (and ``phi`` if ``show_phi``), ``mu`` and the initial state.
+    show_phi : bool
+    ax : matplotlib.axes.Axes, optional
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+        Gids ``"data:<state>:<mu>"``, ``"trend:<state>"``, ``"bound:3"``, ``"bound:4"``, ``"phi:<state>"``.
+    """
+    with style():
+        fig, ax, points, states, mus = _scalar_figure(systems, "phi_prime", "z_mean",
+                                                      r"rattler-free packing fraction $\phi'$",
+                                                      r"mean coordination number $\bar z$", ax)
+        for z_bound, gid in ((4.0, "bound:4"), (3.0, "bound:3")):
+            ax.axhline(z_bound, color="0.45", linestyle="--", linewidth=0.9, zorder=1, gid=gid)
+        extra = []
+        if show_phi:
+            for state in states:
+                xy = np.array([(_scalar(s, "phi", k), z) for st, _, _, z, s, k in points if st == state])
+                ax.plot(xy[:, 0], xy[:, 1], linestyle="none", marker=state_marker(state), markersize=5,
+                        markerfacecolor="none", markeredgecolor="0.55", markeredgewidth=0.7, zorder=2,
+                        gid=f"phi:{state}")
+            extra.append(Line2D([], [], linestyle="none", marker="o", markersize=5, markerfacecolor="none",
+                                markeredgecolor="0.55", label=r"at $\phi$ (all discs)"))
+        lo, hi = ax.get_ylim()
+        ax.set_ylim(min(lo, 2.9), max(hi, 4.1))
+        _legend(ax, states, mus, extra=extra)
+    return fig
+
+
+def fig_rattlers_vs_z(systems: Any, ax: Any = None) -> Figure:
+    """Rattler fraction :math:`\\eta_r` against mean coordination number (the paper's Fig. 9).
+
+    Parameters
+    ----------
+    systems : sequence of system records
+        Each with ``z_mean``, ``rattler_fraction`` (in [0, 1]), ``mu`` and the initial state.
+    ax : matplotlib.axes.Axes, optional
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+        Gids ``"data:<state>:<mu>"``, ``"trend:<state>"``.
+    """
+    def eta(s: Any, k: int) -> float:
+        value = _scalar(s, "rattler_fraction", k)
+        if not 0 <= value <= 1:
+            raise ValueError(f"system {k} has rattler_fraction = {value!r} outside [0, 1]")
+        return value
+
+    with style():
+        fig, ax, _, states, mus = _scalar_figure(systems, "z_mean", "rattler_fraction",
+                                                 r"mean coordination number $\bar z$",
+                                                 r"rattler fraction $\eta_r$", ax, y_of=eta)
+        lo, hi = ax.get_ylim()
+        ax.set_ylim(max(lo, 0.0) if lo > 0 else 0.0, hi)
+        _legend(ax, states, mus)
+    return fig
+
+
+def fig_euler(systems: Any, z_key: str = "z_mean", ax: Any = None) -> Figure:
+    """Mean cell order against mean coordination number with Euler's :math:`\\bar e = 2\\bar z/(\\bar z - 2)`
+    (the paper's Fig. 12).
+
+    On the torus the relation is exact (V - E + F = 0) for a connected network that spans the box; the line is drawn
+    over the plotted range of z (black, ``"euler"``).
+
+    Parameters
+    ----------
+    systems : sequence of system records
+        Each with ``e_mean``, ``z_key`` (> 2), ``mu`` and the initial state.
+    z_key : str
+        Which coordination number: ``"z_mean"`` (non-rattlers) or ``"z_mean_network"`` (the tessellated network;
+        they differ only when there are islands).
+    ax : matplotlib.axes.Axes, optional
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+        Gids ``"data:<state>:<mu>"``, ``"trend:<state>"``, ``"euler"``.
+    """
+    def z_of(s: Any, k: int) -> float:
+        z = _scalar(s, z_key, k)
+        if z <= 2:
+            raise ValueError(f"system {k} has {z_key} = {z!r}: Euler's relation needs z > 2")
+        return z
+
+    with style():
+        fig, ax, points, states, mus = _scalar_figure(systems, z_key, "e_mean",
+                                                      r"mean coordination number $\bar z$",
+                                                      r"mean cell order $\bar e$", ax, x_of=z_of)
+        zs = np.array([p[2] for p in points])
+        span = max(zs.max() - zs.min(), 0.2)
+        grid = np.linspace(max(zs.min() - 0.1 * span, 2.05), zs.max() + 0.1 * span, 200)
+        (line,) = ax.plot(grid, 2 * grid / (grid - 2), color=PALETTE["black"], linewidth=1.0, zorder=1, gid="euler",
+                          label=r"$2\bar z/(\bar z - 2)$")
+        _legend(ax, states, mus, extra=[line])
+    return fig
+
+
+# ------------------------------------------------------------------------------------------ Figs. 11 and 13
+
+
+def fig_qe(systems: Any, states: Sequence[str] | None = PAPER_STATES, n_boot: int = 0, seed: Any = 0,
+           log: bool = False, ax: Any = None) -> Figure:
+    """Cell-order distribution :math:`Q(e)` of each record (the paper's Fig. 11).
+
+    Parameters
+    ----------
+    systems : sequence of system records
+        Each with ``order`` (F,) int (the order of each cell), ``mu`` and the initial state.
+    states : sequence of str or None
+        Default the paper's LIS and DIS; None: all.
+    n_boot : int
+        > 0: error bars of one bootstrap standard error (cells resampled).
+    seed : int
+    log : bool
+        Logarithmic y axis.
+    ax : matplotlib.axes.Axes, optional
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+        Gids ``"qe:<state>:<mu>:<k>"`` (Line2D through the orders present, x = e, y = Q(e)).
+    """
+    from quadrons import statistics
+
+    n_boot = _check_n_boot(n_boot)
+    tagged = _tagged(systems, states)
+    with style():
+        fig, ax = _new_axes(ax)
+        for k, s, state, mu in tagged:
+            order = _array(s, "order", k, integer=True)
+            if order.size == 0:
+                raise ValueError(f"system {k} has no cells")
+            dist = statistics.cell_order_distribution(order, n_boot=n_boot, seed=seed)
+            ax.plot(dist.e, dist.q, gid=f"qe:{state}:{mu:g}:{k}", **_curve_kwargs(state, mu, markersize=5))
+            if n_boot:
+                ax.errorbar(dist.e, dist.q, yerr=dist.error, fmt="none", ecolor=mu_colour(mu), elinewidth=0.8,
+                            capsize=0, gid=f"error:{state}:{mu:g}:{k}")
+        if log:
+            ax.set_yscale("log")
+        ax.set_xlabel("cell order $e$")
+        ax.set_ylabel("$Q(e)$")
+        ax.xaxis.set_major_locator(matplotlib.ticker.MaxNLocator(integer=True))
+        _legend(ax, *_states_mus(tagged), lines=True)
+    return fig
+
+
+def fig_qe_collapse(systems: Any, sigma_fit: Any = None, states: Sequence[str] | None = None, n_boot: int = 0,
+                    seed: Any = 0, show_paper: bool = True, log: bool = False, ax: Any = None) -> Figure:
+    """The collapse :math:`\\bar e\\,e\\,Q(e)` against :math:`e' = (e - \\bar e)/\\bar e^2` (the paper's Fig. 13).
+
+    Each record's :math:`Q(e)` and :math:`\\bar e` come from its cells (``order``). Dashed (``show_paper``): the
+    paper's truncated Gaussian, :math:`\\sigma_r = 0.082`, cut :math:`e'_c = -0.076`
+    (:func:`quadrons.statistics.truncated_gaussian`, evaluated also below the cut); solid: the same form with
+    ``sigma_fit``'s width (and cut, when it was fitted). A dotted vertical line marks the paper's cut.
+
+    Parameters
+    ----------
+    systems : sequence of system records
+        Each with ``order`` (F,) int, ``mu`` and the initial state.
+    sigma_fit : FitResult or float, optional
+        :func:`quadrons.statistics.fit_sigma_r` (``params["sigma_r"]``, optional ``params["e_cut"]``) or a width.
+    states : sequence of str or None
+        Default None: all records.
+    n_boot : int
+        > 0: error bars (cells resampled).
+    seed : int
+    show_paper : bool
+    log : bool
+        Logarithmic y axis.
+    ax : matplotlib.axes.Axes, optional
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+        Gids ``"collapse:<state>:<mu>:<k>"`` (points), ``"paper"``, ``"fit"``, ``"cut"``.
+    """
+    from quadrons import statistics
+
+    n_boot = _check_n_boot(n_boot)
+    sigma, cut = None, statistics.PAPER_E_CUT
+    if sigma_fit is not None:
+        if hasattr(sigma_fit, "params"):
+            if "sigma_r" not in sigma_fit.params:
+                raise ValueError("sigma_fit has no 'sigma_r' parameter (use statistics.fit_sigma_r)")
+            sigma = float(sigma_fit.params["sigma_r"])
+            cut = float(sigma_fit.params.get("e_cut", cut))
+        else:
+            try:
+                sigma = float(sigma_fit)
+            except (TypeError, ValueError):
+                raise ValueError(f"sigma_fit must be a FitResult or a number; got {type(sigma_fit).__name__}") from None
+        if not (math.isfinite(sigma) and sigma > 0):
+            raise ValueError(f"sigma_r must be positive; got {sigma!r}")
+    tagged = _tagged(systems, states)
+    with style():
+        fig, ax = _new_axes(ax)
+        xs = []
+        for k, s, state, mu in tagged:
+            order = _array(s, "order", k, integer=True)
+            if order.size == 0:
+                raise ValueError(f"system {k} has no cells")
+            col = statistics.collapsed_order_density(
+                statistics.cell_order_distribution(order, n_boot=n_boot, seed=seed))
+            xs.append(col.e_prime)
+            ax.plot(col.e_prime, col.y, gid=f"collapse:{state}:{mu:g}:{k}",
+                    **_curve_kwargs(state, mu, markersize=5, linewidth=0.6))
+            if n_boot:
+                ax.errorbar(col.e_prime, col.y, yerr=col.y_err, fmt="none", ecolor=mu_colour(mu), elinewidth=0.8,
+                            capsize=0, gid=f"error:{state}:{mu:g}:{k}")
+        allx = np.concatenate(xs)
+        span = allx.max() - allx.min()
+        grid = np.linspace(allx.min() - 0.05 * span, allx.max() + 0.05 * span, 400)
+        extra = []
+        if show_paper:
+            (line,) = ax.plot(grid, statistics.truncated_gaussian(grid), color=PALETTE["black"], linestyle="--",
+                              linewidth=1.2, zorder=5, gid="paper",
+                              label=f"paper: $\\sigma_r = {statistics.PAPER_SIGMA_R:g}$")
+            extra.append(line)
+            ax.axvline(statistics.PAPER_E_CUT, color="0.6", linestyle=":", linewidth=0.9, zorder=1, gid="cut")
+        if sigma is not None:
+            (line,) = ax.plot(grid, statistics.truncated_gaussian(grid, sigma, cut), color=PALETTE["black"],
+                              linewidth=1.4, zorder=5, gid="fit", label=f"fit: $\\sigma_r = {sigma:.3f}$")
+            extra.append(line)
+        if log:
+            ax.set_yscale("log")
+        ax.set_xlabel(r"$e' = (e - \bar e)/\bar e^2$")
+        ax.set_ylabel(r"$\bar e\, e\, Q(e)$")
+        _legend(ax, *_states_mus(tagged), extra=extra, lines=True)
+    return fig
+
+
+# ------------------------------------------------------------------------------------------ Figs. 14 and 15
+
+
+def _check_orders(orders: Any) -> list[int]:
+    if isinstance(orders, (int, np.integer)):
+        orders = [orders]
+    try:
+        out = [int(e) for e in orders]
+    except (TypeError, ValueError):
+        raise ValueError(f"orders must be cell orders (integers >= 3); got {orders!r}") from None
+    if not out:
+        raise ValueError("orders is empty: no panel to draw")
+    if any(e < 3 or e != o for e, o in zip(out, orders)):
+        raise ValueError(f"orders must be integers >= 3; got {list(orders)!r}")
+    if len(set(out)) != len(out):
+        raise ValueError(f"orders must not repeat; got {out}")
+    return out
+
+
+def fig_conditional_pdfs(systems: Any, orders: Any = (3, 4, 5), bins: int = 30, states: Sequence[str] | None = None,
+                         n_boot: int = 0, seed: Any = 0, min_quadrons: int = 30, log: bool = False,
+                         size: float = 3.2) -> Figure:
+    """Conditional PDFs :math:`P(v\\mid e)`, one panel per cell order (the paper's Figs. 14, e = 3, 4, 5, and 15,
+    e = 6, 8).
+
+    In the panel of order e, each record with at least ``min_quadrons`` quadrons in cells of order e gets one curve
+    (normalised by its own number of such quadrons), on bins common to the panel, spanning the pooled v of order e.
+
+    Parameters
+    ----------
+    systems : sequence of system records
+        Each with ``v``, ``cell_order`` (and ``cell`` when ``n_boot > 0``), all (Q,), ``mu`` and the initial state.
+    orders : sequence of int
+        Cell orders (>= 3), one panel each.
+    bins : int
+        Bins per panel.
+    states : sequence of str or None
+        Default None: all records ("all the mu and initial conditions").
+    n_boot, seed
+        As in :func:`fig_pv`.
+    min_quadrons : int
+        Fewer quadrons of an order: the record is left out of that panel.
+    log : bool
+        Logarithmic y axes.
+    size : float
+        Width in inches of each panel.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+        One axes per order, titled ``"e = <e>"``; gids ``"pdf:<e>:<state>:<mu>:<k>"``; an empty panel says so
+        (``"empty:<e>"``).
+    """
+    from quadrons import statistics
+
+    orders = _check_orders(orders)
+    n_boot = _check_n_boot(n_boot)
+    if isinstance(bins, bool) or not isinstance(bins, (int, np.integer)) or bins < 1:
+        raise ValueError(f"bins must be a positive integer; got {bins!r}")
+    if isinstance(min_quadrons, bool) or int(min_quadrons) != min_quadrons or min_quadrons < 1:
+        raise ValueError(f"min_quadrons must be a positive integer; got {min_quadrons!r}")
+    tagged = _tagged(systems, states)
+    data = []
+    for k, s, state, mu in tagged:
+        v = _array(s, "v", k)
+        e = _array(s, "cell_order", k, integer=True)
+        g = _array(s, "cell", k, integer=True) if n_boot else None
+        if e.shape != v.shape or (g is not None and g.shape != v.shape):
+            raise ValueError(f"system {k}: v, cell_order and cell must have one entry per quadron")
+        data.append((k, state, mu, v, e, g))
+    with style():
+        fig = _new_figure((size * len(orders) + 1.9, size * 0.85 + 0.5), layout="constrained")
+        axes = fig.subplots(1, len(orders), squeeze=False)[0]
+        for ax, order in zip(axes, orders):
+            chosen = [(k, st, mu, v[e == order], None if g is None else g[e == order])
+                      for k, st, mu, v, e, g in data if np.count_nonzero(e == order) >= min_quadrons]
+            ax.set_title(f"$e = {order}$")
+            ax.set_xlabel(r"$v$")
+            if not chosen:
+                ax.text(0.5, 0.5, f"no system has {min_quadrons}\nquadrons of order {order}", ha="center",
+                        va="center", transform=ax.transAxes, color="0.4", gid=f"empty:{order}")
+                continue
+            pooled = np.concatenate([c[3] for c in chosen])
+            edges = np.linspace(float(pooled.min()), float(pooled.max()), int(bins) + 1)
+            if not edges[-1] > edges[0]:
+                edges = np.array([edges[0] - 0.5, edges[0] + 0.5])
+            for k, st, mu, v, g in chosen:
+                pdf = statistics.histogram_pdf(v, edges, groups=g, n_boot=n_boot, seed=seed)
+                y = np.where(pdf.density > 0, pdf.density, np.nan) if log else pdf.density
+                ax.plot(pdf.centres, y, gid=f"pdf:{order}:{st}:{mu:g}:{k}",
+                        **_curve_kwargs(st, mu, markevery=max(1, int(bins) // 8), markersize=3.5))
+                if n_boot:
+                    ax.fill_between(pdf.centres, np.clip(pdf.density - pdf.error, 1e-300 if log else -np.inf, None),
+                                    pdf.density + pdf.error, color=mu_colour(mu), alpha=0.15, linewidth=0,
+                                    gid=f"error:{order}:{st}:{mu:g}:{k}")
+            if log:
+                ax.set_yscale("log")
+        axes[0].set_ylabel(r"$P(v \mid e)$")
+        _legend(axes[-1], *_states_mus(tagged), lines=True)
+    return fig
+
+
+# ------------------------------------------------------------------------------------------ Figs. 16 and 17
+
+
+def _by_order(tagged: list, n_boot: int, seed: Any, min_cells: int) -> list[tuple[int, str, float, Any]]:
+    """Per record: conditional means of v by cell order, keeping orders with at least ``min_cells`` cells."""
+    from quadrons import statistics
+
+    out = []
+    for k, s, state, mu in tagged:
+        v = _array(s, "v", k)
+        e = _array(s, "cell_order", k, integer=True)
+        g = _array(s, "cell", k, integer=True)
+        if e.shape != v.shape or g.shape != v.shape:
+            raise ValueError(f"system {k}: v, cell_order and cell must have one entry per quadron")
+        if v.size == 0:
+            raise ValueError(f"system {k} has no quadrons")
+        means = statistics.conditional_means(v, e, groups=g, n_boot=n_boot, seed=seed)
+        cells = np.array([np.unique(g[e == order]).size for order in means.e])
+        keep = (cells >= min_cells) & (means.e >= 3)
+        out.append((k, state, mu, statistics.ConditionalMeans(means.e[keep], means.mean[keep], means.error[keep])))
+    return out
+
+
+def _check_min_cells(min_cells: Any) -> int:
+    if isinstance(min_cells, bool) or int(min_cells) != min_cells or min_cells < 1:
+        raise ValueError(f"min_cells must be a positive integer; got {min_cells!r}")
+    return int(min_cells)
+
+
+def fig_vmean_by_order(systems: Any, states: Sequence[str] | None = None, n_boot: int = 0, seed: Any = 0,
+                       min_cells: int = 5, ax: Any = None) -> Figure:
+    """Mean conditional quadron volume :math:`\\bar v(e)` against cell order, with the regular-polygon value
+    :math:`v^{RPC}(e) = \\cot(\\pi/e)/\\pi` (dashed), its upper bound (the paper's Fig. 16).
+
+    Parameters
+    ----------
+    systems : sequence of system records
+        Each with ``v``, ``cell_order``, ``cell`` (Q,), ``mu`` and the initial state.
+    states : sequence of str or None
+        Default None: all records.
+    n_boot : int
+        > 0: error bars of one bootstrap standard error (cells resampled).
+    seed : int
+    min_cells : int
+        Orders with fewer cells in a record are not drawn for it.
+    ax : matplotlib.axes.Axes, optional
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+        Gids ``"vbar:<state>:<mu>:<k>"`` (x = e, y = v̄(e)), ``"rpc"`` (dashed, at every integer e from 3 to the
+        largest plotted order).
+    """
+    from quadrons import statistics
+
+    n_boot = _check_n_boot(n_boot)
+    min_cells = _check_min_cells(min_cells)
+    tagged = _tagged(systems, states)
+    rows = _by_order(tagged, n_boot, seed, min_cells)
+    with style():
+        fig, ax = _new_axes(ax)
+        e_max = 3
+        for k, state, mu, m in rows:
+            if m.e.size == 0:
+                continue
+            e_max = max(e_max, int(m.e.max()))
+            ax.plot(m.e, m.mean, gid=f"vbar:{state}:{mu:g}:{k}", **_curve_kwargs(state, mu, markersize=5))
+            if n_boot:
+                ax.errorbar(m.e, m.mean, yerr=m.error, fmt="none", ecolor=mu_colour(mu), elinewidth=0.8, capsize=0,
+                            gid=f"error:{state}:{mu:g}:{k}")
+        e_grid = np.arange(3, e_max + 1)
+        (rpc,) = ax.plot(e_grid, statistics.v_rpc(e_grid), color=PALETTE["black"], linestyle="--", linewidth=1.2,
+                         marker="_", markersize=8, zorder=5, gid="rpc", label=r"$v^{RPC}(e) = \cot(\pi/e)/\pi$")
+        ax.set_xlabel("cell order $e$")
+        ax.set_ylabel(r"$\bar v(e)$")
+        ax.xaxis.set_major_locator(matplotlib.ticker.MaxNLocator(integer=True))
+        _legend(ax, *_states_mus(tagged), extra=[rpc], lines=True)
+    return fig
+
+
+def fig_gamma(systems: Any, extra_curves: Mapping[str, Any] | None = None, states: Sequence[str] | None = None,
+              n_boot: int = 0, seed: Any = 0, min_cells: int = 5, ax: Any = None) -> Figure:
+    """:math:`\\gamma(e) = \\bar v(e)/v^{RPC}(e)` of each record against cell order (the paper's Fig. 17).
+
+    Parameters
+    ----------
+    systems : sequence of system records
+        Each with ``v``, ``cell_order``, ``cell`` (Q,), ``mu`` and the initial state.
+    extra_curves : mapping label -> (e, gamma), optional
+        Other curves (e.g. the free cell model's), drawn in black/grey with their own markers and labels; ``e`` and
+        ``gamma`` are 1-D arrays of one length.
+    states, n_boot, seed, min_cells, ax
+        As in :func:`fig_vmean_by_order`.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+        Gids ``"gamma:<state>:<mu>:<k>"``, ``"extra:<label>"``, ``"unity"`` (dotted, gamma = 1).
+    """
+    from quadrons import statistics
+
+    n_boot = _check_n_boot(n_boot)
+    min_cells = _check_min_cells(min_cells)
+    curves = []
+    if extra_curves is not None:
+        if not isinstance(extra_curves, Mapping):
+            raise ValueError("extra_curves must be a mapping label -> (e, gamma)")
+        for label, curve in extra_curves.items():
+            try:
+                e, gam = curve
+            except (TypeError, ValueError):
+                raise ValueError(f"extra curve {label!r} must be a pair (e, gamma)") from None
+            e, gam = np.asarray(e, dtype=float), np.asarray(gam, dtype=float)
+            if e.ndim != 1 or e.shape != gam.shape or e.size == 0:
+                raise ValueError(f"extra curve {label!r}: e and gamma must be 1-D arrays of one length")
+            curves.append((str(label), e, gam))
+    tagged = _tagged(systems, states)
+    rows = _by_order(tagged, n_boot, seed, min_cells)
+    with style():
+        fig, ax = _new_axes(ax)
+        for k, state, mu, m in rows:
+            if m.e.size == 0:
+                continue
+            g = statistics.gamma_ratio(m.e, m.mean, m.error if n_boot else None)
+            ax.plot(g.e, g.gamma, gid=f"gamma:{state}:{mu:g}:{k}", **_curve_kwargs(state, mu, markersize=5))
+            if n_boot:
+                ax.errorbar(g.e, g.gamma, yerr=g.error, fmt="none", ecolor=mu_colour(mu), elinewidth=0.8,
+                            capsize=0, gid=f"error:{state}:{mu:g}:{k}")
+        extra = []
+        greys = ("0.0", "0.4", "0.6")
+        for i, (label, e, gam) in enumerate(curves):
+            (line,) = ax.plot(e, gam, color=greys[i % len(greys)], marker=_EXTRA_MARKERS[i % len(_EXTRA_MARKERS)],
+                              markersize=5, linewidth=1.6, zorder=5, gid=f"extra:{label}", label=label)
+            extra.append(line)
+        ax.axhline(1.0, color="0.6", linestyle=":", linewidth=0.9, zorder=1, gid="unity")
+        ax.set_xlabel("cell order $e$")
+        ax.set_ylabel(r"$\gamma(e) = \bar v(e)/v^{RPC}(e)$")
+        ax.xaxis.set_major_locator(matplotlib.ticker.MaxNLocator(integer=True))
+        _legend(ax, *_states_mus(tagged), extra=extra, lines=True)
+    return fig
+
+
+# ---------------------------------------------------------------------------------------- beyond the paper
+
+
+def fig_collapse_metrics(table: Any, ax: Any = None) -> Figure:
+    """How well each collapse holds: its spread over the systems divided by the spread expected from sampling noise
+    (:func:`quadrons.statistics.collapse_metric`), one point per collapse (beyond the paper).
+
+    A ratio at or below about 1 means the systems collapse to within their own noise. Points at or below 1 are green,
+    above 1 vermillion; a dashed line marks 1.
+
+    Parameters
+    ----------
+    table : sequence of mappings or DataFrame
+        One row per collapse: ``collapse`` (a label) and ``ratio`` (> 0), or ``metric`` (a CollapseMetric) instead
+        of ``ratio``.
+    ax : matplotlib.axes.Axes, optional
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+        Gids ``"ratio:<label>"`` (one Line2D each; the first row at the top), ``"unity"``.
+    """
+    rows = _records(table)
+    if not rows:
+        raise ValueError("table is empty: no collapse to plot")
+    labels, ratios = [], []
+    for k, row in enumerate(rows):
+        if row.get("collapse") is None:
+            raise ValueError(f"table row {k} has no 'collapse' label")
+        if row.get("ratio") is None and row.get("metric") is not None:
+            value = getattr(row["metric"], "ratio", None)
+            if value is None:
+                raise ValueError(f"table row {k}: metric has no ratio (use statistics.collapse_metric)")
+            row = {**row, "ratio": value}
+        ratio = _finite(row, "ratio", k)
+        if ratio <= 0:
+            raise ValueError(f"table row {k} has non-positive ratio = {ratio!r}")
+        labels.append(str(row["collapse"]))
+        ratios.append(ratio)
+    with style():
+        fig, ax = _new_axes(ax, (5.6, 0.6 + 0.32 * len(rows)))
+        y = np.arange(len(rows))[::-1]
+        for label, ratio, yy in zip(labels, ratios, y):
+            colour = PALETTE["green"] if ratio <= 1 else PALETTE["vermillion"]
+            ax.plot([0, ratio], [yy, yy], color=colour, linewidth=0.8, alpha=0.5)
+            ax.plot([ratio], [yy], linestyle="none", marker="o", markersize=7, markerfacecolor=colour,
+                    markeredgecolor="0.15", markeredgewidth=0.6, gid=f"ratio:{label}")
+        ax.axvline(1.0, color="0.3", linestyle="--", linewidth=0.9, gid="unity")
+        ax.set_yticks(y, labels)
+        ax.tick_params(axis="y", right=False, length=0)
+        ax.set_ylim(-0.6, len(rows) - 0.4)
+        ax.set_xlim(0, max(1.5, 1.1 * max(ratios)))
+        ax.set_xlabel("spread / 95% of the sampling-noise spread")
+    return fig
+
+
+def fig_shape_gamma(systems: Any, correlation: Any = None, states: Sequence[str] | None = None,
+                    min_cells: int = 10, ax: Any = None) -> Figure:
+    """Mean cell aspect ratio against :math:`\\gamma(e)`, one point per record and order (beyond the paper).
+
+    For each record and each order e with at least ``min_cells`` cells, x is the mean aspect ratio of its cells of
+    order e (cells with no aspect ratio left out) and y is :math:`\\gamma(e)`; a thin line joins a record's points in
+    order of e, and each order is labelled at the mean of its points. The paper reports "a strong correlation between
+    :math:`\\gamma(e)` and the mean aspect ratio ... for any given e" without data; ``correlation`` (a
+    :class:`quadrons.statistics.ShapeGammaCorrelation`) is quoted in the corner.
+
+    Parameters
+    ----------
+    systems : sequence of system records
+        Each with ``v``, ``cell_order``, ``cell`` (Q,), ``order``, ``aspect_ratio`` (F,), ``mu`` and the initial state.
+    correlation : ShapeGammaCorrelation, optional
+    states : sequence of str or None
+        Default None: all records.
+    min_cells : int
+    ax : matplotlib.axes.Axes, optional
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+        Gids ``"shape:<state>:<mu>:<k>"`` (x = mean aspect ratio, y = gamma, in order of e), ``"elabel:<e>"``,
+        ``"correlation"``.
+    """
+    from quadrons import statistics
+
+    min_cells = _check_min_cells(min_cells)
+    if correlation is not None and not hasattr(correlation, "within_e"):
+        raise ValueError("correlation must be a ShapeGammaCorrelation (statistics.shape_gamma_correlation)")
+    tagged = _tagged(systems, states)
+    rows = _by_order(tagged, 0, 0, min_cells)
+    with style():
+        fig, ax = _new_axes(ax)
+        at_e: dict[int, list] = {}
+        for (k, state, mu, m), (_, s, _, _) in zip(rows, tagged):
+            order = _array(s, "order", k, integer=True)
+            aspect = np.asarray(_lookup(s, "aspect_ratio", k), dtype=float)
+            if aspect.shape != order.shape:
+                raise ValueError(f"system {k}: aspect_ratio must have one entry per cell (the shape of order)")
+            known = np.isfinite(aspect)
+            pts = []
+            for e, vbar in zip(m.e, m.mean):
+                a = aspect[known & (order == e)]
+                if a.size >= min_cells:
+                    pts.append((float(a.mean()), float(vbar / statistics.v_rpc(int(e))), int(e)))
+            if not pts:
+                continue
+            xy = np.array(pts)
+            ax.plot(xy[:, 0], xy[:, 1], gid=f"shape:{state}:{mu:g}:{k}",
+                    **_curve_kwargs(state, mu, markersize=5.5, linewidth=0.6))
+            for x, y, e in pts:
+                at_e.setdefault(e, []).append((x, y))
+        for e, pts in sorted(at_e.items()):
+            x, y = np.mean(pts, axis=0)
+            ax.annotate(f"$e = {e}$", xy=(x, y), xytext=(0, 9), textcoords="offset points", ha="center",
+                        fontsize=8, color="0.25", gid=f"elabel:{e}")
+        if correlation is not None:
+            lo, hi = np.asarray(correlation.within_e_interval, dtype=float)
+            interval = f" [{lo:.2f}, {hi:.2f}]" if np.isfinite(lo) and np.isfinite(hi) else ""
+            ax.text(0.02, 0.03, f"within-$e$ $r = {correlation.within_e:.2f}${interval}\n"
+                                f"pooled $r = {correlation.pooled:.2f}$",
+                    transform=ax.transAxes, ha="left", va="bottom", fontsize=8.5, gid="correlation")
+        ax.set_xlabel("mean aspect ratio of the cells of order $e$")
+        ax.set_ylabel(r"$\gamma(e)$")
+        ax.margins(0.1)
+        _legend(ax, *_states_mus(tagged), lines=True)
     return fig

@@ -73,7 +73,7 @@ SOLVED_SCHEMES = ("consecutive", "spread")
 VERTICES = ("centre", "centroid")
 
 #: Outcome codes of one attempt.
-STATUS = {"accepted": 0, "newton": 1, "winding": 2, "overlap": 3, "crossing": 4, "residual": 5}
+STATUS = {"accepted": 0, "newton": 1, "winding": 2, "overlap": 3, "crossing": 4, "residual": 5, "no_root": 6}
 
 _MAX_ITER = 50
 _MAX_STEP = 0.5
@@ -317,7 +317,8 @@ def _attempt_range(lo, hi, e, radii, draws, uniform_free, ia, ib, ic, out_theta,
             theta[0] = two_pi - theta[1] - theta[2]
             ok = True
         elif consecutive and not _reachable(l, theta, e):
-            ok = False  # no closing position of the two free sides exists: Newton cannot converge
+            status[k] = 6  # no closing position of the two free sides exists: no root for Newton to find
+            continue
         else:
             ok, _ = _newton(l, theta, e, ia, ib, ic)
         if not ok:
@@ -369,8 +370,10 @@ class FreeCells:
     n_attempts : int
         Cells generated, accepted or not.
     rejected : dict
-        Attempts rejected, by reason: ``newton`` (no convergence: the Newton failures), ``winding``, ``overlap``
-        (a non-neighbour disc touches or overlaps), ``crossing`` (self-crossing polygon), ``residual``.
+        Attempts rejected, by reason: ``no_root`` (the fixed angles admit no closed cell: with consecutive solved
+        angles this is decided exactly before Newton runs), ``newton`` (Newton did not converge: the Newton
+        failures proper; with ``solved="spread"`` they include the cases without a root), ``winding``,
+        ``overlap`` (a non-neighbour disc touches or overlaps), ``crossing`` (self-crossing polygon), ``residual``.
     vertex : str
         The grain vertex of :attr:`v`: "centre" or "centroid".
     mean_grain_area : float
@@ -441,6 +444,7 @@ class FreeCells:
             "n_attempts": self.n_attempts,
             "acceptance_rate": self.acceptance_rate,
             "n_newton_failures": self.n_newton_failures,
+            "n_no_root": int(self.rejected.get("no_root", 0)),
             "rejected": dict(self.rejected),
             "vertex": self.vertex,
             "v_mean": self.v_mean,
@@ -665,5 +669,5 @@ def solve_cell(radii: Any, angles: Any, solved: str = "consecutive") -> tuple[np
     t[idx] = t[idx] * (rest / given) if given != 0 else rest / 3
     draws = t[None, :] / (t.sum() / (2 * math.pi))
     _attempts(e, r[None, :], draws, False, ia, ib, ic, theta, ac, ag, res, status)
-    converged = status[0] != STATUS["newton"]
+    converged = status[0] not in (STATUS["newton"], STATUS["no_root"])
     return theta[0], bool(converged)
