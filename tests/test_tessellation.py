@@ -386,3 +386,17 @@ def test_dem_packing_geometric_contacts_agree_with_the_list(smoke_packings):
     t_geom = tessellate(p, from_geometry=True, tol=0.0)
     assert t_geom.n_quadrons == t_list.n_quadrons
     assert np.allclose(multiset(t_list), multiset(t_geom))
+
+
+def test_disc_centre_as_grain_vertex(smoke_packings):
+    """With the disc centre as the grain vertex the quadrons still tile the box; on a lattice nothing changes."""
+    p = smoke_packings[1]
+    t = tessellate(p, grain_vertex="centre")
+    check_identities(t, p.box_area, rel=1e-11)
+    assert np.allclose(t.grain_centroids[t.in_network], p.positions[t.in_network])
+    t0 = tessellate(p)
+    assert not np.allclose(t.area, t0.area)
+    lat = triangular(4, 4)
+    assert np.allclose(tessellate(lat, grain_vertex="centre").area, tessellate(lat).area)
+    with pytest.raises(ValueError, match="grain_vertex"):
+        tessellate(p, grain_vertex="middle")

@@ -298,7 +298,8 @@ class Tessellation:
     contact_points : ndarray, shape (E, 2)
         Contact points, wrapped into the box.
     grain_centroids : ndarray, shape (N, 2)
-        Mean of each network grain's contact points (wrapped into the box); the disc centre for other grains.
+        The grain vertex of the quadrons, wrapped into the box: the mean of each network grain's contact points
+        (or the disc centre with ``grain_vertex="centre"``); the disc centre for grains outside the network.
     grain : ndarray, shape (Q,), int64
         The grain of each quadron.
     cell : ndarray, shape (Q,), int64
@@ -543,6 +544,7 @@ def tessellate(
     from_geometry: bool | None = None,
     network: ContactNetwork | None = None,
     max_overlap: float | None = DEFAULT_MAX_OVERLAP,
+    grain_vertex: str = "centroid",
 ) -> Tessellation:
     """Build the quadron tessellation of a periodic packing.
 
@@ -563,6 +565,10 @@ def tessellate(
         Largest accepted relative overlap :math:`\\delta_{ij}/(r_i + r_j)` of a tessellated contact (default
         :data:`DEFAULT_MAX_OVERLAP`); a larger one means the file is not a packing of touching discs (radii given
         as diameters, wrong units), and the straight contact edges could cross. None: no check.
+    grain_vertex : {"centroid", "centre"}
+        The grain's vertex of its quadrons: the mean of its contact points (the paper's DEM analysis, default) or
+        the disc centre (the free cell model's choice, for comparing the two; NOTES item 12). Any choice tiles
+        the box, so the signed areas still sum to the box area.
 
     Returns
     -------
@@ -603,7 +609,13 @@ def tessellate(
                 f"{100 * max_overlap:.3g}%): not a packing of touching discs (radii given as diameters? wrong units?)"
             )
     centroids = grain_centroids(packing, contacts, geometry=geom)  # unwrapped image of each centre
-    c_off = centroids - packing.positions
+    if grain_vertex == "centroid":
+        c_off = centroids - packing.positions
+    elif grain_vertex == "centre":
+        c_off = np.zeros_like(centroids)
+        centroids = packing.positions.copy()
+    else:
+        raise ValueError(f"grain_vertex must be 'centroid' or 'centre'; got {grain_vertex!r}")
     x = packing.positions
     rad = packing.radii
     box = packing.box
