@@ -165,3 +165,21 @@ def test_bad_arguments(kwargs, pattern):
 def test_hopeless_request_is_a_clear_error():
     with pytest.raises(ValueError, match=r"accepted in 50 attempts"):
         free_cells(10, 10_000, seed=0, max_attempts=50)
+
+
+def test_cell_shapes_match_the_quadrons_and_the_tessellation_construction():
+    fc = free_cells(6, 300, seed=5)
+    area, aspect = fc.cell_shapes("centre")
+    assert np.allclose(area, fc.area_centre.sum(axis=1), rtol=1e-10)
+    area_g, _ = fc.cell_shapes("centroid")
+    assert np.allclose(area_g, fc.area_centroid.sum(axis=1), rtol=1e-10)
+    assert np.all(aspect >= 1.0)
+    # a regular hexagon has aspect 1; a 2:1 rectangle's polygon has aspect 2
+    g = cell_geometry(np.full(6, 0.5), np.full(6, math.pi / 3))
+    from quadrons.freecell import polygon_shapes
+
+    a, asp = polygon_shapes(g["centres"][None])
+    assert asp[0] == pytest.approx(1.0, abs=1e-12)
+    rect = np.array([[[0, 0], [2, 0], [2, 1], [0, 1]]], float)
+    a, asp = polygon_shapes(rect)
+    assert a[0] == pytest.approx(2.0) and asp[0] == pytest.approx(2.0)

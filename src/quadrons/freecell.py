@@ -60,6 +60,7 @@ __all__ = [
     "FreeCells",
     "free_cells",
     "cell_geometry",
+    "polygon_shapes",
     "solve_cell",
     "v_rpc",
     "ANGLE_SCHEMES",
@@ -429,6 +430,36 @@ class FreeCells:
         """γ_FCM(e) = v̄(e) / v^RPC(e)."""
         return self.v_mean / self.v_rpc
 
+    def polygons(self, vertex: str | None = None) -> np.ndarray:
+        """Each cell's region as a polygon, shape (n_cells, 2e, 2), D0 units, anticlockwise.
+
+        Vertices alternate grain vertex G_j and contact point p_j (the union of the cell's quadrons, as in
+        :mod:`quadrons.tessellation`): with ``vertex="centre"`` this is the polygon of disc centres (each p_j
+        lies on the side c_j c_{j+1}), with ``"centroid"`` the polygon of contact points. Default: :attr:`vertex`.
+        """
+        vertex = self.vertex if vertex is None else _check_choice(vertex, "vertex", VERTICES)
+        n, e = self.radii.shape
+        r = self.radii
+        l = r + np.roll(r, -1, axis=1)
+        w = np.cumsum(self.angles, axis=1)
+        u = np.stack([np.cos(w), np.sin(w)], axis=-1)
+        steps = l[:, :, None] * u
+        c = np.concatenate([np.zeros((n, 1, 2)), np.cumsum(steps, axis=1)[:, :-1]], axis=1)
+        p = c + r[:, :, None] * u
+        g = c if vertex == "centre" else 0.5 * (p + np.roll(p, 1, axis=1))
+        out = np.empty((n, 2 * e, 2))
+        out[:, 0::2] = g
+        out[:, 1::2] = p
+        return out
+
+    def cell_shapes(self, vertex: str | None = None) -> tuple[np.ndarray, np.ndarray]:
+        """Area (D0^2) and second-moment aspect ratio of each cell's polygon (:meth:`polygons`), shapes (n_cells,).
+
+        The same construction as :attr:`quadrons.tessellation.Tessellation.aspect_ratio`: the ellipse with the
+        polygon's area second moments about its centroid, aspect ratio sqrt(lambda_max / lambda_min).
+        """
+        return polygon_shapes(self.polygons(vertex))
+
     def centres(self, k: int) -> np.ndarray:
         """Disc centres of accepted cell ``k``, shape (e, 2), the first at the origin, side e along +x."""
         return cell_geometry(self.radii[k], self.angles[k])["centres"]
@@ -456,6 +487,44 @@ class FreeCells:
             "max_closure_residual": float(self.closure_residual.max()) if self.n_cells else float("nan"),
             **{k: v for k, v in self.parameters.items() if k not in ("order", "vertex")},
         }
+
+
+def polygon_shapes(poly: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Signed area and second-moment aspect ratio of polygons, vectorised.
+
+    Parameters
+    ----------
+    poly : ndarray, shape (n, m, 2)
+        n polygons of m vertices each, in order.
+
+    Returns
+    -------
+    area : ndarray, shape (n,)
+        Shoelace signed area (positive anticlockwise).
+    aspect : ndarray, shape (n,)
+        sqrt(lambda_max / lambda_min) of the area second-moment tensor about the area centroid (nan if degenerate).
+    """
+    poly = np.asarray(poly, dtype=np.float64)
+    x0 = poly.mean(axis=1, keepdims=True)
+    p = poly - x0  # about the vertex mean, for round-off
+    q = np.roll(p, -1, axis=1)
+    cr = p[..., 0] * q[..., 1] - q[..., 0] * p[..., 1]
+    area = 0.5 * cr.sum(axis=1)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        cx = (cr * (p[..., 0] + q[..., 0])).sum(axis=1) / (6 * area)
+        cy = (cr * (p[..., 1] + q[..., 1])).sum(axis=1) / (6 * area)
+        sxx = (cr * (p[..., 0] ** 2 + p[..., 0] * q[..., 0] + q[..., 0] ** 2)).sum(axis=1) / 12
+        syy = (cr * (p[..., 1] ** 2 + p[..., 1] * q[..., 1] + q[..., 1] ** 2)).sum(axis=1) / 12
+        sxy = (cr * (2 * p[..., 0] * p[..., 1] + p[..., 0] * q[..., 1] + q[..., 0] * p[..., 1]
+                     + 2 * q[..., 0] * q[..., 1])).sum(axis=1) / 24
+        jxx = sxx - area * cx**2
+        jyy = syy - area * cy**2
+        jxy = sxy - area * cx * cy
+        tr = 0.5 * (jxx + jyy)
+        disc = np.sqrt(0.25 * (jxx - jyy) ** 2 + jxy**2)
+        aspect = np.sqrt((tr + disc) / (tr - disc))
+    aspect = np.where((area > 0) & (tr - disc > 0), aspect, np.nan)
+    return area, aspect
 
 
 def _check_choice(value: str, name: str, allowed: tuple[str, ...]) -> str:

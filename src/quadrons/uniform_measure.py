@@ -1,0 +1,307 @@
+"""The uniform-measure test (the paper's Section VI, made quantitative).
+
+The paper argues in words: the collapses show the packings are self-organised, so configurations with the same
+Boltzmann-like weight are not equally frequent, so the measure is not uniform. Here the argument becomes two
+numbers per cell order e, with a geometric reference ensemble standing in for "all geometrically allowed cells".
+
+**The proxy and its assumptions** (stated plainly; the chapter repeats them):
+
+1. The free cell model (:mod:`quadrons.freecell`) is taken as the geometric ensemble of cells of order e: discs
+   from the packing's size distribution, turning angles drawn by one stated rule (``angles``), no mechanics. It is
+   one choice of "all geometrically allowed cells", not the only one; the test is conditional on it.
+2. In the volume ensemble the Boltzmann-like weight of a configuration depends only on its volume. A cell's weight
+   is then a function of its volume, so under the uniform measure the cells of one order *and one volume* would
+   occur with their geometric frequencies: conditioned on volume, the DEM's distribution of cell shapes would be
+   the FCM's.
+3. Cells are treated as independent samples (their shapes are correlated in a packing; the bootstrap of the DEM
+   side resamples cells, which ignores that correlation, so the intervals are if anything too narrow).
+
+**The two tests** for one e:
+
+* :func:`divergence`: the Jensen-Shannon divergence (bits, in [0, 1]) between the DEM's and the FCM's distribution
+  of one variable (quadron volume v, or cell aspect ratio), on common bins, with a bootstrap interval (both sides
+  resampled) and a null: the same divergence between two resamples of the DEM sample of its own size.
+* :func:`equal_volume_test`: the null of assumption 2. FCM cells are reweighted so that their volume distribution
+  is the DEM's (weights P_DEM(bin)/P_FCM(bin) on volume bins: quantiles of the DEM volumes); the statistic is the JS
+  divergence between the DEM's shape distribution and the reweighted FCM's. Its null distribution is that of
+  synthetic "DEM" samples drawn from the FCM *under the null* (in each volume bin, as many FCM cells as the DEM
+  has there, with replacement); the p-value is the fraction of null values at least as large as the observed one.
+  A small p rejects "equal volume, geometric frequency" for this proxy.
+
+Pure functions over arrays; deterministic given ``seed``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass
+from typing import Any
+
+import numpy as np
+
+__all__ = ["Divergence", "EqualVolumeTest", "js_divergence", "divergence", "equal_volume_test"]
+
+
+def _clean(x: Any, name: str) -> np.ndarray:
+    a = np.asarray(x, dtype=np.float64).ravel()
+    if a.size == 0:
+        raise ValueError(f"{name} is empty")
+    bad = ~np.isfinite(a)
+    if bad.any():
+        k = int(np.flatnonzero(bad)[0])
+        raise ValueError(f"{name} must be finite; element {k} is {a[k]!r}")
+    return a
+
+
+def js_divergence(p: np.ndarray, q: np.ndarray) -> float:
+    """Jensen-Shannon divergence in bits between two histograms (counts or probabilities, same bins); in [0, 1]."""
+    p = np.asarray(p, dtype=np.float64)
+    q = np.asarray(q, dtype=np.float64)
+    if p.shape != q.shape:
+        raise ValueError(f"histograms must have the same bins; got {p.shape} and {q.shape}")
+    sp, sq = p.sum(), q.sum()
+    if not (sp > 0 and sq > 0):
+        raise ValueError("histograms must have positive mass")
+    p = p / sp
+    q = q / sq
+    m = 0.5 * (p + q)
+
+    def kl(a: np.ndarray) -> float:
+        nz = a > 0
+        return float(np.sum(a[nz] * np.log2(a[nz] / m[nz])))
+
+    return max(0.0, 0.5 * kl(p) + 0.5 * kl(q))
+
+
+def _edges(pooled: np.ndarray, bins: int | np.ndarray) -> np.ndarray:
+    if np.ndim(bins) == 0:
+        nb = int(bins)
+        if nb < 2:
+            raise ValueError(f"bins must be >= 2; got {bins!r}")
+        lo, hi = np.quantile(pooled, [0.001, 0.999])
+        if not hi > lo:
+            lo, hi = pooled.min(), pooled.max() + 1e-12
+        edges = np.linspace(lo, hi, nb + 1)
+        edges[0], edges[-1] = -np.inf, np.inf  # the extreme tails go to the end bins
+        return edges
+    edges = np.asarray(bins, dtype=np.float64)
+    if edges.ndim != 1 or edges.size < 3 or np.any(np.diff(edges) <= 0):
+        raise ValueError("bin edges must be an increasing 1-d array of at least 3 values")
+    return edges
+
+
+def _hist(x: np.ndarray, edges: np.ndarray, weights: np.ndarray | None = None) -> np.ndarray:
+    idx = np.clip(np.searchsorted(edges, x, side="right") - 1, 0, edges.size - 2)
+    return np.bincount(idx, weights=weights, minlength=edges.size - 1).astype(np.float64)
+
+
+@dataclass(frozen=True)
+class Divergence:
+    """JS divergence between the DEM and FCM distributions of one variable.
+
+    Attributes
+    ----------
+    js : float
+        Observed JS divergence (bits).
+    ci_low, ci_high : float
+        2.5 and 97.5 percentiles over bootstrap resamples of both samples.
+    null_q95 : float
+        95th percentile of the JS divergence between two resamples of the DEM sample (sampling noise alone).
+    n_dem, n_fcm : int
+    edges : ndarray
+    dem_density, fcm_density : ndarray
+        Normalised histograms (sum 1).
+    """
+
+    js: float
+    ci_low: float
+    ci_high: float
+    null_q95: float
+    n_dem: int
+    n_fcm: int
+    edges: np.ndarray
+    dem_density: np.ndarray
+    fcm_density: np.ndarray
+
+    def to_dict(self) -> dict[str, Any]:
+        d = asdict(self)
+        for k in ("edges", "dem_density", "fcm_density"):
+            d[k] = np.asarray(d[k]).tolist()
+        return d
+
+
+def divergence(dem: Any, fcm: Any, bins: int | np.ndarray = 30, n_boot: int = 200, seed: int = 0) -> Divergence:
+    """JS divergence between two samples (DEM, FCM) on common bins, with a bootstrap interval and a noise null.
+
+    Parameters
+    ----------
+    dem, fcm : array_like, shape (n,), (m,)
+        The variable (e.g. v of the quadrons of cells of order e, or cell aspect ratios).
+    bins : int or array of edges
+        Number of bins (equal width between the 0.1 and 99.9 percentiles of the pooled sample; the tails go to
+        the end bins) or explicit edges.
+    n_boot : int
+        Bootstrap resamples (>= 10).
+    seed : int
+    """
+    a = _clean(dem, "dem")
+    b = _clean(fcm, "fcm")
+    if int(n_boot) < 10:
+        raise ValueError(f"n_boot must be >= 10; got {n_boot!r}")
+    rng = np.random.default_rng(seed)
+    edges = _edges(np.concatenate([a, b]), bins)
+    ha, hb = _hist(a, edges), _hist(b, edges)
+    js = js_divergence(ha, hb)
+    boots = np.empty(int(n_boot))
+    null = np.empty(int(n_boot))
+    for k in range(int(n_boot)):
+        ra = a[rng.integers(0, a.size, a.size)]
+        rb = b[rng.integers(0, b.size, b.size)]
+        boots[k] = js_divergence(_hist(ra, edges), _hist(rb, edges))
+        r1 = a[rng.integers(0, a.size, a.size)]
+        r2 = a[rng.integers(0, a.size, a.size)]
+        null[k] = js_divergence(_hist(r1, edges), _hist(r2, edges))
+    return Divergence(
+        js=js,
+        ci_low=float(np.percentile(boots, 2.5)),
+        ci_high=float(np.percentile(boots, 97.5)),
+        null_q95=float(np.percentile(null, 95)),
+        n_dem=int(a.size),
+        n_fcm=int(b.size),
+        edges=edges,
+        dem_density=ha / ha.sum(),
+        fcm_density=hb / hb.sum(),
+    )
+
+
+@dataclass(frozen=True)
+class EqualVolumeTest:
+    """The null "cells of one order and one volume occur with their geometric (FCM) frequencies".
+
+    Attributes
+    ----------
+    js_raw : float
+        JS divergence of the shape distributions, DEM vs FCM, no reweighting.
+    js : float
+        JS divergence, DEM vs FCM reweighted to the DEM's volume distribution: the test statistic.
+    null : ndarray, shape (n_boot,)
+        The statistic for synthetic DEM-sized samples drawn from the FCM under the null.
+    p_value : float
+        (1 + #{null >= js}) / (1 + n_boot).
+    covered : float
+        Fraction of DEM cells whose volume bin holds FCM cells (the rest cannot be compared and are left out).
+    volume_edges, shape_edges : ndarray
+    dem_shape_by_volume, fcm_shape_by_volume : ndarray, shape (n_volume_bins,)
+        Mean shape variable in each volume bin (nan where a side is empty): how the shapes differ at equal volume.
+    n_dem, n_fcm : int
+    """
+
+    js_raw: float
+    js: float
+    null: np.ndarray
+    p_value: float
+    covered: float
+    volume_edges: np.ndarray
+    shape_edges: np.ndarray
+    dem_shape_by_volume: np.ndarray
+    fcm_shape_by_volume: np.ndarray
+    n_dem: int
+    n_fcm: int
+
+    @property
+    def null_q95(self) -> float:
+        return float(np.percentile(self.null, 95))
+
+    def to_dict(self) -> dict[str, Any]:
+        d = asdict(self)
+        for k, v in d.items():
+            if isinstance(v, np.ndarray):
+                d[k] = v.tolist()
+        d["null_q95"] = self.null_q95
+        return d
+
+
+def equal_volume_test(
+    dem_volume: Any,
+    dem_shape: Any,
+    fcm_volume: Any,
+    fcm_shape: Any,
+    volume_bins: int = 8,
+    shape_bins: int = 20,
+    n_boot: int = 300,
+    seed: int = 0,
+) -> EqualVolumeTest:
+    """Test whether, at equal volume, the DEM's cells have the FCM's shape distribution (module docstring).
+
+    Parameters
+    ----------
+    dem_volume, dem_shape : array_like, shape (n,)
+        Per DEM cell of one order: its volume (any consistent normalisation, e.g. cell area / V̄_g) and its shape
+        variable (e.g. the aspect ratio).
+    fcm_volume, fcm_shape : array_like, shape (m,)
+        The same for the FCM cells of that order, with the same normalisation and the same polygon construction.
+    volume_bins : int
+        Volume bins: quantiles of the DEM volumes (each holds about n / volume_bins DEM cells).
+    shape_bins : int
+        Shape bins (pooled range).
+    n_boot : int
+        Null samples (>= 20).
+    seed : int
+    """
+    dv, ds = _clean(dem_volume, "dem_volume"), _clean(dem_shape, "dem_shape")
+    fv, fs = _clean(fcm_volume, "fcm_volume"), _clean(fcm_shape, "fcm_shape")
+    if dv.size != ds.size:
+        raise ValueError(f"dem_volume and dem_shape differ in length ({dv.size} vs {ds.size})")
+    if fv.size != fs.size:
+        raise ValueError(f"fcm_volume and fcm_shape differ in length ({fv.size} vs {fs.size})")
+    if int(volume_bins) < 1:
+        raise ValueError(f"volume_bins must be >= 1; got {volume_bins!r}")
+    if int(n_boot) < 20:
+        raise ValueError(f"n_boot must be >= 20; got {n_boot!r}")
+    rng = np.random.default_rng(seed)
+    qs = np.quantile(dv, np.linspace(0, 1, int(volume_bins) + 1))
+    vedges = np.unique(qs)
+    vedges[0], vedges[-1] = -np.inf, np.inf
+    nvb = vedges.size - 1
+    vb_d = np.clip(np.searchsorted(vedges, dv, side="right") - 1, 0, nvb - 1)
+    vb_f = np.clip(np.searchsorted(vedges, fv, side="right") - 1, 0, nvb - 1)
+    n_d = np.bincount(vb_d, minlength=nvb)
+    n_f = np.bincount(vb_f, minlength=nvb)
+    usable = (n_d > 0) & (n_f > 0)
+    keep_d = usable[vb_d]
+    covered = float(keep_d.mean())
+    if not keep_d.any():
+        raise ValueError("the FCM cells and the DEM cells have no volume range in common")
+    sedges = _edges(np.concatenate([ds, fs]), shape_bins)
+    h_dem = _hist(ds[keep_d], sedges)
+    w = np.where(usable[vb_f], n_d[vb_f] / np.maximum(n_f[vb_f], 1), 0.0)
+    h_fcm_w = _hist(fs, sedges, weights=w)
+    js = js_divergence(h_dem, h_fcm_w)
+    js_raw = js_divergence(_hist(ds, sedges), _hist(fs, sedges))
+
+    members = [np.flatnonzero(vb_f == b) for b in range(nvb)]
+    null = np.empty(int(n_boot))
+    for k in range(int(n_boot)):
+        picks = [m[rng.integers(0, m.size, n_d[b])] for b, m in enumerate(members) if usable[b]]
+        synth = fs[np.concatenate(picks)]
+        null[k] = js_divergence(_hist(synth, sedges), h_fcm_w)
+    p = (1.0 + np.sum(null >= js)) / (1.0 + null.size)
+
+    def by_bin(vb, s):
+        tot = np.bincount(vb, weights=s, minlength=nvb)
+        cnt = np.bincount(vb, minlength=nvb)
+        with np.errstate(invalid="ignore", divide="ignore"):
+            return np.where(cnt > 0, tot / cnt, np.nan)
+
+    return EqualVolumeTest(
+        js_raw=js_raw,
+        js=js,
+        null=null,
+        p_value=float(p),
+        covered=covered,
+        volume_edges=vedges,
+        shape_edges=sedges,
+        dem_shape_by_volume=by_bin(vb_d, ds),
+        fcm_shape_by_volume=by_bin(vb_f, fs),
+        n_dem=int(dv.size),
+        n_fcm=int(fv.size),
+    )
