@@ -5,4 +5,7 @@ root: book/intro
 chapters:
   - file: book/methods
   - file: book/_generated/01_packing
+  - file: book/_generated/02_phi_prime
+  - file: book/_generated/03_cell_order
+  - file: book/_generated/04_conditional_pdfs
   - file: book/references

@@ -1,7 +1,8 @@
-"""Tests of quadrons.figures (paper Figs. 2-5) and of the stored form of notebooks/01_packing.ipynb.
+"""Tests of quadrons.figures (paper Figs. 1-17 and two beyond it) and of the stored form of notebooks/01_packing.ipynb.
 
-Synthetic packings are built here (random discs, contacts from a brute-force minimum-image overlap search), so these
-tests do not depend on the DEM engine.
+Synthetic packings are built here (random discs, contacts from a brute-force minimum-image overlap search; a jittered
+triangular lattice for the quadron picture) and synthetic system records (plain dicts) for the structure figures, so
+these tests do not depend on the DEM engine.
 """
 
 from __future__ import annotations
@@ -17,6 +18,7 @@ import numpy as np
 import pytest
 from matplotlib.collections import EllipseCollection, LineCollection
 from matplotlib.figure import Figure
+from matplotlib.lines import Line2D
 
 from quadrons import figures
 from quadrons.packing import Packing
@@ -396,3 +398,394 @@ def test_notebook_code_parses_and_uses_the_library():
         assert f'"{key}"' in python
     for paper_value in ("3.941", "3.944", "3.943"):
         assert paper_value in markdown
+
+
+# ============================================================================ structure figures (Secs. II and IV)
+
+
+def synthetic_system(state, mu, seed=0, n_cells=400, lam=1.5):
+    """A system record (a plain dict, as figures accept) with cell orders 3 + Poisson(lam), e quadrons per cell of
+    order e, gamma-distributed quadron volumes growing with e, and cell aspect ratios >= 1."""
+    rng = np.random.default_rng([seed, int(100 * mu), len(state)])
+    order = 3 + rng.poisson(lam, n_cells)
+    cell = np.repeat(np.arange(n_cells), order)
+    cell_order = order[cell]
+    v = rng.gamma(3.0, 0.05 * cell_order)
+    aspect = 1.0 + rng.exponential(0.3, n_cells)
+    aspect[::50] = np.nan  # some cells without an aspect ratio
+    z = 3.0 + 0.9 / (1.0 + mu)
+    return {"initial_state": state, "mu": mu, "seed": seed, "v": v, "u": v / v.mean(), "cell_order": cell_order,
+            "cell": cell, "order": order, "aspect_ratio": aspect,
+            "summary": {"z_mean": z, "phi": 0.84 - 0.02 * mu / (1 + mu), "phi_prime": 0.80 - 0.05 * mu / (1 + mu),
+                        "rattler_fraction": 0.05 + 0.05 * mu / (1 + mu), "e_mean": float(order.mean()),
+                        "v_mean": float(v.mean())}}
+
+
+@pytest.fixture(scope="module")
+def systems():
+    return [synthetic_system(state, mu) for state in STATES for mu in MUS]
+
+
+def curves(fig, prefix):
+    return [a for a in by_gid(fig, prefix, Line2D)]
+
+
+def labels_of(fig, ax=0):
+    return [t.get_text() for t in fig.axes[ax].get_legend().get_texts()]
+
+
+def test_pv_one_curve_per_lis_and_dis_system_normalised_log_y(systems):
+    fig = figures.fig_pv(systems, bins=40)
+    lines = curves(fig, "pdf:")
+    assert len(lines) == 10  # the paper's ten LIS and DIS systems
+    assert {line.get_gid().split(":")[1] for line in lines} == {"LIS", "DIS"}
+    ax = fig.axes[0]
+    assert ax.get_yscale() == "log" and "V_q" in ax.get_xlabel() and ax.get_ylabel() == "$P(v)$"
+    vmax = max(s["v"].max() for s in systems if s["initial_state"] != "IIS")
+    for line in lines:
+        _, state, mu, k = line.get_gid().split(":")
+        s = systems[int(k)]
+        assert (s["initial_state"], s["mu"]) == (state, float(mu))
+        assert line.get_color() == figures.mu_colour(float(mu))
+        assert line.get_linestyle() == figures.STATE_LINESTYLES[state]
+        width = vmax / 40
+        assert np.isclose(np.nansum(line.get_ydata()) * width, 1.0)  # a density over (0, max v)
+    assert len(curves(figures.fig_pv(systems, states=None), "pdf:")) == 15
+    banded = figures.fig_pv(systems, n_boot=10)
+    assert len(by_gid(banded, "error:")) == 10
+
+
+def test_pv_bad_input(systems):
+    with pytest.raises(ValueError, match="no system has an initial state"):
+        figures.fig_pv(systems, states=("XIS",))
+    with pytest.raises(ValueError, match="no 'v'"):
+        figures.fig_pv([{"initial_state": "LIS", "mu": 0.1}])
+    with pytest.raises(ValueError, match="empty"):
+        figures.fig_pv([])
+    with pytest.raises(ValueError, match="single record"):
+        figures.fig_pv(systems[0])
+    with pytest.raises(ValueError, match="n_boot"):
+        figures.fig_pv(systems, n_boot=1)
+    with pytest.raises(ValueError, match="non-finite"):
+        figures.fig_pv([{**systems[0], "v": np.array([0.1, np.nan])}])
+
+
+def test_pu_draws_the_fit_and_names_alpha(systems):
+    from quadrons import statistics
+
+    u = np.concatenate([s["u"] for s in systems])
+    fit = statistics.fit_pu(u, n_boot=20)
+    fig = figures.fig_pu(systems, fit)
+    line = one(fig, "fit", Line2D)
+    y, expected = np.asarray(line.get_ydata()), fit.density(line.get_xdata())
+    assert np.allclose(y[expected > 0], expected[expected > 0]) and np.all(np.isnan(y[expected <= 0]))  # log axis
+    assert any(f"\\alpha = {fit.alpha:.3f}" in t for t in labels_of(fig))
+    assert len(curves(fig, "pdf:")) == 10
+    assert fig.axes[0].get_yscale() == "log" and "V_q" in fig.axes[0].get_xlabel()
+    assert by_gid(figures.fig_pu(systems), "fit") == []
+    with pytest.raises(ValueError, match="PuFit"):
+        figures.fig_pu(systems, fit=0.5)
+
+
+def scalar_points(fig, prefix="data:"):
+    return sorted((float(x), float(y)) for line in by_gid(fig, prefix, Line2D)
+                  for x, y in zip(line.get_xdata(), line.get_ydata()))
+
+
+def test_vmean_vs_z_data_and_identity(systems):
+    fig = figures.fig_vmean_vs_z(systems)
+    s = [x["summary"] for x in systems]
+    assert scalar_points(fig) == sorted((r["z_mean"], r["v_mean"]) for r in s)
+    assert scalar_points(fig, "identity:") == sorted((r["z_mean"], 1 / (r["phi_prime"] * r["z_mean"])) for r in s)
+    assert len(by_gid(fig, "data:")) == 15 and len(by_gid(fig, "trend:")) == 3
+    assert "\\bar z" in fig.axes[0].get_xlabel() and "\\bar v" in fig.axes[0].get_ylabel()
+    assert r"$1/(\phi'\,\bar z)$" in labels_of(fig)
+    assert by_gid(figures.fig_vmean_vs_z(systems, show_identity=False), "identity:") == []
+    with pytest.raises(ValueError, match="phi_prime"):
+        figures.fig_vmean_vs_z([{**systems[0], "summary": {**systems[0]["summary"], "phi_prime": 1.5}}])
+
+
+def test_z_vs_phi_prime_and_rattlers(systems):
+    s = [x["summary"] for x in systems]
+    fig = figures.fig_z_vs_phi_prime(systems, show_phi=True)
+    assert scalar_points(fig) == sorted((r["phi_prime"], r["z_mean"]) for r in s)
+    assert "\\phi'" in fig.axes[0].get_xlabel()
+    for z in (3, 4):
+        assert np.allclose(one(fig, f"bound:{z}", None).get_ydata(), z)
+    assert scalar_points(fig, "phi:") == sorted((r["phi"], r["z_mean"]) for r in s)
+    fig = figures.fig_rattlers_vs_z(systems)
+    assert scalar_points(fig) == sorted((r["z_mean"], r["rattler_fraction"]) for r in s)
+    assert "eta_r" in fig.axes[0].get_ylabel()
+    # a flat record (a table row) works as well as one with a summary
+    flat = [{"initial_phi": 0.76, "mu": 0.1, "z_mean": 3.5, "rattler_fraction": 0.1}]
+    assert scalar_points(figures.fig_rattlers_vs_z(flat)) == [(3.5, 0.1)]
+    with pytest.raises(ValueError, match="outside"):
+        figures.fig_rattlers_vs_z([{**flat[0], "rattler_fraction": 1.5}])
+
+
+def test_euler_curve_and_points(systems):
+    fig = figures.fig_euler(systems)
+    assert scalar_points(fig) == sorted((x["summary"]["z_mean"], x["summary"]["e_mean"]) for x in systems)
+    line = one(fig, "euler", Line2D)
+    z = np.asarray(line.get_xdata())
+    assert np.allclose(line.get_ydata(), 2 * z / (z - 2))
+    zs = [x["summary"]["z_mean"] for x in systems]
+    assert z.min() <= min(zs) and z.max() >= max(zs)
+    with pytest.raises(ValueError, match="z > 2"):
+        figures.fig_euler([{"initial_state": "LIS", "mu": 0.1, "z_mean": 2.0, "e_mean": 6.0}])
+
+
+def test_qe_is_a_distribution_per_system(systems):
+    fig = figures.fig_qe(systems, n_boot=10)
+    lines = curves(fig, "qe:")
+    assert len(lines) == 10
+    for line in lines:
+        k = int(line.get_gid().split(":")[-1])
+        e, counts = np.unique(systems[k]["order"], return_counts=True)
+        assert np.array_equal(line.get_xdata(), e)
+        assert np.allclose(line.get_ydata(), counts / counts.sum())
+    assert fig.axes[0].get_ylabel() == "$Q(e)$"
+    with pytest.raises(ValueError, match="integers"):
+        figures.fig_qe([{**systems[0], "order": np.array([3.5, 4.0])}])
+
+
+def test_qe_collapse_points_paper_curve_and_fit(systems):
+    from quadrons import statistics
+
+    fig = figures.fig_qe_collapse(systems, 0.07)
+    lines = curves(fig, "collapse:")
+    assert len(lines) == 15
+    for line in lines:
+        order = systems[int(line.get_gid().split(":")[-1])]["order"]
+        e, counts = np.unique(order, return_counts=True)
+        e_mean = order.mean()
+        assert np.allclose(line.get_xdata(), (e - e_mean) / e_mean**2)
+        assert np.allclose(line.get_ydata(), e_mean * e * counts / counts.sum())
+    paper = one(fig, "paper", Line2D)
+    x = np.asarray(paper.get_xdata())
+    assert np.allclose(paper.get_ydata(), statistics.truncated_gaussian(x, 0.082, -0.076))
+    assert paper.get_linestyle() == "--"
+    assert np.allclose(one(fig, "fit", Line2D).get_ydata(), statistics.truncated_gaussian(x, 0.07, -0.076))
+    assert np.allclose(one(fig, "cut", None).get_xdata(), -0.076)
+    assert "e'" in fig.axes[0].get_xlabel() and "Q(e)" in fig.axes[0].get_ylabel()
+    fit = statistics.fit_sigma_r(np.concatenate([line.get_xdata() for line in lines]),
+                                 np.concatenate([line.get_ydata() for line in lines]), free_cut=True)
+    fig = figures.fig_qe_collapse(systems, fit, show_paper=False)
+    assert by_gid(fig, "paper") == []
+    assert np.allclose(one(fig, "fit", Line2D).get_ydata(),
+                       statistics.truncated_gaussian(one(fig, "fit", Line2D).get_xdata(), fit.params["sigma_r"],
+                                                     fit.params["e_cut"]))
+    for bad in (-0.1, "wide"):
+        with pytest.raises(ValueError, match="sigma"):
+            figures.fig_qe_collapse(systems, bad)
+
+
+def test_conditional_pdfs_one_panel_per_order(systems):
+    fig = figures.fig_conditional_pdfs(systems, (3, 4, 5), bins=20)
+    assert [ax.get_title() for ax in fig.axes] == ["$e = 3$", "$e = 4$", "$e = 5$"]
+    for ax, e in zip(fig.axes, (3, 4, 5)):
+        lines = [a for a in ax.get_lines() if (a.get_gid() or "").startswith(f"pdf:{e}:")]
+        expected = sum(np.count_nonzero(s["cell_order"] == e) >= 30 for s in systems)
+        assert len(lines) == expected > 0
+        for line in lines:
+            x = np.asarray(line.get_xdata())
+            width = x[1] - x[0]
+            assert np.isclose(np.sum(line.get_ydata()) * width, 1.0)  # normalised within its order
+    assert fig.axes[0].get_ylabel() == r"$P(v \mid e)$"
+    # a rare order: panels with too few quadrons say so
+    fig = figures.fig_conditional_pdfs(systems, (6, 12))
+    assert len(by_gid(fig, "empty:12")) == 1 and len(fig.axes) == 2
+    for bad, message in (((2,), "integers >= 3"), ((), "empty"), ((4, 4), "repeat"), ((4.5,), "integers")):
+        with pytest.raises(ValueError, match=message):
+            figures.fig_conditional_pdfs(systems, bad)
+
+
+def test_vmean_by_order_with_the_rpc_bound(systems):
+    from quadrons import statistics
+
+    fig = figures.fig_vmean_by_order(systems, n_boot=10)
+    rpc = one(fig, "rpc", Line2D)
+    e = np.asarray(rpc.get_xdata())
+    assert e[0] == 3 and np.all(np.diff(e) == 1)
+    assert np.allclose(rpc.get_ydata(), 1 / (np.pi * np.tan(np.pi / e)))
+    assert np.allclose(rpc.get_ydata()[:3], [0.1838, 0.3183, 0.4381], atol=5e-5)  # the paper's values
+    assert rpc.get_linestyle() == "--"
+    lines = curves(fig, "vbar:")
+    assert len(lines) == 15
+    for line in lines:
+        s = systems[int(line.get_gid().split(":")[-1])]
+        for order, vbar in zip(line.get_xdata(), line.get_ydata()):
+            assert np.isclose(vbar, s["v"][s["cell_order"] == order].mean())
+            assert np.unique(s["cell"][s["cell_order"] == order]).size >= 5
+    assert e.max() == max(max(line.get_xdata()) for line in lines)
+    assert len(by_gid(fig, "error:")) == 15
+    assert statistics.v_rpc(3) == pytest.approx(rpc.get_ydata()[0])
+
+
+def test_gamma_ratio_and_extra_curves(systems):
+    from quadrons import statistics
+
+    fcm = (np.array([3, 4, 5, 6]), np.array([0.95, 0.9, 0.88, 0.9]))
+    fig = figures.fig_gamma(systems, extra_curves={"free cell model": fcm})
+    for line in curves(fig, "gamma:"):
+        s = systems[int(line.get_gid().split(":")[-1])]
+        e = np.asarray(line.get_xdata())
+        vbar = [s["v"][s["cell_order"] == order].mean() for order in e]
+        assert np.allclose(line.get_ydata(), vbar / statistics.v_rpc(e))
+    extra = one(fig, "extra:free cell model", Line2D)
+    assert np.array_equal(extra.get_xdata(), fcm[0]) and np.array_equal(extra.get_ydata(), fcm[1])
+    assert "free cell model" in labels_of(fig)
+    assert np.allclose(one(fig, "unity", None).get_ydata(), 1.0)
+    assert "gamma" in fig.axes[0].get_ylabel()
+    with pytest.raises(ValueError, match="one length"):
+        figures.fig_gamma(systems, extra_curves={"bad": ([3, 4], [0.9])})
+    with pytest.raises(ValueError, match="mapping"):
+        figures.fig_gamma(systems, extra_curves=[fcm])
+    with pytest.raises(ValueError, match="min_cells"):
+        figures.fig_gamma(systems, min_cells=0)
+
+
+def test_collapse_metrics_one_point_per_collapse():
+    from quadrons import statistics
+
+    rng = np.random.default_rng(0)
+    metric = statistics.collapse_metric([rng.normal(size=300), rng.normal(size=300)], n_boot=20)
+    table = [{"collapse": "P(u)", "ratio": 0.8}, {"collapse": "eQ(e)", "ratio": 2.5}, {"collapse": "test",
+                                                                                      "metric": metric}]
+    fig = figures.fig_collapse_metrics(table)
+    points = by_gid(fig, "ratio:", Line2D)
+    assert [p.get_gid() for p in points] == ["ratio:P(u)", "ratio:eQ(e)", "ratio:test"]
+    assert [p.get_xdata()[0] for p in points] == [0.8, 2.5, metric.ratio]
+    assert points[0].get_ydata()[0] > points[1].get_ydata()[0]  # first row on top
+    assert points[0].get_markerfacecolor() == figures.PALETTE["green"]
+    assert points[1].get_markerfacecolor() == figures.PALETTE["vermillion"]
+    assert np.allclose(one(fig, "unity", None).get_xdata(), 1.0)
+    ticks = dict(zip(fig.axes[0].get_yticks(), (t.get_text() for t in fig.axes[0].get_yticklabels())))
+    assert {ticks[p.get_ydata()[0]] for p in points} == {"P(u)", "eQ(e)", "test"}
+    assert all(ticks[p.get_ydata()[0]] == p.get_gid()[len("ratio:"):] for p in points)
+    for bad, message in (([], "empty"), ([{"ratio": 1.0}], "collapse"), ([{"collapse": "x", "ratio": -1}], "positive"),
+                         ([{"collapse": "x"}], "ratio")):
+        with pytest.raises(ValueError, match=message):
+            figures.fig_collapse_metrics(bad)
+
+
+def test_shape_gamma_points_and_correlation(systems):
+    from quadrons import statistics
+
+    fig = figures.fig_shape_gamma(systems)
+    lines = curves(fig, "shape:")
+    assert len(lines) == 15
+    for line in lines[:3]:
+        s = systems[int(line.get_gid().split(":")[-1])]
+        for x, y in zip(line.get_xdata(), line.get_ydata()):
+            # the order of each point is the one whose mean aspect ratio is x
+            candidates = [e for e in np.unique(s["order"])
+                          if np.isclose(np.nanmean(s["aspect_ratio"][s["order"] == e]), x)]
+            assert len(candidates) == 1
+            e = candidates[0]
+            assert np.isclose(y, s["v"][s["cell_order"] == e].mean() / statistics.v_rpc(e))
+    assert len(by_gid(fig, "elabel:")) >= 3
+    assert "aspect ratio" in fig.axes[0].get_xlabel()
+    gammas = [statistics.gamma_ratio(*statistics.conditional_means(s["v"], s["cell_order"], n_boot=0)[:2])
+              for s in systems]
+    corr = statistics.shape_gamma_correlation([3, 4, 5], gammas, [s["order"] for s in systems],
+                                              [s["aspect_ratio"] for s in systems], n_boot=20)
+    text = one(figures.fig_shape_gamma(systems, corr), "correlation", None).get_text()
+    assert f"{corr.within_e:.2f}" in text and f"{corr.pooled:.2f}" in text
+    with pytest.raises(ValueError, match="ShapeGammaCorrelation"):
+        figures.fig_shape_gamma(systems, correlation=0.5)
+    with pytest.raises(ValueError, match="one entry per cell"):
+        figures.fig_shape_gamma([{**systems[0], "aspect_ratio": np.ones(3)}])
+
+
+# ------------------------------------------------------------------------------------------------ Fig. 1
+
+
+def jittered_triangular_packing(nx=10, ny=10, seed=0):
+    """Equal discs on a jittered triangular lattice, the six lattice neighbours in contact (radii shrunk so that
+    no pair overlaps); every cell is a triangle."""
+    rng = np.random.default_rng(seed)
+    h = np.sqrt(3.0) / 2
+    rows, cols = np.meshgrid(np.arange(ny), np.arange(nx), indexing="ij")
+    pos = np.column_stack([(cols + 0.5 * (rows % 2)).ravel(), (rows * h).ravel()]) + rng.normal(0, 0.03, (nx * ny, 2))
+    box = np.array([float(nx), ny * h])
+    idx = lambda r, c: (r % ny) * nx + (c % nx)  # noqa: E731
+    pairs = []
+    for r in range(ny):
+        for c in range(nx):
+            odd = r % 2
+            for dr, dc in ((0, 1), (1, odd - 1), (1, odd)):
+                pairs.append((idx(r, c), idx(r + dr, c + dc)))
+    contacts = np.unique(np.sort(np.array(pairs), axis=1), axis=0)
+    d = pos[contacts[:, 1]] - pos[contacts[:, 0]]
+    d -= box * np.round(d / box)
+    radius = 0.49 * np.hypot(d[:, 0], d[:, 1]).min()
+    return Packing(pos % box, np.full(nx * ny, radius), box, contacts)
+
+
+def test_quadrons_are_the_quadrilaterals_of_the_tessellation():
+    from matplotlib.collections import PolyCollection
+    from matplotlib.quiver import Quiver
+
+    from quadrons.tessellation import tessellate
+
+    packing = jittered_triangular_packing()
+    tess = tessellate(packing)
+    assert np.all(tess.order == 3)
+    fig = figures.fig_quadrons(tess, packing, centre=(0.2, 0.3), width=4.0)  # a window across the corner
+    quads = one(fig, "quadrons", PolyCollection)
+    index = quads.quadron_index
+    polys = np.array([p.vertices[:4] for p in quads.get_paths()])
+    assert 0 < len(index) < tess.n_quadrons and len(polys) == len(index)
+    # each polygon is (G, p_a, C, p_b): its area is the quadron's, its diagonals are R and r
+    x, y = polys[..., 0], polys[..., 1]
+    shoelace = 0.5 * np.abs(np.sum(x * np.roll(y, -1, axis=1) - np.roll(x, -1, axis=1) * y, axis=1))
+    assert np.allclose(shoelace, tess.area[index])
+    assert np.allclose(polys[:, 1] - polys[:, 3], tess.r[index])
+    assert np.allclose(polys[:, 2] - polys[:, 0], tess.R[index])
+    box = packing.box
+    for vertex, expected in ((0, tess.grain_centroids[tess.grain[index]]),
+                             (1, tess.contact_points[tess.contact_a[index]]),
+                             (3, tess.contact_points[tess.contact_b[index]])):
+        d = polys[:, vertex] - expected
+        assert np.allclose(d - box * np.round(d / box), 0.0, atol=1e-9)  # the same point, up to a period
+    # every drawn quadron reaches into the window; images nearest the window centre
+    assert np.all(polys.max(axis=1) > np.array([0.2, 0.3]) - 2.0) and np.all(polys.min(axis=1) < np.array([2.2, 2.3]))
+    r, R = one(fig, "r", Quiver), one(fig, "R", Quiver)
+    assert len(r.get_offsets()) == len(R.get_offsets()) == len(index)
+    assert np.allclose(np.column_stack([r.U, r.V]), tess.r[index])
+    assert np.allclose(np.column_stack([R.U, R.V]), tess.R[index])
+    assert r.get_facecolor()[0][0] > 0.5 > R.get_facecolor()[0][0]  # r red, R blue
+    grains = one(fig, "grains", EllipseCollection)
+    assert 10 < len(grains.get_offsets()) < packing.n_grains
+    ax = fig.axes[0]
+    assert ax.get_xlim() == (-1.8, 2.2) and ax.get_ylim() == (-1.7, 2.3)
+
+
+def test_quadrons_bad_input():
+    from quadrons.tessellation import tessellate
+
+    packing = jittered_triangular_packing()
+    tess = tessellate(packing)
+    other = jittered_triangular_packing(nx=8, ny=8)
+    for kwargs, message in (({"width": 0.0}, "width"), ({"width": 100.0}, "width"),
+                            ({"centre": (1.0, np.nan)}, "centre"), ({"centre": (1.0,)}, "centre")):
+        with pytest.raises(ValueError, match=message):
+            figures.fig_quadrons(tess, packing, **kwargs)
+    with pytest.raises(ValueError, match="not a tessellation of this packing"):
+        figures.fig_quadrons(tess, other)
+    with pytest.raises(ValueError, match="Tessellation"):
+        figures.fig_quadrons(packing, packing)
+
+
+def test_structure_figures_do_not_use_pyplot():
+    code = (
+        "import sys, numpy as np; from quadrons import figures;"
+        "s = [{'initial_state': 'LIS', 'mu': 0.1, 'v': np.ones(3), 'u': np.ones(3), 'cell_order': np.full(3, 3),"
+        " 'cell': np.zeros(3, int), 'order': np.array([3]), 'aspect_ratio': np.ones(1), 'z_mean': 3.5,"
+        " 'e_mean': 3.0, 'v_mean': 1.0, 'phi_prime': 0.8, 'rattler_fraction': 0.1}];"
+        "[f(s) for f in (figures.fig_pv, figures.fig_qe, figures.fig_vmean_vs_z, figures.fig_euler,"
+        " figures.fig_gamma, figures.fig_vmean_by_order, figures.fig_qe_collapse)];"
+        "assert 'matplotlib.pyplot' not in sys.modules, 'pyplot imported'"
+    )
+    subprocess.run([sys.executable, "-c", code], check=True)

@@ -879,10 +879,11 @@ def fig_quadrons(tessellation: Any, packing: Packing, centre: Any = None, width:
     cp = cp[np.all(np.abs(cp - c) < half, axis=1)]
 
     with style():
-        if ax is None:
-            fig = _new_figure((size, size + (0.3 if title else 0.0)))
-            top = 1.0 - (0.3 if title else 0.02) / (size + (0.3 if title else 0.0))
-            ax = fig.add_axes((0.02, 0.02, 0.96, top - 0.02))
+        if ax is None:  # a square window, a strip below it for the legend, room above for a title
+            below, above = 0.4, (0.3 if title else 0.05)
+            height = size + below + above
+            fig = _new_figure((size, height))
+            ax = fig.add_axes((0.0, below / height, 1.0, size / height))
         else:
             fig = ax.figure
         ax.set_xlim(c[0] - half, c[0] + half)
@@ -909,12 +910,12 @@ def fig_quadrons(tessellation: Any, packing: Packing, centre: Any = None, width:
             discs.set_clip_path(frame)
             ax.add_collection(discs, autolim=False)
         quads = PolyCollection(polys, closed=True, facecolors=_QUADRON_FACE, edgecolors="0.45", linewidths=0.4,
-                               alpha=0.75, zorder=2, gid="quadrons")
+                               alpha=0.6, zorder=2, gid="quadrons")
         quads.quadron_index = index
         quads.set_clip_path(frame)
         ax.add_collection(quads, autolim=False)
-        arrow = dict(angles="xy", scale_units="xy", scale=1.0, units="xy", width=0.025 * mean_d,
-                     headwidth=4.0, headlength=5.0, headaxislength=4.5, zorder=4)
+        arrow = dict(angles="xy", scale_units="xy", scale=1.0, units="xy", width=0.014 * mean_d,
+                     headwidth=5.0, headlength=7.0, headaxislength=6.0, zorder=4)
         r_vec = polys[:, 1] - polys[:, 3]
         big_r = polys[:, 2] - polys[:, 0]
         qr = ax.quiver(polys[:, 3, 0], polys[:, 3, 1], r_vec[:, 0], r_vec[:, 1], color=_R_COLOUR, gid="r", **arrow)
@@ -941,6 +942,15 @@ def fig_quadrons(tessellation: Any, packing: Packing, centre: Any = None, width:
 # ------------------------------------------------------------------------------------------- Figs. 6 and 10
 
 
+def _error_band(ax: Any, pdf: Any, log: bool, mu: float, gid: str, alpha: float) -> None:
+    """+- one standard error around a histogram density; on a log axis only where the density is positive, and the
+    lower edge never below a tenth of the density (an error as large as the value has no lower edge in log)."""
+    d, e = pdf.density, np.nan_to_num(pdf.error)
+    lo = np.maximum(d - e, 0.1 * d) if log else d - e
+    ax.fill_between(pdf.centres, lo, d + e, where=(d > 0) if log else None, color=mu_colour(mu), alpha=alpha,
+                    linewidth=0, gid=gid)
+
+
 def _pdf_figure(tagged: list, key: str, bins: Any, range_: Any, n_boot: int, seed: Any, log: bool, ax: Any,
                 xlabel: str, ylabel: str) -> tuple[Figure, Any, np.ndarray]:
     from quadrons import statistics
@@ -963,9 +973,7 @@ def _pdf_figure(tagged: list, key: str, bins: Any, range_: Any, n_boot: int, see
         ax.plot(pdf.centres, y, gid=f"pdf:{state}:{mu:g}:{k}",
                 **_curve_kwargs(state, mu, markevery=max(1, len(pdf.centres) // 12)))
         if n_boot:
-            lo = np.clip(pdf.density - pdf.error, 1e-300 if log else -np.inf, None)
-            ax.fill_between(pdf.centres, lo, pdf.density + pdf.error, color=mu_colour(mu), alpha=0.18,
-                            linewidth=0, gid=f"error:{state}:{mu:g}:{k}")
+            _error_band(ax, pdf, log, mu, f"error:{state}:{mu:g}:{k}", 0.18)
     if log:
         ax.set_yscale("log")
     ax.set_xlabel(xlabel)
@@ -1064,8 +1072,9 @@ def fig_vmean_vs_z(systems: Any, v_key: str = "v_mean", show_identity: bool = Tr
 
     Filled markers: the measured :math:`\\bar v` (``v_key``; default ``v_mean``, :math:`\\bar V_g` over all grains;
     ``"v_mean_nonrattler"`` normalises by the non-rattler grains). Open markers (``show_identity``): the identity
-    :math:`\\bar v = 1/(\\phi'\\bar z)` with the exact rattler-free packing fraction :math:`\\phi'` of each record, which
-    the non-rattler normalisation satisfies exactly and the all-grain one up to the ratio of the two mean grain areas.
+    :math:`\\bar v = 1/(\\phi'\\bar z)` with the exact rattler-free packing fraction :math:`\\phi'` of each record,
+    which the non-rattler normalisation satisfies exactly and the all-grain one up to the ratio of the two mean grain
+    areas.
 
     Parameters
     ----------
@@ -1440,9 +1449,7 @@ def fig_conditional_pdfs(systems: Any, orders: Any = (3, 4, 5), bins: int = 30, 
                 ax.plot(pdf.centres, y, gid=f"pdf:{order}:{st}:{mu:g}:{k}",
                         **_curve_kwargs(st, mu, markevery=max(1, int(bins) // 8), markersize=3.5))
                 if n_boot:
-                    ax.fill_between(pdf.centres, np.clip(pdf.density - pdf.error, 1e-300 if log else -np.inf, None),
-                                    pdf.density + pdf.error, color=mu_colour(mu), alpha=0.15, linewidth=0,
-                                    gid=f"error:{order}:{st}:{mu:g}:{k}")
+                    _error_band(ax, pdf, log, mu, f"error:{order}:{st}:{mu:g}:{k}", 0.15)
             if log:
                 ax.set_yscale("log")
         axes[0].set_ylabel(r"$P(v \mid e)$")

@@ -9,9 +9,9 @@ with globally distinct cell ids (the bootstrap units).
 
 The record format that :mod:`quadrons.figures` reads (a :class:`SystemStructure`, or any mapping with the same names):
 
-================  ==================  ===================================================================================
+================  ==================  ==================================================================================
 name              type                meaning
-================  ==================  ===================================================================================
+================  ==================  ==================================================================================
 mu                float               friction coefficient
 initial_phi       float               packing fraction of the initial state (0.76 LIS, 0.82 IIS, 0.84 DIS)
 initial_state     str                 its name (derived from ``initial_phi``; a mapping may give it instead)
@@ -27,7 +27,7 @@ cell_order        ndarray (Q,) int    order e of each quadron's cell
 cell              ndarray (Q,) int    cell id of each quadron (row of ``order``): the bootstrap unit
 order             ndarray (F,) int    order e of each cell
 aspect_ratio      ndarray (F,)        aspect ratio of each cell (>= 1; nan for a degenerate cell)
-================  ==================  ===================================================================================
+================  ==================  ==================================================================================
 
 Only quadrons and cells of non-wrapping cells (:attr:`Tessellation.valid`) are kept: a cell that winds around the
 torus has no centroid. A jammed packing has none (``summary["n_wrapping_cells"]`` says), so then the arrays hold every
@@ -271,8 +271,9 @@ def pooled(systems: Sequence[Any], name: str) -> tuple[np.ndarray, np.ndarray]:
 def pool_seeds(systems: Sequence[SystemStructure]) -> list[SystemStructure]:
     """Merge the records of one assembly (same initial state and mu, different seeds) into one.
 
-    The arrays are concatenated (cell ids offset; each seed's ``u`` keeps its own normalisation), ``summary`` holds the mean over the seeds of every numeric entry, ``n_grains`` the total,
-    ``seed`` is -1 and ``n_seeds`` counts the seeds. A group of one record is returned as it is.
+    The arrays are concatenated (cell ids offset; each seed's ``u`` keeps its own normalisation), ``summary`` holds
+    the mean over the seeds of every numeric entry, ``n_grains`` the total, ``seed`` is -1 and ``n_seeds`` counts the
+    seeds. A group of one record is returned as it is.
 
     Parameters
     ----------
@@ -300,7 +301,8 @@ def pool_seeds(systems: Sequence[SystemStructure]) -> list[SystemStructure]:
         out.append(SystemStructure(
             mu=members[0].mu, initial_phi=members[0].initial_phi, seed=-1,
             n_grains=int(sum(m.n_grains for m in members)), summary=summary,
-            v=v, u=np.concatenate([m.u for m in members]), cell_order=np.concatenate([m.cell_order for m in members]), cell=cell,
+            v=v, u=np.concatenate([m.u for m in members]),
+            cell_order=np.concatenate([m.cell_order for m in members]), cell=cell,
             order=np.concatenate([m.order for m in members]),
             aspect_ratio=np.concatenate([m.aspect_ratio for m in members]),
             n_seeds=int(sum(m.n_seeds for m in members)),

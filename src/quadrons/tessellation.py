@@ -473,7 +473,9 @@ class Tessellation:
         phi, phi_prime (exact), n_cells, e_mean, n_quadrons, mean_grain_area, v_mean, sum_area (Σ |V_q|),
         box_area. Extras: the single-pass rattler count, islands, the Euler characteristic, z̄ and ē of the
         tessellated network with Euler's ē = 2z̄/(z̄-2), the approximate φ′ = (1-η_r)φ, the signed area sum,
-        the non-rattler mean grain area and the exact v̄ identity.
+        the non-rattler mean grain area, v̄ normalised by it (``v_mean_nonrattler``), and the two forms of
+        eq. (mod_phi): ``inv_phi_prime_z`` = 1/(φ′z̄), which equals ``v_mean_nonrattler`` exactly, and
+        ``inv_eta_phi_z`` = 1/((1-η_r)φz̄), which equals ``v_mean`` exactly.
         """
         net = self.network
         valid = self.valid
@@ -512,8 +514,10 @@ class Tessellation:
             "signed_area_sum": float(self.signed_area.sum()),
             "nonrattler_mean_grain_area": self.nonrattler_mean_grain_area,
             "v_mean_nonrattler": float(area.mean() / self.nonrattler_mean_grain_area) if self.n_quadrons else float("nan"),
-            "v_mean_identity_exact": 1.0 / (self.phi_network * z_t) if self.n_quadrons else float("nan"),
-            "v_mean_identity_approx": 1.0 / ((1.0 - net.rattler_fraction) * net.phi * net.z_mean)
+            # eq. (mod_phi): 1/(phi' z) = v_mean_nonrattler exactly; 1/((1 - eta_r) phi z) = v_mean exactly; the
+            # paper's v = V_q / (all-grain mean) with 1/(phi' z) mixes the two normalisations (NOTES item 10)
+            "inv_phi_prime_z": 1.0 / (self.phi_network * z_t) if self.n_quadrons else float("nan"),
+            "inv_eta_phi_z": 1.0 / ((1.0 - net.rattler_fraction) * net.phi * net.z_mean)
             if net.z_mean > 0
             else float("nan"),
             "n_valid_quadrons": int(valid.sum()),
