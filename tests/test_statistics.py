@@ -491,3 +491,17 @@ def test_paper_scale_bootstrap_is_fast():
     start = time.perf_counter()
     st.histogram_pdf(v, 60, groups=cell, n_boot=200, seed=0)
     assert time.perf_counter() - start < 1.0
+
+
+def test_fit_pu_shifted_form_recovers_a_cut():
+    """u = c + Gamma(k=2, rate alpha): f(s) = A s with s = u - c, so the shifted form must find c and alpha."""
+    from quadrons import statistics as S
+
+    rng = np.random.default_rng(7)
+    c, alpha = 0.2, 2.5
+    u = c + rng.gamma(2.0, 1.0 / alpha, 200_000)
+    fit = S.fit_pu(u, bins=60, form="s(s+a)/(1+bs)")
+    assert fit.params["c"] == pytest.approx(c, abs=0.02)
+    assert fit.params["alpha"] == pytest.approx(alpha, rel=0.05)
+    plain = S.fit_pu(u, bins=60, form="u(u+a)/(1+bu)")
+    assert fit.reduced_chi2 < plain.reduced_chi2

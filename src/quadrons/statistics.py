@@ -1064,11 +1064,21 @@ class _FormUU(_PuForm):
         return A * u * (u + a) / (1.0 + b * u) * np.exp(-alpha * u)
 
 
+class _FormShifted(_PuForm):
+    def model(self, u, A, a, b, c, alpha):
+        s = np.maximum(u - c, 0.0)
+        return A * s * (s + a) / (1.0 + b * s) * np.exp(-alpha * u)
+
+
 #: The rational prefactors :math:`f(u)` that :func:`fit_pu` knows. Parameters are all >= 0 (alpha > 0).
 PU_FORMS: dict[str, _PuForm] = {
     "u/(1+bu)": _FormU(("A", "b", "alpha"), (0.0, 0.0, 1e-9), "A u / (1 + b u)"),
     "(u+c)/(1+bu)": _FormUC(("A", "b", "c", "alpha"), (0.0, 0.0, 0.0, 1e-9), "A (u + c) / (1 + b u)"),
     "u(u+a)/(1+bu)": _FormUU(("A", "a", "b", "alpha"), (0.0, 0.0, 0.0, 1e-9), "A u (u + a) / (1 + b u)"),
+    # the quadron volumes of a jammed packing have a positive minimum (no quadron is smaller than u ~ 0.2): the
+    # same rational in s = max(u - c, 0), zero below the cut c
+    "s(s+a)/(1+bs)": _FormShifted(("A", "a", "b", "c", "alpha"), (0.0, 0.0, 0.0, 0.0, 1e-9),
+                                  "A s (s + a) / (1 + b s), s = max(u - c, 0)"),
 }
 
 # 5-point Gauss-Legendre nodes and weights on [0, 1]: the model is averaged over each bin, not read at its centre.
@@ -1091,6 +1101,8 @@ def _pu_start(u: np.ndarray, form: _PuForm) -> list[float]:
     m, var = float(u.mean()), float(u.var())
     alpha = m / var if var > 0 else 1.0
     start = {"b": 0.1, "c": 0.05, "a": 1.0, "alpha": alpha}
+    if "c" in form.names and "a" in form.names:  # the shifted form: start the cut below the smallest values
+        start["c"] = max(0.0, float(np.quantile(u, 0.001)) * 0.9)
     p = [start.get(k, 1.0) for k in form.names]
     # amplitude so that the start is normalised
     total = integrate.quad(lambda t: form.model(np.asarray(t), *p), 0.0, np.inf, limit=200)[0]
