@@ -6,6 +6,8 @@ Public API (lazily imported, so ``import quadrons`` stays light: numpy only, no 
 * :func:`pack` (``quadrons.ensemble``): make one static packing with the DEM protocol.
 * :class:`ContactNetwork`, :func:`contact_network` (``quadrons.network``): force-carrying contacts, rattlers, z.
 * :func:`tessellate`, :class:`Tessellation` (``quadrons.tessellation``): cells and quadrons of any packing.
+* :func:`free_cells`, :class:`FreeCells` (``quadrons.freecell``): the free cell model.
+* :func:`structures`, :class:`SystemStructure` (``quadrons.structure``): per-assembly records for the chapters.
 * :func:`get_preset` (``quadrons.presets``): the named scales ``smoke``, ``default``, ``paper``.
 """
 
@@ -28,6 +30,10 @@ _LAZY = {
     "get_preset": "quadrons.presets",
     "tessellate": "quadrons.tessellation",
     "Tessellation": "quadrons.tessellation",
+    "free_cells": "quadrons.freecell",
+    "FreeCells": "quadrons.freecell",
+    "structures": "quadrons.structure",
+    "SystemStructure": "quadrons.structure",
 }
 
 __all__ = ["__version__", "Packing", "load_packing", *_LAZY]
