@@ -74,21 +74,17 @@ test-all: $(VENV_STAMP) $(MATHJAX_STAMP)
 	$(PY) -m pytest
 
 # Notebooks run from the repository root, so relative paths (data/cache/) mean the same as on the CLI.
-# papermill writes its output as it goes: it writes a hidden partial file, renamed into place on success.
+# quadrons.book re-executes a notebook only when it changed, the library or the lock changed, or it ran at
+# another preset (a stamp beside each executed copy); papermill writes a hidden partial file, renamed on success.
 book: $(VENV_STAMP) $(MATHJAX_STAMP)
-	@mkdir -p $(GENERATED_DIR)
-	@for nb in $(NOTEBOOKS); do \
-	  name=$$(basename "$$nb"); partial="$(GENERATED_DIR)/.$${name%.ipynb}.partial.ipynb"; \
-	  echo "papermill $$nb (preset $(PRESET))"; \
-	  $(PY) -m papermill --cwd . -k python3 -p preset $(PRESET) "$$nb" "$$partial"; \
-	  mv -f "$$partial" "$(GENERATED_DIR)/$$name"; \
-	done
+	$(PY) -m quadrons.book --preset $(PRESET)
 	$(MAKE) html
 
 # Build the HTML from the executed notebooks already in book/_generated/ (no execution).
 html: $(VENV_STAMP) $(MATHJAX_STAMP)
 	$(VENV)/bin/jupyter-book build . $(JB_FLAGS)
-	@echo "Book: _build/html/index.html"
+	$(PY) -m quadrons.provenance manifest --out book/_build/manifest.json
+	@echo "Book: _build/html/index.html; figure manifest: book/_build/manifest.json"
 
 bench: $(VENV_STAMP)
 	$(PY) benchmarks/dem_throughput.py $(BENCH_ARGS)

@@ -8,6 +8,7 @@ with the repository root as working directory, like ``make book``, so they share
 
 from __future__ import annotations
 
+import os
 import re
 import shutil
 import subprocess
@@ -70,17 +71,26 @@ def built_book(tmp_path_factory):
         ignore=shutil.ignore_patterns("_generated", "_build", ".ipynb_checkpoints", "__pycache__"),
     )
     (site / GENERATED).mkdir(parents=True)
-    for name in notebook_chapters():
-        source = REPO / "notebooks" / f"{name}.ipynb"
-        assert source.is_file(), f"notebooks/{name}.ipynb is missing: the book's chapter {name} cannot be built"
-        papermill.execute_notebook(
-            str(source),
-            str(site / GENERATED / f"{name}.ipynb"),
-            parameters={"preset": "smoke"},
-            kernel_name="python3",
-            cwd=str(REPO),
-            progress_bar=False,
-        )
+    # the chapters' provenance records and saved figures go to the copy, not to the developer's book/_generated
+    old = os.environ.get("QUADRONS_GENERATED")
+    os.environ["QUADRONS_GENERATED"] = str(site / GENERATED)
+    try:
+        for name in notebook_chapters():
+            source = REPO / "notebooks" / f"{name}.ipynb"
+            assert source.is_file(), f"notebooks/{name}.ipynb is missing: the book's chapter {name} cannot be built"
+            papermill.execute_notebook(
+                str(source),
+                str(site / GENERATED / f"{name}.ipynb"),
+                parameters={"preset": "smoke"},
+                kernel_name="python3",
+                cwd=str(REPO),
+                progress_bar=False,
+            )
+    finally:
+        if old is None:
+            os.environ.pop("QUADRONS_GENERATED", None)
+        else:
+            os.environ["QUADRONS_GENERATED"] = old
     jupyter_book = Path(sys.executable).with_name("jupyter-book")
     proc = subprocess.run(
         [str(jupyter_book), "build", str(site), "-W", "-n", "--keep-going"],
@@ -133,3 +143,26 @@ def test_references_list_the_whole_bibliography(built_book):
     n_entries = len(re.findall(r"^@\w+\{", bib, flags=re.MULTILINE))
     html = (site / "_build/html/book/references.html").read_text(encoding="utf8")
     assert html.count('role="doc-biblioentry"') == n_entries == 47
+
+
+def test_every_figure_has_provenance_and_is_in_the_manifest(built_book):
+    """Each chapter records its figures (file, sha256, parameters, cache keys); each caption says how to remake it."""
+    from quadrons.provenance import write_manifest
+
+    site, _ = built_book
+    chapters = notebook_chapters()
+    manifest = write_manifest(site, chapters, out=site / "book/_build/manifest.json")
+    assert sorted(manifest["notebooks"]) == sorted(chapters)
+    by_chapter = {}
+    for fig in manifest["figures"]:
+        by_chapter.setdefault(fig["notebook"], []).append(fig)
+        assert (site / fig["file"]).stat().st_size > 1000
+        assert fig["parameters"]["preset"] == "smoke" and len(fig["sha256"]) == 64
+    for name in chapters:
+        html = (site / f"_build/html/book/_generated/{name}.html").read_text(encoding="utf8")
+        n_captions = html.count("<figcaption")
+        assert n_captions == len(by_chapter.get(name, [])) > 0, name
+        assert html.count("Reproduce:") >= n_captions, f"{name}: a caption lacks its provenance line"
+        text = re.sub(r"\s+", " ", re.sub(r"<[^>]+>", " ", html))
+        assert f"quadrons run notebooks/{name}.ipynb --preset smoke" in text
+    assert all(fig["cache_keys"] for fig in by_chapter["01_packing"])

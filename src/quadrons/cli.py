@@ -17,6 +17,10 @@
     ``DIR/quadrons.csv`` (cell, disc, area, v) and ``DIR/summary.json`` (order, n_cells, acceptance_rate, v_mean,
     v_rpc, gamma, the Newton failures and the parameters); v is normalised by the parent distribution's mean
     grain area.
+``quadrons run NOTEBOOK [--preset P] [-y YAML] [-f FILE.yaml] [-p NAME VALUE]``
+    Re-executes one chapter notebook with new parameters into ``book/_generated/`` (papermill, from the
+    repository root); the next ``make book`` (or ``make html``) shows it. Lists and mappings go through YAML
+    (``-y "mu_values: [0.1, 10]"``); ``-p`` passes a number or a string.
 ``quadrons info PACKING [--tol TOL]``
     Reads a packing (our .npz, one without contacts, or a 2D LAMMPS dump) and prints N, phi, phi', z_mean and the
     rattler counts.
@@ -123,6 +127,19 @@ def build_parser() -> argparse.ArgumentParser:
                    help="which three angles Newton solves (default consecutive)")
     f.add_argument("--sigma", type=_finite_float, default=0.2, help="sigma of ln D (default 0.2)")
     f.add_argument("--no-progress", action="store_true", help="no progress bar")
+
+    r = sub.add_parser("run", help="re-execute one chapter notebook with new parameters into book/_generated/",
+                       description="Re-execute one chapter notebook (papermill, from the repository root) with new "
+                                   "parameters into book/_generated/; the next `make book` shows it.")
+    r.add_argument("notebook", metavar="NOTEBOOK", help="notebooks/NAME.ipynb or NAME (e.g. 02_phi_prime)")
+    r.add_argument("--preset", default=None, help="smoke, default or paper (default: the notebook's own, default)")
+    r.add_argument("-y", "--yaml", action="append", default=[], metavar="YAML",
+                   help='parameters as inline YAML, e.g. -y "mu_values: [0.1, 10]" (repeatable)')
+    r.add_argument("-f", "--parameters-file", action="append", default=[], metavar="FILE.yaml",
+                   help="parameters from a YAML file (repeatable)")
+    r.add_argument("-p", "--parameter", nargs=2, action="append", default=[], metavar=("NAME", "VALUE"),
+                   help="one parameter; VALUE is read as a number if it is one, else as a string")
+    r.add_argument("--root", default=".", help="repository root (default: the current folder)")
 
     i = sub.add_parser("info", help="read a packing file and print its contact statistics",
                        description="Read a packing (our .npz, an .npz without contacts, or a 2D LAMMPS dump) and "
@@ -364,6 +381,51 @@ def _cmd_fcm(args) -> int:
     return 0
 
 
+def _cmd_run(args) -> int:
+    from pathlib import Path
+
+    import yaml
+
+    from .book import execute
+    from .presets import preset_names
+
+    name = Path(args.notebook).name.removesuffix(".ipynb")
+    params: dict = {}
+    for path in args.parameters_file:
+        try:
+            data = yaml.safe_load(Path(path).read_text(encoding="utf-8"))
+        except (OSError, yaml.YAMLError) as exc:
+            raise ValueError(f"cannot read parameters file {path!r}: {str(exc).splitlines()[0]}") from None
+        if not isinstance(data, dict):
+            raise ValueError(f"parameters file {path!r} must hold a mapping of names to values")
+        params.update(data)
+    for text in args.yaml:
+        try:
+            data = yaml.safe_load(text)
+        except yaml.YAMLError as exc:
+            raise ValueError(f"bad YAML {text!r}: {str(exc).splitlines()[0]}") from None
+        if not isinstance(data, dict):
+            raise ValueError(f"-y needs a mapping such as 'mu_values: [0.1, 10]'; got {text!r}")
+        params.update(data)
+    for key, value in args.parameter:
+        try:
+            params[key] = int(value)
+        except ValueError:
+            try:
+                params[key] = float(value)
+            except ValueError:
+                params[key] = value
+    if args.preset is not None:
+        params["preset"] = args.preset
+    params.setdefault("preset", "default")
+    if params["preset"] not in preset_names():
+        raise ValueError(f"unknown preset {params['preset']!r}; choose one of {', '.join(preset_names())}")
+    out = execute(name, params, root=args.root)
+    print(f"executed notebooks/{name}.ipynb with {params} -> {out}")
+    print("the next `make book` (or `make html`) shows it")
+    return 0
+
+
 def _cmd_info(args) -> int:
     from .network import contact_network
     from .packing import load_packing
@@ -398,6 +460,8 @@ def main(argv: Sequence[str] | None = None) -> int:
             return _cmd_analyze(args)
         if args.command == "fcm":
             return _cmd_fcm(args)
+        if args.command == "run":
+            return _cmd_run(args)
         if args.command == "info":
             return _cmd_info(args)
         raise _UsageError(f"unknown command {args.command!r}")
@@ -408,6 +472,12 @@ def main(argv: Sequence[str] | None = None) -> int:
     except KeyboardInterrupt:
         print("quadrons: error: interrupted", file=sys.stderr)
         return 130
+    except Exception as exc:  # a notebook cell that raised under `quadrons run`: one line, not a traceback
+        if type(exc).__name__ != "PapermillExecutionError":
+            raise
+        print(f"quadrons: error: a cell of the notebook raised {exc.ename}: {str(exc.evalue).splitlines()[0] if exc.evalue else ''}"
+              f" (cell {exc.exec_count}); the previous executed copy is unchanged", file=sys.stderr)
+        return 1
 
 
 if __name__ == "__main__":  # pragma: no cover

@@ -1,0 +1,312 @@
+"""Provenance of the book's figures: which notebook, preset, parameters, packings and package version made each one.
+
+Each chapter notebook opens a :class:`Provenance` with its name and its parameters (as papermill injected them),
+hands it every figure it shows (:meth:`Provenance.figure`: the figure is saved deterministically to
+``book/_generated/figures/<notebook>/<name>.png`` and its sha256 recorded) and the runs whose packings it used
+(:meth:`Provenance.packings`: their cache keys), and glues under each caption the line :meth:`Provenance.caption`
+returns: notebook, preset, a short hash of the parameters, the package version and the exact command that
+reproduces the chapter. :meth:`Provenance.write` stores ``book/_generated/<notebook>.provenance.json``; after the
+build, :func:`write_manifest` merges every chapter's record into ``book/_build/manifest.json``.
+
+:func:`notebook_fingerprint` is what ``make book`` compares (through :mod:`quadrons.book`) to decide whether a
+notebook must be re-executed: the SHA-256 of the notebook's cell sources, the library's source files and the lock.
+
+Face side (used by notebooks and the build): imports matplotlib lazily, nothing of the DEM.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import os
+import shlex
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Iterable, Sequence
+
+from .atomic import atomic_write
+
+__all__ = [
+    "Provenance",
+    "canonical_json",
+    "param_hash",
+    "notebook_fingerprint",
+    "write_manifest",
+    "GENERATED_DIR",
+    "FIGURE_DIR",
+    "GENERATED_ENV",
+    "generated_dir",
+]
+
+#: Where papermill's executed notebooks and the provenance records live (relative to the repository root).
+GENERATED_DIR = Path("book/_generated")
+#: Where the figures are saved, one folder per notebook.
+FIGURE_DIR = GENERATED_DIR / "figures"
+#: Environment variable naming another folder for the records and figures (a test's temporary book copy).
+GENERATED_ENV = "QUADRONS_GENERATED"
+
+
+def generated_dir(root: str | os.PathLike = ".") -> Path:
+    """``$QUADRONS_GENERATED`` if set, else ``<root>/book/_generated``."""
+    env = os.environ.get(GENERATED_ENV)
+    return Path(env) if env else Path(root) / GENERATED_DIR
+
+
+def canonical_json(obj: Any) -> str:
+    """JSON with sorted keys, no spaces, floats by repr: the same object always gives the same text."""
+
+    def default(o: Any) -> Any:
+        try:
+            import numpy as np
+
+            if isinstance(o, np.generic):
+                return o.item()
+            if isinstance(o, np.ndarray):
+                return o.tolist()
+        except ImportError:  # pragma: no cover
+            pass
+        if isinstance(o, (set, frozenset)):
+            return sorted(o)
+        if isinstance(o, Path):
+            return str(o)
+        raise TypeError(f"not JSON-serialisable: {type(o).__name__}")
+
+    return json.dumps(obj, sort_keys=True, separators=(",", ":"), default=default, allow_nan=True)
+
+
+def param_hash(parameters: dict[str, Any], length: int = 10) -> str:
+    """Short SHA-256 of the canonical JSON of a notebook's parameters."""
+    return hashlib.sha256(canonical_json(parameters).encode()).hexdigest()[:length]
+
+
+def _package_version() -> str:
+    from . import __version__
+
+    return __version__
+
+
+def _library_files(root: Path) -> list[Path]:
+    src = root / "src" / "quadrons"
+    return sorted(p for p in src.rglob("*.py") if "__pycache__" not in p.parts)
+
+
+def notebook_fingerprint(notebook: str | os.PathLike, root: str | os.PathLike = ".") -> str:
+    """SHA-256 of what an executed notebook depends on besides its parameters.
+
+    Covers the notebook's cell types and sources (not its outputs or metadata), every ``src/quadrons/**/*.py``
+    (path and content) and ``environment.lock``. :mod:`quadrons.book` stores it with the parameters in a stamp
+    beside the executed copy; a changed fingerprint makes the copy stale.
+    """
+    import nbformat
+
+    root = Path(root)
+    nb = nbformat.read(str(notebook), as_version=4)
+    h = hashlib.sha256()
+    for cell in nb.cells:
+        h.update(cell.cell_type.encode())
+        h.update(b"\0")
+        h.update(cell.source.encode())
+        h.update(b"\1")
+    for path in _library_files(root):
+        h.update(str(path.relative_to(root)).encode())
+        h.update(b"\0")
+        h.update(path.read_bytes())
+    lock = root / "environment.lock"
+    if lock.is_file():
+        h.update(lock.read_bytes())
+    return h.hexdigest()
+
+
+def _reproduce_command(notebook: str, parameters: dict[str, Any]) -> str:
+    preset = parameters.get("preset", "default")
+    rest = {k: v for k, v in parameters.items() if k != "preset" and v is not None}
+    cmd = f"quadrons run notebooks/{notebook}.ipynb --preset {preset}"
+    if rest:
+        yaml_text = "; ".join(f"{k}: {json.dumps(v)}" for k, v in sorted(rest.items()))
+        cmd += " -y " + shlex.quote("{" + yaml_text.replace("; ", ", ") + "}")
+    return cmd
+
+
+@dataclass
+class Provenance:
+    """Records what one executed chapter notebook made.
+
+    Parameters
+    ----------
+    notebook : str
+        The chapter's name, e.g. ``"02_phi_prime"``.
+    parameters : dict
+        The notebook's parameters as executed (JSON-serialisable).
+    root : path-like
+        The repository root (the notebooks run from it).
+    """
+
+    notebook: str
+    parameters: dict[str, Any]
+    root: Path = field(default_factory=lambda: Path("."))
+    figures: dict[str, dict[str, Any]] = field(default_factory=dict)
+    cache_keys: list[str] = field(default_factory=list)
+
+    def __post_init__(self) -> None:
+        self.root = Path(self.root)
+        if not self.notebook or "/" in self.notebook:
+            raise ValueError(f"notebook must be a chapter name like '02_phi_prime'; got {self.notebook!r}")
+        canonical_json(self.parameters)  # fails early on an unserialisable parameter
+
+    @property
+    def hash(self) -> str:
+        return param_hash(self.parameters)
+
+    @property
+    def preset(self) -> str:
+        return str(self.parameters.get("preset", "default"))
+
+    def packings(self, specs: Iterable[Any]) -> list[str]:
+        """Record the cache keys of the runs (ProtocolParams) whose packings the chapter used; returns them."""
+        from .ensemble import cache_key
+
+        keys = [cache_key(s) for s in specs]
+        for k in keys:
+            if k not in self.cache_keys:
+                self.cache_keys.append(k)
+        return keys
+
+    def figure(self, name: str, fig: Any, dpi: int = 150) -> Path:
+        """Save ``fig`` as ``figures/<notebook>/<name>.png`` (deterministic bytes) and record it; returns the path."""
+        if not name or any(c in name for c in "/\\ "):
+            raise ValueError(f"figure name must be a plain identifier; got {name!r}")
+        gen = generated_dir(self.root)
+        folder = gen / "figures" / self.notebook
+        folder.mkdir(parents=True, exist_ok=True)
+        path = folder / f"{name}.png"
+        with atomic_write(path, "wb") as fh:
+            # no timestamp or software tag in the file: same figure, same bytes
+            fig.savefig(fh, format="png", dpi=dpi, metadata={"Software": None})
+        digest = hashlib.sha256(path.read_bytes()).hexdigest()
+        self.figures[name] = {
+            "file": os.path.relpath(path, gen.parent.parent),  # relative to the book tree's root
+            "sha256": digest,
+            "bytes": path.stat().st_size,
+        }
+        return path
+
+    def caption(self, name: str | None = None) -> str:
+        """The provenance line under a caption (Markdown): notebook, preset, parameter hash, version, command."""
+        cmd = _reproduce_command(self.notebook, self.parameters)
+        return (
+            f"*Made by* `notebooks/{self.notebook}.ipynb`, preset `{self.preset}`, parameters `{self.hash}`, "
+            f"quadrons {_package_version()}. *Reproduce:* `{cmd}`"
+        )
+
+    def record(self) -> dict[str, Any]:
+        return {
+            "notebook": self.notebook,
+            "source": f"notebooks/{self.notebook}.ipynb",
+            "preset": self.preset,
+            "parameters": self.parameters,
+            "parameters_hash": self.hash,
+            "quadrons_version": _package_version(),
+            "cache_keys": list(self.cache_keys),
+            "figures": dict(self.figures),
+            "reproduce": _reproduce_command(self.notebook, self.parameters),
+        }
+
+    def write(self) -> Path:
+        """Write ``book/_generated/<notebook>.provenance.json`` atomically; returns its path."""
+        path = generated_dir(self.root) / f"{self.notebook}.provenance.json"
+        path.parent.mkdir(parents=True, exist_ok=True)
+        with atomic_write(path, "w", encoding="utf-8") as fh:
+            fh.write(json.dumps(self.record(), indent=2, sort_keys=True, default=str) + "\n")
+        return path
+
+
+def write_manifest(root: str | os.PathLike = ".", notebooks: Sequence[str] | None = None,
+                   out: str | os.PathLike | None = None) -> dict[str, Any]:
+    """Merge the chapters' provenance records into ``book/_build/manifest.json``; check every figure file.
+
+    Parameters
+    ----------
+    root : path-like
+        Repository root.
+    notebooks : sequence of str, optional
+        Chapters expected (default: every ``*.provenance.json`` present).
+    out : path-like, optional
+        Destination (default ``<root>/book/_build/manifest.json``).
+
+    Returns
+    -------
+    dict
+        ``{"figures": [...], "notebooks": {...}}``: one entry per figure with its file, sha256, notebook,
+        parameters and cache keys.
+
+    Raises
+    ------
+    ValueError
+        A chapter has no record, or a figure file is missing, empty, or differs from its recorded sha256.
+    """
+    root = Path(root)
+    gen = root / GENERATED_DIR
+    if notebooks is None:
+        records = sorted(gen.glob("*.provenance.json"))
+    else:
+        records = [gen / f"{n}.provenance.json" for n in notebooks]
+    figures = []
+    chapters = {}
+    for path in records:
+        if not path.is_file():
+            raise ValueError(f"{path} is missing: the chapter {path.name.split('.')[0]} was not executed")
+        rec = json.loads(path.read_text(encoding="utf-8"))
+        chapters[rec["notebook"]] = {k: rec[k] for k in rec if k != "figures"}
+        for name, fig in sorted(rec["figures"].items()):
+            f = root / fig["file"]
+            if not f.is_file() or f.stat().st_size == 0:
+                raise ValueError(f"figure {name} of {rec['notebook']} ({fig['file']}) is missing or empty")
+            digest = hashlib.sha256(f.read_bytes()).hexdigest()
+            if digest != fig["sha256"]:
+                raise ValueError(f"figure {name} of {rec['notebook']} ({fig['file']}) changed after it was recorded")
+            figures.append({
+                "figure": name,
+                "file": fig["file"],
+                "sha256": digest,
+                "notebook": rec["notebook"],
+                "parameters": rec["parameters"],
+                "parameters_hash": rec["parameters_hash"],
+                "cache_keys": rec["cache_keys"],
+                "quadrons_version": rec["quadrons_version"],
+            })
+    manifest = {"figures": figures, "notebooks": chapters}
+    out = Path(out) if out is not None else root / "book" / "_build" / "manifest.json"
+    out.parent.mkdir(parents=True, exist_ok=True)
+    with atomic_write(out, "w", encoding="utf-8") as fh:
+        fh.write(json.dumps(manifest, indent=2, sort_keys=True) + "\n")
+    return manifest
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """``python -m quadrons.provenance manifest|fingerprint ...`` (used by the Makefile)."""
+    import argparse
+
+    ap = argparse.ArgumentParser(prog="python -m quadrons.provenance")
+    sub = ap.add_subparsers(dest="cmd", required=True)
+    m = sub.add_parser("manifest")
+    m.add_argument("--root", default=".")
+    m.add_argument("--out", default=None)
+    m.add_argument("notebooks", nargs="*")
+    f = sub.add_parser("fingerprint")
+    f.add_argument("notebook")
+    f.add_argument("--root", default=".")
+    args = ap.parse_args(argv)
+    try:
+        if args.cmd == "manifest":
+            man = write_manifest(args.root, args.notebooks or None, args.out)
+            print(f"manifest: {len(man['figures'])} figures from {len(man['notebooks'])} chapters")
+        else:
+            print(notebook_fingerprint(args.notebook, args.root))
+    except ValueError as exc:
+        print(f"provenance: error: {exc}", file=__import__("sys").stderr)
+        return 2
+    return 0
+
+
+if __name__ == "__main__":  # pragma: no cover
+    raise SystemExit(main())

@@ -1,0 +1,145 @@
+"""Provenance records, the figure manifest, stale-notebook detection (quadrons.book) and `quadrons run`."""
+
+from __future__ import annotations
+
+import json
+import os
+from pathlib import Path
+
+import nbformat
+import numpy as np
+import pytest
+
+from quadrons import book
+from quadrons.cli import main
+from quadrons.provenance import Provenance, canonical_json, notebook_fingerprint, param_hash, write_manifest
+
+
+def _make_root(tmp_path: Path, raise_in_cell: bool = False) -> Path:
+    root = tmp_path / "repo"
+    (root / "notebooks").mkdir(parents=True)
+    (root / "src" / "quadrons").mkdir(parents=True)
+    (root / "src" / "quadrons" / "lib.py").write_text("X = 1\n")
+    (root / "environment.lock").write_text("numpy==1\n")
+    nb = nbformat.v4.new_notebook()
+    params = nbformat.v4.new_code_cell('preset = "default"\nmu_values = None')
+    params.metadata["tags"] = ["parameters"]
+    body = "import json\nopen('out.json', 'w').write(json.dumps({'preset': preset, 'mu_values': mu_values}))"
+    if raise_in_cell:
+        body += "\nraise RuntimeError('boom in the cell')"
+    nb.cells = [params, nbformat.v4.new_code_cell(body)]
+    nb.metadata["kernelspec"] = {"name": "python3", "display_name": "Python 3", "language": "python"}
+    nbformat.write(nb, str(root / "notebooks" / "ch.ipynb"))
+    return root
+
+
+def test_param_hash_is_canonical():
+    assert param_hash({"a": 1, "b": [0.1, 10]}) == param_hash({"b": [0.1, 10], "a": 1})
+    assert param_hash({"a": 1}) != param_hash({"a": 2})
+    assert canonical_json({"x": np.float64(0.5), "n": np.int64(3)}) == '{"n":3,"x":0.5}'
+
+
+def test_stale_detection_and_custom_runs_kept(tmp_path):
+    root = _make_root(tmp_path)
+    assert book.is_stale("ch", "smoke", root) == (True, "never executed")
+    book.execute("ch", {"preset": "smoke"}, root, progress=False)
+    assert book.is_stale("ch", "smoke", root)[0] is False
+    assert book.is_stale("ch", "default", root)[0] is True  # another preset
+    # a custom run at the same preset is kept by the next build (how `quadrons run` shows in the book)
+    book.execute("ch", {"preset": "smoke", "mu_values": [0.1, 10]}, root, progress=False)
+    assert book.is_stale("ch", "smoke", root)[0] is False
+    assert json.loads((root / "out.json").read_text()) == {"preset": "smoke", "mu_values": [0.1, 10]}
+    # the library changed: stale
+    (root / "src" / "quadrons" / "lib.py").write_text("X = 2\n")
+    assert book.is_stale("ch", "smoke", root) == (True, "the notebook, the library or the lock changed")
+    assert book.execute_stale("smoke", root) == ["ch"]
+    assert book.execute_stale("smoke", root) == []
+
+
+def test_fingerprint_covers_sources_not_outputs(tmp_path):
+    root = _make_root(tmp_path)
+    nbpath = root / "notebooks" / "ch.ipynb"
+    f0 = notebook_fingerprint(nbpath, root)
+    nb = nbformat.read(str(nbpath), 4)
+    nb.cells[1].outputs = [nbformat.v4.new_output("stream", text="hello")]
+    nb.cells[1].execution_count = 7
+    nbformat.write(nb, str(nbpath))
+    assert notebook_fingerprint(nbpath, root) == f0
+    nb.cells[1].source += "\n# a comment"
+    nbformat.write(nb, str(nbpath))
+    assert notebook_fingerprint(nbpath, root) != f0
+    (root / "environment.lock").write_text("numpy==2\n")
+    assert notebook_fingerprint(nbpath, root) != f0
+
+
+def test_failed_execution_keeps_the_previous_copy(tmp_path):
+    root = _make_root(tmp_path)
+    book.execute("ch", {"preset": "smoke"}, root, progress=False)
+    out = root / "book/_generated/ch.ipynb"
+    before = out.read_bytes()
+    stamp = (root / "book/_generated/ch.stamp.json").read_bytes()
+    bad = _make_root(tmp_path / "b", raise_in_cell=True)
+    (root / "notebooks" / "ch.ipynb").write_bytes((bad / "notebooks" / "ch.ipynb").read_bytes())
+    import papermill
+
+    with pytest.raises(papermill.PapermillExecutionError):
+        book.execute("ch", {"preset": "smoke"}, root, progress=False)
+    assert out.read_bytes() == before
+    assert (root / "book/_generated/ch.stamp.json").read_bytes() == stamp
+    assert not list((root / "book/_generated").glob(".*partial*"))
+
+
+def test_quadrons_run_passes_yaml_parameters(tmp_path, capsys):
+    root = _make_root(tmp_path)
+    cwd = os.getcwd()
+    assert main(["run", "notebooks/ch.ipynb", "--root", str(root), "--preset", "smoke", "-y", "mu_values: [0.1, 10]"]) == 0
+    os.chdir(cwd)
+    assert json.loads((root / "out.json").read_text()) == {"preset": "smoke", "mu_values": [0.1, 10]}
+    assert "the next `make book`" in capsys.readouterr().out
+    bad = _make_root(tmp_path / "b", raise_in_cell=True)
+    code = main(["run", "ch", "--root", str(bad), "--preset", "smoke"])
+    err = capsys.readouterr().err.strip().splitlines()
+    assert code == 1 and err[-1].startswith("quadrons: error: a cell of the notebook raised RuntimeError: boom")
+    assert not any("Traceback" in line for line in err)
+
+
+def test_quadrons_run_bad_input(tmp_path, capsys):
+    root = _make_root(tmp_path)
+    for argv, pattern in [
+        (["run", "nope", "--root", str(root)], "no notebook"),
+        (["run", "ch", "--root", str(root), "-y", "[1, 2]"], "-y needs a mapping"),
+        (["run", "ch", "--root", str(root), "-y", "a: [1"], "bad YAML"),
+        (["run", "ch", "--root", str(root), "--preset", "huge"], "unknown preset"),
+    ]:
+        assert main(argv) == 2
+        err = capsys.readouterr().err.strip().splitlines()
+        assert len(err) == 1 and pattern in err[0], (argv, err)
+
+
+def test_figures_are_deterministic_and_the_manifest_checks_them(tmp_path, monkeypatch):
+    from matplotlib.figure import Figure
+
+    monkeypatch.setenv("QUADRONS_GENERATED", str(tmp_path / "book/_generated"))
+
+    def draw():
+        fig = Figure(figsize=(3, 2))
+        ax = fig.add_subplot()
+        ax.plot([0, 1, 2], [1, 0, 2])
+        return fig
+
+    prov = Provenance("99_test", {"preset": "smoke", "mu_values": [0.1]}, root=tmp_path)
+    p1 = prov.figure("fig_a", draw())
+    h1 = prov.figures["fig_a"]["sha256"]
+    prov.figure("fig_a", draw())
+    assert prov.figures["fig_a"]["sha256"] == h1  # same figure, same bytes
+    assert "quadrons run notebooks/99_test.ipynb --preset smoke" in prov.caption()
+    assert prov.hash in prov.caption()
+    prov.write()
+    man = write_manifest(tmp_path, ["99_test"])
+    assert man["figures"][0]["file"] == "book/_generated/figures/99_test/fig_a.png"
+    assert (tmp_path / "book/_build/manifest.json").is_file()
+    p1.write_bytes(p1.read_bytes() + b"x")
+    with pytest.raises(ValueError, match="changed after it was recorded"):
+        write_manifest(tmp_path, ["99_test"])
+    with pytest.raises(ValueError, match="was not executed"):
+        write_manifest(tmp_path, ["98_missing"])
