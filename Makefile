@@ -2,8 +2,8 @@
 #
 #   make test               the fast test suite (pytest -m "not slow"), book build at the smoke preset included
 #   make test-all           every test, slow ones too
-#   make book [PRESET=P]    execute notebooks/*.ipynb with papermill at preset P (default: default) into
-#                           book/_generated/, then build the HTML book into _build/html/
+#   make book [PRESET=P]    execute the stale notebooks/*.ipynb with papermill at preset P (default: default)
+#                           into book/_generated/, then build the HTML (_build/html/) and, with TeX, the PDF
 #   make bench [BENCH_ARGS=...]   DEM throughput benchmark (benchmarks/dem_throughput.py)
 #
 # Each target first bootstraps .venv from environment.lock (hash-checked) when .venv is missing or the lock
@@ -35,7 +35,12 @@ MATHJAX_PARTS := tex-mml-chtml.js input output/chtml a11y ui sre adaptors
 
 BENCH_ARGS ?=
 
-.PHONY: help venv mathjax test test-all book html bench clean clean-venv
+.PHONY: help venv mathjax test test-all book html pdf bench clean clean-venv
+
+# Reproducible builds: every timestamp the build writes (Sphinx, pdfTeX) is the last commit's time.
+SOURCE_DATE_EPOCH ?= $(shell git log -1 --format=%ct 2>/dev/null || echo 0)
+export SOURCE_DATE_EPOCH
+export FORCE_SOURCE_DATE := 1
 
 help:
 	@sed -n '3,8p' Makefile | sed 's/^# \{0,1\}//'
@@ -79,6 +84,17 @@ test-all: $(VENV_STAMP) $(MATHJAX_STAMP)
 book: $(VENV_STAMP) $(MATHJAX_STAMP)
 	$(PY) -m quadrons.book --preset $(PRESET)
 	$(MAKE) html
+	$(MAKE) pdf
+
+# The PDF through Sphinx's pdflatex builder; without TeX the HTML is still built and this says how to get TeX.
+TEX_PACKAGES := latexmk texlive-latex-extra texlive-fonts-recommended tex-gyre
+pdf: $(VENV_STAMP)
+	@if command -v latexmk >/dev/null && command -v pdflatex >/dev/null; then \
+	  $(VENV)/bin/jupyter-book build . --builder pdflatex $(JB_FLAGS) && \
+	  echo "PDF: _build/latex/quadrons.pdf"; \
+	else \
+	  echo "PDF skipped: TeX is not installed (Debian: sudo apt-get install $(TEX_PACKAGES))"; \
+	fi
 
 # Build the HTML from the executed notebooks already in book/_generated/ (no execution).
 html: $(VENV_STAMP) $(MATHJAX_STAMP)

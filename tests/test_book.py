@@ -166,3 +166,52 @@ def test_every_figure_has_provenance_and_is_in_the_manifest(built_book):
         text = re.sub(r"\s+", " ", re.sub(r"<[^>]+>", " ", html))
         assert f"quadrons run notebooks/{name}.ipynb --preset smoke" in text
     assert all(fig["cache_keys"] for fig in by_chapter["01_packing"])
+
+
+TEX = shutil.which("latexmk") and shutil.which("pdflatex")
+
+
+def _build_all(site: Path, env: dict) -> None:
+    jupyter_book = Path(sys.executable).with_name("jupyter-book")
+    for extra in ([], ["--builder", "pdflatex"]):
+        proc = subprocess.run([str(jupyter_book), "build", str(site), "-W", "-n", "--keep-going", *extra],
+                              capture_output=True, text=True, timeout=BUILD_TIMEOUT_S, env=env)
+        log = re.sub(r"\x1b\[[0-9;]*m", "", proc.stdout + proc.stderr)[-4000:]
+        assert proc.returncode == 0, f"jupyter-book build {' '.join(extra)} failed:\n{log}"
+
+
+def _tree(root: Path) -> dict[str, bytes]:
+    skip = (".doctrees", ".fdb_latexmk", ".fls", ".buildinfo")
+    return {
+        str(p.relative_to(root)): p.read_bytes()
+        for p in sorted(root.rglob("*"))
+        if p.is_file() and not any(s in str(p) for s in skip)
+    }
+
+
+@pytest.mark.skipif(not TEX, reason="TeX (latexmk, pdflatex) is not installed; .ci/run installs it")
+def test_pdf_has_every_chapter_and_builds_are_byte_identical(built_book):
+    """With SOURCE_DATE_EPOCH fixed, two builds of the same inputs give the same HTML and PDF, byte for byte."""
+    site, _ = built_book
+    env = dict(os.environ, SOURCE_DATE_EPOCH="1700000000", FORCE_SOURCE_DATE="1")
+    shutil.rmtree(site / "_build")
+    _build_all(site, env)
+    first = _tree(site / "_build")
+    pdf = site / "_build/latex/quadrons.pdf"
+    assert pdf.is_file() and pdf.stat().st_size > 100_000
+    assert pdf.read_bytes().startswith(b"%PDF")
+    toc = (site / "_build/latex/quadrons.toc").read_text(encoding="utf8", errors="replace")
+    titles = []
+    for name in ["book/methods", *[f"book/_generated/{n}" for n in notebook_chapters()], "book/references"]:
+        html = (site / "_build/html" / f"{name}.html").read_text(encoding="utf8")
+        m = re.search(r"<h1>(.*?)<a class=\"headerlink\"", html, flags=re.S)
+        assert m, f"no title in {name}.html"
+        titles.append(re.sub(r"<[^>]+>", "", m.group(1)).strip())
+    n_chapters = toc.count("\\contentsline {chapter}")
+    assert n_chapters >= len(titles) - 1, (n_chapters, titles)  # the bibliography may be unnumbered
+    shutil.rmtree(site / "_build")
+    _build_all(site, env)
+    second = _tree(site / "_build")
+    assert sorted(first) == sorted(second)
+    differ = [k for k in first if first[k] != second[k]]
+    assert not differ, f"files that differ between two builds: {differ[:10]}"
