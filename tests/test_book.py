@@ -215,3 +215,58 @@ def test_pdf_has_every_chapter_and_builds_are_byte_identical(built_book):
     assert sorted(first) == sorted(second)
     differ = [k for k in first if first[k] != second[k]]
     assert not differ, f"files that differ between two builds: {differ[:10]}"
+
+
+UNSHARE = shutil.which("unshare") and shutil.which("ip")
+
+
+def _can_unshare() -> bool:
+    if not UNSHARE:
+        return False
+    proc = subprocess.run(["unshare", "-n", "true"], capture_output=True)
+    return proc.returncode == 0
+
+
+@pytest.mark.skipif(not _can_unshare(), reason="needs unshare -n (root or user namespaces) and ip")
+def test_book_builds_with_no_network(tmp_path):
+    """Execute a chapter and build the HTML (and the PDF with TeX) in a network namespace with only loopback."""
+    site = tmp_path / "site"
+    site.mkdir()
+    for name in ("_config.yml", "_toc.yml"):
+        shutil.copy2(REPO / name, site / name)
+    shutil.copytree(REPO / "book", site / "book",
+                    ignore=shutil.ignore_patterns("_generated", "_build", ".ipynb_checkpoints", "__pycache__"))
+    # a one-chapter book: the packing chapter (its smoke packings come from the shared cache)
+    toc = yaml.safe_load((site / "_toc.yml").read_text())
+    toc["chapters"] = [c for c in toc["chapters"]
+                       if c.get("file") in ("book/methods", f"{GENERATED}01_packing", "book/references")]
+    (site / "_toc.yml").write_text(yaml.safe_dump(toc))
+    script = f"""
+import os, subprocess, sys, urllib.request
+try:
+    urllib.request.urlopen("https://pypi.org", timeout=5)
+    sys.exit("the network is reachable: not an offline test")
+except OSError:
+    pass
+import papermill
+os.makedirs("{site}/{GENERATED}", exist_ok=True)
+os.environ["QUADRONS_GENERATED"] = "{site}/{GENERATED}"
+papermill.execute_notebook("{REPO}/notebooks/01_packing.ipynb", "{site}/{GENERATED}01_packing.ipynb",
+                           parameters={{"preset": "smoke"}}, kernel_name="python3", cwd="{REPO}", progress_bar=False)
+jb = os.path.join(os.path.dirname(sys.executable), "jupyter-book")
+for extra in ([], ["--builder", "pdflatex"]) if {bool(TEX)!r} else ([],):
+    # no -W here: the one-chapter toc leaves the intro's links to other chapters dangling (the full book is
+    # built with warnings as errors by test_book_builds_without_warnings)
+    p = subprocess.run([jb, "build", "{site}", "--keep-going", *extra], capture_output=True, text=True)
+    if p.returncode:
+        sys.exit("build failed: " + (p.stdout + p.stderr)[-3000:])
+print("offline build ok")
+"""
+    proc = subprocess.run(["unshare", "-n", "sh", "-c", f'ip link set lo up && "{sys.executable}" -c "$0"', script],
+                          capture_output=True, text=True, timeout=BUILD_TIMEOUT_S)
+    assert proc.returncode == 0, (proc.stdout + proc.stderr)[-4000:]
+    assert "offline build ok" in proc.stdout
+    html = (site / "_build/html/book/_generated/01_packing.html").read_text(encoding="utf8")
+    assert "<img" in html
+    if TEX:
+        assert (site / "_build/latex/quadrons.pdf").stat().st_size > 50_000
