@@ -281,3 +281,86 @@ def test_real_protocol_tiny_assembly_through_the_cache(tmp_path):
     assert first.contacts is not None and first.forces is not None
     net = contact_network(first)
     assert 3.0 <= net.z_mean <= 4.2
+
+
+# ---------------------------------------------------------------- free cells
+def same_free_cells(a, b) -> bool:
+    arrays = ("radii", "angles", "area_centre", "area_centroid", "closure_residual")
+    return all(np.array_equal(getattr(a, k), getattr(b, k)) and getattr(a, k).dtype == getattr(b, k).dtype
+               for k in arrays) and all(getattr(a, k) == getattr(b, k) for k in (
+                   "order", "n_attempts", "rejected", "vertex", "mean_grain_area", "parameters"))
+
+
+def test_cached_free_cells_are_stored_once_and_read_back_bit_for_bit(tmp_path, monkeypatch):
+    from quadrons import freecell
+
+    cache = tmp_path / "cache"
+    direct = freecell.free_cells(5, 300, seed=3)
+    first = ensemble.cached_free_cells(5, 300, seed=3, cache_dir=cache)
+    entry = ensemble.fcm_path(5, 300, seed=3, cache_dir=cache)
+    assert entry.parent == cache / "fcm" and entry.is_file() and len(entry.stem) == 64
+    assert [p.name for p in entry.parent.iterdir()] == [entry.name]  # no temporary file left behind
+    assert same_free_cells(first, direct)
+
+    def refuse(*args, **kwargs):
+        raise AssertionError("free_cells called although the entry is cached")
+
+    monkeypatch.setattr(freecell, "free_cells", refuse)
+    second = ensemble.cached_free_cells(5, 300, seed=3, cache_dir=cache)  # read from the file
+    assert same_free_cells(second, direct)
+    assert second.summary() == direct.summary()
+    assert not second.radii.flags.writeable
+    # the other vertex reads the same entry: both vertices' areas are stored
+    other = ensemble.cached_free_cells(5, 300, seed=3, cache_dir=cache, vertex="centroid")
+    assert other.vertex == "centroid" and other.parameters["vertex"] == "centroid"
+    assert np.array_equal(other.v, np.abs(direct.area_centroid).ravel() / direct.mean_grain_area)
+    # defaults spelled out, and numpy integers, are the same key
+    assert ensemble.fcm_path(5, 300, seed=3, cache_dir=cache, sigma=0.2, angles="simplex", solved="consecutive",
+                             vertex="centroid", progress=False) == entry
+    assert ensemble.fcm_path(np.int64(5), np.int64(300), seed=np.int64(3), cache_dir=cache) == entry
+
+
+def test_free_cell_cache_key_changes_with_every_parameter_and_the_model_version(monkeypatch):
+    from quadrons import freecell
+
+    base = ensemble.fcm_params(6, 100, seed=1)
+    k0 = ensemble.fcm_cache_key(base)
+    changes = {"order": 7, "n_cells": 101, "seed": 2, "sigma": 0.25, "median": 1.1, "angles": "uniform",
+               "solved": "spread"}
+    assert set(changes) == set(base)
+    keys = {ensemble.fcm_cache_key({**base, name: value}) for name, value in changes.items()}
+    assert len(keys) == len(changes) and k0 not in keys
+    assert ensemble.fcm_cache_key(base, model_version="fcm-other") != k0
+    monkeypatch.setattr(freecell, "FCM_MODEL_VERSION", "fcm-bumped")
+    assert ensemble.fcm_cache_key(base) != k0
+
+
+def test_cached_free_cells_a_different_parameter_is_a_different_entry(tmp_path):
+    cache = tmp_path / "cache"
+    a = ensemble.cached_free_cells(4, 200, seed=0, cache_dir=cache)
+    b = ensemble.cached_free_cells(4, 200, seed=0, cache_dir=cache, angles="uniform")
+    assert len(list((cache / "fcm").glob("*.npz"))) == 2
+    assert b.parameters["angles"] == "uniform" and not np.array_equal(a.angles, b.angles)
+
+
+def test_corrupt_free_cell_entry_is_recomputed(tmp_path):
+    cache = tmp_path / "cache"
+    good = ensemble.cached_free_cells(4, 50, seed=0, cache_dir=cache)
+    entry = ensemble.fcm_path(4, 50, seed=0, cache_dir=cache)
+    entry.write_bytes(b"not an npz")
+    with pytest.warns(RuntimeWarning, match="unreadable free-cell cache entry"):
+        again = ensemble.cached_free_cells(4, 50, seed=0, cache_dir=cache)
+    assert same_free_cells(good, again)
+    assert same_free_cells(ensemble.cached_free_cells(4, 50, seed=0, cache_dir=cache), good)  # rewritten
+
+
+@pytest.mark.parametrize("kwargs, message", [
+    ({"order": 2}, "order"), ({"n_cells": 0}, "n_cells"), ({"seed": -1}, "seed"), ({"sigma": -0.1}, "sigma"),
+    ({"median": 0.0}, "median"), ({"angles": "gaussian"}, "angles"), ({"solved": "first"}, "solved"),
+    ({"vertex": "corner"}, "vertex"), ({"colour": "red"}, "unknown free-cell parameter"),
+])
+def test_cached_free_cells_bad_arguments(tmp_path, kwargs, message):
+    args = {"order": 5, "n_cells": 10, **kwargs}
+    with pytest.raises(ValueError, match=message):
+        ensemble.cached_free_cells(cache_dir=tmp_path, **args)
+    assert not (tmp_path / "fcm").exists()

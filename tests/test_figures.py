@@ -789,3 +789,202 @@ def test_structure_figures_do_not_use_pyplot():
         "assert 'matplotlib.pyplot' not in sys.modules, 'pyplot imported'"
     )
     subprocess.run([sys.executable, "-c", code], check=True)
+
+
+# ============================================================================ the free cell model (Sec. V, VI)
+
+
+@pytest.fixture(scope="module")
+def hexagons():
+    from quadrons.freecell import free_cells
+
+    return free_cells(6, 40, seed=2)
+
+
+def test_fcm_construction_draws_the_cell_its_angles_and_its_quadrons(hexagons):
+    from matplotlib.collections import PolyCollection
+    from matplotlib.text import Text
+
+    from quadrons.freecell import cell_geometry
+
+    r, theta = hexagons.radii[3], hexagons.angles[3]
+    g = cell_geometry(r, theta)
+    fig = figures.fig_fcm_construction(r, theta)
+    discs = one(fig, "discs", EllipseCollection)
+    assert np.allclose(discs.get_offsets(), g["centres"]) and np.allclose(discs._widths, r)  # half-widths
+    ring = one(fig, "centre_polygon", Line2D).get_xydata()
+    assert np.allclose(ring[:-1], g["centres"]) and np.allclose(ring[-1], ring[0])  # closed
+    assert np.allclose(one(fig, "contact_points", Line2D).get_xydata(), g["contact_points"])
+    assert np.allclose(one(fig, "centroid", Line2D).get_xydata()[0], g["contact_points"].mean(axis=0))
+    quads = one(fig, "quadrons", PolyCollection)
+    polys = np.array([p.vertices[:4] for p in quads.get_paths()])
+    x, y = polys[..., 0], polys[..., 1]
+    shoelace = 0.5 * np.sum(x * np.roll(y, -1, axis=1) - np.roll(x, -1, axis=1) * y, axis=1)
+    assert np.allclose(shoelace, g["area_centre"], rtol=1e-12)  # quadron j, with its sign
+    assert np.isclose(shoelace.sum(), 0.5 * np.sum(ring[:-1, 0] * np.roll(ring[:-1, 1], -1)
+                                                   - np.roll(ring[:-1, 0], -1) * ring[:-1, 1]))
+    labels = [one(fig, f"theta:{j}", Text).get_text() for j in range(1, 7)]
+    assert labels == [f"$\\theta_{{{j}}}$" for j in range(1, 7)]
+    for j in range(6):  # each arc sweeps theta_j about centre j, from the incoming side's direction
+        arc = one(fig, f"arc:{j + 1}", Line2D).get_xydata() - g["centres"][j]
+        sweep = np.unwrap(np.arctan2(arc[:, 1], arc[:, 0]))
+        assert np.isclose(sweep[-1] - sweep[0], theta[j])
+        ext = one(fig, f"extension:{j + 1}", Line2D).get_xydata()
+        incoming = g["centres"][j] - g["centres"][j - 1]
+        step = ext[1] - ext[0]
+        assert np.isclose(step[0] * incoming[1] - step[1] * incoming[0], 0.0, atol=1e-12)  # parallel ...
+        assert np.dot(step, incoming) > 0  # ... and pointing on
+
+
+def test_fcm_construction_rejects_a_cell_that_does_not_close():
+    with pytest.raises(ValueError, match="not a valid free cell"):
+        figures.fig_fcm_construction(np.full(6, 0.5), np.full(6, 1.0))
+    with pytest.raises(ValueError, match="one length"):
+        figures.fig_fcm_construction(np.full(6, 0.5), np.full(5, 2 * np.pi / 5))
+    regular = figures.fig_fcm_construction(np.full(5, 0.5), np.full(5, 2 * np.pi / 5))  # any order
+    assert len(by_gid(regular, "theta:")) == 5
+
+
+def test_fcm_examples_one_panel_per_cell_on_one_scale(hexagons):
+    fig = figures.fig_fcm_examples(hexagons, n=5, ncols=3)
+    drawn = [ax for ax in fig.axes if ax.axison]
+    assert len(fig.axes) == 6 and len(drawn) == 5  # a 2 x 3 grid, the last cell empty
+    widths = {round(np.diff(ax.get_xlim())[0], 12) for ax in drawn}
+    assert len(widths) == 1  # one length scale
+    for k in range(5):
+        ring = one(fig, f"centre_polygon:{k}", Line2D).get_xydata()[:-1]
+        assert np.allclose(ring, hexagons.centres(k))
+        ax = drawn[k]
+        gamma = np.abs(hexagons.area_centre[k]).mean() / hexagons.mean_grain_area / hexagons.v_rpc
+        assert f"$\\gamma = {gamma:.2f}$" in ax.get_title()
+        # the whole cell lies in its window
+        lo, hi = np.array([ax.get_xlim()[0], ax.get_ylim()[0]]), np.array([ax.get_xlim()[1], ax.get_ylim()[1]])
+        assert np.all(ring - hexagons.radii[k][:, None] >= lo) and np.all(ring + hexagons.radii[k][:, None] <= hi)
+    for kwargs, message in (({"n": 0}, "n must be"), ({"n": 41}, "n must be"), ({"ncols": 0}, "ncols")):
+        with pytest.raises(ValueError, match=message):
+            figures.fig_fcm_examples(hexagons, **kwargs)
+    with pytest.raises(ValueError, match="FreeCells"):
+        figures.fig_fcm_examples(np.ones((6, 6)))
+
+
+def test_fcm_vs_dem_draws_the_mu10_systems_and_the_fcm_per_order(systems):
+    rng = np.random.default_rng(5)
+    fcm = {e: rng.gamma(4.0, 0.04 * e, 5000) for e in (3, 4, 5, 6)}
+    fig = figures.fig_fcm_vs_dem(systems, fcm, orders=(3, 4, 5, 6), ncols=2)
+    assert [ax.get_title() for ax in fig.axes] == ["$e = 3$", "$e = 4$", "$e = 5$", "$e = 6$"]
+    dem = curves(fig, "dem:")
+    assert dem and all(line.get_gid().split(":")[3] == "10" for line in dem)  # mu = 10 only
+    for e in (3, 4, 5, 6):
+        line = one(fig, f"fcm:{e}", Line2D)
+        x, y = np.asarray(line.get_xdata()), np.asarray(line.get_ydata())
+        inside = np.mean((fcm[e] >= x[0] - (x[1] - x[0]) / 2) & (fcm[e] <= x[-1] + (x[1] - x[0]) / 2))
+        assert np.isclose(np.sum(y) * (x[1] - x[0]), inside)  # normalised by the whole sample
+        assert np.allclose(one(fig, f"mean_fcm:{e}", Line2D).get_xdata(), fcm[e].mean())
+        drawn = [systems[int(l.get_gid().split(":")[-1])] for l in dem if l.get_gid().startswith(f"dem:{e}:")]
+        pooled = np.concatenate([s["v"][s["cell_order"] == e] for s in drawn])
+        assert np.allclose(one(fig, f"mean_dem:{e}", Line2D).get_xdata(), pooled.mean())
+    assert "free cell model" in [t.get_text() for t in fig.legends[0].get_texts()]
+    everything = figures.fig_fcm_vs_dem(systems, fcm, orders=(3,), mu=None)
+    assert len(curves(everything, "dem:3:")) == 15
+    with pytest.raises(ValueError, match="no free cells of order 7"):
+        figures.fig_fcm_vs_dem(systems, fcm, orders=(3, 7))
+    with pytest.raises(ValueError, match="no DEM system has mu = 3"):
+        figures.fig_fcm_vs_dem(systems, fcm, orders=(3,), mu=3.0)
+    with pytest.raises(ValueError, match="order 4, not 3"):
+        from quadrons.freecell import free_cells
+        figures.fig_fcm_vs_dem(systems, {3: free_cells(4, 5)}, orders=(3,))
+
+
+def test_vbar_prediction_uses_each_systems_own_q(systems):
+    from quadrons import statistics
+
+    own = statistics.conditional_means(systems[0]["v"], systems[0]["cell_order"], n_boot=0)
+    fcm = {int(e): 0.8 * m for e, m in zip(own.e, own.mean)}  # below the first system at every order
+    fig = figures.fig_vbar_prediction(systems, fcm)
+    dem, pred = curves(fig, "dem:"), curves(fig, "pred:")
+    assert len(dem) == len(pred) == 15
+    for d, p in zip(dem, pred):
+        k = int(d.get_gid().split(":")[-1])
+        s = systems[k]
+        assert d.get_xdata()[0] == p.get_xdata()[0] == s["summary"]["z_mean"]
+        assert np.isclose(d.get_ydata()[0], s["v"].mean())
+        assert np.isclose(p.get_ydata()[0], statistics.vbar_prediction(s["order"], fcm).vbar)
+        assert p.get_markerfacecolor() == "white"
+    first = [p for p in pred if p.get_gid().endswith(":0")][0]
+    assert np.isclose(first.get_ydata()[0], 0.8 * systems[0]["v"].mean())  # own Q(e): the decomposition
+    assert len(by_gid(fig, "gap:")) == 15
+    with pytest.raises(ValueError, match="mapping"):
+        figures.fig_vbar_prediction(systems, [0.3])
+    with pytest.raises(ValueError, match="extrapolate"):
+        figures.fig_vbar_prediction(systems, {3: 0.2}, extrapolate=False)
+
+
+def test_divergences_points_intervals_and_the_noise_null():
+    from quadrons.uniform_measure import divergence
+
+    rng = np.random.default_rng(0)
+    table = []
+    for mu in (0.01, 10.0):
+        for e in (3, 4, 5):
+            dem = rng.normal(0.1 * e + (0.02 if mu == 10.0 else 0.0), 0.05, 300)
+            table.append({"e": e, "mu": mu, "variable": "v",
+                          "divergence": divergence(dem, rng.normal(0.1 * e, 0.05, 3000), n_boot=20)})
+            table.append({"e": e, "mu": mu, "variable": "aspect_ratio", "js": 0.05 * e, "ci_low": 0.04 * e,
+                          "ci_high": 0.06 * e, "null_q95": 0.01})
+    fig = figures.fig_divergences(table)
+    assert [ax.get_title() for ax in fig.axes] == [r"quadron volume $v$", "cell aspect ratio"]
+    for mu in (0.01, 10.0):
+        rows = [r for r in table if r["mu"] == mu and r["variable"] == "v"]
+        js = one(fig, f"js:v:{mu:g}", Line2D)
+        null = one(fig, f"null:v:{mu:g}", Line2D)
+        assert np.allclose(js.get_ydata(), [r["divergence"].js for r in rows])
+        assert np.allclose(null.get_ydata(), [r["divergence"].null_q95 for r in rows])
+        assert np.allclose(np.round(js.get_xdata()), [3, 4, 5]) and np.array_equal(js.get_xdata(), null.get_xdata())
+        assert np.allclose(one(fig, f"js:aspect_ratio:{mu:g}", Line2D).get_ydata(), [0.15, 0.2, 0.25])
+    # the two frictions sit side by side, not on top of each other
+    assert np.all(one(fig, "js:v:0.01", Line2D).get_xdata() < one(fig, "js:v:10", Line2D).get_xdata())
+    assert fig.axes[0].get_yscale() == "log"
+    for bad, message in (([], "empty"), ([{"mu": 1.0, "js": 0.1}], "'e'"), ([{"e": 3, "mu": 1.0}], "numeric 'js'"),
+                         ([{"e": 2, "mu": 1.0, "js": 0.1, "ci_low": 0, "ci_high": 1, "null_q95": 0}], "integer >= 3"),
+                         ([{"e": 3, "mu": 1.0, "js": -0.1, "ci_low": 0, "ci_high": 1, "null_q95": 0}], ">= 0")):
+        with pytest.raises(ValueError, match=message):
+            figures.fig_divergences(bad)
+
+
+def test_equal_volume_mean_shape_by_volume_bin_and_p_values():
+    from quadrons.uniform_measure import equal_volume_test
+
+    rng = np.random.default_rng(1)
+    tests = []
+    for e in (4, 5):
+        fv = rng.gamma(3.0, 0.2 * e, 4000)
+        fs = 1.0 + rng.exponential(0.3, 4000) / (1.0 + fv)  # elongated cells are small
+        pick = rng.choice(4000, 300)
+        for mu in (0.1, 10.0):
+            tests.append({"e": e, "mu": mu, "test": equal_volume_test(fv[pick], fs[pick], fv, fs, n_boot=30)})
+    fig = figures.fig_equal_volume(tests)
+    assert [ax.get_title() for ax in fig.axes if ax.axison] == ["$e = 4$", "$e = 5$"]
+    for row in tests:
+        e, mu, t = row["e"], row["mu"], row["test"]
+        dem = one(fig, f"dem:{e}:{mu:g}", Line2D)
+        fcm = one(fig, f"fcm:{e}:{mu:g}", Line2D)
+        m = t.dem_shape_by_volume.size
+        assert np.allclose(dem.get_xdata(), (np.arange(m) + 0.5) / m)
+        assert np.allclose(dem.get_ydata(), t.dem_shape_by_volume)
+        assert np.allclose(fcm.get_ydata(), t.fcm_shape_by_volume, equal_nan=True)
+        assert f"$p = {t.p_value:.2g}$" in dem.get_label()
+    for bad, message in (([], "empty"), ([{"e": 3, "mu": 1.0}], "'test'"),
+                         ([{"e": 3, "mu": 1.0, "test": {"p_value": 0.5}}], "dem_shape_by_volume")):
+        with pytest.raises(ValueError, match=message):
+            figures.fig_equal_volume(bad)
+
+
+def test_fcm_figures_do_not_use_pyplot():
+    code = (
+        "import sys, numpy as np; from quadrons import figures; from quadrons.freecell import free_cells;"
+        "fc = free_cells(6, 3); figures.fig_fcm_construction(fc.radii[0], fc.angles[0]);"
+        "figures.fig_fcm_examples(fc, 2);"
+        "figures.fig_divergences([{'e': 3, 'mu': 1.0, 'js': 0.1, 'ci_low': 0.05, 'ci_high': 0.2, 'null_q95': 0.02}]);"
+        "assert 'matplotlib.pyplot' not in sys.modules, 'pyplot imported'"
+    )
+    subprocess.run([sys.executable, "-c", code], check=True)

@@ -80,3 +80,7 @@ def test_presets_are_frozen():
     with pytest.raises(dataclasses.FrozenInstanceError):
         PRESETS["smoke"].n_ref = 3
     assert PRESETS["paper"].mu_values == MU_VALUES
+
+
+def test_free_cells_per_order_grow_with_the_preset():
+    assert [get_preset(name).fcm_cells for name in ("smoke", "default", "paper")] == [20_000, 200_000, 1_000_000]

@@ -505,3 +505,37 @@ def test_fit_pu_shifted_form_recovers_a_cut():
     assert fit.params["alpha"] == pytest.approx(alpha, rel=0.05)
     plain = S.fit_pu(u, bins=60, form="u(u+a)/(1+bu)")
     assert fit.reduced_chi2 < plain.reduced_chi2
+
+
+# ------------------------------------------------------------------------------------- the FCM's prediction of v
+
+
+def test_vbar_prediction_is_the_decomposition_with_the_systems_own_q():
+    order, cell, cell_order, v = synthetic_cells()
+    means = st.conditional_means(v, cell_order, n_boot=0)
+    own = dict(zip(means.e.tolist(), means.mean.tolist()))
+    pred = st.vbar_prediction(order, own)
+    # with the system's own v(e) the prediction is exactly its mean v (each cell of order e has e quadrons)
+    assert pred.vbar == pytest.approx(v.mean(), rel=1e-12)
+    assert pred.coverage == 1.0 and np.isclose(pred.weight.sum(), 1.0)
+    q = np.array([np.mean(order == e) for e in pred.e])
+    assert np.allclose(pred.weight, pred.e * q / order.mean())
+    # a reference lower at every order predicts a lower mean (the FCM as a lower bound)
+    lower = st.vbar_prediction(order, {e: 0.9 * m for e, m in own.items()})
+    assert lower.vbar == pytest.approx(0.9 * v.mean(), rel=1e-12)
+
+
+def test_vbar_prediction_extrapolates_gamma_above_the_largest_order():
+    order = np.array([3, 4, 4, 9])
+    ref = {3: 0.9 * st.v_rpc(3), 4: 0.8 * st.v_rpc(4)}
+    pred = st.vbar_prediction(order, ref)
+    assert pred.e.tolist() == [3, 4, 9]
+    assert pred.vbar_by_order[2] == pytest.approx(0.8 * st.v_rpc(9))  # gamma held at its e = 4 value
+    assert pred.coverage == pytest.approx((3 + 8) / 20)
+    with pytest.raises(ValueError, match="extrapolate=True"):
+        st.vbar_prediction(order, ref, extrapolate=False)
+    with pytest.raises(ValueError, match="below the largest"):
+        st.vbar_prediction(np.array([3, 5]), {3: 0.2, 6: 0.6})
+    for bad, message in (({}, "empty"), ([0.2], "mapping"), ({2: 0.1}, "integers >= 3"), ({3: -1.0}, "positive")):
+        with pytest.raises(ValueError, match=message):
+            st.vbar_prediction(order, bad)

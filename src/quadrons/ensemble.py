@@ -9,6 +9,8 @@ spaces) of ``{"model_version": ..., "params": params.to_dict()}``, with every fi
 
     <cache>/packings/<key>.npz       the packing (DESIGN.md's .npz), written atomically: complete or absent
     <cache>/checkpoints/<key>.ckpt   the run's checkpoint while it runs (deleted once the packing is cached)
+    <cache>/fcm/<key>.npz            an ensemble of free cells (:func:`cached_free_cells`; key: the SHA-256 of the
+                                     canonical free-cell parameters + :data:`~quadrons.freecell.FCM_MODEL_VERSION`)
 
 The cache folder is, in order: the ``cache_dir`` argument; the ``QUADRONS_CACHE`` environment variable;
 ``data/cache`` in the source checkout when the package is imported from one (``<repo>/src/quadrons`` next to
@@ -56,6 +58,10 @@ __all__ = [
     "run",
     "summary_table",
     "write_summary_csv",
+    "fcm_params",
+    "fcm_cache_key",
+    "fcm_path",
+    "cached_free_cells",
 ]
 
 #: Columns of the ensemble summary CSV.
@@ -393,3 +399,160 @@ def write_summary_csv(rows: Iterable[dict[str, Any]] | Iterable[Packing], path: 
     with atomic_write(path, "w", encoding="utf-8", newline="") as fh:
         fh.write(buf.getvalue())
     return path
+
+
+# ---------------------------------------------------------------------- free cells
+#: Arrays of a cached :class:`~quadrons.freecell.FreeCells` (all float64, stored bit for bit).
+_FCM_ARRAYS = ("radii", "angles", "area_centre", "area_centroid", "closure_residual")
+
+
+def fcm_params(order: int, n_cells: int, seed: int = 0, sigma: float | None = None, median: float = 1.0,
+               angles: str = "simplex", solved: str = "consecutive") -> dict[str, Any]:
+    """The canonical parameters naming one free-cell ensemble (the arguments of
+    :func:`quadrons.freecell.free_cells` that change its cells), checked and cast to their types.
+
+    ``vertex`` is not among them (both vertex choices' areas are stored; it only selects
+    :attr:`~quadrons.freecell.FreeCells.v`), nor are ``max_attempts`` and ``progress`` (they change whether a
+    request succeeds, not the cells it gives).
+
+    Returns
+    -------
+    dict
+        order, n_cells, seed (int), sigma, median (float), angles, solved (str).
+
+    Raises
+    ------
+    ValueError
+        A value :func:`~quadrons.freecell.free_cells` would refuse (one line naming it).
+    """
+    from .freecell import ANGLE_SCHEMES, SOLVED_SCHEMES
+    from .sizes import DEFAULT_SIGMA
+
+    sigma = DEFAULT_SIGMA if sigma is None else sigma
+    out = {
+        "order": _check_int("order (the cell order e)", order, 3),
+        "n_cells": _check_int("n_cells", n_cells, 1),
+        "seed": _check_int("seed", seed, 0),
+    }
+    for name, value, positive in (("sigma", sigma, False), ("median", median, True)):
+        try:
+            x = float(value)
+        except (TypeError, ValueError):
+            raise ValueError(f"{name} must be a number; got {value!r}") from None
+        if isinstance(value, bool) or not math.isfinite(x) or x < 0 or (positive and x == 0):
+            raise ValueError(f"{name} must be finite and {'> 0' if positive else '>= 0'}; got {value!r}")
+        out[name] = x
+    for name, value, allowed in (("angles", angles, ANGLE_SCHEMES), ("solved", solved, SOLVED_SCHEMES)):
+        if value not in allowed:
+            raise ValueError(f"{name} must be one of {', '.join(allowed)}; got {value!r}")
+        out[name] = str(value)
+    return out
+
+
+def fcm_cache_key(params: dict[str, Any], model_version: str | None = None) -> str:
+    """SHA-256 hex digest naming one free-cell ensemble: :func:`fcm_params` + the FCM model version
+    (default :data:`quadrons.freecell.FCM_MODEL_VERSION`)."""
+    if model_version is None:
+        from .freecell import FCM_MODEL_VERSION as model_version
+    doc = {"model_version": str(model_version), "params": fcm_params(**params)}
+    text = json.dumps(doc, sort_keys=True, separators=(",", ":"), allow_nan=False)
+    return hashlib.sha256(text.encode("utf-8")).hexdigest()
+
+
+def _split_fcm_kwargs(order, n_cells, seed, kwargs) -> tuple[dict[str, Any], dict[str, Any]]:
+    extra = dict(kwargs)
+    unknown = set(extra) - {"sigma", "median", "angles", "solved", "vertex", "max_attempts", "progress"}
+    if unknown:
+        raise ValueError(f"unknown free-cell parameter(s): {', '.join(sorted(unknown))}")
+    key_args = {k: extra.pop(k) for k in ("sigma", "median", "angles", "solved") if k in extra}
+    return fcm_params(order, n_cells, seed, **key_args), extra
+
+
+def fcm_path(order: int, n_cells: int, seed: int = 0, cache_dir: str | os.PathLike | None = None,
+             **kwargs: Any) -> Path:
+    """Where the cache keeps the free cells of these arguments (those of :func:`cached_free_cells`)."""
+    params, _ = _split_fcm_kwargs(order, n_cells, seed, kwargs)
+    return _cache_dir(cache_dir) / "fcm" / f"{fcm_cache_key(params)}.npz"
+
+
+def _save_free_cells(fc, params: dict[str, Any], path: Path) -> None:
+    from .freecell import FCM_MODEL_VERSION
+    import numpy as np
+
+    meta = {"model_version": FCM_MODEL_VERSION, "params": params, "order": int(fc.order),
+            "n_attempts": int(fc.n_attempts), "rejected": {k: int(v) for k, v in fc.rejected.items()},
+            "mean_grain_area": float(fc.mean_grain_area)}
+    arrays = {name: np.ascontiguousarray(getattr(fc, name), dtype=np.float64) for name in _FCM_ARRAYS}
+    path.parent.mkdir(parents=True, exist_ok=True)
+    with atomic_write(path, "wb") as fh:
+        np.savez(fh, metadata=np.array(json.dumps(meta, sort_keys=True, allow_nan=False)), **arrays)
+
+
+def _load_free_cells(path: Path, params: dict[str, Any], vertex: str):
+    """The cached FreeCells at ``path`` with ``vertex`` selected, or None if absent or unreadable."""
+    import numpy as np
+
+    from .freecell import FCM_MODEL_VERSION, FreeCells
+
+    if not path.is_file():
+        return None
+    try:
+        with np.load(path, allow_pickle=False) as data:
+            meta = json.loads(str(data["metadata"][()]))
+            arrays = {name: np.array(data[name]) for name in _FCM_ARRAYS}
+        if meta.get("model_version") != FCM_MODEL_VERSION or meta.get("params") != params:
+            raise ValueError("its parameters or model version do not match its key")
+        n, e = arrays["radii"].shape
+        if e != params["order"] or n != params["n_cells"]:
+            raise ValueError(f"it holds {n} cells of order {e}")
+    except (OSError, ValueError, KeyError, TypeError) as exc:
+        warnings.warn(f"ignoring unreadable free-cell cache entry {path.name} ({exc}); recomputing",
+                      RuntimeWarning, stacklevel=3)
+        return None
+    for a in arrays.values():
+        a.setflags(write=False)
+    return FreeCells(order=int(meta["order"]), n_attempts=int(meta["n_attempts"]),
+                     rejected={k: int(v) for k, v in meta["rejected"].items()}, vertex=vertex,
+                     mean_grain_area=float(meta["mean_grain_area"]), parameters={**params, "vertex": vertex},
+                     **arrays)
+
+
+def cached_free_cells(order: int, n_cells: int, seed: int = 0, cache_dir: str | os.PathLike | None = None,
+                      **kwargs: Any):
+    """:func:`quadrons.freecell.free_cells` through the content-addressed cache.
+
+    The ensemble is stored as ``<cache>/fcm/<key>.npz`` (:func:`fcm_path`; ``key`` from :func:`fcm_params` and
+    :data:`~quadrons.freecell.FCM_MODEL_VERSION`), written atomically: the arrays ``radii``, ``angles``,
+    ``area_centre``, ``area_centroid``, ``closure_residual`` (float64, read back bit for bit) and ``metadata``
+    (a JSON string: model version, parameters, attempts, rejections by reason, the mean grain area). A second call
+    with the same parameters reads the file; one with another ``vertex`` reads the same file (both vertices' areas
+    are kept). An unreadable entry is recomputed, with a warning.
+
+    Parameters
+    ----------
+    order, n_cells, seed
+        As in :func:`~quadrons.freecell.free_cells`.
+    cache_dir : path, optional
+        Cache folder (default :func:`default_cache_dir`).
+    **kwargs
+        The other arguments of :func:`~quadrons.freecell.free_cells`: ``sigma``, ``median``, ``angles``,
+        ``solved`` (part of the key), ``vertex``, ``max_attempts``, ``progress`` (not part of it).
+
+    Returns
+    -------
+    quadrons.freecell.FreeCells
+        Equal, array for array, to what ``free_cells(order, n_cells, seed, **kwargs)`` returns.
+    """
+    from . import freecell
+
+    params, extra = _split_fcm_kwargs(order, n_cells, seed, kwargs)
+    vertex = extra.pop("vertex", "centre")
+    if vertex not in freecell.VERTICES:
+        raise ValueError(f"vertex must be one of {', '.join(freecell.VERTICES)}; got {vertex!r}")
+    path = _cache_dir(cache_dir) / "fcm" / f"{fcm_cache_key(params)}.npz"
+    cached = _load_free_cells(path, params, vertex)
+    if cached is not None:
+        return cached
+    fc = freecell.free_cells(vertex=vertex, **params, **extra)
+    _save_free_cells(fc, params, path)
+    return fc

@@ -16,7 +16,8 @@ angles are drawn nor which three are solved; NOTES item 13):
   :math:`\\theta > 0` (the polygon's turning angles with no preferred shape), keep e - 3 of them and let Newton
   re-solve the other three, starting from their drawn values. Alternative ``angles="uniform"``: the free angles
   i.i.d. uniform on (0, π) (each vertex's turning angle anywhere between straight and folded back), Newton
-  starting from an equal share of the remainder.
+  starting from an equal share of the remainder. Its acceptance collapses with e (about 0.02 at e = 8, 2e-4 at
+  e = 12: the free angles alone often exceed 2π), so it is practical up to e of about 8.
 * ``solved="consecutive"`` (default): the three solved angles are the last three, at centres e - 2, e - 1, e
   (labels are random, so "last" means "three neighbouring vertices"). Alternative ``solved="spread"``: three
   vertices as far apart as possible (0, ⌊e/3⌋, ⌊2e/3⌋).
@@ -67,7 +68,12 @@ __all__ = [
     "SOLVED_SCHEMES",
     "VERTICES",
     "STATUS",
+    "FCM_MODEL_VERSION",
 ]
+
+#: Version of the model's numerics (drawing, solving, acceptance). Part of the cache key of
+#: :func:`quadrons.ensemble.cached_free_cells`: bump it whenever a change alters the cells a seed gives.
+FCM_MODEL_VERSION = "fcm-1"
 
 ANGLE_SCHEMES = ("simplex", "uniform")
 SOLVED_SCHEMES = ("consecutive", "spread")
@@ -458,7 +464,17 @@ class FreeCells:
         The same construction as :attr:`quadrons.tessellation.Tessellation.aspect_ratio`: the ellipse with the
         polygon's area second moments about its centroid, aspect ratio sqrt(lambda_max / lambda_min).
         """
-        return polygon_shapes(self.polygons(vertex))
+        n = self.n_cells
+        area = np.empty(n)
+        aspect = np.empty(n)
+        step = max(1, 2_000_000 // max(1, 2 * self.order))  # a few tens of MB of polygons at a time
+        for lo in range(0, n, step):
+            sub = FreeCells(self.order, self.radii[lo:lo + step], self.angles[lo:lo + step],
+                            self.area_centre[lo:lo + step], self.area_centroid[lo:lo + step],
+                            self.closure_residual[lo:lo + step], self.n_attempts, self.rejected, self.vertex,
+                            self.mean_grain_area, self.parameters)
+            area[lo:lo + step], aspect[lo:lo + step] = polygon_shapes(sub.polygons(vertex))
+        return area, aspect
 
     def centres(self, k: int) -> np.ndarray:
         """Disc centres of accepted cell ``k``, shape (e, 2), the first at the origin, side e along +x."""

@@ -50,6 +50,8 @@ class Preset:
     params_overrides : tuple of (str, value)
         Extra :class:`ProtocolParams` fields fixed by the preset (e.g. ``max_steps``); empty = the defaults.
     description : str
+    fcm_cells : int
+        Accepted free cells per cell order for the free cell model's chapters (:mod:`quadrons.freecell`).
     """
 
     name: str
@@ -59,6 +61,7 @@ class Preset:
     seeds: tuple[int, ...] = (0,)
     params_overrides: tuple[tuple[str, Any], ...] = ()
     description: str = ""
+    fcm_cells: int = 200_000
 
     @property
     def initial_phis(self) -> tuple[float, ...]:
@@ -121,9 +124,11 @@ class Preset:
 PRESETS: dict[str, Preset] = {
     p.name: p
     for p in (
-        Preset("smoke", n_ref=200, description="CI: a few hundred discs per assembly"),
-        Preset("default", n_ref=2000, description="the book on a laptop: a few thousand discs per assembly"),
-        Preset("paper", n_ref=21400, description="the paper's size: about 21,400 +- 1,000 discs per assembly"),
+        Preset("smoke", n_ref=200, description="CI: a few hundred discs per assembly", fcm_cells=20_000),
+        Preset("default", n_ref=2000, description="the book on a laptop: a few thousand discs per assembly",
+               fcm_cells=200_000),
+        Preset("paper", n_ref=21400, description="the paper's size: about 21,400 +- 1,000 discs per assembly",
+               fcm_cells=1_000_000),
     )
 }
 

@@ -103,9 +103,13 @@ class Divergence:
     js : float
         Observed JS divergence (bits).
     ci_low, ci_high : float
-        2.5 and 97.5 percentiles over bootstrap resamples of both samples.
+        95% basic-bootstrap interval, :math:`[2 JS - q_{97.5}, 2 JS - q_{2.5}]` over resamples of both samples
+        (clipped at 0). The plug-in JS is biased upward by finite samples, so the plain percentile interval can
+        lie wholly above the estimate; the basic interval corrects for that bias to first order.
     null_q95 : float
-        95th percentile of the JS divergence between two resamples of the DEM sample (sampling noise alone).
+        95th percentile of the JS divergence between two resamples of the DEM sample (sampling noise alone). Both
+        sides of that comparison carry the DEM's noise, so the null is conservative (about twice the noise of a
+        DEM-versus-a-large-FCM comparison).
     n_dem, n_fcm : int
     edges : ndarray
     dem_density, fcm_density : ndarray
@@ -162,8 +166,8 @@ def divergence(dem: Any, fcm: Any, bins: int | np.ndarray = 30, n_boot: int = 20
         null[k] = js_divergence(_hist(r1, edges), _hist(r2, edges))
     return Divergence(
         js=js,
-        ci_low=float(np.percentile(boots, 2.5)),
-        ci_high=float(np.percentile(boots, 97.5)),
+        ci_low=float(max(0.0, 2 * js - np.percentile(boots, 97.5))),
+        ci_high=float(max(0.0, 2 * js - np.percentile(boots, 2.5))),
         null_q95=float(np.percentile(null, 95)),
         n_dem=int(a.size),
         n_fcm=int(b.size),
