@@ -4,8 +4,13 @@ format: jb-book
 root: book/intro
 chapters:
   - file: book/methods
+  - file: book/theory
   - file: book/_generated/01_packing
   - file: book/_generated/02_phi_prime
   - file: book/_generated/03_cell_order
   - file: book/_generated/04_conditional_pdfs
+  - file: book/_generated/05_free_cell_model
+  - file: book/_generated/06_uniform_measure
+  - file: book/conclusions
+  - file: book/comparison
   - file: book/references
