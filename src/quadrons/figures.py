@@ -289,19 +289,7 @@ def fig_z_vs_phi(table: Any, ax: Any = None, show_paper: bool = True) -> Figure:
             ax.annotate(text, xy=(0.01, z_bound), xycoords=("axes fraction", "data"), xytext=(0, -3),
                         textcoords="offset points", va="top", ha="left", fontsize=8.5, color="0.35")
 
-        for state in states:
-            by_mu = {}
-            for s, mu, phi, z in points:
-                if s == state:
-                    by_mu.setdefault(mu, []).append((phi, z))
-            if len(by_mu) > 1:
-                trend = np.array([np.mean(by_mu[mu], axis=0) for mu in sorted(by_mu)])
-                ax.plot(trend[:, 0], trend[:, 1], color="0.6", linewidth=0.8, zorder=2, gid=f"trend:{state}")
-            for mu in sorted(by_mu):
-                xy = np.array(by_mu[mu])
-                ax.plot(xy[:, 0], xy[:, 1], linestyle="none", marker=state_marker(state), markersize=7,
-                        markerfacecolor=mu_colour(mu), markeredgecolor="0.15", markeredgewidth=0.6, zorder=3,
-                        gid=f"data:{state}:{mu:g}")
+        _state_points(ax, [(st, mu, phi, z) for st, mu, phi, z in points], states)
 
         paper_handle = None
         if show_paper:
@@ -769,6 +757,24 @@ def _check_n_boot(n_boot: Any) -> int:
     return int(n_boot)
 
 
+def _state_points(ax: Any, points: Sequence[tuple[str, float, float, float]], states: Sequence[str]) -> None:
+    """Markers at (x, y) for (state, mu, x, y) points: marker by state, colour by mu, and a grey line per state
+    through the means over seeds in order of mu. Artists ``"data:<state>:<mu>"`` and ``"trend:<state>"``."""
+    for state in states:
+        by_mu: dict[float, list] = {}
+        for st, mu, x, y in points:
+            if st == state:
+                by_mu.setdefault(mu, []).append((x, y))
+        if len(by_mu) > 1:
+            trend = np.array([np.mean(by_mu[mu], axis=0) for mu in sorted(by_mu)])
+            ax.plot(trend[:, 0], trend[:, 1], color="0.6", linewidth=0.8, zorder=2, gid=f"trend:{state}")
+        for mu in sorted(by_mu):
+            xy = np.array(by_mu[mu])
+            ax.plot(xy[:, 0], xy[:, 1], linestyle="none", marker=state_marker(state), markersize=7,
+                    markerfacecolor=mu_colour(mu), markeredgecolor="0.15", markeredgewidth=0.6, zorder=3,
+                    gid=f"data:{state}:{mu:g}")
+
+
 def _scalar_figure(systems: Any, xkey: str, ykey: str, xlabel: str, ylabel: str, ax: Any = None,
                    x_of: Any = None, y_of: Any = None) -> tuple[Figure, Any, list, list[str], list[float]]:
     """One marker per record at (x, y), marker by state, colour by mu; a grey line per state through the means over
@@ -782,19 +788,7 @@ def _scalar_figure(systems: Any, xkey: str, ykey: str, xlabel: str, ylabel: str,
     states = sorted({p[0] for p in points}, key=_state_key)
     mus = sorted({p[1] for p in points})
     fig, ax = _new_axes(ax)
-    for state in states:
-        by_mu: dict[float, list] = {}
-        for p in points:
-            if p[0] == state:
-                by_mu.setdefault(p[1], []).append((p[2], p[3]))
-        if len(by_mu) > 1:
-            trend = np.array([np.mean(by_mu[mu], axis=0) for mu in sorted(by_mu)])
-            ax.plot(trend[:, 0], trend[:, 1], color="0.6", linewidth=0.8, zorder=2, gid=f"trend:{state}")
-        for mu in sorted(by_mu):
-            xy = np.array(by_mu[mu])
-            ax.plot(xy[:, 0], xy[:, 1], linestyle="none", marker=state_marker(state), markersize=7,
-                    markerfacecolor=mu_colour(mu), markeredgecolor="0.15", markeredgewidth=0.6, zorder=3,
-                    gid=f"data:{state}:{mu:g}")
+    _state_points(ax, [p[:4] for p in points], states)
     ax.set_xlabel(xlabel)
     ax.set_ylabel(ylabel)
     ax.margins(x=0.08, y=0.1)
