@@ -957,6 +957,18 @@ def _error_band(ax: Any, pdf: Any, log: bool, mu: float, gid: str, alpha: float)
                     linewidth=0, gid=gid)
 
 
+def _pdf_curve(ax: Any, x: np.ndarray, groups: Any, edges: np.ndarray, n_boot: int, seed: Any, log: bool, state: str,
+               mu: float, tag: str, alpha: float, **style_kw: Any) -> None:
+    """One histogram density curve ``"pdf:<tag>"`` with its bootstrap band ``"error:<tag>"`` (if n_boot)."""
+    from quadrons import statistics
+
+    pdf = statistics.histogram_pdf(x, edges, groups=groups, n_boot=n_boot, seed=seed)
+    y = np.where(pdf.density > 0, pdf.density, np.nan) if log else pdf.density
+    ax.plot(pdf.centres, y, gid=f"pdf:{tag}", **_curve_kwargs(state, mu, **style_kw))
+    if n_boot:
+        _error_band(ax, pdf, log, mu, f"error:{tag}", alpha)
+
+
 def _pdf_figure(tagged: list, key: str, bins: Any, range_: Any, n_boot: int, seed: Any, log: bool, ax: Any,
                 xlabel: str, ylabel: str) -> tuple[Figure, Any, np.ndarray]:
     from quadrons import statistics
@@ -974,12 +986,8 @@ def _pdf_figure(tagged: list, key: str, bins: Any, range_: Any, n_boot: int, see
     edges = _edges_for(pooled, bins, range_)
     fig, ax = _new_axes(ax)
     for (x, g), (k, s, state, mu) in zip(data, tagged):
-        pdf = statistics.histogram_pdf(x, edges, groups=g, n_boot=n_boot, seed=seed)
-        y = np.where(pdf.density > 0, pdf.density, np.nan) if log else pdf.density
-        ax.plot(pdf.centres, y, gid=f"pdf:{state}:{mu:g}:{k}",
-                **_curve_kwargs(state, mu, markevery=max(1, len(pdf.centres) // 12)))
-        if n_boot:
-            _error_band(ax, pdf, log, mu, f"error:{state}:{mu:g}:{k}", 0.18)
+        _pdf_curve(ax, x, g, edges, n_boot, seed, log, state, mu, f"{state}:{mu:g}:{k}", 0.18,
+                   markevery=max(1, (len(edges) - 1) // 12))
     if log:
         ax.set_yscale("log")
     ax.set_xlabel(xlabel)
@@ -1450,12 +1458,8 @@ def fig_conditional_pdfs(systems: Any, orders: Any = (3, 4, 5), bins: int = 30, 
             if not edges[-1] > edges[0]:
                 edges = np.array([edges[0] - 0.5, edges[0] + 0.5])
             for k, st, mu, v, g in chosen:
-                pdf = statistics.histogram_pdf(v, edges, groups=g, n_boot=n_boot, seed=seed)
-                y = np.where(pdf.density > 0, pdf.density, np.nan) if log else pdf.density
-                ax.plot(pdf.centres, y, gid=f"pdf:{order}:{st}:{mu:g}:{k}",
-                        **_curve_kwargs(st, mu, markevery=max(1, int(bins) // 8), markersize=3.5))
-                if n_boot:
-                    _error_band(ax, pdf, log, mu, f"error:{order}:{st}:{mu:g}:{k}", 0.15)
+                _pdf_curve(ax, v, g, edges, n_boot, seed, log, st, mu, f"{order}:{st}:{mu:g}:{k}", 0.15,
+                           markevery=max(1, int(bins) // 8), markersize=3.5)
             if log:
                 ax.set_yscale("log")
         axes[0].set_ylabel(r"$P(v \mid e)$")
