@@ -13,4 +13,5 @@ chapters:
   - file: book/_generated/06_uniform_measure
   - file: book/conclusions
   - file: book/comparison
+  - file: book/_generated/07_verdicts
   - file: book/references

@@ -161,11 +161,14 @@ def test_every_figure_has_provenance_and_is_in_the_manifest(built_book):
     for name in chapters:
         html = (site / f"_build/html/book/_generated/{name}.html").read_text(encoding="utf8")
         n_captions = html.count("<figcaption")
-        assert n_captions == len(by_chapter.get(name, [])) > 0, name
+        assert n_captions == len(by_chapter.get(name, [])), name  # every captioned figure is in the manifest
+        if n_captions == 0:  # a chapter without figures (the verdicts)
+            continue
         assert html.count("Reproduce:") >= n_captions, f"{name}: a caption lacks its provenance line"
         text = re.sub(r"\s+", " ", re.sub(r"<[^>]+>", " ", html))
         assert f"quadrons run notebooks/{name}.ipynb --preset smoke" in text
     assert all(fig["cache_keys"] for fig in by_chapter["01_packing"])
+    assert all(len(by_chapter.get(n, [])) > 0 for n in chapters if not n.startswith("07_"))
 
 
 TEX = shutil.which("latexmk") and shutil.which("pdflatex")

@@ -143,3 +143,15 @@ def test_figures_are_deterministic_and_the_manifest_checks_them(tmp_path, monkey
         write_manifest(tmp_path, ["99_test"])
     with pytest.raises(ValueError, match="was not executed"):
         write_manifest(tmp_path, ["98_missing"])
+
+
+def test_a_chapter_reading_the_others_is_stale_when_they_rerun(tmp_path):
+    root = _make_root(tmp_path)
+    nb = nbformat.read(str(root / "notebooks" / "ch.ipynb"), 4)
+    nb.metadata["quadrons"] = {"reads_chapters": True}
+    nbformat.write(nb, str(root / "notebooks" / "zz.ipynb"))  # runs after "ch" (name order)
+    assert book.execute_stale("smoke", root) == ["ch", "zz"]
+    assert book.is_stale("zz", "smoke", root)[0] is False
+    book.execute("ch", {"preset": "smoke", "mu_values": [1.0]}, root, progress=False)
+    assert book.is_stale("zz", "smoke", root) == (True, "a chapter it reads was re-executed")
+    assert book.is_stale("ch", "smoke", root)[0] is False

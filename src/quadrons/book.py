@@ -6,8 +6,9 @@ as the packing cache mean what they mean on the command line), into ``book/_gene
 sources, the library's sources, the lock) and the parameters it ran with.
 
 **Staleness** (:func:`is_stale`): an executed copy is reused unless it is missing, its stamp is missing, the
-fingerprint changed (the notebook, the library or the lock changed), or it ran with another preset than the one
-asked for. A copy made by ``quadrons run NOTEBOOK -y ...`` with custom parameters at the same preset is therefore
+fingerprint changed (the notebook, the library or the lock changed), it ran with another preset than the one
+asked for, or (for a chapter that reads the others' numbers, such as the verdicts) one of those was re-executed.
+Chapters run in name order, so the verdicts (07) come after the chapters they read. A copy made by ``quadrons run NOTEBOOK -y ...`` with custom parameters at the same preset is therefore
 kept by the next ``make book`` (that is how the book shows it) until the code changes; ``make clean`` forgets it.
 
 Execution writes a hidden partial file and renames it into place only on success, then writes the stamp: an
@@ -51,6 +52,30 @@ def _read_stamp(stamp: Path) -> dict[str, Any] | None:
         return None
 
 
+def _reads_chapters(src: Path) -> bool:
+    import nbformat
+
+    return bool(nbformat.read(str(src), as_version=4).metadata.get("quadrons", {}).get("reads_chapters"))
+
+
+def _dependency_digest(name: str, root: Path) -> str | None:
+    """For a chapter that reads the others' glued numbers (notebook metadata ``quadrons.reads_chapters``): the
+    SHA-256 of the other chapters' stamps, so that it is re-executed whenever one of them is. None otherwise."""
+    import hashlib
+
+    src = root / NOTEBOOK_DIR / f"{name}.ipynb"
+    if not _reads_chapters(src):
+        return None
+    h = hashlib.sha256()
+    for other in chapters(root):
+        if other == name:
+            continue
+        stamp = root / GENERATED_DIR / f"{other}.stamp.json"
+        h.update(other.encode())
+        h.update(stamp.read_bytes() if stamp.is_file() else b"missing")
+    return h.hexdigest()
+
+
 def is_stale(name: str, preset: str, root: str | os.PathLike = ".") -> tuple[bool, str]:
     """Whether chapter ``name`` must be re-executed for ``preset``, and why (one line)."""
     root = Path(root)
@@ -64,6 +89,8 @@ def is_stale(name: str, preset: str, root: str | os.PathLike = ".") -> tuple[boo
         return True, "the notebook, the library or the lock changed"
     if rec.get("parameters", {}).get("preset") != preset:
         return True, f"executed at preset {rec.get('parameters', {}).get('preset')!r}"
+    if rec.get("depends") != _dependency_digest(name, root):
+        return True, "a chapter it reads was re-executed"
     return False, "up to date"
 
 
@@ -85,6 +112,7 @@ def execute(name: str, parameters: dict[str, Any], root: str | os.PathLike = "."
     out.parent.mkdir(parents=True, exist_ok=True)
     partial = out.with_name(f".{name}.partial.ipynb")
     fingerprint = notebook_fingerprint(src, root)
+    depends = _dependency_digest(name, root)
     try:
         papermill.execute_notebook(
             str(src), str(partial), parameters=dict(parameters), kernel_name="python3", cwd=str(root),
@@ -95,7 +123,8 @@ def execute(name: str, parameters: dict[str, Any], root: str | os.PathLike = "."
         if partial.exists():
             partial.unlink()
     with atomic_write(stamp, "w", encoding="utf-8") as fh:
-        fh.write(json.dumps({"fingerprint": fingerprint, "parameters": parameters}, indent=2, sort_keys=True) + "\n")
+        fh.write(json.dumps({"fingerprint": fingerprint, "parameters": parameters, "depends": depends}, indent=2,
+                            sort_keys=True) + "\n")
     return out
 
 

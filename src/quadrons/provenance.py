@@ -36,6 +36,7 @@ __all__ = [
     "FIGURE_DIR",
     "GENERATED_ENV",
     "generated_dir",
+    "glued_values",
 ]
 
 #: Where papermill's executed notebooks and the provenance records live (relative to the repository root).
@@ -218,6 +219,38 @@ class Provenance:
         with atomic_write(path, "w", encoding="utf-8") as fh:
             fh.write(json.dumps(self.record(), indent=2, sort_keys=True, default=str) + "\n")
         return path
+
+
+def glued_values(notebook: str | os.PathLike) -> dict[str, Any]:
+    """The values an executed notebook glued (myst-nb ``glue``), by name: numbers and strings, parsed back.
+
+    Figures and other non-text outputs are left out. Used by the verdicts chapter, which reads the other chapters'
+    numbers rather than recomputing them.
+    """
+    import ast
+
+    import nbformat
+
+    nb = nbformat.read(str(notebook), as_version=4)
+    out: dict[str, Any] = {}
+    for cell in nb.cells:
+        for o in cell.get("outputs", []):
+            name = o.get("metadata", {}).get("scrapbook", {}).get("name")
+            text = o.get("data", {}).get("application/papermill.record/text/plain")
+            if name is None or text is None:
+                continue
+            try:
+                out[name] = ast.literal_eval(text)
+            except (ValueError, SyntaxError):
+                t = text.strip()
+                for prefix in ("np.float64(", "np.int64(", "np.True_", "np.False_"):
+                    if t.startswith(prefix):
+                        t = t[len(prefix):].rstrip(")") if "(" in prefix else ("True" if "True" in prefix else "False")
+                try:
+                    out[name] = ast.literal_eval(t)
+                except (ValueError, SyntaxError):
+                    out[name] = t
+    return out
 
 
 def write_manifest(root: str | os.PathLike = ".", notebooks: Sequence[str] | None = None,
