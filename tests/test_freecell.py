@@ -183,3 +183,14 @@ def test_cell_shapes_match_the_quadrons_and_the_tessellation_construction():
     rect = np.array([[[0, 0], [2, 0], [2, 1], [0, 1]]], float)
     a, asp = polygon_shapes(rect)
     assert a[0] == pytest.approx(2.0) and asp[0] == pytest.approx(2.0)
+
+
+def test_cell_areas_recompute_the_ensemble_bit_for_bit():
+    from quadrons.freecell import cell_areas
+
+    fc = free_cells(7, 1500, seed=21)
+    ac, ag, res = cell_areas(fc.radii, fc.angles)
+    assert np.array_equal(ac, fc.area_centre) and np.array_equal(ag, fc.area_centroid)
+    assert np.array_equal(res, fc.closure_residual)
+    with pytest.raises(ValueError, match="one shape"):
+        cell_areas(fc.radii, fc.angles[:, :3])

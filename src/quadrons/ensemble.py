@@ -9,8 +9,8 @@ spaces) of ``{"model_version": ..., "params": params.to_dict()}``, with every fi
 
     <cache>/packings/<key>.npz       the packing (DESIGN.md's .npz), written atomically: complete or absent
     <cache>/checkpoints/<key>.ckpt   the run's checkpoint while it runs (deleted once the packing is cached)
-    <cache>/fcm/<key>.npz            an ensemble of free cells (:func:`cached_free_cells`; key: the SHA-256 of the
-                                     canonical free-cell parameters + :data:`~quadrons.freecell.FCM_MODEL_VERSION`)
+    <cache>/fcm/<key>.npz            an ensemble of free cells, radii and angles (:func:`cached_free_cells`; key: the
+                                     SHA-256 of the canonical free-cell parameters + ``FCM_MODEL_VERSION``)
 
 The cache folder is, in order: the ``cache_dir`` argument; the ``QUADRONS_CACHE`` environment variable;
 ``data/cache`` in the source checkout when the package is imported from one (``<repo>/src/quadrons`` next to
@@ -403,7 +403,9 @@ def write_summary_csv(rows: Iterable[dict[str, Any]] | Iterable[Packing], path: 
 
 # ---------------------------------------------------------------------- free cells
 #: Arrays of a cached :class:`~quadrons.freecell.FreeCells` (all float64, stored bit for bit).
-_FCM_ARRAYS = ("radii", "angles", "area_centre", "area_centroid", "closure_residual")
+#: What the free-cell cache stores: radii and angles; the areas and residuals are recomputed on reading by the
+#: generating kernel (:func:`quadrons.freecell.cell_areas`), bit for bit, which halves the cache.
+_FCM_ARRAYS = ("radii", "angles")
 
 
 def fcm_params(order: int, n_cells: int, seed: int = 0, sigma: float | None = None, median: float = 1.0,
@@ -509,6 +511,10 @@ def _load_free_cells(path: Path, params: dict[str, Any], vertex: str):
         warnings.warn(f"ignoring unreadable free-cell cache entry {path.name} ({exc}); recomputing",
                       RuntimeWarning, stacklevel=3)
         return None
+    from .freecell import cell_areas
+
+    arrays["area_centre"], arrays["area_centroid"], arrays["closure_residual"] = cell_areas(
+        arrays["radii"], arrays["angles"])
     for a in arrays.values():
         a.setflags(write=False)
     return FreeCells(order=int(meta["order"]), n_attempts=int(meta["n_attempts"]),
@@ -522,11 +528,12 @@ def cached_free_cells(order: int, n_cells: int, seed: int = 0, cache_dir: str | 
     """:func:`quadrons.freecell.free_cells` through the content-addressed cache.
 
     The ensemble is stored as ``<cache>/fcm/<key>.npz`` (:func:`fcm_path`; ``key`` from :func:`fcm_params` and
-    :data:`~quadrons.freecell.FCM_MODEL_VERSION`), written atomically: the arrays ``radii``, ``angles``,
-    ``area_centre``, ``area_centroid``, ``closure_residual`` (float64, read back bit for bit) and ``metadata``
-    (a JSON string: model version, parameters, attempts, rejections by reason, the mean grain area). A second call
+    :data:`~quadrons.freecell.FCM_MODEL_VERSION`), written atomically: the arrays ``radii`` and ``angles``
+    (float64) and ``metadata`` (a JSON string: model version, parameters, attempts, rejections by reason, the mean
+    grain area). Reading recomputes ``area_centre``, ``area_centroid`` and ``closure_residual`` with the kernel that
+    made them (:func:`quadrons.freecell.cell_areas`), bit for bit, so the cache holds half the bytes. A second call
     with the same parameters reads the file; one with another ``vertex`` reads the same file (both vertices' areas
-    are kept). An unreadable entry is recomputed, with a warning.
+    are recomputed). An unreadable entry is recomputed, with a warning.
 
     Parameters
     ----------

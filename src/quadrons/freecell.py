@@ -62,6 +62,7 @@ __all__ = [
     "free_cells",
     "cell_geometry",
     "polygon_shapes",
+    "cell_areas",
     "solve_cell",
     "v_rpc",
     "ANGLE_SCHEMES",
@@ -73,7 +74,7 @@ __all__ = [
 
 #: Version of the model's numerics (drawing, solving, acceptance). Part of the cache key of
 #: :func:`quadrons.ensemble.cached_free_cells`: bump it whenever a change alters the cells a seed gives.
-FCM_MODEL_VERSION = "fcm-1"
+FCM_MODEL_VERSION = "fcm-2"
 
 ANGLE_SCHEMES = ("simplex", "uniform")
 SOLVED_SCHEMES = ("consecutive", "spread")
@@ -353,6 +354,43 @@ def _attempt_range(lo, hi, e, radii, draws, uniform_free, ia, ib, ic, out_theta,
             status[k] = 5
             continue
         status[k] = _check(r, cxy, e)
+
+
+@nb.njit(cache=True, parallel=True)
+def _recompute(radii, angles, area_c, area_g, res):  # pragma: no cover - compiled
+    n, e = radii.shape
+    for c in nb.prange((n + 1023) // 1024):
+        cxy = np.empty((e, 2))
+        pxy = np.empty((e, 2))
+        ac = np.empty(e)
+        ag = np.empty(e)
+        for k in range(c * 1024, min(n, c * 1024 + 1024)):
+            res[k] = _geometry(radii[k], angles[k], e, cxy, pxy, ac, ag)
+            for j in range(e):
+                area_c[k, j] = ac[j]
+                area_g[k, j] = ag[j]
+
+
+def cell_areas(radii: np.ndarray, angles: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Quadron signed areas (disc-centre and contact-centroid vertices) and closure residuals of given cells.
+
+    The same kernel that :func:`free_cells` applies to each accepted cell, so for an ensemble's own radii and
+    angles it returns its ``area_centre``, ``area_centroid`` and ``closure_residual`` bit for bit (the cache
+    stores only radii and angles).
+
+    Parameters
+    ----------
+    radii, angles : ndarray, shape (n, e)
+    """
+    r = np.ascontiguousarray(radii, dtype=np.float64)
+    t = np.ascontiguousarray(angles, dtype=np.float64)
+    if r.ndim != 2 or r.shape != t.shape or r.shape[1] < 3:
+        raise ValueError(f"radii and angles must be (n, e >= 3) arrays of one shape; got {r.shape} and {t.shape}")
+    ac = np.empty_like(r)
+    ag = np.empty_like(r)
+    res = np.empty(r.shape[0])
+    _recompute(r, t, ac, ag, res)
+    return ac, ag, res
 
 
 # ---------------------------------------------------------------------------------------------------- results
