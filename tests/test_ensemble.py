@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import csv
 import dataclasses
+import os
 import threading
 from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
@@ -364,3 +365,143 @@ def test_cached_free_cells_bad_arguments(tmp_path, kwargs, message):
     with pytest.raises(ValueError, match=message):
         ensemble.cached_free_cells(cache_dir=tmp_path, **args)
     assert not (tmp_path / "fcm").exists()
+
+
+# ------------------------------------------------------------------------------------------------ Dask clusters
+def _summary_rows(path):
+    import csv as _csv
+
+    with open(path, newline="") as fh:
+        rows = list(_csv.DictReader(fh))
+    for r in rows:
+        r.pop("wall_s")
+    return rows
+
+
+def _cache_files(cache):
+    return sorted(p.name for p in (cache / "packings").glob("*.npz"))
+
+
+TINY = ["ensemble", "--preset", "smoke", "--grains", "60", "--mu-values", "0.5", "10", "--initial-phis", "0.76",
+        "0.82", "--no-progress"]
+
+
+def test_local_dask_cluster_gives_the_local_summary(tmp_path):
+    """A distributed.LocalCluster (2 worker processes, loopback): the same packings and summary, bit for bit."""
+    distributed = pytest.importorskip("distributed")
+    from quadrons.cli import main
+
+    local = tmp_path / "local"
+    assert main([*TINY, "--cache", str(local), "--workers", "1", "--out", str(tmp_path / "local.csv")]) == 0
+    with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True, host="127.0.0.1",
+                                  dashboard_address=None) as cluster:
+        dask_cache = tmp_path / "dask"
+        assert main([*TINY, "--cache", str(dask_cache), "--scheduler", cluster.scheduler_address,
+                     "--out", str(tmp_path / "dask.csv")]) == 0
+        assert _summary_rows(tmp_path / "dask.csv") == _summary_rows(tmp_path / "local.csv")
+        assert _cache_files(dask_cache) == _cache_files(local)
+        for name in _cache_files(local):
+            a = Packing.load(local / "packings" / name)
+            b = Packing.load(dask_cache / "packings" / name)
+            assert np.array_equal(a.positions, b.positions) and np.array_equal(a.forces, b.forces)
+        # a second call reuses the cache: nothing is recomputed or rewritten
+        mtimes = {n: (dask_cache / "packings" / n).stat().st_mtime_ns for n in _cache_files(dask_cache)}
+        assert main([*TINY, "--cache", str(dask_cache), "--scheduler", cluster.scheduler_address,
+                     "--out", str(tmp_path / "again.csv")]) == 0
+        assert {n: (dask_cache / "packings" / n).stat().st_mtime_ns for n in _cache_files(dask_cache)} == mtimes
+        assert _summary_rows(tmp_path / "again.csv") == _summary_rows(tmp_path / "local.csv")
+
+
+def test_scheduler_and_worker_as_separate_processes(tmp_path, monkeypatch):
+    """`dask scheduler` and `dask worker` started as processes; ensemble.run finds them through QUADRONS_SCHEDULER."""
+    pytest.importorskip("distributed")
+    import socket
+    import subprocess
+    import sys
+    import time
+
+    from quadrons.cli import main
+
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        port = s.getsockname()[1]
+    address = f"tcp://127.0.0.1:{port}"
+    dask = Path(sys.executable).with_name("dask")
+    env = dict(os.environ, PYTHONUNBUFFERED="1")
+    procs = [subprocess.Popen([str(dask), "scheduler", "--host", "127.0.0.1", "--port", str(port),
+                               "--dashboard-address", ":0"], stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
+                              env=env)]
+    try:
+        procs.append(subprocess.Popen([str(dask), "worker", address, "--nworkers", "2", "--nthreads", "1",
+                                       "--dashboard-address", ":0"], stdout=subprocess.DEVNULL,
+                                      stderr=subprocess.DEVNULL, env=env, cwd=str(tmp_path)))
+        from distributed import Client
+
+        deadline = time.time() + 60
+        with Client(address, timeout="60s") as client:
+            while len(client.scheduler_info()["workers"]) < 2:
+                assert time.time() < deadline, "the dask workers did not connect"
+                time.sleep(0.2)
+        local = tmp_path / "local"
+        assert main([*TINY, "--cache", str(local), "--workers", "1", "--out", str(tmp_path / "local.csv")]) == 0
+        monkeypatch.setenv("QUADRONS_SCHEDULER", address)
+        monkeypatch.setenv("QUADRONS_CACHE", str(tmp_path / "remote"))
+        from quadrons import ensemble as ens
+        from quadrons.presets import get_preset
+
+        specs = get_preset("smoke").specs(mu_values=[0.5, 10.0], initial_phis=[0.76, 0.82], n_grains=60)
+        packings = ens.run(specs, progress=False)  # no executor: QUADRONS_SCHEDULER sends the runs to the cluster
+        ens.write_summary_csv(packings, tmp_path / "remote.csv")
+        assert _summary_rows(tmp_path / "remote.csv") == _summary_rows(tmp_path / "local.csv")
+        assert _cache_files(tmp_path / "remote") == _cache_files(local)
+    finally:
+        for p in procs[::-1]:
+            p.terminate()
+        for p in procs:
+            try:
+                p.wait(timeout=20)
+            except subprocess.TimeoutExpired:
+                p.kill()
+
+
+def test_a_worker_killed_mid_run_is_retried_and_nothing_is_half_written(tmp_path):
+    """Kill the worker computing a run: Dask reruns it on the other worker; the cache holds only complete files."""
+    distributed = pytest.importorskip("distributed")
+    import signal
+    import threading
+    import time
+
+    from quadrons import ensemble as ens
+    from quadrons.presets import get_preset
+
+    specs = get_preset("smoke").specs(mu_values=[0.01], initial_phis=[0.76], n_grains=300)
+    reference = ens.run(specs, cache_dir=tmp_path / "ref", progress=False, workers=1)[0]
+    with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True, host="127.0.0.1",
+                                  dashboard_address=None) as cluster, distributed.Client(cluster) as client:
+        out = {}
+
+        def go():
+            out["packings"] = ens.run(specs, executor=client.get_executor(), cache_dir=tmp_path / "c",
+                                      progress=False)
+
+        th = threading.Thread(target=go)
+        th.start()
+        victim = None
+        deadline = time.time() + 60
+        while victim is None and time.time() < deadline:
+            processing = client.processing()
+            busy = [w for w, tasks in processing.items() if tasks]
+            if busy:
+                victim = busy[0]
+            time.sleep(0.05)
+        assert victim is not None, "no worker started the run"
+        time.sleep(1.0)  # mid-run
+        pids = client.run(os.getpid)
+        os.kill(pids[victim], signal.SIGKILL)
+        th.join(timeout=300)
+        assert not th.is_alive()
+    got = out["packings"][0]
+    assert np.array_equal(got.positions, reference.positions) and np.array_equal(got.forces, reference.forces)
+    files = list((tmp_path / "c").rglob("*"))
+    assert not [f for f in files if f.name.endswith(".tmp")], "a temporary file was left behind"
+    assert _cache_files(tmp_path / "c") == _cache_files(tmp_path / "ref")

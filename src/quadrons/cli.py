@@ -94,6 +94,13 @@ def build_parser() -> argparse.ArgumentParser:
     e.add_argument("--out", required=True, metavar="SUMMARY.csv", help="summary CSV to write")
     e.add_argument("--cache", default=None, metavar="DIR", help="cache folder (default: $QUADRONS_CACHE or data/cache)")
     e.add_argument("--workers", type=_integer, default=None, metavar="K", help="local worker processes (default: all cores)")
+    e.add_argument("--mu-values", type=_finite_float, nargs="+", default=None, metavar="MU",
+                   help="friction coefficients (default: the preset's)")
+    e.add_argument("--initial-phis", type=_finite_float, nargs="+", default=None, metavar="PHI",
+                   help="initial packing fractions (default: the preset's)")
+    e.add_argument("--seeds", type=_integer, nargs="+", default=None, metavar="S", help="seeds (default: the preset's)")
+    e.add_argument("--grains", type=_integer, default=None, metavar="N",
+                   help="discs at phi0 = 0.82, the others scaled with phi0 (default: the preset's)")
     e.add_argument("--scheduler", default=None, metavar="ADDRESS",
                    help="Dask scheduler, e.g. tcp://host:8786 (default: $QUADRONS_SCHEDULER, else local processes)")
     e.add_argument("--no-progress", action="store_true", help="no progress bar")
@@ -196,16 +203,14 @@ def _cmd_ensemble(args) -> int:
     out_dir = os.path.dirname(os.path.abspath(args.out))
     if not os.path.isdir(out_dir):
         raise ValueError(f"output folder {out_dir!r} does not exist")
-    specs = preset.specs()
+    specs = preset.specs(mu_values=args.mu_values, initial_phis=args.initial_phis, seeds=args.seeds,
+                         n_grains=args.grains)
     address = args.scheduler or os.environ.get("QUADRONS_SCHEDULER") or None
     progress = not args.no_progress
     if address:
-        from distributed import Client
+        from .ensemble import dask_client
 
-        try:
-            client = Client(address, timeout="30s")
-        except (OSError, TimeoutError) as exc:
-            raise ValueError(f"cannot reach the Dask scheduler at {address}: {exc}") from None
+        client = dask_client(address)
         try:
             packings = run(specs, executor=client.get_executor(), cache_dir=args.cache, progress=progress)
         finally:

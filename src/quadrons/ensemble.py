@@ -20,7 +20,8 @@ otherwise ``data/cache`` under the current working directory.
 Executors
 ---------
 ``run(specs, executor=None)`` accepts any :class:`concurrent.futures.Executor` (a Dask cluster through
-``distributed.Client(address).get_executor()``). Without one, a single missing run (or any number with
+``distributed.Client(address).get_executor()``). With no executor and ``QUADRONS_SCHEDULER`` set, the missing runs
+go to that Dask scheduler (:func:`dask_client`); a task lost with a worker is rerun by Dask on another one. Without one, a single missing run (or any number with
 ``workers=1``) is computed inline and several go to a local :class:`~concurrent.futures.ProcessPoolExecutor`
 (spawned processes; ``os.cpu_count()`` workers unless ``workers`` says otherwise; each worker gets
 ``cpu_count // workers`` numba/OpenMP threads). Workers only compute and return the packing; the calling process
@@ -317,6 +318,11 @@ def run(
             (root / "checkpoints").mkdir(parents=True, exist_ok=True)
             ckpts = {k: str(root / "checkpoints" / f"{k}.ckpt") for k in missing}
             own_pool = None
+            client = None
+            address = os.environ.get(SCHEDULER_ENV) if executor is None else None
+            if address:
+                client = dask_client(address)
+                executor = client.get_executor()
             n_workers = min(workers or os.cpu_count() or 1, len(missing))
             if executor is None and n_workers == 1:
                 # one run, or one worker: inline, in order (the run's own progress bar only for a single run)
@@ -345,10 +351,29 @@ def run(
                 finally:
                     if own_pool is not None:
                         own_pool.shutdown(wait=True, cancel_futures=True)
+                    if client is not None:
+                        client.close()
     finally:
         if bar is not None:
             bar.close()
     return [results[k] for k in keys]
+
+
+#: Environment variable naming a Dask scheduler (``tcp://host:8786``): :func:`run` then sends missing runs there
+#: when no executor is given, so a notebook (and ``make book``) uses the cluster without code changes.
+SCHEDULER_ENV = "QUADRONS_SCHEDULER"
+
+
+def dask_client(address: str, timeout: str = "30s"):
+    """A ``distributed.Client`` connected to ``address``; a one-line ValueError if it cannot be reached."""
+    try:
+        from distributed import Client
+    except ImportError:  # pragma: no cover - distributed is in the lock
+        raise ValueError("the Dask scheduler needs the 'distributed' package") from None
+    try:
+        return Client(address, timeout=timeout)
+    except (OSError, TimeoutError) as exc:
+        raise ValueError(f"cannot reach the Dask scheduler at {address}: {exc}") from None
 
 
 # ---------------------------------------------------------------------- summary
