@@ -239,6 +239,18 @@ def _json_safe(value):
     return value
 
 
+def _output_folder(path: str):
+    """``--out DIR`` as a Path: an existing folder, or a new one whose parent exists (created later, at writing)."""
+    from pathlib import Path
+
+    out = Path(path)
+    if out.exists() and not out.is_dir():
+        raise ValueError(f"--out {str(out)!r} exists and is not a folder")
+    if not out.exists() and not out.parent.is_dir():
+        raise ValueError(f"the parent of --out {str(out)!r} does not exist")
+    return out
+
+
 def analysis_files(packing, tessellation, source: str) -> dict[str, str]:
     """The text of ``quadrons.csv``, ``cells.csv`` and ``summary.json`` for a tessellated packing."""
     import io
@@ -247,7 +259,6 @@ def analysis_files(packing, tessellation, source: str) -> dict[str, str]:
     import numpy as np
 
     from . import __version__
-    from .tessellation import DEFAULT_MAX_OVERLAP  # noqa: F401 - documented default
 
     def table(cols: dict, ints: set[str]) -> str:
         buf = io.StringIO()
@@ -303,17 +314,12 @@ def analysis_files(packing, tessellation, source: str) -> dict[str, str]:
 
 
 def _cmd_analyze(args) -> int:
-    from pathlib import Path
 
     from .atomic import atomic_write
     from .packing import load_packing
     from .tessellation import DEFAULT_MAX_OVERLAP, tessellate
 
-    out = Path(args.out)
-    if out.exists() and not out.is_dir():
-        raise ValueError(f"--out {str(out)!r} exists and is not a folder")
-    if not out.parent.is_dir() and not out.exists():
-        raise ValueError(f"the parent of --out {str(out)!r} does not exist")
+    out = _output_folder(args.out)
     packing = load_packing(args.packing)
     max_overlap = DEFAULT_MAX_OVERLAP if args.max_overlap is None else args.max_overlap
     if max_overlap < 0:
@@ -351,7 +357,6 @@ def _cmd_analyze(args) -> int:
 def _cmd_fcm(args) -> int:
     import io
     import json
-    from pathlib import Path
 
     import numpy as np
 
@@ -359,11 +364,7 @@ def _cmd_fcm(args) -> int:
     from .atomic import atomic_write
     from .freecell import free_cells
 
-    out = Path(args.out)
-    if out.exists() and not out.is_dir():
-        raise ValueError(f"--out {str(out)!r} exists and is not a folder")
-    if not out.exists() and not out.parent.is_dir():
-        raise ValueError(f"the parent of --out {str(out)!r} does not exist")
+    out = _output_folder(args.out)
     fc = free_cells(args.order, args.cells, seed=args.seed, sigma=args.sigma, angles=args.angles,
                     solved=args.solved, vertex=args.vertex, progress=not args.no_progress)
     n, e = fc.radii.shape

@@ -971,8 +971,6 @@ def _pdf_curve(ax: Any, x: np.ndarray, groups: Any, edges: np.ndarray, n_boot: i
 
 def _pdf_figure(tagged: list, key: str, bins: Any, range_: Any, n_boot: int, seed: Any, log: bool, ax: Any,
                 xlabel: str, ylabel: str) -> tuple[Figure, Any, np.ndarray]:
-    from quadrons import statistics
-
     data = [(_array(s, key, k), _array(s, "cell", k, integer=True) if n_boot else None) for k, s, _, _ in tagged]
     for (x, g), (k, *_rest) in zip(data, tagged):
         if x.size == 0:
@@ -1424,8 +1422,6 @@ def fig_conditional_pdfs(systems: Any, orders: Any = (3, 4, 5), bins: int = 30, 
         One axes per order, titled ``"e = <e>"``; gids ``"pdf:<e>:<state>:<mu>:<k>"``; an empty panel says so
         (``"empty:<e>"``).
     """
-    from quadrons import statistics
-
     orders = _check_orders(orders)
     n_boot = _check_n_boot(n_boot)
     if isinstance(bins, bool) or not isinstance(bins, (int, np.integer)) or bins < 1:

@@ -482,36 +482,23 @@ class FreeCells:
         lies on the side c_j c_{j+1}), with ``"centroid"`` the polygon of contact points. Default: :attr:`vertex`.
         """
         vertex = self.vertex if vertex is None else _check_choice(vertex, "vertex", VERTICES)
-        n, e = self.radii.shape
-        r = self.radii
-        l = r + np.roll(r, -1, axis=1)
-        w = np.cumsum(self.angles, axis=1)
-        u = np.stack([np.cos(w), np.sin(w)], axis=-1)
-        steps = l[:, :, None] * u
-        c = np.concatenate([np.zeros((n, 1, 2)), np.cumsum(steps, axis=1)[:, :-1]], axis=1)
-        p = c + r[:, :, None] * u
-        g = c if vertex == "centre" else 0.5 * (p + np.roll(p, 1, axis=1))
-        out = np.empty((n, 2 * e, 2))
-        out[:, 0::2] = g
-        out[:, 1::2] = p
-        return out
+        return _polygons(self.radii, self.angles, vertex)
 
     def cell_shapes(self, vertex: str | None = None) -> tuple[np.ndarray, np.ndarray]:
         """Area (D0^2) and second-moment aspect ratio of each cell's polygon (:meth:`polygons`), shapes (n_cells,).
 
         The same construction as :attr:`quadrons.tessellation.Tessellation.aspect_ratio`: the ellipse with the
-        polygon's area second moments about its centroid, aspect ratio sqrt(lambda_max / lambda_min).
+        polygon's area second moments about its centroid, aspect ratio sqrt(lambda_max / lambda_min). Computed in
+        blocks of cells, so memory stays at a few tens of MB whatever the ensemble's size.
         """
+        vertex = self.vertex if vertex is None else _check_choice(vertex, "vertex", VERTICES)
         n = self.n_cells
         area = np.empty(n)
         aspect = np.empty(n)
-        step = max(1, 2_000_000 // max(1, 2 * self.order))  # a few tens of MB of polygons at a time
+        step = max(1, 2_000_000 // max(1, 2 * self.order))
         for lo in range(0, n, step):
-            sub = FreeCells(self.order, self.radii[lo:lo + step], self.angles[lo:lo + step],
-                            self.area_centre[lo:lo + step], self.area_centroid[lo:lo + step],
-                            self.closure_residual[lo:lo + step], self.n_attempts, self.rejected, self.vertex,
-                            self.mean_grain_area, self.parameters)
-            area[lo:lo + step], aspect[lo:lo + step] = polygon_shapes(sub.polygons(vertex))
+            sl = slice(lo, lo + step)
+            area[sl], aspect[sl] = polygon_shapes(_polygons(self.radii[sl], self.angles[sl], vertex))
         return area, aspect
 
     def centres(self, k: int) -> np.ndarray:
@@ -541,6 +528,21 @@ class FreeCells:
             "max_closure_residual": float(self.closure_residual.max()) if self.n_cells else float("nan"),
             **{k: v for k, v in self.parameters.items() if k not in ("order", "vertex")},
         }
+
+
+def _polygons(radii: np.ndarray, angles: np.ndarray, vertex: str) -> np.ndarray:
+    """Cell polygons (n, 2e, 2) alternating grain vertex and contact point (see :meth:`FreeCells.polygons`)."""
+    n, e = radii.shape
+    l = radii + np.roll(radii, -1, axis=1)
+    w = np.cumsum(angles, axis=1)
+    u = np.stack([np.cos(w), np.sin(w)], axis=-1)
+    c = np.concatenate([np.zeros((n, 1, 2)), np.cumsum(l[:, :, None] * u, axis=1)[:, :-1]], axis=1)
+    p = c + radii[:, :, None] * u
+    g = c if vertex == "centre" else 0.5 * (p + np.roll(p, 1, axis=1))
+    out = np.empty((n, 2 * e, 2))
+    out[:, 0::2] = g
+    out[:, 1::2] = p
+    return out
 
 
 def polygon_shapes(poly: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

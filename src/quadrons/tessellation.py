@@ -47,7 +47,6 @@ quadrons: one numba kernel walks the faces (O(E)); the rest is vectorised numpy.
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 from typing import Any
 
