@@ -15,6 +15,15 @@ One step (``dt``):
    The time step stays fixed (the tangential springs integrate real displacements).
 
 ``gamma_g`` is a weak global viscous drag on the peculiar (non-affine) velocities, in 1/time.
+
+How the loop is laid out:
+
+- Without FIRE, step 6 of one step and steps 1-3 of the next touch each grain once, in one pass (the servo needs only
+  the stress, known once the forces are); the arithmetic per grain is the same as in separate passes.
+- The forces come from the grain blocks of :func:`quadrons.dem.forces.block_forces`, in parallel; the shares of
+  the cross pairs are added inside that grain pass. Grain passes run in fixed blocks of :data:`GRAIN_BLOCK`;
+  maxima are taken per block and then over blocks (exact in any order). So every number is the same, bit for bit,
+  for any ``numba.set_num_threads`` (tested).
 """
 
 from __future__ import annotations
@@ -22,13 +31,13 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba import njit
+from numba import njit, prange
 
 from .box import servo_strain_rate
-from .forces import contact_forces
+from .forces import BSUM_WIDTH, CROSS_WIDTH, FORCE_BLOCK, block_forces, cross_index, reduce_blocks
 from .neighbours import build_pairs, transfer_history
 
-__all__ = ["run_chunk", "PRM", "STAT", "FIRE"]
+__all__ = ["run_chunk", "PRM", "STAT", "FIRE", "GRAIN_BLOCK"]
 
 # integer constants (numba reads module-level ints as compile-time constants; the classes below mirror them)
 _KN, _KT, _MU, _GAMMA_N, _DT, _SKIN, _SIGMA_C, _EDOT_MAX, _GAMMA_G, _FIRE_ON, _SERVO_ON = range(11)
@@ -65,6 +74,7 @@ class STAT:
 
 @njit(cache=True, error_model="numpy")
 def _needs_rebuild(dsp, box, box_ref, cut, skin):
+    """Whether a listed separation may have shrunk by more than the skin since the last build (see step 4)."""
     n = dsp.shape[0]
     m2 = 0.0
     for i in range(n):
@@ -79,6 +89,86 @@ def _needs_rebuild(dsp, box, box_ref, cut, skin):
     return 2.0 * math.sqrt(m2) + shrink * cut > skin
 
 
+#: Grains per block of the parallel grain pass (fixed: the results never depend on the thread count).
+GRAIN_BLOCK = 4096
+
+
+@njit(cache=True, parallel=True, error_model="numpy")
+def _grains(gather, kick2, drift, x, v, w, f, tq, dsp, inv_m, inv_i, hdt, gamma_g, dt, gx, gy, lx, ly,
+            cross_start, cross_pairs, cross, gstat):
+    """One pass over the grains, blocks of :data:`GRAIN_BLOCK` in parallel: add the cross pairs' shares to each
+    grain's force (``gather``; see :mod:`quadrons.dem.forces`), second half kick (``kick2``), then (``drift``) the next step's first half kick and drift.
+
+    Returns the largest squared step displacement and the largest squared displacement since the last Verlet
+    build (zeros without ``drift``). The body is written out rather than calling a per-grain helper: numba
+    compiles a helper with this many array arguments into a loop some 25 times slower.
+    """
+    n = x.shape[0]
+    nb = gstat.shape[0]
+    for b in prange(nb):
+        m1 = 0.0
+        m2 = 0.0
+        for i in range(b * GRAIN_BLOCK, min((b + 1) * GRAIN_BLOCK, n)):
+            if gather:  # quadrons.dem.forces.add_cross_forces, written out (see above)
+                a0 = cross_start[i]
+                a1 = cross_start[i + 1]
+                if a0 < a1:
+                    fx = f[i, 0]
+                    fy = f[i, 1]
+                    t = tq[i]
+                    for a in range(a0, a1):
+                        k = cross_pairs[a]
+                        fx -= cross[k, 0]
+                        fy -= cross[k, 1]
+                        t += cross[k, 2]
+                    f[i, 0] = fx
+                    f[i, 1] = fy
+                    tq[i] = t
+            im = inv_m[i]
+            if kick2:
+                v[i, 0] += hdt * (f[i, 0] * im - gamma_g * v[i, 0])
+                v[i, 1] += hdt * (f[i, 1] * im - gamma_g * v[i, 1])
+                w[i] += hdt * (tq[i] * inv_i[i] - gamma_g * w[i])
+            if drift:
+                v[i, 0] += hdt * (f[i, 0] * im - gamma_g * v[i, 0])
+                v[i, 1] += hdt * (f[i, 1] * im - gamma_g * v[i, 1])
+                w[i] += hdt * (tq[i] * inv_i[i] - gamma_g * w[i])
+                ddx = v[i, 0] * dt
+                ddy = v[i, 1] * dt
+                xa = (x[i, 0] + ddx) * gx
+                ya = (x[i, 1] + ddy) * gy
+                if xa < 0.0 or xa >= lx:
+                    xa -= lx * math.floor(xa / lx)
+                    if xa >= lx:
+                        xa -= lx
+                if ya < 0.0 or ya >= ly:
+                    ya -= ly * math.floor(ya / ly)
+                    if ya >= ly:
+                        ya -= ly
+                x[i, 0] = xa
+                x[i, 1] = ya
+                da = (dsp[i, 0] + ddx) * gx
+                db = (dsp[i, 1] + ddy) * gy
+                dsp[i, 0] = da
+                dsp[i, 1] = db
+                s2 = ddx * ddx + ddy * ddy
+                if s2 > m1:
+                    m1 = s2
+                d2 = da * da + db * db
+                if d2 > m2:
+                    m2 = d2
+        gstat[b, 0] = m1
+        gstat[b, 1] = m2
+    m1 = 0.0
+    m2 = 0.0
+    for b in range(nb):
+        if gstat[b, 0] > m1:
+            m1 = gstat[b, 0]
+        if gstat[b, 1] > m2:
+            m2 = gstat[b, 1]
+    return m1, m2
+
+
 @njit(cache=True, error_model="numpy")
 def run_chunk(x, v, w, r, m, inertia, box, box_ref, pi, pj, hist, f, tq, stress, dsp, edot, prm, fire, nsteps):
     """Advance the state by ``nsteps`` steps in place.
@@ -88,6 +178,7 @@ def run_chunk(x, v, w, r, m, inertia, box, box_ref, pi, pj, hist, f, tq, stress,
     state on entry (they do on exit). The pair list may be rebuilt, so the (possibly new) ``pi, pj, hist`` are
     returned, with a statistics vector (see :class:`STAT`). ``max_dforce`` there is the largest per-step change of
     any contact force; ``MAX_DFORCE_REL`` divides each step's largest change by that step's mean contact force.
+    Runs on ``numba.get_num_threads()`` threads; the results do not depend on how many.
     """
     n = x.shape[0]
     kn = prm[_KN]
@@ -119,53 +210,30 @@ def run_chunk(x, v, w, r, m, inertia, box, box_ref, pi, pj, hist, f, tq, stress,
     energy = 0.0
     max_overlap = 0.0
     n_sliding = 0
-    for _ in range(nsteps):
-        # 1. half kick
-        for i in range(n):
-            im = inv_m[i]
-            v[i, 0] += hdt * (f[i, 0] * im - gamma_g * v[i, 0])
-            v[i, 1] += hdt * (f[i, 1] * im - gamma_g * v[i, 1])
-            w[i] += hdt * (tq[i] * inv_i[i] - gamma_g * w[i])
-        # 2. servo
-        if servo_on:
-            edot[0] = servo_strain_rate(stress[0], sigma_c, edot_max, servo_gain)
-            edot[1] = servo_strain_rate(stress[3], sigma_c, edot_max, servo_gain)
-        else:
-            edot[0] = 0.0
-            edot[1] = 0.0
-        gx = 1.0 + edot[0] * dt
-        gy = 1.0 + edot[1] * dt
-        # 3. drift (+ affine map), wrap, and the largest displacement since the last Verlet build
-        lx = box[0] * gx
-        ly = box[1] * gy
-        dsp_max2 = 0.0
-        for i in range(n):
-            ddx = v[i, 0] * dt
-            ddy = v[i, 1] * dt
-            s2 = ddx * ddx + ddy * ddy
+    gstat = np.zeros(((n + GRAIN_BLOCK - 1) // GRAIN_BLOCK, 2))
+    cross_start, cross_pairs = cross_index(pi, pj, n)
+    cross = np.empty((pi.shape[0], CROSS_WIDTH))
+    bsum = np.empty(((n + FORCE_BLOCK - 1) // FORCE_BLOCK, BSUM_WIDTH))
+    dsp_max2 = 0.0
+    for s in range(nsteps):
+        if s == 0 or fire_on:
+            # 1.-3. half kick, servo, drift (otherwise done in the previous step's grain pass)
+            if servo_on:
+                edot[0] = servo_strain_rate(stress[0], sigma_c, edot_max, servo_gain)
+                edot[1] = servo_strain_rate(stress[3], sigma_c, edot_max, servo_gain)
+            else:
+                edot[0] = 0.0
+                edot[1] = 0.0
+            gx = 1.0 + edot[0] * dt
+            gy = 1.0 + edot[1] * dt
+            lx = box[0] * gx
+            ly = box[1] * gy
+            s2, dsp_max2 = _grains(False, False, True, x, v, w, f, tq, dsp, inv_m, inv_i, hdt, gamma_g, dt, gx, gy,
+                                   lx, ly, cross_start, cross_pairs, cross, gstat)
             if s2 > max_step_disp2:
                 max_step_disp2 = s2
-            xa = (x[i, 0] + ddx) * gx
-            ya = (x[i, 1] + ddy) * gy
-            if xa < 0.0 or xa >= lx:
-                xa -= lx * math.floor(xa / lx)
-                if xa >= lx:
-                    xa -= lx
-            if ya < 0.0 or ya >= ly:
-                ya -= ly * math.floor(ya / ly)
-                if ya >= ly:
-                    ya -= ly
-            x[i, 0] = xa
-            x[i, 1] = ya
-            da = (dsp[i, 0] + ddx) * gx
-            db = (dsp[i, 1] + ddy) * gy
-            dsp[i, 0] = da
-            dsp[i, 1] = db
-            d2 = da * da + db * db
-            if d2 > dsp_max2:
-                dsp_max2 = d2
-        box[0] = lx
-        box[1] = ly
+            box[0] = lx
+            box[1] = ly
         # 4. Verlet list upkeep: a listed separation shrinks at most by 2 max|dsp| plus the affine shrink
         shrink = 0.0
         for a in range(2):
@@ -183,44 +251,50 @@ def run_chunk(x, v, w, r, m, inertia, box, box_ref, pi, pj, hist, f, tq, stress,
             box_ref[0] = box[0]
             box_ref[1] = box[1]
             rebuilds += 1
-        # 5. forces
-        n_contacts, sum_force, dfc, energy, max_overlap, n_sliding = contact_forces(
-            x, v, w, r, m, box, edot, pi, pj, hist, kn, kt, mu, gamma_n, dt, f, tq, stress
-        )
+            cross_start, cross_pairs = cross_index(pi, pj, n)
+            cross = np.empty((pi.shape[0], CROSS_WIDTH))
+        # 5. forces (the cross pairs' shares are added in the grain pass below)
+        block_forces(x, v, w, r, m, box, edot, pi, pj, hist, kn, kt, mu, gamma_n, dt, f, tq, cross, bsum)
+        n_contacts, sum_force, dfc, energy, max_overlap, n_sliding = reduce_blocks(bsum, box, stress)
         if dfc > max_df:
             max_df = dfc
         if n_contacts > 0 and sum_force > 0.0:
             rel = dfc / (sum_force / n_contacts)
             if rel > max_df_rel:
                 max_df_rel = rel
-        # 6. second half kick (and the norms FIRE needs)
-        power = 0.0
-        vn2 = 0.0
-        fn2 = 0.0
-        wn2 = 0.0
-        tn2 = 0.0
-        if fire_on:
-            for i in range(n):
-                im = inv_m[i]
-                v0 = v[i, 0] + hdt * (f[i, 0] * im - gamma_g * v[i, 0])
-                v1 = v[i, 1] + hdt * (f[i, 1] * im - gamma_g * v[i, 1])
-                wi = w[i] + hdt * (tq[i] * inv_i[i] - gamma_g * w[i])
-                v[i, 0] = v0
-                v[i, 1] = v1
-                w[i] = wi
-                power += f[i, 0] * v0 + f[i, 1] * v1 + tq[i] * wi
-                vn2 += v0 * v0 + v1 * v1
-                fn2 += f[i, 0] * f[i, 0] + f[i, 1] * f[i, 1]
-                wn2 += wi * wi
-                tn2 += tq[i] * tq[i]
-        else:
-            for i in range(n):
-                im = inv_m[i]
-                v[i, 0] += hdt * (f[i, 0] * im - gamma_g * v[i, 0])
-                v[i, 1] += hdt * (f[i, 1] * im - gamma_g * v[i, 1])
-                w[i] += hdt * (tq[i] * inv_i[i] - gamma_g * w[i])
+        # 6. second half kick, fused with the next step's 1.-3. when FIRE is off
+        nxt = (not fire_on) and s < nsteps - 1
+        if nxt:
+            if servo_on:
+                edot[0] = servo_strain_rate(stress[0], sigma_c, edot_max, servo_gain)
+                edot[1] = servo_strain_rate(stress[3], sigma_c, edot_max, servo_gain)
+            else:
+                edot[0] = 0.0
+                edot[1] = 0.0
+        gx = 1.0 + edot[0] * dt
+        gy = 1.0 + edot[1] * dt
+        lx = box[0] * gx
+        ly = box[1] * gy
+        s2, dsp_max2 = _grains(True, True, nxt, x, v, w, f, tq, dsp, inv_m, inv_i, hdt, gamma_g, dt, gx, gy,
+                               lx, ly, cross_start, cross_pairs, cross, gstat)
+        if nxt:
+            if s2 > max_step_disp2:
+                max_step_disp2 = s2
+            box[0] = lx
+            box[1] = ly
         # 7. FIRE velocity control
         if fire_on:
+            power = 0.0
+            vn2 = 0.0
+            fn2 = 0.0
+            wn2 = 0.0
+            tn2 = 0.0
+            for i in range(n):
+                power += f[i, 0] * v[i, 0] + f[i, 1] * v[i, 1] + tq[i] * w[i]
+                vn2 += v[i, 0] * v[i, 0] + v[i, 1] * v[i, 1]
+                fn2 += f[i, 0] * f[i, 0] + f[i, 1] * f[i, 1]
+                wn2 += w[i] * w[i]
+                tn2 += tq[i] * tq[i]
             if power > 0.0:
                 a = fire[_F_ALPHA]
                 cv = a * math.sqrt(vn2 / fn2) if fn2 > 0.0 else 0.0

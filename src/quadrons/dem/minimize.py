@@ -12,7 +12,7 @@ import math
 import numpy as np
 from numba import njit
 
-from .forces import contact_forces
+from .forces import BSUM_WIDTH, CROSS_WIDTH, FORCE_BLOCK, add_cross_forces, block_forces, cross_index, reduce_blocks
 from .integrate import _needs_rebuild
 from .box import wrap_positions
 from .neighbours import HISTORY_WIDTH, build_pairs
@@ -38,8 +38,12 @@ def _fire_loop(x, r, box, skin, dt0, max_iter, overlap_tol, force_tol, pi, pj):
     dtmax = 10.0 * dt0
     alpha = 0.1
     npos = 0
-    nc, sf, dfc, energy, max_overlap, ns = contact_forces(x, v, w, r, m, box, edot, pi, pj, hist, 1.0, 0.0, 0.0,
-                                                          0.0, 0.0, f, tq, stress)
+    cross_start, cross_pairs = cross_index(pi, pj, n)
+    cross = np.empty((pi.shape[0], CROSS_WIDTH))
+    bsum = np.empty(((n + FORCE_BLOCK - 1) // FORCE_BLOCK, BSUM_WIDTH))
+    block_forces(x, v, w, r, m, box, edot, pi, pj, hist, 1.0, 0.0, 0.0, 0.0, 0.0, f, tq, cross, bsum)
+    add_cross_forces(f, tq, cross_start, cross_pairs, cross)
+    nc, sf, dfc, energy, max_overlap, ns = reduce_blocks(bsum, box, stress)
     it = 0
     fmax = force_tol + 1.0
     while it < max_iter and max_overlap > overlap_tol and fmax > force_tol:
@@ -79,11 +83,14 @@ def _fire_loop(x, r, box, skin, dt0, max_iter, overlap_tol, force_tol, pi, pj):
         if _needs_rebuild(dsp, box, box_ref, cut, skin):
             pi, pj = build_pairs(x, r, box, skin)
             hist = np.zeros((pi.shape[0], HISTORY_WIDTH))
+            cross_start, cross_pairs = cross_index(pi, pj, n)
+            cross = np.empty((pi.shape[0], CROSS_WIDTH))
             for i in range(n):
                 dsp[i, 0] = 0.0
                 dsp[i, 1] = 0.0
-        nc, sf, dfc, energy, max_overlap, ns = contact_forces(x, v, w, r, m, box, edot, pi, pj, hist, 1.0, 0.0,
-                                                              0.0, 0.0, 0.0, f, tq, stress)
+        block_forces(x, v, w, r, m, box, edot, pi, pj, hist, 1.0, 0.0, 0.0, 0.0, 0.0, f, tq, cross, bsum)
+        add_cross_forces(f, tq, cross_start, cross_pairs, cross)
+        nc, sf, dfc, energy, max_overlap, ns = reduce_blocks(bsum, box, stress)
         fmax = 0.0
         for i in range(n):
             fa = abs(f[i, 0]) + abs(f[i, 1])

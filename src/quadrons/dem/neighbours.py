@@ -1,17 +1,15 @@
 """Neighbour search: a cell list builds a Verlet list of pairs within ``r_i + r_j + skin``.
 
 The Verlet list is rebuilt only when a grain's non-affine displacement since the last build, doubled, plus the
-largest affine shrink of any listed separation, exceeds the skin (see :func:`needs_rebuild`), so no pair can come into
+largest affine shrink of any listed separation, exceeds the skin (see :func:`quadrons.dem.integrate.run_chunk`), so no pair can come into
 contact unlisted. Each pair carries a history row (the tangential spring and the last contact force);
 :func:`transfer_history` carries it across a rebuild, so a contact's tangential history survives.
 """
 
 from __future__ import annotations
 
-import math
-
 import numpy as np
-from numba import njit
+from numba import njit, prange
 
 from .box import min_image
 
@@ -21,53 +19,55 @@ __all__ = ["build_pairs", "transfer_history", "spatial_order", "HISTORY_WIDTH"]
 HISTORY_WIDTH = 4
 
 
-@njit(cache=True, error_model="numpy")
-def _count_or_fill(x, r, box, skin, ncx, ncy, head, nxt, out_i, out_j, fill):
-    n = r.shape[0]
+@njit(cache=True, inline="always", error_model="numpy")
+def _cell_of(xa, la, nc):
+    c = int(xa / la * nc)
+    if c >= nc:
+        c = nc - 1
+    return c
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def _visit(i, x, r, lx, ly, skin, ncx, ncy, head, nxt, out_j, start, fill):
+    """Neighbours j > i of grain i within r_i + r_j + skin, in the fixed order of the 3 x 3 cell stencil."""
     count = 0
-    lx = box[0]
-    ly = box[1]
+    n = r.shape[0]
     if ncx >= 3 and ncy >= 3:
-        for i in range(n):
-            cx = int(x[i, 0] / lx * ncx)
-            cy = int(x[i, 1] / ly * ncy)
-            if cx >= ncx:
-                cx = ncx - 1
-            if cy >= ncy:
-                cy = ncy - 1
-            for ox in range(-1, 2):
-                gx = (cx + ox) % ncx
-                for oy in range(-1, 2):
-                    gy = (cy + oy) % ncy
-                    j = head[gx * ncy + gy]
-                    while j >= 0:
-                        if j > i:
-                            dx = min_image(x[j, 0] - x[i, 0], lx)
-                            dy = min_image(x[j, 1] - x[i, 1], ly)
-                            rc = r[i] + r[j] + skin
-                            if dx * dx + dy * dy < rc * rc:
-                                if fill:
-                                    out_i[count] = i
-                                    out_j[count] = j
-                                count += 1
-                        j = nxt[j]
+        cx = _cell_of(x[i, 0], lx, ncx)
+        cy = _cell_of(x[i, 1], ly, ncy)
+        for ox in range(-1, 2):
+            gx = (cx + ox) % ncx
+            for oy in range(-1, 2):
+                gy = (cy + oy) % ncy
+                j = head[gx * ncy + gy]
+                while j >= 0:
+                    if j > i:
+                        dx = min_image(x[j, 0] - x[i, 0], lx)
+                        dy = min_image(x[j, 1] - x[i, 1], ly)
+                        rc = r[i] + r[j] + skin
+                        if dx * dx + dy * dy < rc * rc:
+                            if fill:
+                                out_j[start + count] = j
+                            count += 1
+                    j = nxt[j]
     else:  # small box: all pairs, minimum image
-        for i in range(n):
-            for j in range(i + 1, n):
-                dx = min_image(x[j, 0] - x[i, 0], lx)
-                dy = min_image(x[j, 1] - x[i, 1], ly)
-                rc = r[i] + r[j] + skin
-                if dx * dx + dy * dy < rc * rc:
-                    if fill:
-                        out_i[count] = i
-                        out_j[count] = j
-                    count += 1
+        for j in range(i + 1, n):
+            dx = min_image(x[j, 0] - x[i, 0], lx)
+            dy = min_image(x[j, 1] - x[i, 1], ly)
+            rc = r[i] + r[j] + skin
+            if dx * dx + dy * dy < rc * rc:
+                if fill:
+                    out_j[start + count] = j
+                count += 1
     return count
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, parallel=True, error_model="numpy")
 def build_pairs(x, r, box, skin):
     """Verlet list of pairs (i < j) closer than ``r_i + r_j + skin`` (minimum image).
+
+    Grains are counted and then filled in parallel (``numba.prange``), each grain's neighbours in the fixed order of
+    its cell stencil, so the list is the same, entry for entry, whatever the number of threads.
 
     Parameters
     ----------
@@ -86,47 +86,74 @@ def build_pairs(x, r, box, skin):
         Pair indices, grouped by ``i`` in increasing order.
     """
     n = r.shape[0]
+    lx = box[0]
+    ly = box[1]
     cut = 2.0 * r.max() + skin
-    ncx = int(box[0] / cut)
-    ncy = int(box[1] / cut)
+    ncx = int(lx / cut)
+    ncy = int(ly / cut)
     head = -np.ones(max(ncx * ncy, 1), dtype=np.int64)
     nxt = -np.ones(n, dtype=np.int64)
     if ncx >= 3 and ncy >= 3:
         # insert in reverse so each cell's chain runs in increasing index order (deterministic pair order)
         for i in range(n - 1, -1, -1):
-            cx = int(x[i, 0] / box[0] * ncx)
-            cy = int(x[i, 1] / box[1] * ncy)
-            if cx >= ncx:
-                cx = ncx - 1
-            if cy >= ncy:
-                cy = ncy - 1
-            c = cx * ncy + cy
+            c = _cell_of(x[i, 0], lx, ncx) * ncy + _cell_of(x[i, 1], ly, ncy)
             nxt[i] = head[c]
             head[c] = i
+    counts = np.zeros(n, dtype=np.int64)
     dummy = np.empty(0, dtype=np.int64)
-    count = _count_or_fill(x, r, box, skin, ncx, ncy, head, nxt, dummy, dummy, False)
-    pi = np.empty(count, dtype=np.int64)
-    pj = np.empty(count, dtype=np.int64)
-    _count_or_fill(x, r, box, skin, ncx, ncy, head, nxt, pi, pj, True)
+    for i in prange(n):
+        counts[i] = _visit(i, x, r, lx, ly, skin, ncx, ncy, head, nxt, dummy, 0, False)
+    start = np.zeros(n + 1, dtype=np.int64)
+    for i in range(n):
+        start[i + 1] = start[i] + counts[i]
+    p = start[n]
+    pi = np.empty(p, dtype=np.int64)
+    pj = np.empty(p, dtype=np.int64)
+    for i in prange(n):
+        _visit(i, x, r, lx, ly, skin, ncx, ncy, head, nxt, pj, start[i], True)
+        for a in range(start[i], start[i + 1]):
+            pi[a] = i
     return pi, pj
 
 
 @njit(cache=True, error_model="numpy")
+def _rows(idx, n):
+    """Counting sort of pair rows by ``idx`` (stable): start offsets (n + 1,) and the rows in increasing order."""
+    start = np.zeros(n + 1, dtype=np.int64)
+    for k in range(idx.shape[0]):
+        start[idx[k] + 1] += 1
+    for g in range(n):
+        start[g + 1] += start[g]
+    fill = start[:n].copy()
+    rows = np.empty(idx.shape[0], dtype=np.int64)
+    for k in range(idx.shape[0]):
+        g = idx[k]
+        rows[fill[g]] = k
+        fill[g] += 1
+    return start, rows
+
+
+@njit(cache=True, parallel=True, error_model="numpy")
 def transfer_history(old_i, old_j, old_hist, new_i, new_j, n):
-    """History rows of the new pair list: copied from the same pair (i, j) of the old list, zero for new pairs."""
-    new_hist = np.zeros((new_i.shape[0], old_hist.shape[1]))
+    """History rows of the new pair list: copied from the same pair (i, j) of the old list, zero for new pairs.
+
+    The old rows are grouped by ``i`` (a stable counting sort, so any order of the old list is accepted); each
+    new pair looks for its ``j`` among the few old pairs of its ``i``: linear in the number of pairs, and parallel.
+    """
+    width = old_hist.shape[1]
+    new_hist = np.zeros((new_i.shape[0], width))
     if old_i.shape[0] == 0:
         return new_hist
-    keys = old_i * n + old_j
-    order = np.argsort(keys, kind="mergesort")
-    skeys = keys[order]
-    for k in range(new_i.shape[0]):
-        key = new_i[k] * n + new_j[k]
-        pos = np.searchsorted(skeys, key)
-        if pos < skeys.shape[0] and skeys[pos] == key:
-            src = order[pos]
-            for c in range(old_hist.shape[1]):
-                new_hist[k, c] = old_hist[src, c]
+    start, rows = _rows(old_i, n)
+    for k in prange(new_i.shape[0]):
+        i = new_i[k]
+        j = new_j[k]
+        for a in range(start[i], start[i + 1]):
+            src = rows[a]
+            if old_j[src] == j:
+                for c in range(width):
+                    new_hist[k, c] = old_hist[src, c]
+                break
     return new_hist
 
 

@@ -172,7 +172,8 @@ class Simulation:
 
     # ---------------------------------------------------------------- running
     def run(self, n_steps: int) -> ChunkStats:
-        """Advance ``n_steps`` steps (compiled loop); return the chunk's statistics."""
+        """Advance ``n_steps`` steps (compiled loop, on ``numba.get_num_threads()`` threads); return the chunk's
+        statistics. The trajectory is the same, bit for bit, for any number of threads."""
         n_steps = int(n_steps)
         if n_steps < 0:
             raise ValueError(f"n_steps must be >= 0; got {n_steps}")
