@@ -4,3 +4,7 @@ Modules: ``neighbours`` (cell + Verlet lists, tangential history carried across 
 (Cundall-Strack linear contact law), ``integrate`` (velocity Verlet), ``box`` (minimum image, stress, servo),
 ``protocol`` (initial states, compression, convergence, checkpoints). Knows nothing of quadrons.
 """
+
+from . import _kernel_cache
+
+_kernel_cache.check()  # before any kernel module is imported: numba's cache does not see edits across modules

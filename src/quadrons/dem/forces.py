@@ -36,7 +36,7 @@ import math
 import numpy as np
 from numba import njit, prange
 
-__all__ = ["contact_forces", "block_forces", "add_cross_forces", "reduce_blocks", "cross_index", "FORCE_BLOCK", "BSUM_WIDTH",
+__all__ = ["contact_forces", "block_forces", "add_cross_forces", "reduce_blocks", "cross_index", "pair_masses", "FORCE_BLOCK", "BSUM_WIDTH",
            "CROSS_WIDTH"]
 
 #: Grains per block of the force evaluation. Fixed (never derived from the thread count), so that results are.
@@ -51,10 +51,11 @@ CROSS_WIDTH = 3
 
 
 @njit(cache=True, parallel=True, error_model="numpy")
-def block_forces(x, v, w, r, m, box, edot, pi, pj, hist, kn, kt, mu, gamma_n, dt, f, tq, cross, bsum):
+def block_forces(x, v, w, r, m, box, edot, pi, pj, meff, hist, kn, kt, mu, gamma_n, dt, f, tq, cross, bsum):
     """Evaluate every listed pair, the grain blocks in parallel; set the blocks' own forces and torques.
 
-    ``hist`` (P, 4) is updated in place (columns 0-1 the tangential spring, 2-3 the force on i from j). ``f`` (N, 2)
+    ``meff`` (P,) holds the pairs' reduced masses (:func:`pair_masses`). ``hist`` (P, 4) is updated in place
+    (columns 0-1 the tangential spring, 2-3 the force on i from j). ``f`` (N, 2)
     and ``tq`` (N,) get every pair's contribution except the share of a cross pair's ``j``, which goes to
     ``cross`` (P, 3) (zeros for a cross pair not touching; rows of other pairs are left alone): add it with
     :func:`add_cross_forces`. ``bsum`` (n_blocks, :data:`BSUM_WIDTH`) receives each block's sums. ``pi`` must be
@@ -131,8 +132,7 @@ def block_forces(x, v, w, r, m, box, edot, pi, pj, hist, kn, kt, mu, gamma_n, dt
             vrx = v[i, 0] - v[j, 0] - edot[0] * dx - ny * wsum
             vry = v[i, 1] - v[j, 1] - edot[1] * dy + nx * wsum
             vn = vrx * nx + vry * ny
-            meff = m[i] * m[j] / (m[i] + m[j])
-            fn = kn * delta + gamma_n * meff * vn
+            fn = kn * delta + gamma_n * meff[k] * vn
             if fn < 0.0:
                 fn = 0.0
             vtx = vrx - vn * nx
@@ -297,7 +297,8 @@ def contact_forces(x, v, w, r, m, box, edot, pi, pj, hist, kn, kt, mu, gamma_n, 
     cross_start, cross_pairs = cross_index(pi, pj, n)
     cross = np.empty((pi.shape[0], CROSS_WIDTH))
     bsum = np.empty(((n + FORCE_BLOCK - 1) // FORCE_BLOCK, BSUM_WIDTH))
-    block_forces(x, v, w, r, m, box, edot, pi, pj, hist, kn, kt, mu, gamma_n, dt, f, tq, cross, bsum)
+    meff = pair_masses(m, pi, pj)
+    block_forces(x, v, w, r, m, box, edot, pi, pj, meff, hist, kn, kt, mu, gamma_n, dt, f, tq, cross, bsum)
     add_cross_forces(f, tq, cross_start, cross_pairs, cross)
     return reduce_blocks(bsum, box, stress)
 
@@ -326,3 +327,12 @@ def cross_index(pi, pj, n):
             pairs[fill[j]] = k
             fill[j] += 1
     return start, pairs
+
+
+@njit(cache=True, parallel=True, error_model="numpy")
+def pair_masses(m, pi, pj):
+    """Reduced masses :math:`m_i m_j / (m_i + m_j)` of the listed pairs (P,), once per Verlet list."""
+    out = np.empty(pi.shape[0])
+    for k in prange(pi.shape[0]):
+        out[k] = m[pi[k]] * m[pj[k]] / (m[pi[k]] + m[pj[k]])
+    return out

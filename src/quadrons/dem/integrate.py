@@ -34,7 +34,7 @@ import numpy as np
 from numba import njit, prange
 
 from .box import servo_strain_rate
-from .forces import BSUM_WIDTH, CROSS_WIDTH, FORCE_BLOCK, block_forces, cross_index, reduce_blocks
+from .forces import BSUM_WIDTH, CROSS_WIDTH, FORCE_BLOCK, block_forces, cross_index, pair_masses, reduce_blocks
 from .neighbours import build_pairs, transfer_history
 
 __all__ = ["run_chunk", "PRM", "STAT", "FIRE", "GRAIN_BLOCK"]
@@ -213,6 +213,7 @@ def run_chunk(x, v, w, r, m, inertia, box, box_ref, pi, pj, hist, f, tq, stress,
     gstat = np.zeros(((n + GRAIN_BLOCK - 1) // GRAIN_BLOCK, 2))
     cross_start, cross_pairs = cross_index(pi, pj, n)
     cross = np.empty((pi.shape[0], CROSS_WIDTH))
+    meff = pair_masses(m, pi, pj)
     bsum = np.empty(((n + FORCE_BLOCK - 1) // FORCE_BLOCK, BSUM_WIDTH))
     dsp_max2 = 0.0
     for s in range(nsteps):
@@ -253,8 +254,9 @@ def run_chunk(x, v, w, r, m, inertia, box, box_ref, pi, pj, hist, f, tq, stress,
             rebuilds += 1
             cross_start, cross_pairs = cross_index(pi, pj, n)
             cross = np.empty((pi.shape[0], CROSS_WIDTH))
+            meff = pair_masses(m, pi, pj)
         # 5. forces (the cross pairs' shares are added in the grain pass below)
-        block_forces(x, v, w, r, m, box, edot, pi, pj, hist, kn, kt, mu, gamma_n, dt, f, tq, cross, bsum)
+        block_forces(x, v, w, r, m, box, edot, pi, pj, meff, hist, kn, kt, mu, gamma_n, dt, f, tq, cross, bsum)
         n_contacts, sum_force, dfc, energy, max_overlap, n_sliding = reduce_blocks(bsum, box, stress)
         if dfc > max_df:
             max_df = dfc

@@ -12,7 +12,7 @@ import math
 import numpy as np
 from numba import njit
 
-from .forces import BSUM_WIDTH, CROSS_WIDTH, FORCE_BLOCK, add_cross_forces, block_forces, cross_index, reduce_blocks
+from .forces import BSUM_WIDTH, CROSS_WIDTH, FORCE_BLOCK, add_cross_forces, block_forces, cross_index, pair_masses, reduce_blocks
 from .integrate import _needs_rebuild
 from .box import wrap_positions
 from .neighbours import HISTORY_WIDTH, build_pairs
@@ -40,8 +40,9 @@ def _fire_loop(x, r, box, skin, dt0, max_iter, overlap_tol, force_tol, pi, pj):
     npos = 0
     cross_start, cross_pairs = cross_index(pi, pj, n)
     cross = np.empty((pi.shape[0], CROSS_WIDTH))
+    meff = pair_masses(m, pi, pj)
     bsum = np.empty(((n + FORCE_BLOCK - 1) // FORCE_BLOCK, BSUM_WIDTH))
-    block_forces(x, v, w, r, m, box, edot, pi, pj, hist, 1.0, 0.0, 0.0, 0.0, 0.0, f, tq, cross, bsum)
+    block_forces(x, v, w, r, m, box, edot, pi, pj, meff, hist, 1.0, 0.0, 0.0, 0.0, 0.0, f, tq, cross, bsum)
     add_cross_forces(f, tq, cross_start, cross_pairs, cross)
     nc, sf, dfc, energy, max_overlap, ns = reduce_blocks(bsum, box, stress)
     it = 0
@@ -85,10 +86,11 @@ def _fire_loop(x, r, box, skin, dt0, max_iter, overlap_tol, force_tol, pi, pj):
             hist = np.zeros((pi.shape[0], HISTORY_WIDTH))
             cross_start, cross_pairs = cross_index(pi, pj, n)
             cross = np.empty((pi.shape[0], CROSS_WIDTH))
+            meff = pair_masses(m, pi, pj)
             for i in range(n):
                 dsp[i, 0] = 0.0
                 dsp[i, 1] = 0.0
-        block_forces(x, v, w, r, m, box, edot, pi, pj, hist, 1.0, 0.0, 0.0, 0.0, 0.0, f, tq, cross, bsum)
+        block_forces(x, v, w, r, m, box, edot, pi, pj, meff, hist, 1.0, 0.0, 0.0, 0.0, 0.0, f, tq, cross, bsum)
         add_cross_forces(f, tq, cross_start, cross_pairs, cross)
         nc, sf, dfc, energy, max_overlap, ns = reduce_blocks(bsum, box, stress)
         fmax = 0.0
