@@ -105,6 +105,18 @@ def build_parser() -> argparse.ArgumentParser:
                    help="Dask scheduler, e.g. tcp://host:8786 (default: $QUADRONS_SCHEDULER, else local processes)")
     e.add_argument("--no-progress", action="store_true", help="no progress bar")
 
+    d = sub.add_parser("digest", help="digest a preset's cached packings: summary and binned PDFs (small, committable)",
+                       description="Digest the cached packings of a preset (never runs the DEM): summary.csv, "
+                                   "order_counts.csv, histograms.csv, conditional_means.csv, provenance.json "
+                                   "(quadrons.digest). The book reads book/data/paper/.")
+    d.add_argument("--preset", required=True, help="smoke, default or paper")
+    d.add_argument("--out", required=True, metavar="DIR", help="folder to write (created)")
+    d.add_argument("--cache", default=None, metavar="DIR", help="cache folder (default: $QUADRONS_CACHE or data/cache)")
+    d.add_argument("--partial", action="store_true",
+                   help="digest the packings there are and list the missing ones (default: all must be cached)")
+    d.add_argument("--n-boot", type=_integer, default=200, metavar="B", help="bootstrap resamples (default 200)")
+    d.add_argument("--no-progress", action="store_true", help="no progress bar")
+
     a = sub.add_parser("analyze", help="tessellate a packing: quadrons.csv, cells.csv, grains.csv, summary.json",
                        description="Tessellate a packing (our .npz, an .npz without contacts, or a 2D LAMMPS dump "
                                    "with id, x y and radius or diameter columns; the last frame) into quadrons.")
@@ -219,6 +231,24 @@ def _cmd_ensemble(args) -> int:
         packings = run(specs, cache_dir=args.cache, progress=progress, workers=args.workers)
     write_summary_csv(packings, args.out)
     print(f"{len(packings)} assemblies of preset {preset.name!r}; summary written to {args.out}")
+    return 0
+
+
+def _cmd_digest(args) -> int:
+    from .digest import digest_ensemble
+    from .presets import get_preset
+
+    preset = get_preset(args.preset)
+    if args.n_boot < 0:
+        raise ValueError(f"--n-boot must be >= 0; got {args.n_boot}")
+    if os.path.exists(args.out) and not os.path.isdir(args.out):
+        raise ValueError(f"--out {args.out!r} exists and is not a folder")
+    d = digest_ensemble(preset.specs(), cache_dir=args.cache, preset=preset.name, n_boot=args.n_boot,
+                        allow_missing=args.partial, progress=not args.no_progress)
+    d.save(args.out)
+    missing = d.provenance["missing"]
+    print(f"{len(d)} assemblies of preset {preset.name!r} digested into {args.out}"
+          + (f"; {len(missing)} not in the cache yet: {', '.join(missing)}" if missing else ""))
     return 0
 
 
@@ -462,6 +492,8 @@ def main(argv: Sequence[str] | None = None) -> int:
             return _cmd_pack(args)
         if args.command == "ensemble":
             return _cmd_ensemble(args)
+        if args.command == "digest":
+            return _cmd_digest(args)
         if args.command == "analyze":
             return _cmd_analyze(args)
         if args.command == "fcm":

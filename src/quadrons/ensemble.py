@@ -49,6 +49,7 @@ from .packing import Packing
 __all__ = [
     "SUMMARY_COLUMNS",
     "cache_key",
+    "cached_packing_path",
     "canonical_params",
     "check_protocol_params",
     "default_cache_dir",
@@ -149,6 +150,11 @@ def _repo_root() -> Path | None:
         if (root / "pyproject.toml").is_file():
             return root
     return None
+
+
+def cached_packing_path(params, cache_dir: str | os.PathLike | None = None) -> Path:
+    """Where the cache keeps (or would keep) the packing of ``params``: ``<cache>/packings/<key>.npz``."""
+    return _cache_dir(cache_dir) / "packings" / f"{cache_key(params)}.npz"
 
 
 def default_cache_dir() -> Path:

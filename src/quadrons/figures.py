@@ -969,8 +969,41 @@ def _pdf_curve(ax: Any, x: np.ndarray, groups: Any, edges: np.ndarray, n_boot: i
         _error_band(ax, pdf, log, mu, f"error:{tag}", alpha)
 
 
+def _stored_pdf(system: Any, name: str) -> Any:
+    """The histogram ``name`` a digest record carries (:class:`quadrons.digest.AssemblyDigest`), else None."""
+    pdfs = system.get("pdfs") if isinstance(system, Mapping) else getattr(system, "pdfs", None)
+    if isinstance(pdfs, Mapping):
+        return pdfs.get(name)
+    return None
+
+
+def _stored_curve(ax: Any, pdf: Any, log: bool, state: str, mu: float, tag: str, alpha: float,
+                  **style_kw: Any) -> None:
+    """A histogram stored in a digest, drawn as :func:`_pdf_curve` draws one (its error band if it has errors)."""
+    y = np.where(pdf.density > 0, pdf.density, np.nan) if log else pdf.density
+    ax.plot(pdf.centres, y, gid=f"pdf:{tag}", **_curve_kwargs(state, mu, **style_kw))
+    if pdf.n_boot:
+        _error_band(ax, pdf, log, mu, f"error:{tag}", alpha)
+
+
 def _pdf_figure(tagged: list, key: str, bins: Any, range_: Any, n_boot: int, seed: Any, log: bool, ax: Any,
                 xlabel: str, ylabel: str) -> tuple[Figure, Any, np.ndarray]:
+    stored = [_stored_pdf(s, key) for _, s, _, _ in tagged]
+    if all(p is not None for p in stored):  # digests: their own bins and bootstrap errors
+        fig, ax = _new_axes(ax)
+        for pdf, (k, s, state, mu) in zip(stored, tagged):
+            _stored_curve(ax, pdf, log, state, mu, f"{state}:{mu:g}:{k}", 0.18,
+                          markevery=max(1, (len(pdf.edges) - 1) // 12))
+        used = np.concatenate([p.edges[np.r_[p.density > 0, False] | np.r_[False, p.density > 0]] for p in stored])
+        if log:
+            ax.set_yscale("log")
+        ax.set_xlabel(xlabel)
+        ax.set_ylabel(ylabel)
+        edges = stored[0].edges
+        ax.set_xlim(edges[0], float(used.max()) if used.size else edges[-1])
+        return fig, ax, edges
+    if any(p is not None for p in stored):
+        raise ValueError("systems mix digests (binned) and full records: draw them in separate figures")
     data = [(_array(s, key, k), _array(s, "cell", k, integer=True) if n_boot else None) for k, s, _, _ in tagged]
     for (x, g), (k, *_rest) in zip(data, tagged):
         if x.size == 0:
@@ -1429,8 +1462,14 @@ def fig_conditional_pdfs(systems: Any, orders: Any = (3, 4, 5), bins: int = 30, 
     if isinstance(min_quadrons, bool) or int(min_quadrons) != min_quadrons or min_quadrons < 1:
         raise ValueError(f"min_quadrons must be a positive integer; got {min_quadrons!r}")
     tagged = _tagged(systems, states)
+    binned = [_stored_pdf(s, "v") is not None for _, s, _, _ in tagged]
+    if any(binned) and not all(binned):
+        raise ValueError("systems mix digests (binned) and full records: draw them in separate figures")
     data = []
     for k, s, state, mu in tagged:
+        if binned[0]:
+            data.append((k, state, mu, s, None, None))
+            continue
         v = _array(s, "v", k)
         e = _array(s, "cell_order", k, integer=True)
         g = _array(s, "cell", k, integer=True) if n_boot else None
@@ -1441,6 +1480,25 @@ def fig_conditional_pdfs(systems: Any, orders: Any = (3, 4, 5), bins: int = 30, 
         fig = _new_figure((size * len(orders) + 1.9, size * 0.85 + 0.5), layout="constrained")
         axes = fig.subplots(1, len(orders), squeeze=False)[0]
         for ax, order in zip(axes, orders):
+            if binned[0]:  # digests: the stored P(v|e) on their own bins
+                ax.set_title(f"$e = {order}$")
+                ax.set_xlabel(r"$v$")
+                chosen = [(k, st, mu, _stored_pdf(s, f"v|{order}")) for k, st, mu, s, _, _ in data]
+                chosen = [c for c in chosen if c[3] is not None and c[3].n >= min_quadrons]
+                if not chosen:
+                    ax.text(0.5, 0.5, f"no system has {min_quadrons}\nquadrons of order {order}", ha="center",
+                            va="center", transform=ax.transAxes, color="0.4", gid=f"empty:{order}")
+                    continue
+                top = 0.0
+                for k, st, mu, pdf in chosen:
+                    _stored_curve(ax, pdf, log, st, mu, f"{order}:{st}:{mu:g}:{k}", 0.15,
+                                  markevery=max(1, (len(pdf.edges) - 1) // 8), markersize=3.5)
+                    nz = np.flatnonzero(pdf.density > 0)
+                    top = max(top, float(pdf.edges[nz[-1] + 1]) if nz.size else 0.0)
+                ax.set_xlim(0.0, top or None)
+                if log:
+                    ax.set_yscale("log")
+                continue
             chosen = [(k, st, mu, v[e == order], None if g is None else g[e == order])
                       for k, st, mu, v, e, g in data if np.count_nonzero(e == order) >= min_quadrons]
             ax.set_title(f"$e = {order}$")
@@ -1472,6 +1530,14 @@ def _by_order(tagged: list, n_boot: int, seed: Any, min_cells: int) -> list[tupl
 
     out = []
     for k, s, state, mu in tagged:
+        stored = s.get("conditional") if isinstance(s, Mapping) else getattr(s, "conditional", None)
+        if stored is not None:  # a digest: the stored means, their bootstrap errors and the cells per order
+            cells_by_order = s["cells_by_order"] if isinstance(s, Mapping) else s.cells_by_order
+            cells = np.array([cells_by_order.get(int(order), 0) for order in stored.e])
+            keep = (cells >= min_cells) & (stored.e >= 3)
+            out.append((k, state, mu, statistics.ConditionalMeans(stored.e[keep], stored.mean[keep],
+                                                                  stored.error[keep])))
+            continue
         v = _array(s, "v", k)
         e = _array(s, "cell_order", k, integer=True)
         g = _array(s, "cell", k, integer=True)
