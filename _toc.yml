@@ -11,6 +11,7 @@ chapters:
   - file: book/_generated/04_conditional_pdfs
   - file: book/_generated/05_free_cell_model
   - file: book/_generated/06_uniform_measure
+  - file: book/_generated/08_paper_scale
   - file: book/conclusions
   - file: book/comparison
   - file: book/_generated/07_verdicts

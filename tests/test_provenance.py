@@ -72,6 +72,35 @@ def test_fingerprint_covers_sources_not_outputs(tmp_path):
     assert notebook_fingerprint(nbpath, root) != f0
 
 
+def test_fingerprint_covers_the_data_a_notebook_declares(tmp_path):
+    """A notebook whose metadata lists ``quadrons.reads_data`` goes stale when a file there changes, appears or
+    goes; other notebooks do not see those files. Provenance.data records them with their sha256."""
+    root = _make_root(tmp_path)
+    nbpath = root / "notebooks" / "ch.ipynb"
+    plain = notebook_fingerprint(nbpath, root)
+    nb = nbformat.read(str(nbpath), 4)
+    nb.metadata["quadrons"] = {"reads_data": ["book/data/paper"]}
+    nbformat.write(nb, str(nbpath))
+    f0 = notebook_fingerprint(nbpath, root)  # the folder does not exist yet: no files
+    data = root / "book" / "data" / "paper"
+    data.mkdir(parents=True)
+    (data / "summary.csv").write_text("a,b\n1,2\n")
+    f1 = notebook_fingerprint(nbpath, root)
+    assert f1 != f0
+    (data / "summary.csv").write_text("a,b\n1,3\n")
+    f2 = notebook_fingerprint(nbpath, root)
+    assert f2 != f1
+    (data / "extra.csv").write_text("x\n")
+    assert notebook_fingerprint(nbpath, root) != f2
+    nb.metadata["quadrons"] = {}
+    nbformat.write(nb, str(nbpath))
+    assert notebook_fingerprint(nbpath, root) == plain
+    prov = Provenance("ch", {"preset": "smoke"}, root=root)
+    files = prov.data("book/data/paper")
+    assert sorted(files) == ["book/data/paper/extra.csv", "book/data/paper/summary.csv"]
+    assert prov.record()["data_files"] == files
+
+
 def test_failed_execution_keeps_the_previous_copy(tmp_path):
     root = _make_root(tmp_path)
     book.execute("ch", {"preset": "smoke"}, root, progress=False)

@@ -221,6 +221,17 @@ def _finite(row: Mapping[str, Any], key: str, k: int) -> float:
     return value
 
 
+def fig_message(text: str, size: tuple[float, float] = (5.6, 1.6)) -> Figure:
+    """A figure that only says ``text`` (gid ``"message"``): what a chapter shows where its data are not there yet,
+    so that the book's figure references still resolve."""
+    with style():
+        fig = _new_figure(size)
+        ax = fig.add_axes([0, 0, 1, 1])
+        ax.set_axis_off()
+        ax.text(0.5, 0.5, str(text), ha="center", va="center", wrap=True, color="0.3", gid="message")
+    return fig
+
+
 def fig_z_vs_phi(table: Any, ax: Any = None, show_paper: bool = True) -> Figure:
     """Mean coordination number against packing fraction of the assemblies (the paper's Fig. 2).
 

@@ -95,8 +95,10 @@ def notebook_fingerprint(notebook: str | os.PathLike, root: str | os.PathLike = 
     """SHA-256 of what an executed notebook depends on besides its parameters.
 
     Covers the notebook's cell types and sources (not its outputs or metadata), every ``src/quadrons/**/*.py``
-    (path and content) and ``environment.lock``. :mod:`quadrons.book` stores it with the parameters in a stamp
-    beside the executed copy; a changed fingerprint makes the copy stale.
+    (path and content), ``environment.lock``, and the files under the paths (relative to the root) that the
+    notebook's metadata lists in ``quadrons.reads_data`` (committed data such as ``book/data/paper``).
+    :mod:`quadrons.book` stores it with the parameters in a stamp beside the executed copy; a changed fingerprint
+    makes the copy stale.
     """
     import nbformat
 
@@ -115,7 +117,23 @@ def notebook_fingerprint(notebook: str | os.PathLike, root: str | os.PathLike = 
     lock = root / "environment.lock"
     if lock.is_file():
         h.update(lock.read_bytes())
+    for path in data_files(nb.metadata.get("quadrons", {}).get("reads_data", []), root):
+        h.update(b"data\0" + str(path.relative_to(root)).encode() + b"\0")  # reads_data paths are relative
+        h.update(path.read_bytes())
     return h.hexdigest()
+
+
+def data_files(paths: Iterable[str], root: str | os.PathLike = ".") -> list[Path]:
+    """The files under ``paths`` (files or folders, relative to ``root``), sorted; missing paths give none."""
+    root = Path(root)
+    out: list[Path] = []
+    for rel in paths:
+        p = root / rel
+        if p.is_file():
+            out.append(p)
+        elif p.is_dir():
+            out.extend(q for q in p.rglob("*") if q.is_file())
+    return sorted(set(out))
 
 
 def _reproduce_command(notebook: str, parameters: dict[str, Any]) -> str:
@@ -147,6 +165,7 @@ class Provenance:
     root: Path = field(default_factory=lambda: Path("."))
     figures: dict[str, dict[str, Any]] = field(default_factory=dict)
     cache_keys: list[str] = field(default_factory=list)
+    data_files: dict[str, str] = field(default_factory=dict)
 
     def __post_init__(self) -> None:
         self.root = Path(self.root)
@@ -171,6 +190,19 @@ class Provenance:
             if k not in self.cache_keys:
                 self.cache_keys.append(k)
         return keys
+
+    def data(self, path: str | os.PathLike) -> dict[str, str]:
+        """Record the committed data files under ``path`` (relative to the root) that the chapter read, with their
+        sha256; returns ``{file: sha256}``."""
+        def name(p: Path) -> str:  # relative to the root where it lies under it, else as given
+            try:
+                return str(p.resolve().relative_to(self.root.resolve()))
+            except ValueError:
+                return str(p)
+
+        files = {name(p): hashlib.sha256(p.read_bytes()).hexdigest() for p in data_files([str(path)], self.root)}
+        self.data_files.update(files)
+        return files
 
     def figure(self, name: str, fig: Any, dpi: int = 150) -> Path:
         """Save ``fig`` as ``figures/<notebook>/<name>.png`` (deterministic bytes) and record it; returns the path."""
@@ -208,6 +240,7 @@ class Provenance:
             "parameters_hash": self.hash,
             "quadrons_version": _package_version(),
             "cache_keys": list(self.cache_keys),
+            "data_files": dict(self.data_files),
             "figures": dict(self.figures),
             "reproduce": _reproduce_command(self.notebook, self.parameters),
         }
