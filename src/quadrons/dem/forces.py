@@ -36,7 +36,9 @@ import math
 import numpy as np
 from numba import njit, prange
 
-__all__ = ["contact_forces", "block_forces", "add_cross_forces", "reduce_blocks", "cross_index", "pair_masses", "FORCE_BLOCK", "BSUM_WIDTH",
+from ._jit import parallel_and_serial
+
+__all__ = ["contact_forces", "block_forces", "block_forces_serial", "add_cross_forces", "add_cross_forces_serial", "reduce_blocks", "cross_index", "pair_masses", "FORCE_BLOCK", "BSUM_WIDTH",
            "CROSS_WIDTH"]
 
 #: Grains per block of the force evaluation. Fixed (never derived from the thread count), so that results are.
@@ -50,7 +52,6 @@ BSUM_WIDTH = 10
 CROSS_WIDTH = 3
 
 
-@njit(cache=True, parallel=True, error_model="numpy")
 def block_forces(x, v, w, r, m, box, edot, pi, pj, meff, hist, kn, kt, mu, gamma_n, dt, f, tq, cross, bsum):
     """Evaluate every listed pair, the grain blocks in parallel; set the blocks' own forces and torques.
 
@@ -207,7 +208,6 @@ def block_forces(x, v, w, r, m, box, edot, pi, pj, meff, hist, kn, kt, mu, gamma
         bsum[b, 9] = ns
 
 
-@njit(cache=True, parallel=True, error_model="numpy")
 def add_cross_forces(f, tq, cross_start, cross_pairs, cross):
     """Add the cross pairs' shares to their ``j`` grains, each grain's in increasing pair order (parallel).
 
@@ -230,6 +230,10 @@ def add_cross_forces(f, tq, cross_start, cross_pairs, cross):
         f[g, 0] = fx
         f[g, 1] = fy
         tq[g] = t
+
+
+block_forces, block_forces_serial = parallel_and_serial(block_forces)
+add_cross_forces, add_cross_forces_serial = parallel_and_serial(add_cross_forces)
 
 
 @njit(cache=True, error_model="numpy")

@@ -34,7 +34,9 @@ import numpy as np
 from numba import njit, prange
 
 from .box import servo_strain_rate
-from .forces import BSUM_WIDTH, CROSS_WIDTH, FORCE_BLOCK, block_forces, cross_index, pair_masses, reduce_blocks
+from ._jit import parallel_and_serial
+from .forces import (BSUM_WIDTH, CROSS_WIDTH, FORCE_BLOCK, block_forces, block_forces_serial, cross_index,
+                     pair_masses, reduce_blocks)
 from .neighbours import build_pairs, transfer_history
 
 __all__ = ["run_chunk", "PRM", "STAT", "FIRE", "GRAIN_BLOCK"]
@@ -93,7 +95,6 @@ def _needs_rebuild(dsp, box, box_ref, cut, skin):
 GRAIN_BLOCK = 4096
 
 
-@njit(cache=True, parallel=True, error_model="numpy")
 def _grains(gather, kick2, drift, x, v, w, f, tq, dsp, inv_m, inv_i, hdt, gamma_g, dt, gx, gy, lx, ly,
             cross_start, cross_pairs, cross, gstat):
     """One pass over the grains, blocks of :data:`GRAIN_BLOCK` in parallel: add the cross pairs' shares to each
@@ -169,8 +170,89 @@ def _grains(gather, kick2, drift, x, v, w, f, tq, dsp, inv_m, inv_i, hdt, gamma_
     return m1, m2
 
 
+def _fused(x, v, w, f, tq, dsp, inv_m, inv_i, hdt, gamma_g, dt, gx, gy, lx, ly, cross_start, cross_pairs, cross,
+           gstat):
+    """The common grain pass of a step: :func:`_grains` with every flag on, written without flags (twice as fast:
+    LLVM keeps the flags' branches inside the loop). Same arithmetic in the same order, so the same bits."""
+    n = x.shape[0]
+    nb = gstat.shape[0]
+    for b in prange(nb):
+        m1 = 0.0
+        m2 = 0.0
+        for i in range(b * GRAIN_BLOCK, min((b + 1) * GRAIN_BLOCK, n)):
+            a0 = cross_start[i]
+            a1 = cross_start[i + 1]
+            if a0 < a1:
+                fx = f[i, 0]
+                fy = f[i, 1]
+                t = tq[i]
+                for a in range(a0, a1):
+                    k = cross_pairs[a]
+                    fx -= cross[k, 0]
+                    fy -= cross[k, 1]
+                    t += cross[k, 2]
+                f[i, 0] = fx
+                f[i, 1] = fy
+                tq[i] = t
+            im = inv_m[i]
+            ax = f[i, 0] * im
+            ay = f[i, 1] * im
+            aw = tq[i] * inv_i[i]
+            v0 = v[i, 0]
+            v1 = v[i, 1]
+            wi = w[i]
+            v0 += hdt * (ax - gamma_g * v0)  # second half kick of this step
+            v1 += hdt * (ay - gamma_g * v1)
+            wi += hdt * (aw - gamma_g * wi)
+            v0 += hdt * (ax - gamma_g * v0)  # first half kick of the next
+            v1 += hdt * (ay - gamma_g * v1)
+            wi += hdt * (aw - gamma_g * wi)
+            v[i, 0] = v0
+            v[i, 1] = v1
+            w[i] = wi
+            ddx = v0 * dt
+            ddy = v1 * dt
+            xa = (x[i, 0] + ddx) * gx
+            ya = (x[i, 1] + ddy) * gy
+            if xa < 0.0 or xa >= lx:
+                xa -= lx * math.floor(xa / lx)
+                if xa >= lx:
+                    xa -= lx
+            if ya < 0.0 or ya >= ly:
+                ya -= ly * math.floor(ya / ly)
+                if ya >= ly:
+                    ya -= ly
+            x[i, 0] = xa
+            x[i, 1] = ya
+            da = (dsp[i, 0] + ddx) * gx
+            db = (dsp[i, 1] + ddy) * gy
+            dsp[i, 0] = da
+            dsp[i, 1] = db
+            s2 = ddx * ddx + ddy * ddy
+            if s2 > m1:
+                m1 = s2
+            d2 = da * da + db * db
+            if d2 > m2:
+                m2 = d2
+        gstat[b, 0] = m1
+        gstat[b, 1] = m2
+    m1 = 0.0
+    m2 = 0.0
+    for b in range(nb):
+        if gstat[b, 0] > m1:
+            m1 = gstat[b, 0]
+        if gstat[b, 1] > m2:
+            m2 = gstat[b, 1]
+    return m1, m2
+
+
+_grains, _grains_serial = parallel_and_serial(_grains)
+_fused, _fused_serial = parallel_and_serial(_fused)
+
+
 @njit(cache=True, error_model="numpy")
-def run_chunk(x, v, w, r, m, inertia, box, box_ref, pi, pj, hist, f, tq, stress, dsp, edot, prm, fire, nsteps):
+def run_chunk(x, v, w, r, m, inertia, box, box_ref, pi, pj, hist, f, tq, stress, dsp, edot, prm, fire, nsteps,
+              parallel):
     """Advance the state by ``nsteps`` steps in place.
 
     Arrays ``x, v, dsp, f`` are (N, 2); ``w, r, m, inertia, tq`` (N,); ``box, box_ref, edot`` (2,); ``stress`` (4,);
@@ -178,7 +260,8 @@ def run_chunk(x, v, w, r, m, inertia, box, box_ref, pi, pj, hist, f, tq, stress,
     state on entry (they do on exit). The pair list may be rebuilt, so the (possibly new) ``pi, pj, hist`` are
     returned, with a statistics vector (see :class:`STAT`). ``max_dforce`` there is the largest per-step change of
     any contact force; ``MAX_DFORCE_REL`` divides each step's largest change by that step's mean contact force.
-    Runs on ``numba.get_num_threads()`` threads; the results do not depend on how many.
+    ``parallel`` picks the multi-threaded kernels (on ``numba.get_num_threads()`` threads) or their serial twins
+    (:mod:`quadrons.dem._jit`); the results are the same bits either way and for any number of threads.
     """
     n = x.shape[0]
     kn = prm[_KN]
@@ -229,8 +312,12 @@ def run_chunk(x, v, w, r, m, inertia, box, box_ref, pi, pj, hist, f, tq, stress,
             gy = 1.0 + edot[1] * dt
             lx = box[0] * gx
             ly = box[1] * gy
-            s2, dsp_max2 = _grains(False, False, True, x, v, w, f, tq, dsp, inv_m, inv_i, hdt, gamma_g, dt, gx, gy,
-                                   lx, ly, cross_start, cross_pairs, cross, gstat)
+            if parallel:
+                s2, dsp_max2 = _grains(False, False, True, x, v, w, f, tq, dsp, inv_m, inv_i, hdt, gamma_g, dt, gx,
+                                       gy, lx, ly, cross_start, cross_pairs, cross, gstat)
+            else:
+                s2, dsp_max2 = _grains_serial(False, False, True, x, v, w, f, tq, dsp, inv_m, inv_i, hdt, gamma_g, dt,
+                                              gx, gy, lx, ly, cross_start, cross_pairs, cross, gstat)
             if s2 > max_step_disp2:
                 max_step_disp2 = s2
             box[0] = lx
@@ -256,7 +343,11 @@ def run_chunk(x, v, w, r, m, inertia, box, box_ref, pi, pj, hist, f, tq, stress,
             cross = np.empty((pi.shape[0], CROSS_WIDTH))
             meff = pair_masses(m, pi, pj)
         # 5. forces (the cross pairs' shares are added in the grain pass below)
-        block_forces(x, v, w, r, m, box, edot, pi, pj, meff, hist, kn, kt, mu, gamma_n, dt, f, tq, cross, bsum)
+        if parallel:
+            block_forces(x, v, w, r, m, box, edot, pi, pj, meff, hist, kn, kt, mu, gamma_n, dt, f, tq, cross, bsum)
+        else:
+            block_forces_serial(x, v, w, r, m, box, edot, pi, pj, meff, hist, kn, kt, mu, gamma_n, dt, f, tq, cross,
+                                bsum)
         n_contacts, sum_force, dfc, energy, max_overlap, n_sliding = reduce_blocks(bsum, box, stress)
         if dfc > max_df:
             max_df = dfc
@@ -277,8 +368,18 @@ def run_chunk(x, v, w, r, m, inertia, box, box_ref, pi, pj, hist, f, tq, stress,
         gy = 1.0 + edot[1] * dt
         lx = box[0] * gx
         ly = box[1] * gy
-        s2, dsp_max2 = _grains(True, True, nxt, x, v, w, f, tq, dsp, inv_m, inv_i, hdt, gamma_g, dt, gx, gy,
-                               lx, ly, cross_start, cross_pairs, cross, gstat)
+        if nxt and parallel:
+            s2, dsp_max2 = _fused(x, v, w, f, tq, dsp, inv_m, inv_i, hdt, gamma_g, dt, gx, gy, lx, ly, cross_start,
+                                  cross_pairs, cross, gstat)
+        elif nxt:
+            s2, dsp_max2 = _fused_serial(x, v, w, f, tq, dsp, inv_m, inv_i, hdt, gamma_g, dt, gx, gy, lx, ly,
+                                         cross_start, cross_pairs, cross, gstat)
+        elif parallel:
+            s2, dsp_max2 = _grains(True, True, False, x, v, w, f, tq, dsp, inv_m, inv_i, hdt, gamma_g, dt, gx, gy,
+                                   lx, ly, cross_start, cross_pairs, cross, gstat)
+        else:
+            s2, dsp_max2 = _grains_serial(True, True, False, x, v, w, f, tq, dsp, inv_m, inv_i, hdt, gamma_g, dt, gx,
+                                          gy, lx, ly, cross_start, cross_pairs, cross, gstat)
         if nxt:
             if s2 > max_step_disp2:
                 max_step_disp2 = s2

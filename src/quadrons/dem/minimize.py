@@ -9,10 +9,12 @@ from __future__ import annotations
 
 import math
 
+import numba
 import numpy as np
 from numba import njit
 
-from .forces import BSUM_WIDTH, CROSS_WIDTH, FORCE_BLOCK, add_cross_forces, block_forces, cross_index, pair_masses, reduce_blocks
+from .forces import (BSUM_WIDTH, CROSS_WIDTH, FORCE_BLOCK, add_cross_forces, add_cross_forces_serial, block_forces,
+                     block_forces_serial, cross_index, pair_masses, reduce_blocks)
 from .integrate import _needs_rebuild
 from .box import wrap_positions
 from .neighbours import HISTORY_WIDTH, build_pairs
@@ -21,7 +23,19 @@ __all__ = ["fire_relax"]
 
 
 @njit(cache=True, error_model="numpy")
-def _fire_loop(x, r, box, skin, dt0, max_iter, overlap_tol, force_tol, pi, pj):
+def _forces(x, v, w, r, m, box, edot, pi, pj, meff, hist, f, tq, cross, bsum, cross_start, cross_pairs, parallel):
+    """Frictionless harmonic forces (kn = 1), parallel or serial (same bits)."""
+    if parallel:
+        block_forces(x, v, w, r, m, box, edot, pi, pj, meff, hist, 1.0, 0.0, 0.0, 0.0, 0.0, f, tq, cross, bsum)
+        add_cross_forces(f, tq, cross_start, cross_pairs, cross)
+    else:
+        block_forces_serial(x, v, w, r, m, box, edot, pi, pj, meff, hist, 1.0, 0.0, 0.0, 0.0, 0.0, f, tq, cross,
+                            bsum)
+        add_cross_forces_serial(f, tq, cross_start, cross_pairs, cross)
+
+
+@njit(cache=True, error_model="numpy")
+def _fire_loop(x, r, box, skin, dt0, max_iter, overlap_tol, force_tol, pi, pj, parallel):
     n = x.shape[0]
     v = np.zeros((n, 2))
     w = np.zeros(n)
@@ -42,8 +56,7 @@ def _fire_loop(x, r, box, skin, dt0, max_iter, overlap_tol, force_tol, pi, pj):
     cross = np.empty((pi.shape[0], CROSS_WIDTH))
     meff = pair_masses(m, pi, pj)
     bsum = np.empty(((n + FORCE_BLOCK - 1) // FORCE_BLOCK, BSUM_WIDTH))
-    block_forces(x, v, w, r, m, box, edot, pi, pj, meff, hist, 1.0, 0.0, 0.0, 0.0, 0.0, f, tq, cross, bsum)
-    add_cross_forces(f, tq, cross_start, cross_pairs, cross)
+    _forces(x, v, w, r, m, box, edot, pi, pj, meff, hist, f, tq, cross, bsum, cross_start, cross_pairs, parallel)
     nc, sf, dfc, energy, max_overlap, ns = reduce_blocks(bsum, box, stress)
     it = 0
     fmax = force_tol + 1.0
@@ -90,8 +103,7 @@ def _fire_loop(x, r, box, skin, dt0, max_iter, overlap_tol, force_tol, pi, pj):
             for i in range(n):
                 dsp[i, 0] = 0.0
                 dsp[i, 1] = 0.0
-        block_forces(x, v, w, r, m, box, edot, pi, pj, meff, hist, 1.0, 0.0, 0.0, 0.0, 0.0, f, tq, cross, bsum)
-        add_cross_forces(f, tq, cross_start, cross_pairs, cross)
+        _forces(x, v, w, r, m, box, edot, pi, pj, meff, hist, f, tq, cross, bsum, cross_start, cross_pairs, parallel)
         nc, sf, dfc, energy, max_overlap, ns = reduce_blocks(bsum, box, stress)
         fmax = 0.0
         for i in range(n):
@@ -136,7 +148,7 @@ def fire_relax(positions: np.ndarray, radii: np.ndarray, box: np.ndarray, *, ove
     pi, pj = build_pairs(x, r, b, skin)
     dt0 = 0.1  # unit masses, kn = 1: a tenth of the contact period / 2 pi
     it, energy, max_overlap, fmax = _fire_loop(x, r, b, skin, dt0, int(max_iter), float(overlap_tol),
-                                               float(force_tol), pi, pj)
+                                               float(force_tol), pi, pj, numba.get_num_threads() > 1)
     return x, {"iterations": int(it), "energy": float(energy), "max_overlap": float(max_overlap),
                "max_net_force_relative": float(fmax), "overlap_free": bool(max_overlap <= overlap_tol),
                "jammed_minimum": bool(max_overlap > overlap_tol and fmax <= force_tol)}

@@ -9,6 +9,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
+import numba
 import numpy as np
 
 from .box import wrap_positions
@@ -179,7 +180,8 @@ class Simulation:
             raise ValueError(f"n_steps must be >= 0; got {n_steps}")
         self.pi, self.pj, self.hist, st = run_chunk(
             self.x, self.v, self.w, self.r, self.m, self.inertia, self.box, self.box_ref, self.pi, self.pj,
-            self.hist, self.f, self.tq, self.stress, self.dsp, self.edot, self.prm, self.fire, n_steps)
+            self.hist, self.f, self.tq, self.stress, self.dsp, self.edot, self.prm, self.fire, n_steps,
+            numba.get_num_threads() > 1)
         self.step += n_steps
         nc = int(st[STAT.N_CONTACTS])
         return ChunkStats(

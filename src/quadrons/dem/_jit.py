@@ -1,0 +1,31 @@
+"""One kernel source, two compilations: a parallel one (``numba.prange`` over fixed blocks) and a serial one.
+
+With one thread a ``parallel=True`` function still pays for its thread-pool launch and loses some of LLVM's
+optimisations of the loop body (the block loop is outlined into a separate function): about 5-10 % of a DEM step
+at N = 20,000 on one core. The engine therefore keeps a serial twin of each hot kernel, compiled from the very same
+Python source with ``parallel=False`` (``prange`` is then ``range``), and uses it when numba runs one thread. The
+twins do the same arithmetic in the same order, so they give the same bits (tested through the thread-count test).
+
+The serial twin gets its own ``__name__``/``__qualname__``, hence its own entry in numba's on-disk cache (the cache
+is keyed by the function's qualified name, not by its compile options).
+"""
+
+from __future__ import annotations
+
+import types
+
+from numba import njit
+
+__all__ = ["parallel_and_serial"]
+
+
+def parallel_and_serial(func, **options):
+    """``(parallel, serial)`` numba dispatchers of ``func`` (``cache=True``, ``error_model="numpy"`` and any
+    ``options``); the serial one is named ``<name>_serial``."""
+    opts = {"cache": True, "error_model": "numpy", **options}
+    twin = types.FunctionType(func.__code__, func.__globals__, name=f"{func.__name__}_serial",
+                              argdefs=func.__defaults__, closure=func.__closure__)
+    twin.__qualname__ = f"{func.__qualname__}_serial"
+    twin.__doc__ = func.__doc__
+    twin.__module__ = func.__module__
+    return njit(parallel=True, **opts)(func), njit(**opts)(twin)
