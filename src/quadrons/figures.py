@@ -1432,6 +1432,11 @@ def _check_orders(orders: Any) -> list[int]:
     return out
 
 
+def _empty_panel(ax: Any, order: int, min_quadrons: int) -> None:
+    ax.text(0.5, 0.5, f"no system has {min_quadrons}\nquadrons of order {order}", ha="center", va="center",
+            transform=ax.transAxes, color="0.4", gid=f"empty:{order}")
+
+
 def fig_conditional_pdfs(systems: Any, orders: Any = (3, 4, 5), bins: int = 30, states: Sequence[str] | None = None,
                          n_boot: int = 0, seed: Any = 0, min_quadrons: int = 30, log: bool = False,
                          size: float = 3.2) -> Figure:
@@ -1497,8 +1502,7 @@ def fig_conditional_pdfs(systems: Any, orders: Any = (3, 4, 5), bins: int = 30, 
                 chosen = [(k, st, mu, _stored_pdf(s, f"v|{order}")) for k, st, mu, s, _, _ in data]
                 chosen = [c for c in chosen if c[3] is not None and c[3].n >= min_quadrons]
                 if not chosen:
-                    ax.text(0.5, 0.5, f"no system has {min_quadrons}\nquadrons of order {order}", ha="center",
-                            va="center", transform=ax.transAxes, color="0.4", gid=f"empty:{order}")
+                    _empty_panel(ax, order, min_quadrons)
                     continue
                 top = 0.0
                 for k, st, mu, pdf in chosen:
@@ -1515,8 +1519,7 @@ def fig_conditional_pdfs(systems: Any, orders: Any = (3, 4, 5), bins: int = 30, 
             ax.set_title(f"$e = {order}$")
             ax.set_xlabel(r"$v$")
             if not chosen:
-                ax.text(0.5, 0.5, f"no system has {min_quadrons}\nquadrons of order {order}", ha="center",
-                        va="center", transform=ax.transAxes, color="0.4", gid=f"empty:{order}")
+                _empty_panel(ax, order, min_quadrons)
                 continue
             pooled = np.concatenate([c[3] for c in chosen])
             edges = np.linspace(float(pooled.min()), float(pooled.max()), int(bins) + 1)

@@ -38,7 +38,7 @@ from numba import njit, prange
 
 from ._jit import parallel_and_serial
 
-__all__ = ["contact_forces", "block_forces", "block_forces_serial", "add_cross_forces", "add_cross_forces_serial", "reduce_blocks", "cross_index", "pair_masses", "FORCE_BLOCK", "BSUM_WIDTH",
+__all__ = ["contact_forces", "block_forces", "block_forces_serial", "add_cross_forces", "add_cross_forces_serial", "add_cross_share", "reduce_blocks", "cross_index", "pair_masses", "FORCE_BLOCK", "BSUM_WIDTH",
            "CROSS_WIDTH"]
 
 #: Grains per block of the force evaluation. Fixed (never derived from the thread count), so that results are.
@@ -208,28 +208,34 @@ def block_forces(x, v, w, r, m, box, edot, pi, pj, meff, hist, kn, kt, mu, gamma
         bsum[b, 9] = ns
 
 
+@njit(cache=True, inline="always", error_model="numpy")
+def add_cross_share(g, f, tq, cross_start, cross_pairs, cross):
+    """Add grain ``g``'s cross-pair shares to ``f[g]`` and ``tq[g]``, in increasing pair order (see
+    :func:`cross_index`); nothing for a grain without cross pairs."""
+    a0 = cross_start[g]
+    a1 = cross_start[g + 1]
+    if a0 == a1:
+        return
+    fx = f[g, 0]
+    fy = f[g, 1]
+    t = tq[g]
+    for a in range(a0, a1):
+        k = cross_pairs[a]
+        fx -= cross[k, 0]
+        fy -= cross[k, 1]
+        t += cross[k, 2]
+    f[g, 0] = fx
+    f[g, 1] = fy
+    tq[g] = t
+
+
 def add_cross_forces(f, tq, cross_start, cross_pairs, cross):
     """Add the cross pairs' shares to their ``j`` grains, each grain's in increasing pair order (parallel).
 
     ``cross_start`` (N + 1,) and ``cross_pairs`` come from :func:`cross_index`.
     """
-    n = f.shape[0]
-    for g in prange(n):
-        a0 = cross_start[g]
-        a1 = cross_start[g + 1]
-        if a0 == a1:
-            continue
-        fx = f[g, 0]
-        fy = f[g, 1]
-        t = tq[g]
-        for a in range(a0, a1):
-            k = cross_pairs[a]
-            fx -= cross[k, 0]
-            fy -= cross[k, 1]
-            t += cross[k, 2]
-        f[g, 0] = fx
-        f[g, 1] = fy
-        tq[g] = t
+    for g in prange(f.shape[0]):
+        add_cross_share(g, f, tq, cross_start, cross_pairs, cross)
 
 
 block_forces, block_forces_serial = parallel_and_serial(block_forces)

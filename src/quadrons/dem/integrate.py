@@ -35,7 +35,8 @@ from numba import njit, prange
 
 from .box import servo_strain_rate
 from ._jit import parallel_and_serial
-from .forces import (BSUM_WIDTH, CROSS_WIDTH, FORCE_BLOCK, block_forces, block_forces_serial, cross_index,
+from .forces import (BSUM_WIDTH, CROSS_WIDTH, FORCE_BLOCK, add_cross_share, block_forces, block_forces_serial,
+                     cross_index,
                      pair_masses, reduce_blocks)
 from .neighbours import build_pairs, transfer_history
 
@@ -91,6 +92,29 @@ def _needs_rebuild(dsp, box, box_ref, cut, skin):
     return 2.0 * math.sqrt(m2) + shrink * cut > skin
 
 
+@njit(cache=True, inline="always", error_model="numpy")
+def _into_box(xa, length):
+    """A coordinate moved by one drift, wrapped back into [0, length) (no division when it stayed inside)."""
+    if xa < 0.0 or xa >= length:
+        xa -= length * math.floor(xa / length)
+        if xa >= length:  # floor round-off at the upper edge
+            xa -= length
+    return xa
+
+
+@njit(cache=True, error_model="numpy")
+def _block_maxima(gstat):
+    """Largest entries of the two columns of the per-block maxima ``gstat`` (exact in any order)."""
+    m1 = 0.0
+    m2 = 0.0
+    for b in range(gstat.shape[0]):
+        if gstat[b, 0] > m1:
+            m1 = gstat[b, 0]
+        if gstat[b, 1] > m2:
+            m2 = gstat[b, 1]
+    return m1, m2
+
+
 #: Grains per block of the parallel grain pass (fixed: the results never depend on the thread count).
 GRAIN_BLOCK = 4096
 
@@ -101,8 +125,9 @@ def _grains(gather, kick2, drift, x, v, w, f, tq, dsp, inv_m, inv_i, hdt, gamma_
     grain's force (``gather``; see :mod:`quadrons.dem.forces`), second half kick (``kick2``), then (``drift``) the next step's first half kick and drift.
 
     Returns the largest squared step displacement and the largest squared displacement since the last Verlet
-    build (zeros without ``drift``). The body is written out rather than calling a per-grain helper: numba
-    compiles a helper with this many array arguments into a loop some 25 times slower.
+    build (zeros without ``drift``). The body is written out rather than calling one per-grain helper: numba
+    compiles a helper with this many array arguments into a loop some 25 times slower (small helpers with few
+    arguments, such as :func:`_into_box` and :func:`quadrons.dem.forces.add_cross_share`, are inlined well).
     """
     n = x.shape[0]
     nb = gstat.shape[0]
@@ -110,21 +135,8 @@ def _grains(gather, kick2, drift, x, v, w, f, tq, dsp, inv_m, inv_i, hdt, gamma_
         m1 = 0.0
         m2 = 0.0
         for i in range(b * GRAIN_BLOCK, min((b + 1) * GRAIN_BLOCK, n)):
-            if gather:  # quadrons.dem.forces.add_cross_forces, written out (see above)
-                a0 = cross_start[i]
-                a1 = cross_start[i + 1]
-                if a0 < a1:
-                    fx = f[i, 0]
-                    fy = f[i, 1]
-                    t = tq[i]
-                    for a in range(a0, a1):
-                        k = cross_pairs[a]
-                        fx -= cross[k, 0]
-                        fy -= cross[k, 1]
-                        t += cross[k, 2]
-                    f[i, 0] = fx
-                    f[i, 1] = fy
-                    tq[i] = t
+            if gather:
+                add_cross_share(i, f, tq, cross_start, cross_pairs, cross)
             im = inv_m[i]
             if kick2:
                 v[i, 0] += hdt * (f[i, 0] * im - gamma_g * v[i, 0])
@@ -138,14 +150,8 @@ def _grains(gather, kick2, drift, x, v, w, f, tq, dsp, inv_m, inv_i, hdt, gamma_
                 ddy = v[i, 1] * dt
                 xa = (x[i, 0] + ddx) * gx
                 ya = (x[i, 1] + ddy) * gy
-                if xa < 0.0 or xa >= lx:
-                    xa -= lx * math.floor(xa / lx)
-                    if xa >= lx:
-                        xa -= lx
-                if ya < 0.0 or ya >= ly:
-                    ya -= ly * math.floor(ya / ly)
-                    if ya >= ly:
-                        ya -= ly
+                xa = _into_box(xa, lx)
+                ya = _into_box(ya, ly)
                 x[i, 0] = xa
                 x[i, 1] = ya
                 da = (dsp[i, 0] + ddx) * gx
@@ -160,14 +166,7 @@ def _grains(gather, kick2, drift, x, v, w, f, tq, dsp, inv_m, inv_i, hdt, gamma_
                     m2 = d2
         gstat[b, 0] = m1
         gstat[b, 1] = m2
-    m1 = 0.0
-    m2 = 0.0
-    for b in range(nb):
-        if gstat[b, 0] > m1:
-            m1 = gstat[b, 0]
-        if gstat[b, 1] > m2:
-            m2 = gstat[b, 1]
-    return m1, m2
+    return _block_maxima(gstat)
 
 
 def _fused(x, v, w, f, tq, dsp, inv_m, inv_i, hdt, gamma_g, dt, gx, gy, lx, ly, cross_start, cross_pairs, cross,
@@ -180,20 +179,7 @@ def _fused(x, v, w, f, tq, dsp, inv_m, inv_i, hdt, gamma_g, dt, gx, gy, lx, ly, 
         m1 = 0.0
         m2 = 0.0
         for i in range(b * GRAIN_BLOCK, min((b + 1) * GRAIN_BLOCK, n)):
-            a0 = cross_start[i]
-            a1 = cross_start[i + 1]
-            if a0 < a1:
-                fx = f[i, 0]
-                fy = f[i, 1]
-                t = tq[i]
-                for a in range(a0, a1):
-                    k = cross_pairs[a]
-                    fx -= cross[k, 0]
-                    fy -= cross[k, 1]
-                    t += cross[k, 2]
-                f[i, 0] = fx
-                f[i, 1] = fy
-                tq[i] = t
+            add_cross_share(i, f, tq, cross_start, cross_pairs, cross)
             im = inv_m[i]
             ax = f[i, 0] * im
             ay = f[i, 1] * im
@@ -214,14 +200,8 @@ def _fused(x, v, w, f, tq, dsp, inv_m, inv_i, hdt, gamma_g, dt, gx, gy, lx, ly, 
             ddy = v1 * dt
             xa = (x[i, 0] + ddx) * gx
             ya = (x[i, 1] + ddy) * gy
-            if xa < 0.0 or xa >= lx:
-                xa -= lx * math.floor(xa / lx)
-                if xa >= lx:
-                    xa -= lx
-            if ya < 0.0 or ya >= ly:
-                ya -= ly * math.floor(ya / ly)
-                if ya >= ly:
-                    ya -= ly
+            xa = _into_box(xa, lx)
+            ya = _into_box(ya, ly)
             x[i, 0] = xa
             x[i, 1] = ya
             da = (dsp[i, 0] + ddx) * gx
@@ -236,14 +216,7 @@ def _fused(x, v, w, f, tq, dsp, inv_m, inv_i, hdt, gamma_g, dt, gx, gy, lx, ly, 
                 m2 = d2
         gstat[b, 0] = m1
         gstat[b, 1] = m2
-    m1 = 0.0
-    m2 = 0.0
-    for b in range(nb):
-        if gstat[b, 0] > m1:
-            m1 = gstat[b, 0]
-        if gstat[b, 1] > m2:
-            m2 = gstat[b, 1]
-    return m1, m2
+    return _block_maxima(gstat)
 
 
 _grains, _grains_serial = parallel_and_serial(_grains)

@@ -28,6 +28,15 @@ def _cell_of(xa, la, nc):
 
 
 @njit(cache=True, inline="always", error_model="numpy")
+def _within(i, j, x, r, lx, ly, skin):
+    """Whether grains i and j are closer than r_i + r_j + skin (minimum image)."""
+    dx = min_image(x[j, 0] - x[i, 0], lx)
+    dy = min_image(x[j, 1] - x[i, 1], ly)
+    rc = r[i] + r[j] + skin
+    return dx * dx + dy * dy < rc * rc
+
+
+@njit(cache=True, inline="always", error_model="numpy")
 def _visit(i, x, r, lx, ly, skin, ncx, ncy, head, nxt, out_j, start, fill):
     """Neighbours j > i of grain i within r_i + r_j + skin, in the fixed order of the 3 x 3 cell stencil."""
     count = 0
@@ -41,21 +50,14 @@ def _visit(i, x, r, lx, ly, skin, ncx, ncy, head, nxt, out_j, start, fill):
                 gy = (cy + oy) % ncy
                 j = head[gx * ncy + gy]
                 while j >= 0:
-                    if j > i:
-                        dx = min_image(x[j, 0] - x[i, 0], lx)
-                        dy = min_image(x[j, 1] - x[i, 1], ly)
-                        rc = r[i] + r[j] + skin
-                        if dx * dx + dy * dy < rc * rc:
-                            if fill:
-                                out_j[start + count] = j
-                            count += 1
+                    if j > i and _within(i, j, x, r, lx, ly, skin):
+                        if fill:
+                            out_j[start + count] = j
+                        count += 1
                     j = nxt[j]
     else:  # small box: all pairs, minimum image
         for j in range(i + 1, n):
-            dx = min_image(x[j, 0] - x[i, 0], lx)
-            dy = min_image(x[j, 1] - x[i, 1], ly)
-            rc = r[i] + r[j] + skin
-            if dx * dx + dy * dy < rc * rc:
+            if _within(i, j, x, r, lx, ly, skin):
                 if fill:
                     out_j[start + count] = j
                 count += 1
