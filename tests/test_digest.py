@@ -121,7 +121,9 @@ def test_missing_packings_are_named_or_listed(smoke, tmp_path):
     other = get_preset("smoke").specs(mu_values=[0.01], initial_phis=[0.76], seeds=[987654])
     with pytest.raises(ValueError, match=r"1 packing\(s\) not in the cache: LIS-mu0.01-s987654"):
         digest.digest_ensemble(list(specs) + other)
-    part = digest.digest_ensemble(list(specs) + other, allow_missing=True, n_boot=0)
+    with pytest.raises(ValueError, match="need n_boot >= 2"):
+        digest.digest_ensemble(list(specs) + other, allow_missing=True, n_boot=0)
+    part = digest.digest_ensemble(list(specs) + other, allow_missing=True, n_boot=0, with_evidence=False)
     assert part.provenance["missing"] == ["LIS-mu0.01-s987654"] and not part.complete and len(part) == 3
     with pytest.raises(ValueError, match="none of the packings"):
         digest.digest_ensemble(other, cache_dir=tmp_path, allow_missing=True)
@@ -151,11 +153,28 @@ def test_figures_draw_digests_like_records(smoke):
 
 def test_cli_digest(smoke, tmp_path, capsys):
     assert main(["digest", "--preset", "smoke", "--out", str(tmp_path / "d"), "--partial", "--n-boot", "0",
-                 "--no-progress"]) == 0
+                 "--no-evidence", "--no-progress"]) == 0
     out = capsys.readouterr().out
     assert "digested into" in out
     back = digest.load(tmp_path / "d")
-    assert len(back) >= 3 and back.provenance["preset"] == "smoke"
+    assert len(back) >= 3 and back.provenance["preset"] == "smoke" and back.evidence == {}
+    assert main(["digest", "--preset", "smoke", "--out", str(tmp_path / "d"), "--partial", "--n-boot", "0",
+                 "--no-progress"]) == 2
+    assert "need n_boot >= 2" in capsys.readouterr().err
+    assert main(["digest", "--preset", "smoke", "--out", str(tmp_path / "d"), "--partial", "--n-boot", "10",
+                 "--no-progress"]) == 0
+    capsys.readouterr()
+    assert sorted(digest.load(tmp_path / "d").evidence) == ["01_packing", "02_phi_prime", "03_cell_order",
+                                                            "04_conditional_pdfs"]
+    # the verdicts of a digest: one line per rule, the rules of chapters 05-06 not judged
+    assert main(["verdicts", str(tmp_path / "d")]) == 0
+    lines = capsys.readouterr().out.splitlines()
+    assert len(lines) == 23 and lines[-1].endswith(f"of 16 rules judged on {len(back)} assemblies")
+    assert lines[0].startswith("mu001") and "not judged" in lines[-2]
+    assert main(["digest", "--preset", "smoke", "--out", str(tmp_path / "e"), "--partial", "--n-boot", "0",
+                 "--no-evidence", "--no-progress"]) == 0
+    capsys.readouterr()
+    assert main(["verdicts", str(tmp_path / "e")]) == 2 and "has no evidence.json" in capsys.readouterr().err
     (tmp_path / "file").write_text("x")
     assert main(["digest", "--preset", "smoke", "--out", str(tmp_path / "file")]) == 2
     assert "not a folder" in capsys.readouterr().err

@@ -184,3 +184,24 @@ def test_a_chapter_reading_the_others_is_stale_when_they_rerun(tmp_path):
     book.execute("ch", {"preset": "smoke", "mu_values": [1.0]}, root, progress=False)
     assert book.is_stale("zz", "smoke", root) == (True, "a chapter it reads was re-executed")
     assert book.is_stale("ch", "smoke", root)[0] is False
+
+
+def test_glued_values_parse_numbers_strings_and_non_finite_floats(tmp_path):
+    """The verdicts read the chapters' glue back: numbers as numbers (numpy reprs and nan included), text as text."""
+    from quadrons.provenance import glued_values
+
+    nb = nbformat.v4.new_notebook()
+    cell = nbformat.v4.new_code_cell("")
+    records = {"n": "74", "x": "np.float64(0.25)", "missing": "nan", "big": "-inf", "word": "'reproduced'",
+               "flag": "np.True_", "bare": "not a literal"}
+    cell.outputs = [nbformat.v4.new_output("display_data", data={"application/papermill.record/text/plain": text},
+                                           metadata={"scrapbook": {"name": name,
+                                                                   "mime_prefix": "application/papermill.record/"}})
+                    for name, text in records.items()]
+    nb.cells = [cell]
+    path = tmp_path / "glued.ipynb"
+    nbformat.write(nb, str(path))
+    g = glued_values(path)
+    assert g["n"] == 74 and g["x"] == 0.25 and g["word"] == "reproduced" and g["flag"] is True
+    assert isinstance(g["missing"], float) and np.isnan(g["missing"]) and g["big"] == -np.inf
+    assert g["bare"] == "not a literal"

@@ -107,7 +107,8 @@ def build_parser() -> argparse.ArgumentParser:
 
     d = sub.add_parser("digest", help="digest a preset's cached packings: summary and binned PDFs (small, committable)",
                        description="Digest the cached packings of a preset (never runs the DEM): summary.csv, "
-                                   "order_counts.csv, histograms.csv, conditional_means.csv, provenance.json "
+                                   "order_counts.csv, histograms.csv, conditional_means.csv, evidence.json (the "
+                                   "numbers the verdicts judge, quadrons.evidence), provenance.json "
                                    "(quadrons.digest). The book reads book/data/paper/.")
     d.add_argument("--preset", required=True, help="smoke, default or paper")
     d.add_argument("--out", required=True, metavar="DIR", help="folder to write (created)")
@@ -115,6 +116,8 @@ def build_parser() -> argparse.ArgumentParser:
     d.add_argument("--partial", action="store_true",
                    help="digest the packings there are and list the missing ones (default: all must be cached)")
     d.add_argument("--n-boot", type=_integer, default=200, metavar="B", help="bootstrap resamples (default 200)")
+    d.add_argument("--no-evidence", action="store_true",
+                   help="leave out evidence.json (the verdicts' numbers; they need --n-boot >= 2)")
     d.add_argument("--no-progress", action="store_true", help="no progress bar")
 
     a = sub.add_parser("analyze", help="tessellate a packing: quadrons.csv, cells.csv, grains.csv, summary.json",
@@ -159,6 +162,12 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument("-p", "--parameter", nargs=2, action="append", default=[], metavar=("NAME", "VALUE"),
                    help="one parameter; VALUE is read as a number if it is one, else as a string")
     r.add_argument("--root", default=".", help="repository root (default: the current folder)")
+
+    v = sub.add_parser("verdicts", help="judge the paper's claims on a digest's evidence",
+                       description="Apply the rules of quadrons.verdicts to the evidence.json of a digest (made by "
+                                   "`quadrons digest`): one line per claim, its chapter and its verdict (claims of "
+                                   "chapters the digest does not carry are listed as not judged).")
+    v.add_argument("digest", metavar="DIR", help="digest folder (with evidence.json)")
 
     i = sub.add_parser("info", help="read a packing file and print its contact statistics",
                        description="Read a packing (our .npz, an .npz without contacts, or a 2D LAMMPS dump) and "
@@ -244,7 +253,8 @@ def _cmd_digest(args) -> int:
     if os.path.exists(args.out) and not os.path.isdir(args.out):
         raise ValueError(f"--out {args.out!r} exists and is not a folder")
     d = digest_ensemble(preset.specs(), cache_dir=args.cache, preset=preset.name, n_boot=args.n_boot,
-                        allow_missing=args.partial, progress=not args.no_progress)
+                        allow_missing=args.partial, progress=not args.no_progress,
+                        with_evidence=not args.no_evidence)
     d.save(args.out)
     missing = d.provenance["missing"]
     print(f"{len(d)} assemblies of preset {preset.name!r} digested into {args.out}"
@@ -462,6 +472,24 @@ def _cmd_run(args) -> int:
     return 0
 
 
+def _cmd_verdicts(args) -> int:
+    from .digest import load
+    from .verdicts import RULES, count, judge
+
+    d = load(args.digest)
+    if not d.evidence:
+        raise ValueError(f"{args.digest} has no evidence.json (digest it again without --no-evidence)")
+    out = judge(d.evidence)
+    width = max(len(r.claim) for r in RULES)
+    for r in RULES:
+        print(f"{r.key:<18} {r.claim:<{width}}  {r.chapter:<20} {out[r.key] or 'not judged (no numbers of this chapter in the digest)'}")
+    n = count(out)
+    missing = d.provenance.get("missing") or []
+    print(f"{n['reproduced']} reproduced, {n['partly']} partly, of {n['applied']} rules judged on {len(d)} assemblies"
+          + (f" ({len(missing)} of the preset not digested)" if missing else ""))
+    return 0
+
+
 def _cmd_info(args) -> int:
     from .network import contact_network
     from .packing import load_packing
@@ -502,6 +530,8 @@ def main(argv: Sequence[str] | None = None) -> int:
             return _cmd_run(args)
         if args.command == "info":
             return _cmd_info(args)
+        if args.command == "verdicts":
+            return _cmd_verdicts(args)
         raise _UsageError(f"unknown command {args.command!r}")
     except (_UsageError, ValueError, OSError) as exc:
         message = (str(exc).strip() or type(exc).__name__).splitlines()[0]

@@ -12,6 +12,10 @@ them is small. A digest keeps, for every assembly (one :class:`~quadrons.structu
   the density (cells resampled, ``n_boot`` resamples, seeded);
 - the conditional means :math:`\\bar v(e)` with bootstrap errors (and the numbers of cells and quadrons per order).
 
+Beside the assemblies, the numbers the paper's claims are judged by (:func:`quadrons.evidence.evidence`, computed on
+the full records of the digested assemblies, as chapters 01-04 compute them): ``evidence.json``, read by the verdicts
+chapter to judge the claims at the digest's scale.
+
 The edges are fixed, not fitted to the data, so a digest of part of an ensemble and a digest of all of it agree on
 every assembly they share (the paper ensemble is digested as it completes). On disk (:meth:`EnsembleDigest.save`,
 every file written atomically; :func:`load`): ``summary.csv`` (one row per assembly), ``order_counts.csv``,
@@ -223,11 +227,16 @@ class EnsembleDigest:
     provenance : dict
         ``format``, ``quadrons_version``, ``git_commit``, ``dem_model_version``, ``preset``, ``n_boot``, ``seed``,
         ``v_edges``/``u_edges`` (first, last, bins), ``max_order``, ``assemblies`` (keys present), ``missing``
-        (keys of the preset not digested yet), ``total_wall_s`` (sum of the DEM wall times).
+        (keys of the preset not digested yet), ``total_wall_s`` (sum of the DEM wall times), ``evidence`` (the
+        chapters with evidence).
+    evidence : dict
+        ``{chapter: {name: value}}`` (:func:`quadrons.evidence.evidence`) over the digested assemblies; empty if
+        not computed.
     """
 
     assemblies: list
     provenance: dict
+    evidence: dict = field(default_factory=dict)
 
     def __len__(self) -> int:
         return len(self.assemblies)
@@ -248,7 +257,8 @@ class EnsembleDigest:
 
     # -------------------------------------------------------------------------------------------- writing
     def save(self, folder: str | Path) -> Path:
-        """Write the five files into ``folder`` (created), each atomically. Returns the folder."""
+        """Write the five files (and ``evidence.json`` when there is evidence) into ``folder`` (created), each
+        atomically. Returns the folder."""
         folder = Path(folder)
         folder.mkdir(parents=True, exist_ok=True)
         rows = [a.record() for a in self.assemblies]
@@ -274,7 +284,13 @@ class EnsembleDigest:
                "quadrons": a.quadrons_by_order.get(int(e)), "v_mean": m, "error": err}
               for a in self.assemblies for e, m, err in zip(a.conditional.e, a.conditional.mean, a.conditional.error)]
         _write_csv(folder / "conditional_means.csv", ["assembly", "e", "cells", "quadrons", "v_mean", "error"], cm)
-        with atomic_write(folder / "provenance.json", "w") as fh:
+        if self.evidence:
+            with atomic_write(folder / "evidence.json", "w") as fh:
+                json.dump(_jsonable(self.evidence), fh, indent=1, sort_keys=True)
+                fh.write("\n")
+        else:  # never leave another digest's evidence beside this one's tables
+            (folder / "evidence.json").unlink(missing_ok=True)
+        with atomic_write(folder / "provenance.json", "w") as fh:  # last: a digest is complete once it is there
             json.dump(_jsonable(self.provenance), fh, indent=1, sort_keys=True)
             fh.write("\n")
         return folder
@@ -395,13 +411,19 @@ def load(folder: str | Path) -> EnsembleDigest:
             seed=int(r["seed"]), n_grains=int(r["n_grains"]), summary=summary, order_counts=oc, pdfs=pdfs,
             conditional=cond, cells_by_order={int(m["e"]): int(m["cells"]) for m in ms},
             quadrons_by_order={int(m["e"]): int(m["quadrons"]) for m in ms}, overflow=overflow))
-    return EnsembleDigest(assemblies=out, provenance=provenance)
+    evidence = {}
+    ev_path = folder / "evidence.json"
+    if ev_path.is_file():
+        raw = json.loads(ev_path.read_text())
+        evidence = {chapter: {k: (math.nan if v is None else v) for k, v in numbers.items()}
+                    for chapter, numbers in raw.items()}
+    return EnsembleDigest(assemblies=out, provenance=provenance, evidence=evidence)
 
 
 # ------------------------------------------------------------------------------------------ from the cache
 def digest_ensemble(specs: Sequence[Any], cache_dir: str | Path | None = None, preset: str | None = None,
                     n_boot: int = 200, seed: int = 0, allow_missing: bool = False,
-                    progress: bool = False) -> EnsembleDigest:
+                    progress: bool = False, with_evidence: bool = True) -> EnsembleDigest:
     """Digest the packings of ``specs`` that are in the cache (never runs the DEM).
 
     Parameters
@@ -419,6 +441,9 @@ def digest_ensemble(specs: Sequence[Any], cache_dir: str | Path | None = None, p
         error that names it.
     progress : bool
         A tqdm bar over the assemblies.
+    with_evidence : bool
+        Also compute :func:`quadrons.evidence.evidence` over the digested assemblies (with ``n_boot``; it holds
+        every record in memory at once, a few MB per paper-scale assembly).
 
     Returns
     -------
@@ -435,18 +460,29 @@ def digest_ensemble(specs: Sequence[Any], cache_dir: str | Path | None = None, p
     for spec in specs:
         path = cached_packing_path(spec, cache_dir)
         (present if path.is_file() else missing).append((spec, path))
+    if with_evidence and int(n_boot) < 2:
+        raise ValueError(f"n_boot = {n_boot}: the evidence's fits and collapse metrics need n_boot >= 2 "
+                         "(or digest without evidence: with_evidence=False)")
     names = [_assembly_key(_state(s.initial_phi), float(s.mu), int(s.seed)) for s, _ in missing]
     if missing and not allow_missing:
         raise ValueError(f"{len(missing)} packing(s) not in the cache: {', '.join(names)} "
                          f"(run `quadrons ensemble` first, or digest what there is: allow_missing=True, `quadrons digest --partial`)")
     if not present:
         raise ValueError("none of the packings is in the cache: nothing to digest")
-    assemblies = []
+    assemblies, systems = [], []
     for spec, path in progress_bar(iterable=present, disable=not progress, desc="digest", unit="assembly"):
         packing = Packing.load(path)
         meta = dict(packing.metadata)
         meta["cache_key"] = cache_key(spec)
-        assemblies.append(digest_assembly(structure_of(packing, spec), meta, n_boot=n_boot, seed=seed))
+        system = structure_of(packing, spec)
+        assemblies.append(digest_assembly(system, meta, n_boot=n_boot, seed=seed))
+        if with_evidence:
+            systems.append(system)
+    evidence = {}
+    if with_evidence:
+        from .evidence import evidence as compute_evidence
+
+        evidence = compute_evidence(systems, n_boot=n_boot)
     walls = [a.summary.get("wall_s") for a in assemblies]
     provenance = {
         "format": DIGEST_FORMAT, "quadrons_version": __version__, "git_commit": _git_commit(),
@@ -456,8 +492,9 @@ def digest_ensemble(specs: Sequence[Any], cache_dir: str | Path | None = None, p
         "conditional_edges": "50 bins on [0, 0.15 e]",
         "assemblies": [a.key for a in assemblies], "missing": names,
         "total_wall_s": float(sum(w for w in walls if isinstance(w, (int, float)))),
+        "evidence": sorted(evidence),
     }
-    return EnsembleDigest(assemblies=assemblies, provenance=provenance)
+    return EnsembleDigest(assemblies=assemblies, provenance=provenance, evidence=evidence)
 
 
 def _state(initial_phi: float) -> str:

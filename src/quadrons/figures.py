@@ -57,6 +57,7 @@ from matplotlib.lines import Line2D
 from matplotlib.patches import Rectangle
 
 from quadrons.dem.protocol import INITIAL_STATES
+from quadrons.evidence import PAPER_MU001, PAPER_STATES  # the paper's printed values and its figures' states
 from quadrons.packing import Packing
 
 __all__ = [
@@ -122,8 +123,6 @@ MU_COLOURS = {
 STATE_MARKERS = {"LIS": "o", "IIS": "s", "DIS": "^"}
 _EXTRA_MARKERS = ("D", "v", "P", "X", "<", ">")
 
-#: The paper's only printed (z_mean, phi) values: the three mu = 0.01 assemblies (Section III).
-PAPER_MU001 = {"LIS": (3.941, 0.840), "IIS": (3.944, 0.842), "DIS": (3.943, 0.843)}
 
 #: rcParams of every figure of the article (applied by :func:`style`).
 STYLE: dict[str, Any] = {
@@ -588,9 +587,6 @@ def fig_assemblies(panels: Sequence[Mapping[str, Any]], size: float = 4.6) -> Fi
 
 #: Line style of each initial state in the distribution figures (with its marker).
 STATE_LINESTYLES = {"LIS": "-", "IIS": ":", "DIS": "--"}
-
-#: The paper's systems of Figs. 6, 10 and 11 ("all the 10 systems generated from LIS and DIS").
-PAPER_STATES = ("LIS", "DIS")
 
 _QUADRON_FACE = "#cfe0ee"
 _R_COLOUR = PALETTE["vermillion"]

@@ -282,7 +282,7 @@ def glued_values(notebook: str | os.PathLike) -> dict[str, Any]:
                 try:
                     out[name] = ast.literal_eval(t)
                 except (ValueError, SyntaxError):
-                    out[name] = t
+                    out[name] = float(t) if t in ("nan", "inf", "-inf") else t  # repr of a non-finite float
     return out
 
 

@@ -1,0 +1,121 @@
+"""quadrons.verdicts: the rules that judge the paper's claims, on numbers whose verdict is known."""
+
+from __future__ import annotations
+
+import math
+
+import pytest
+
+from quadrons import verdicts
+from quadrons.evidence import PAPER_MU001
+from quadrons.verdicts import NOT, PARTLY, REPRODUCED, RULES, judge
+
+
+def rule(key):
+    return next(r for r in RULES if r.key == key)
+
+
+def paper_state(dz=0.0, dphi=0.0, spread=0.0):
+    """The mu = 0.01 numbers of chapter 01: the paper's, shifted by (dz, dphi), LIS and DIS pushed apart by spread."""
+    out = {}
+    for k, (state, (z, phi)) in enumerate(PAPER_MU001.items()):
+        out[f"z_{state}_mu001"] = z + dz + spread * (k - 1)
+        out[f"phi_{state}_mu001"] = phi + dphi
+    return out
+
+
+def test_rules_have_unique_keys_and_known_chapters():
+    keys = [r.key for r in RULES]
+    assert len(keys) == len(set(keys)) == 22
+    assert {r.chapter for r in RULES} == {"01_packing", "02_phi_prime", "03_cell_order", "04_conditional_pdfs",
+                                          "05_free_cell_model", "06_uniform_measure"}
+
+
+def test_final_states_at_low_friction():
+    r = rule("mu001")
+    assert r.apply(paper_state()) == REPRODUCED
+    assert r.apply(paper_state(dz=0.009, dphi=-0.004)) == REPRODUCED
+    assert r.apply(paper_state(dz=0.05)) == PARTLY  # all off by the same amount: the states still agree
+    assert r.apply(paper_state(dz=0.05, spread=0.02)) == NOT  # off, and the states disagree
+
+
+def test_missing_or_nan_numbers_are_undetermined_and_named():
+    numbers = paper_state()
+    numbers["z_IIS_mu001"] = math.nan
+    assert rule("mu001").apply(numbers) == "undetermined (no z_IIS_mu001)"
+    del numbers["z_IIS_mu001"]
+    assert rule("mu001").apply(numbers) == "undetermined (no z_IIS_mu001)"
+    assert rule("mu001").apply({**paper_state(), "z_LIS_mu001": None}) == "undetermined (no z_LIS_mu001)"
+
+
+def test_friction_and_the_two_states_at_high_friction():
+    base = {"z_LIS_mu001": 3.95, "z_DIS_mu001": 3.94, "z_LIS_mu10": 3.10, "z_DIS_mu10": 3.25,
+            "phi_LIS_mu10": 0.800, "phi_DIS_mu10": 0.805}
+    assert rule("friction_lowers_z").apply(base) == REPRODUCED
+    assert rule("friction_lowers_z").apply({**base, "z_DIS_mu10": 3.945}) == NOT
+    assert rule("friction_lowers_z").apply({**base, "z_LIS_mu10": 2.9}) == NOT  # below 3
+    assert rule("lis_dis_mu10").apply(base) == REPRODUCED
+    assert rule("lis_dis_mu10").apply({**base, "phi_DIS_mu10": 0.82}) == PARTLY
+    assert rule("lis_dis_mu10").apply({**base, "z_LIS_mu10": 3.3}) == NOT
+
+
+def test_collapse_rules():
+    assert rule("pu_collapse").apply({"ratio_u": 0.9, "ratio_v": 3.0}) == REPRODUCED
+    assert rule("pu_collapse").apply({"ratio_u": 1.5, "ratio_v": 3.0}) == PARTLY
+    assert rule("pu_collapse").apply({"ratio_u": 3.5, "ratio_v": 3.0}) == NOT
+    assert rule("qe_collapse").apply({"ratio_collapsed": 0.5, "ratio_raw": 0.4}) == NOT  # not better than raw
+    small = {"ratio_e3": 0.8, "ratio_e4": 0.9, "ratio_e5": 1.0}
+    assert rule("pve_small").apply(small) == REPRODUCED
+    assert rule("pve_small").apply({**small, "ratio_e5": 1.9}) == PARTLY
+    assert rule("pve_small").apply({**small, "ratio_e5": 2.1}) == NOT
+    assert rule("pve_large").apply({**small, "ratio_e6": 1.2, "ratio_e8": 1.5}) == REPRODUCED
+    assert rule("pve_large").apply({**small, "ratio_e6": 0.7, "ratio_e8": 1.5}) == PARTLY
+    assert rule("pve_large").apply({**small, "ratio_e6": 0.7, "ratio_e8": 0.5}) == NOT
+
+
+def test_sigma_r_and_the_cut():
+    assert rule("sigma_r").apply({"sigma_r": 0.085, "sigma_r_err": 0.002}) == REPRODUCED
+    assert rule("sigma_r").apply({"sigma_r": 0.095, "sigma_r_err": 0.002}) == PARTLY  # within 20 %
+    assert rule("sigma_r").apply({"sigma_r": 0.110, "sigma_r_err": 0.002}) == NOT
+    assert rule("cut").apply({"n_below_cut": 0, "e_cut_free": -0.07}) == REPRODUCED
+    assert rule("cut").apply({"n_below_cut": 0, "e_cut_free": -0.12}) == PARTLY
+    assert rule("cut").apply({"n_below_cut": 2, "e_cut_free": -0.076}) == NOT
+
+
+def test_gamma_rules():
+    assert rule("rpc_bound").apply({"n_above_rpc": 0, "n_points": 40}) == REPRODUCED
+    assert rule("rpc_bound").apply({"n_above_rpc": 2, "n_points": 40}) == PARTLY
+    assert rule("rpc_bound").apply({"n_above_rpc": 3, "n_points": 40}) == NOT
+    assert rule("gamma_min").apply({"argmin_low": 5, "argmin_high": 6}) == REPRODUCED
+    assert rule("gamma_min").apply({"argmin_low": 5.0, "argmin_high": 8}) == PARTLY
+    falling = {f"gamma_low_e{e}": 0.9 for e in (4, 5, 6)} | {f"gamma_high_e{e}": 0.8 for e in (4, 5, 6)}
+    assert rule("gamma_mu").apply(falling) == REPRODUCED
+    assert rule("gamma_mu").apply({**falling, "gamma_high_e6": 0.95}) == PARTLY
+    assert rule("shape_gamma").apply({"r_within": -0.6, "r_within_hi": -0.2}) == REPRODUCED
+    assert rule("shape_gamma").apply({"r_within": -0.3, "r_within_hi": -0.1}) == PARTLY
+    assert rule("shape_gamma").apply({"r_within": -0.6, "r_within_hi": 0.1}) == NOT
+
+
+def test_uniform_measure_needs_a_calibrated_test():
+    base = {"n_tests": 20, "n_p05_calib": 1, "n_bonf": 3, "n_bonf_own": 2}
+    assert rule("uniform_measure").apply(base) == verdicts.SUPPORTED
+    assert rule("uniform_measure").apply({**base, "n_bonf_own": 0}) == "partly"
+    assert rule("uniform_measure").apply({**base, "n_p05_calib": 5}) == "undetermined (the test is not calibrated)"
+
+
+def test_judge_leaves_absent_chapters_unjudged_and_counts():
+    numbers = {"01_packing": {**paper_state(), "z_LIS_mu10": 3.1, "z_DIS_mu10": 3.2, "phi_LIS_mu10": 0.80,
+                              "phi_DIS_mu10": 0.80},
+               "03_cell_order": {"large_low": 0.1, "large_high": 0.3}}
+    out = judge(numbers)
+    assert list(out) == [r.key for r in RULES]
+    assert out["mu001"] == out["friction_lowers_z"] == out["lis_dis_mu10"] == out["large_cells"] == REPRODUCED
+    assert out["sigma_r"] == "undetermined (no sigma_r)"
+    assert out["pu_collapse"] is None and out["uniform_measure"] is None
+    n = verdicts.count(out)
+    assert n == {"reproduced": 4, "partly": 0, "applied": 7}  # chapter 01 (3 rules) and 03 (4 rules)
+
+
+@pytest.mark.parametrize("value", [float("inf"), float("-inf")])
+def test_infinite_numbers_are_not_numbers(value):
+    assert rule("large_cells").apply({"large_low": value, "large_high": 0.2}) == "undetermined (no large_low)"
