@@ -21,8 +21,11 @@ A pair that is not touching has its history reset (a broken contact forgets its 
 **Evaluation order, threads and bits.** The grains are cut into fixed blocks of :data:`FORCE_BLOCK` consecutive
 indices; the pair list is grouped by ``i`` (:func:`quadrons.dem.neighbours.build_pairs`), so each block owns the
 pairs whose ``i`` it holds. The blocks run in parallel (``numba.prange``): a block adds each of its pairs' forces to
-its own grains at once, in pair order, and stores the share of a grain ``j`` of a later block (a *cross* pair, a few
-percent of them) with the pair; :func:`add_cross_forces` then adds those to their grains, in pair order. Sums over
+its own grains at once, in pair order, and stores the share of a grain ``j`` of a later block (a *cross* pair, about
+a tenth of them at N = 20,000) in a compact array of cross shares, in pair order (slot = the pair's rank among the
+cross pairs, so each block writes its own consecutive slots); :func:`add_cross_forces` then adds those to their
+grains, each grain's in pair order. (Compact, because a store indexed by pair, P rows for a few thousand shares,
+cost a cache line per share on write and again on read: some 10 % of a step at N = 20,000.) Sums over
 pairs (stress, energy, mean force) are taken per block, then over blocks in block order. Every sum therefore has
 one fixed order, set by the data and :data:`FORCE_BLOCK` alone: the forces, the trajectory and every statistic are
 the same bits for any number of threads (a test checks it), and one thread does almost exactly the work of a
@@ -48,19 +51,20 @@ FORCE_BLOCK = 1024
 #: elastic energy, largest squared force change, largest overlap, contacts, sliding contacts.
 BSUM_WIDTH = 10
 
-#: Columns of the per-pair store ``cross`` of a cross pair: the force on i from j (x, y) and the torque on j.
+#: Columns of the compact store ``cross`` of the cross pairs' shares: the force on i from j (x, y), the torque on j.
 CROSS_WIDTH = 3
 
 
-def block_forces(x, v, w, r, m, box, edot, pi, pj, meff, hist, kn, kt, mu, gamma_n, dt, f, tq, cross, bsum):
+def block_forces(x, v, w, r, m, box, edot, pi, pj, meff, hist, kn, kt, mu, gamma_n, dt, f, tq, cross, cross_base,
+                 bsum):
     """Evaluate every listed pair, the grain blocks in parallel; set the blocks' own forces and torques.
 
     ``meff`` (P,) holds the pairs' reduced masses (:func:`pair_masses`). ``hist`` (P, 4) is updated in place
     (columns 0-1 the tangential spring, 2-3 the force on i from j). ``f`` (N, 2)
     and ``tq`` (N,) get every pair's contribution except the share of a cross pair's ``j``, which goes to
-    ``cross`` (P, 3) (zeros for a cross pair not touching; rows of other pairs are left alone): add it with
-    :func:`add_cross_forces`. ``bsum`` (n_blocks, :data:`BSUM_WIDTH`) receives each block's sums. ``pi`` must be
-    non-decreasing.
+    ``cross`` (n_cross, 3), row = the pair's rank among the cross pairs (zeros for a cross pair not touching); block
+    ``b`` starts at row ``cross_base[b]`` (:func:`cross_index`). Add the shares with :func:`add_cross_forces`.
+    ``bsum`` (n_blocks, :data:`BSUM_WIDTH`) receives each block's sums. ``pi`` must be non-decreasing.
     """
     n = x.shape[0]
     lx = box[0]
@@ -87,6 +91,7 @@ def block_forces(x, v, w, r, m, box, edot, pi, pj, meff, hist, kn, kt, mu, gamma
         max_overlap = 0.0
         nc = 0
         ns = 0
+        c = cross_base[b]  # this block's next row of the cross store
         for k in range(k0, k1):
             i = pi[k]
             j = pj[k]
@@ -113,9 +118,10 @@ def block_forces(x, v, w, r, m, box, edot, pi, pj, meff, hist, kn, kt, mu, gamma
                 hist[k, 2] = 0.0
                 hist[k, 3] = 0.0
                 if not inside:
-                    cross[k, 0] = 0.0
-                    cross[k, 1] = 0.0
-                    cross[k, 2] = 0.0
+                    cross[c, 0] = 0.0
+                    cross[c, 1] = 0.0
+                    cross[c, 2] = 0.0
+                    c += 1
                 continue
             d = math.sqrt(d2)
             if d > 1e-300:
@@ -169,18 +175,19 @@ def block_forces(x, v, w, r, m, box, edot, pi, pj, meff, hist, kn, kt, mu, gamma
             hist[k, 1] = sy
             fix = -fn * nx + ftx
             fiy = -fn * ny + fty
-            c = nx * fty - ny * ftx
+            tc = nx * fty - ny * ftx
             f[i, 0] += fix
             f[i, 1] += fiy
-            tq[i] += ai * c
+            tq[i] += ai * tc
             if inside:
                 f[j, 0] -= fix
                 f[j, 1] -= fiy
-                tq[j] += aj * c
+                tq[j] += aj * tc
             else:
-                cross[k, 0] = fix
-                cross[k, 1] = fiy
-                cross[k, 2] = aj * c
+                cross[c, 0] = fix
+                cross[c, 1] = fiy
+                cross[c, 2] = aj * tc
+                c += 1
             # stress: force on j from i (= -F_i) times branch vector l = (dx, dy)
             sxx -= fix * dx
             sxy -= fix * dy
@@ -209,7 +216,7 @@ def block_forces(x, v, w, r, m, box, edot, pi, pj, meff, hist, kn, kt, mu, gamma
 
 
 @njit(cache=True, inline="always", error_model="numpy")
-def add_cross_share(g, f, tq, cross_start, cross_pairs, cross):
+def add_cross_share(g, f, tq, cross_start, cross_slots, cross):
     """Add grain ``g``'s cross-pair shares to ``f[g]`` and ``tq[g]``, in increasing pair order (see
     :func:`cross_index`); nothing for a grain without cross pairs."""
     a0 = cross_start[g]
@@ -220,7 +227,7 @@ def add_cross_share(g, f, tq, cross_start, cross_pairs, cross):
     fy = f[g, 1]
     t = tq[g]
     for a in range(a0, a1):
-        k = cross_pairs[a]
+        k = cross_slots[a]
         fx -= cross[k, 0]
         fy -= cross[k, 1]
         t += cross[k, 2]
@@ -229,13 +236,13 @@ def add_cross_share(g, f, tq, cross_start, cross_pairs, cross):
     tq[g] = t
 
 
-def add_cross_forces(f, tq, cross_start, cross_pairs, cross):
+def add_cross_forces(f, tq, cross_start, cross_slots, cross):
     """Add the cross pairs' shares to their ``j`` grains, each grain's in increasing pair order (parallel).
 
-    ``cross_start`` (N + 1,) and ``cross_pairs`` come from :func:`cross_index`.
+    ``cross_start`` (N + 1,) and ``cross_slots`` come from :func:`cross_index`.
     """
     for g in prange(f.shape[0]):
-        add_cross_share(g, f, tq, cross_start, cross_pairs, cross)
+        add_cross_share(g, f, tq, cross_start, cross_slots, cross)
 
 
 block_forces, block_forces_serial = parallel_and_serial(block_forces)
@@ -304,39 +311,58 @@ def contact_forces(x, v, w, r, m, box, edot, pi, pj, hist, kn, kt, mu, gamma_n, 
         Contacts at the Coulomb limit this evaluation.
     """
     n = x.shape[0]
-    cross_start, cross_pairs = cross_index(pi, pj, n)
-    cross = np.empty((pi.shape[0], CROSS_WIDTH))
+    cross_start, cross_slots, cross_base = cross_index(pi, pj, n)
+    cross = np.empty((cross_start[n], CROSS_WIDTH))
     bsum = np.empty(((n + FORCE_BLOCK - 1) // FORCE_BLOCK, BSUM_WIDTH))
     meff = pair_masses(m, pi, pj)
-    block_forces(x, v, w, r, m, box, edot, pi, pj, meff, hist, kn, kt, mu, gamma_n, dt, f, tq, cross, bsum)
-    add_cross_forces(f, tq, cross_start, cross_pairs, cross)
+    block_forces(x, v, w, r, m, box, edot, pi, pj, meff, hist, kn, kt, mu, gamma_n, dt, f, tq, cross, cross_base,
+                 bsum)
+    add_cross_forces(f, tq, cross_start, cross_slots, cross)
     return reduce_blocks(bsum, box, stress)
 
 
 @njit(cache=True, error_model="numpy")
 def cross_index(pi, pj, n):
-    """The index of the cross pairs of a pair list (once per Verlet list): returns ``cross_start`` (N + 1,) and
-    ``cross_pairs``.
+    """The index of the cross pairs of a pair list (once per Verlet list).
 
-    Cross pairs (``i`` and ``j`` in different :data:`FORCE_BLOCK` blocks) by ``j``, each grain's in increasing
-    pair order: rows ``cross_pairs[cross_start[g]:cross_start[g + 1]]``. Raises if ``pi`` decreases anywhere."""
+    Cross pairs have ``i`` and ``j`` in different :data:`FORCE_BLOCK` blocks; each has a row of the cross store,
+    its rank among the cross pairs in pair order.
+
+    Returns
+    -------
+    cross_start : ndarray of int64, shape (N + 1,)
+        Grain ``g``'s cross pairs (as ``j``) are entries ``cross_start[g]:cross_start[g + 1]`` of ``cross_slots``;
+        ``cross_start[N]`` is the number of cross pairs.
+    cross_slots : ndarray of int64, shape (n_cross,)
+        Their rows of the cross store, each grain's in increasing pair order.
+    cross_base : ndarray of int64, shape (n_blocks + 1,)
+        The first row of each block's cross pairs (the cross pairs whose ``i`` lies in an earlier block).
+
+    Raises if ``pi`` decreases anywhere."""
     p = pi.shape[0]
+    nb = (n + FORCE_BLOCK - 1) // FORCE_BLOCK
     start = np.zeros(n + 1, dtype=np.int64)
+    base = np.zeros(nb + 1, dtype=np.int64)
     for k in range(p):
         if k > 0 and pi[k] < pi[k - 1]:
             raise ValueError("the pair list must be grouped by i in increasing order")
         if pi[k] // FORCE_BLOCK != pj[k] // FORCE_BLOCK:
             start[pj[k] + 1] += 1
+            base[pi[k] // FORCE_BLOCK + 1] += 1
     for g in range(n):
         start[g + 1] += start[g]
+    for b in range(nb):
+        base[b + 1] += base[b]
     fill = start[:n].copy()
-    pairs = np.empty(start[n], dtype=np.int64)
+    slots = np.empty(start[n], dtype=np.int64)
+    rank = 0
     for k in range(p):
         if pi[k] // FORCE_BLOCK != pj[k] // FORCE_BLOCK:
             j = pj[k]
-            pairs[fill[j]] = k
+            slots[fill[j]] = rank
             fill[j] += 1
-    return start, pairs
+            rank += 1
+    return start, slots, base
 
 
 @njit(cache=True, parallel=True, error_model="numpy")

@@ -115,12 +115,14 @@ def _block_maxima(gstat):
     return m1, m2
 
 
-#: Grains per block of the parallel grain pass (fixed: the results never depend on the thread count).
-GRAIN_BLOCK = 4096
+#: Grains per block of the parallel grain pass. Small enough for an even split over a few threads (numba hands each
+#: thread an equal run of blocks: 4,096 left one thread 3 of the 5 blocks at N = 20,000). Only the per-block maxima
+#: depend on it, and a maximum is exact in any order: the results never depend on it nor on the thread count.
+GRAIN_BLOCK = 512
 
 
 def _grains(gather, kick2, drift, x, v, w, f, tq, dsp, inv_m, inv_i, hdt, gamma_g, dt, gx, gy, lx, ly,
-            cross_start, cross_pairs, cross, gstat):
+            cross_start, cross_slots, cross, gstat):
     """One pass over the grains, blocks of :data:`GRAIN_BLOCK` in parallel: add the cross pairs' shares to each
     grain's force (``gather``; see :mod:`quadrons.dem.forces`), second half kick (``kick2``), then (``drift``) the next step's first half kick and drift.
 
@@ -136,7 +138,7 @@ def _grains(gather, kick2, drift, x, v, w, f, tq, dsp, inv_m, inv_i, hdt, gamma_
         m2 = 0.0
         for i in range(b * GRAIN_BLOCK, min((b + 1) * GRAIN_BLOCK, n)):
             if gather:
-                add_cross_share(i, f, tq, cross_start, cross_pairs, cross)
+                add_cross_share(i, f, tq, cross_start, cross_slots, cross)
             im = inv_m[i]
             if kick2:
                 v[i, 0] += hdt * (f[i, 0] * im - gamma_g * v[i, 0])
@@ -169,7 +171,7 @@ def _grains(gather, kick2, drift, x, v, w, f, tq, dsp, inv_m, inv_i, hdt, gamma_
     return _block_maxima(gstat)
 
 
-def _fused(x, v, w, f, tq, dsp, inv_m, inv_i, hdt, gamma_g, dt, gx, gy, lx, ly, cross_start, cross_pairs, cross,
+def _fused(x, v, w, f, tq, dsp, inv_m, inv_i, hdt, gamma_g, dt, gx, gy, lx, ly, cross_start, cross_slots, cross,
            gstat):
     """The common grain pass of a step: :func:`_grains` with every flag on, written without flags (twice as fast:
     LLVM keeps the flags' branches inside the loop). Same arithmetic in the same order, so the same bits."""
@@ -179,7 +181,7 @@ def _fused(x, v, w, f, tq, dsp, inv_m, inv_i, hdt, gamma_g, dt, gx, gy, lx, ly, 
         m1 = 0.0
         m2 = 0.0
         for i in range(b * GRAIN_BLOCK, min((b + 1) * GRAIN_BLOCK, n)):
-            add_cross_share(i, f, tq, cross_start, cross_pairs, cross)
+            add_cross_share(i, f, tq, cross_start, cross_slots, cross)
             im = inv_m[i]
             ax = f[i, 0] * im
             ay = f[i, 1] * im
@@ -267,8 +269,8 @@ def run_chunk(x, v, w, r, m, inertia, box, box_ref, pi, pj, hist, f, tq, stress,
     max_overlap = 0.0
     n_sliding = 0
     gstat = np.zeros(((n + GRAIN_BLOCK - 1) // GRAIN_BLOCK, 2))
-    cross_start, cross_pairs = cross_index(pi, pj, n)
-    cross = np.empty((pi.shape[0], CROSS_WIDTH))
+    cross_start, cross_slots, cross_base = cross_index(pi, pj, n)
+    cross = np.empty((cross_start[n], CROSS_WIDTH))
     meff = pair_masses(m, pi, pj)
     bsum = np.empty(((n + FORCE_BLOCK - 1) // FORCE_BLOCK, BSUM_WIDTH))
     dsp_max2 = 0.0
@@ -287,10 +289,10 @@ def run_chunk(x, v, w, r, m, inertia, box, box_ref, pi, pj, hist, f, tq, stress,
             ly = box[1] * gy
             if parallel:
                 s2, dsp_max2 = _grains(False, False, True, x, v, w, f, tq, dsp, inv_m, inv_i, hdt, gamma_g, dt, gx,
-                                       gy, lx, ly, cross_start, cross_pairs, cross, gstat)
+                                       gy, lx, ly, cross_start, cross_slots, cross, gstat)
             else:
                 s2, dsp_max2 = _grains_serial(False, False, True, x, v, w, f, tq, dsp, inv_m, inv_i, hdt, gamma_g, dt,
-                                              gx, gy, lx, ly, cross_start, cross_pairs, cross, gstat)
+                                              gx, gy, lx, ly, cross_start, cross_slots, cross, gstat)
             if s2 > max_step_disp2:
                 max_step_disp2 = s2
             box[0] = lx
@@ -312,15 +314,16 @@ def run_chunk(x, v, w, r, m, inertia, box, box_ref, pi, pj, hist, f, tq, stress,
             box_ref[0] = box[0]
             box_ref[1] = box[1]
             rebuilds += 1
-            cross_start, cross_pairs = cross_index(pi, pj, n)
-            cross = np.empty((pi.shape[0], CROSS_WIDTH))
+            cross_start, cross_slots, cross_base = cross_index(pi, pj, n)
+            cross = np.empty((cross_start[n], CROSS_WIDTH))
             meff = pair_masses(m, pi, pj)
         # 5. forces (the cross pairs' shares are added in the grain pass below)
         if parallel:
-            block_forces(x, v, w, r, m, box, edot, pi, pj, meff, hist, kn, kt, mu, gamma_n, dt, f, tq, cross, bsum)
+            block_forces(x, v, w, r, m, box, edot, pi, pj, meff, hist, kn, kt, mu, gamma_n, dt, f, tq, cross,
+                         cross_base, bsum)
         else:
             block_forces_serial(x, v, w, r, m, box, edot, pi, pj, meff, hist, kn, kt, mu, gamma_n, dt, f, tq, cross,
-                                bsum)
+                                cross_base, bsum)
         n_contacts, sum_force, dfc, energy, max_overlap, n_sliding = reduce_blocks(bsum, box, stress)
         if dfc > max_df:
             max_df = dfc
@@ -343,16 +346,16 @@ def run_chunk(x, v, w, r, m, inertia, box, box_ref, pi, pj, hist, f, tq, stress,
         ly = box[1] * gy
         if nxt and parallel:
             s2, dsp_max2 = _fused(x, v, w, f, tq, dsp, inv_m, inv_i, hdt, gamma_g, dt, gx, gy, lx, ly, cross_start,
-                                  cross_pairs, cross, gstat)
+                                  cross_slots, cross, gstat)
         elif nxt:
             s2, dsp_max2 = _fused_serial(x, v, w, f, tq, dsp, inv_m, inv_i, hdt, gamma_g, dt, gx, gy, lx, ly,
-                                         cross_start, cross_pairs, cross, gstat)
+                                         cross_start, cross_slots, cross, gstat)
         elif parallel:
             s2, dsp_max2 = _grains(True, True, False, x, v, w, f, tq, dsp, inv_m, inv_i, hdt, gamma_g, dt, gx, gy,
-                                   lx, ly, cross_start, cross_pairs, cross, gstat)
+                                   lx, ly, cross_start, cross_slots, cross, gstat)
         else:
             s2, dsp_max2 = _grains_serial(True, True, False, x, v, w, f, tq, dsp, inv_m, inv_i, hdt, gamma_g, dt, gx,
-                                          gy, lx, ly, cross_start, cross_pairs, cross, gstat)
+                                          gy, lx, ly, cross_start, cross_slots, cross, gstat)
         if nxt:
             if s2 > max_step_disp2:
                 max_step_disp2 = s2

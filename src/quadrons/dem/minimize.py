@@ -23,15 +23,17 @@ __all__ = ["fire_relax"]
 
 
 @njit(cache=True, error_model="numpy")
-def _forces(x, v, w, r, m, box, edot, pi, pj, meff, hist, f, tq, cross, bsum, cross_start, cross_pairs, parallel):
+def _forces(x, v, w, r, m, box, edot, pi, pj, meff, hist, f, tq, cross, bsum, cross_start, cross_slots, cross_base,
+            parallel):
     """Frictionless harmonic forces (kn = 1), parallel or serial (same bits)."""
     if parallel:
-        block_forces(x, v, w, r, m, box, edot, pi, pj, meff, hist, 1.0, 0.0, 0.0, 0.0, 0.0, f, tq, cross, bsum)
-        add_cross_forces(f, tq, cross_start, cross_pairs, cross)
+        block_forces(x, v, w, r, m, box, edot, pi, pj, meff, hist, 1.0, 0.0, 0.0, 0.0, 0.0, f, tq, cross, cross_base,
+                     bsum)
+        add_cross_forces(f, tq, cross_start, cross_slots, cross)
     else:
         block_forces_serial(x, v, w, r, m, box, edot, pi, pj, meff, hist, 1.0, 0.0, 0.0, 0.0, 0.0, f, tq, cross,
-                            bsum)
-        add_cross_forces_serial(f, tq, cross_start, cross_pairs, cross)
+                            cross_base, bsum)
+        add_cross_forces_serial(f, tq, cross_start, cross_slots, cross)
 
 
 @njit(cache=True, error_model="numpy")
@@ -52,11 +54,12 @@ def _fire_loop(x, r, box, skin, dt0, max_iter, overlap_tol, force_tol, pi, pj, p
     dtmax = 10.0 * dt0
     alpha = 0.1
     npos = 0
-    cross_start, cross_pairs = cross_index(pi, pj, n)
-    cross = np.empty((pi.shape[0], CROSS_WIDTH))
+    cross_start, cross_slots, cross_base = cross_index(pi, pj, n)
+    cross = np.empty((cross_start[n], CROSS_WIDTH))
     meff = pair_masses(m, pi, pj)
     bsum = np.empty(((n + FORCE_BLOCK - 1) // FORCE_BLOCK, BSUM_WIDTH))
-    _forces(x, v, w, r, m, box, edot, pi, pj, meff, hist, f, tq, cross, bsum, cross_start, cross_pairs, parallel)
+    _forces(x, v, w, r, m, box, edot, pi, pj, meff, hist, f, tq, cross, bsum, cross_start, cross_slots, cross_base,
+            parallel)
     nc, sf, dfc, energy, max_overlap, ns = reduce_blocks(bsum, box, stress)
     it = 0
     fmax = force_tol + 1.0
@@ -97,13 +100,14 @@ def _fire_loop(x, r, box, skin, dt0, max_iter, overlap_tol, force_tol, pi, pj, p
         if _needs_rebuild(dsp, box, box_ref, cut, skin):
             pi, pj = build_pairs(x, r, box, skin)
             hist = np.zeros((pi.shape[0], HISTORY_WIDTH))
-            cross_start, cross_pairs = cross_index(pi, pj, n)
-            cross = np.empty((pi.shape[0], CROSS_WIDTH))
+            cross_start, cross_slots, cross_base = cross_index(pi, pj, n)
+            cross = np.empty((cross_start[n], CROSS_WIDTH))
             meff = pair_masses(m, pi, pj)
             for i in range(n):
                 dsp[i, 0] = 0.0
                 dsp[i, 1] = 0.0
-        _forces(x, v, w, r, m, box, edot, pi, pj, meff, hist, f, tq, cross, bsum, cross_start, cross_pairs, parallel)
+        _forces(x, v, w, r, m, box, edot, pi, pj, meff, hist, f, tq, cross, bsum, cross_start, cross_slots, cross_base,
+                parallel)
         nc, sf, dfc, energy, max_overlap, ns = reduce_blocks(bsum, box, stress)
         fmax = 0.0
         for i in range(n):
