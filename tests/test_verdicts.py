@@ -88,9 +88,12 @@ def test_gamma_rules():
     assert rule("rpc_bound").apply({"n_above_rpc": 3, "n_points": 40}) == NOT
     assert rule("gamma_min").apply({"argmin_low": 5, "argmin_high": 6}) == REPRODUCED
     assert rule("gamma_min").apply({"argmin_low": 5.0, "argmin_high": 8}) == PARTLY
-    falling = {f"gamma_low_e{e}": 0.9 for e in (4, 5, 6)} | {f"gamma_high_e{e}": 0.8 for e in (4, 5, 6)}
+    falling = ({f"gamma_low_e{e}": 0.9 for e in (4, 5, 6)} | {f"gamma_high_e{e}": 0.8 for e in (4, 5, 6)}
+               | {"mu_low": 0.01, "mu_high": 10.0})
     assert rule("gamma_mu").apply(falling) == REPRODUCED
     assert rule("gamma_mu").apply({**falling, "gamma_high_e6": 0.95}) == PARTLY
+    # one friction coefficient (a partial digest): low and high are the same assemblies, nothing to compare
+    assert rule("gamma_mu").apply({**falling, "mu_high": 0.01}) == verdicts.ONE_MU
     assert rule("shape_gamma").apply({"r_within": -0.6, "r_within_hi": -0.2}) == REPRODUCED
     assert rule("shape_gamma").apply({"r_within": -0.3, "r_within_hi": -0.1}) == PARTLY
     assert rule("shape_gamma").apply({"r_within": -0.6, "r_within_hi": 0.1}) == NOT
@@ -106,7 +109,7 @@ def test_uniform_measure_needs_a_calibrated_test():
 def test_judge_leaves_absent_chapters_unjudged_and_counts():
     numbers = {"01_packing": {**paper_state(), "z_LIS_mu10": 3.1, "z_DIS_mu10": 3.2, "phi_LIS_mu10": 0.80,
                               "phi_DIS_mu10": 0.80},
-               "03_cell_order": {"large_low": 0.1, "large_high": 0.3}}
+               "03_cell_order": {"large_low": 0.1, "large_high": 0.3, "mu_low": 0.01, "mu_high": 10.0}}
     out = judge(numbers)
     assert list(out) == [r.key for r in RULES]
     assert out["mu001"] == out["friction_lowers_z"] == out["lis_dis_mu10"] == out["large_cells"] == REPRODUCED
@@ -118,4 +121,10 @@ def test_judge_leaves_absent_chapters_unjudged_and_counts():
 
 @pytest.mark.parametrize("value", [float("inf"), float("-inf")])
 def test_infinite_numbers_are_not_numbers(value):
-    assert rule("large_cells").apply({"large_low": value, "large_high": 0.2}) == "undetermined (no large_low)"
+    assert rule("large_cells").apply({"large_low": value, "large_high": 0.2, "mu_low": 0.01, "mu_high": 10.0}) \
+        == "undetermined (no large_low)"
+
+
+def test_large_cells_needs_two_frictions():
+    assert rule("large_cells").apply({"large_low": 0.1, "large_high": 0.1, "mu_low": 0.5, "mu_high": 0.5}) \
+        == verdicts.ONE_MU

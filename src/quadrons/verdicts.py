@@ -17,10 +17,12 @@ from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 from typing import Any
 
-__all__ = ["REPRODUCED", "PARTLY", "NOT", "SUPPORTED", "Rule", "RULES", "judge", "count"]
+__all__ = ["REPRODUCED", "PARTLY", "NOT", "SUPPORTED", "ONE_MU", "Rule", "RULES", "judge", "count"]
 
 REPRODUCED, PARTLY, NOT = "reproduced", "partly", "not reproduced"
 SUPPORTED = "supported"
+#: The verdict of a rule that compares low and high friction on numbers from one friction coefficient.
+ONE_MU = "undetermined (one friction coefficient only)"
 
 
 class _Numbers(Mapping):
@@ -137,6 +139,8 @@ def _pu_tail(p):
 # ----------------------------------------------------------------------------------------- 03 cell order
 @_rule("large_cells", "more high-order cells at higher friction", "03_cell_order")
 def _large_cells(p):
+    if not p["mu_high"] > p["mu_low"]:
+        return ONE_MU
     return REPRODUCED if p["large_high"] > p["large_low"] else NOT
 
 
@@ -188,6 +192,8 @@ def _gamma_min(p):
 
 @_rule("gamma_mu", "gamma(e) decreases with mu", "04_conditional_pdfs")
 def _gamma_mu(p):
+    if not p["mu_high"] > p["mu_low"]:
+        return ONE_MU
     n = sum(p[f"gamma_high_e{e}"] < p[f"gamma_low_e{e}"] for e in (4, 5, 6))
     return REPRODUCED if n == 3 else (PARTLY if n >= 1 else NOT)
 
