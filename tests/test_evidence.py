@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import math
-from collections.abc import Mapping
 from types import SimpleNamespace
 
 import numpy as np
@@ -47,34 +46,14 @@ def test_z_phi_scatter_vanishes_on_one_curve():
     assert n["zfit_ratio"] < 1e-6
 
 
-class _Recorder(Mapping):
-    """Numbers that are all 1 and remember which were asked for."""
-
-    def __init__(self):
-        self.asked = set()
-
-    def __getitem__(self, key):
-        self.asked.add(key)
-        return 1.0
-
-    def __iter__(self):
-        return iter(())
-
-    def __len__(self):
-        return 0
-
-
 def test_evidence_gives_every_number_the_rules_read(smoke4):
     specs, systems = smoke4
     ev = evidence.evidence(systems, n_boot=20)
     assert sorted(ev) == sorted(evidence.CHAPTERS)
     for r in RULES:
-        if r.chapter not in evidence.CHAPTERS:
-            continue
-        rec = _Recorder()
-        r.decide(rec)
-        missing = rec.asked - set(ev[r.chapter])
-        assert not missing, f"rule {r.key} reads {sorted(missing)}, which evidence() does not compute"
+        if r.chapter in evidence.CHAPTERS:
+            missing = set(r.reads) - set(ev[r.chapter])
+            assert not missing, f"rule {r.key} reads {sorted(missing)}, which evidence() does not compute"
 
 
 def test_evidence_agrees_with_the_records(smoke4):

@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 import math
+import re
+from collections.abc import Mapping
 
 import pytest
 
@@ -128,3 +130,35 @@ def test_infinite_numbers_are_not_numbers(value):
 def test_large_cells_needs_two_frictions():
     assert rule("large_cells").apply({"large_low": 0.1, "large_high": 0.1, "mu_low": 0.5, "mu_high": 0.5}) \
         == verdicts.ONE_MU
+
+
+class _Recorder(Mapping):
+    """Numbers that remember which were asked for: all ``value``, or increasing / decreasing in the order asked."""
+
+    def __init__(self, mode):
+        self.mode, self.asked = mode, []
+
+    def __getitem__(self, key):
+        if key not in self.asked:
+            self.asked.append(key)
+        k = self.asked.index(key)
+        return {"zero": 0.0, "one": 1.0, "up": 3.0 + k, "down": 100.0 - k}[self.mode]
+
+    def __iter__(self):
+        return iter(())
+
+    def __len__(self):
+        return 0
+
+
+@pytest.mark.parametrize("r", RULES, ids=lambda r: r.key)
+def test_rules_read_only_the_numbers_they_declare(r):
+    """Rule.reads lists the numbers a rule decides on (the verdicts chapter shows them at both sizes)."""
+    asked = set()
+    for mode in ("zero", "one", "up", "down"):
+        rec = _Recorder(mode)
+        r.decide(rec)
+        asked |= set(rec.asked)
+    extra = {k for k in asked - set(r.reads) if not (r.key == "fcm_gamma" and re.fullmatch(r"gamma_fcm_e\d+", k))}
+    assert not extra, f"rule {r.key} reads {sorted(extra)} but does not declare them"
+    assert len(set(r.reads)) == len(r.reads)
