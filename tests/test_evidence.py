@@ -32,6 +32,10 @@ def test_packing_numbers_are_means_over_seeds_and_nan_where_absent():
     assert n["z_DIS_mu10"] == 3.2 and n["phi_DIS_mu10"] == 0.80
     assert math.isnan(n["z_IIS_mu001"]) and math.isnan(n["z_DIS_mu001"]) and math.isnan(n["phi_LIS_mu10"])
     assert len(n) == 12
+    records = [SimpleNamespace(initial_state=r["initial_state"], mu=r["mu"], summary={"z_mean": r["z_mean"],
+                                                                                        "phi": r["phi"]}) for r in rows]
+    back = evidence.packing_numbers(records)  # records keep z_mean and phi in their summary
+    assert all(back[k] == n[k] or (math.isnan(back[k]) and math.isnan(n[k])) for k in n)
 
 
 def test_z_phi_scatter_vanishes_on_one_curve():

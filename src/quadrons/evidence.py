@@ -54,7 +54,11 @@ _STATES = ("LIS", "IIS", "DIS")
 
 
 def _get(row: Any, key: str) -> Any:
-    return row[key] if isinstance(row, Mapping) else getattr(row, key)
+    if isinstance(row, Mapping):
+        return row[key]
+    if hasattr(row, key):
+        return getattr(row, key)
+    return row.summary[key]  # a SystemStructure (or digest) keeps z_mean and phi in its summary
 
 
 def _state_of(row: Any) -> str:
@@ -68,7 +72,7 @@ def packing_numbers(rows: Any) -> dict[str, float]:
 
     Parameters
     ----------
-    rows : DataFrame, or sequence of mappings or records
+    rows : DataFrame, sequence of mappings, or records (SystemStructure, AssemblyDigest)
         With ``initial_state`` (``"LIS"``, ``"IIS"``, ``"DIS"``), ``mu``, ``z_mean`` and ``phi`` (one per run).
 
     Returns
@@ -379,10 +383,8 @@ def evidence(systems: Sequence[Any], n_boot: int = 200, pu_bins: Any = 50, pu_fo
     if not systems:
         raise ValueError("systems is empty: no evidence to compute")
     assemblies = pool_seeds(systems)
-    rows = [{"initial_state": s.initial_state, "mu": s.mu, "z_mean": s.summary["z_mean"], "phi": s.summary["phi"]}
-            for s in systems]
     return {
-        "01_packing": packing_numbers(rows),
+        "01_packing": packing_numbers(systems),
         "02_phi_prime": {**z_phi_scatter(systems), **pu_evidence(assemblies, bins=pu_bins, n_boot=n_boot,
                                                                   pu_form=pu_form).numbers},
         "03_cell_order": cell_order_evidence(assemblies, n_boot=n_boot).numbers,
