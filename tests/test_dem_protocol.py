@@ -1,5 +1,6 @@
 """The packing protocol: final states are static, have the paper's coordination, and are reproducible."""
 
+import json
 import math
 
 import numpy as np
@@ -120,6 +121,36 @@ def test_checkpoint_resume_is_bit_identical(tmp_path, monkeypatch):
     assert resumed.metadata["steps"] == ref.metadata["steps"]
     for k in ("positions", "radii", "box", "contacts", "forces"):
         assert np.array_equal(getattr(resumed, k), getattr(ref, k)), k
+    assert resumed.metadata["cpu_s"] > 0  # summed over the interrupted part and the resumed one
+
+
+def test_cpu_time_is_unknown_for_a_checkpoint_that_did_not_record_it(tmp_path, monkeypatch):
+    """A checkpoint written before cpu_s was recorded: the run resumes, and its CPU time is None, not a part."""
+    params = _small(mu=0.1, initial_phi=0.78)
+    ckpt = tmp_path / "run.ckpt"
+    real_run = Simulation.run
+    calls = {"n": 0}
+
+    def interrupted(self, n):
+        calls["n"] += 1
+        if calls["n"] == 3:
+            raise KeyboardInterrupt
+        return real_run(self, n)
+
+    monkeypatch.setattr(Simulation, "run", interrupted)
+    with pytest.raises(KeyboardInterrupt):
+        run_protocol(params, checkpoint=ckpt, progress=False, checkpoint_every=2)
+    monkeypatch.setattr(Simulation, "run", real_run)
+    with np.load(ckpt, allow_pickle=False) as z:
+        arrays = {k: z[k] for k in z.files}
+    meta = json.loads(str(arrays["meta"]))
+    assert meta["cpu_s"] > 0
+    del meta["cpu_s"]
+    arrays["meta"] = np.array(json.dumps(meta))
+    with open(ckpt, "wb") as fh:
+        np.savez(fh, **arrays)
+    resumed = run_protocol(params, checkpoint=ckpt, progress=False)
+    assert resumed.metadata["cpu_s"] is None and resumed.metadata["wall_s"] > 0
 
 
 def test_checkpoint_of_other_parameters_is_refused(tmp_path, monkeypatch):
@@ -143,6 +174,10 @@ def test_metadata_records_convergence_steps_and_wall_time():
     assert m["model_version"] == protocol.DEM_MODEL_VERSION
     assert m["params"] == _small().to_dict()
     assert m["steps"] > 0 and m["wall_s"] > 0
+    # CPU time of the process over the run: positive, and no more than the wall time times the threads (+ slack)
+    import numba
+
+    assert 0 < m["cpu_s"] <= m["wall_s"] * numba.get_num_threads() + 0.5
     for k in ("position_fluctuation", "force_fluctuation", "stress_error"):
         assert math.isfinite(m["convergence"][k])
     assert m["initial_state"]["overlap_free"] or m["initial_state"]["jammed_minimum"]

@@ -67,7 +67,7 @@ DIGEST_FORMAT = "quadrons-digest-1"
 _SUMMARY_KEYS = ("z_mean", "phi", "phi_prime", "rattler_fraction", "n_rattlers", "e_mean", "e_mean_euler",
                  "v_mean", "v_mean_nonrattler", "n_cells", "n_quadrons", "mean_grain_area", "box_area",
                  "euler_characteristic", "n_islands", "n_wrapping_cells", "signed_area_sum")
-_RUN_KEYS = ("steps", "wall_s", "converged", "position_fluctuation", "force_fluctuation", "stress_error",
+_RUN_KEYS = ("steps", "wall_s", "cpu_s", "converged", "position_fluctuation", "force_fluctuation", "stress_error",
              "model_version", "cache_key")
 
 
@@ -141,7 +141,8 @@ class AssemblyDigest:
 def _run_numbers(metadata: Mapping[str, Any] | None) -> dict[str, Any]:
     meta = dict(metadata or {})
     conv = meta.get("convergence") or {}
-    out = {"steps": meta.get("steps"), "wall_s": meta.get("wall_s"), "converged": meta.get("converged"),
+    out = {"steps": meta.get("steps"), "wall_s": meta.get("wall_s"), "cpu_s": meta.get("cpu_s"),
+           "converged": meta.get("converged"),
            "position_fluctuation": conv.get("position_fluctuation"), "force_fluctuation": conv.get("force_fluctuation"),
            "stress_error": conv.get("stress_error"), "model_version": meta.get("model_version"),
            "cache_key": meta.get("cache_key")}

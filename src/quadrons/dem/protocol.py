@@ -263,7 +263,10 @@ def run_protocol(params: ProtocolParams, checkpoint: str | Path | None = None, p
     -------
     Packing
         Positions, radii, box, the force-carrying contacts (touching pairs, i < j) with the force on i from j, and
-        metadata: ``params``, ``model_version``, ``steps``, ``wall_s``, ``converged``, ``convergence`` (figures
+        metadata: ``params``, ``model_version``, ``steps``, ``wall_s`` (wall-clock seconds of the protocol, summed
+        over resumes), ``cpu_s`` (CPU seconds of the process over the same spans, all threads; unlike ``wall_s`` it
+        does not count time the process stood paused or waited for a shared core; None for a run resumed from a
+        checkpoint that did not record it), ``converged``, ``convergence`` (figures
         reached), ``initial_state``, ``protocol`` (derived values: dt, edot_max, ...). A run that hits ``max_steps``
         returns its last state with ``converged = False``.
     """
@@ -271,16 +274,22 @@ def run_protocol(params: ProtocolParams, checkpoint: str | Path | None = None, p
         raise TypeError("params must be a ProtocolParams")
     ckpt = Path(checkpoint) if checkpoint is not None else None
     t_start = time.perf_counter()
+    c_start = time.process_time()
     if ckpt is not None and ckpt.exists():
         sim, meta = _load_checkpoint(ckpt, params)
     else:
         x, radii, box, info = initial_state(params)
         sim = _make_simulation(params, x, radii, box)
         meta = {"params": params.to_dict(), "model_version": DEM_MODEL_VERSION, "initial_state": info,
-                "wall_s": 0.0, "converged": False, "convergence": None}
+                "wall_s": 0.0, "cpu_s": 0.0, "converged": False, "convergence": None}
         if ckpt is not None:
             _save_checkpoint(ckpt, sim, meta)
     wall_before = float(meta["wall_s"])
+    cpu_before = meta.get("cpu_s")  # absent in checkpoints written before it was recorded: unknown then
+
+    def _cpu():
+        return None if cpu_before is None else float(cpu_before) + time.process_time() - c_start
+
     dmean = float(np.mean(2 * sim.r))
     from ..progress import progress_bar  # light; tqdm
 
@@ -300,7 +309,7 @@ def run_protocol(params: ProtocolParams, checkpoint: str | Path | None = None, p
             bar.set_postfix(dx=f"{conv['position_fluctuation']:.1e}", df=f"{conv['force_fluctuation']:.1e}",
                             ds=f"{conv['stress_error']:.1e}", refresh=False)
             if ckpt is not None and (windows % checkpoint_every == 0) and not converged:
-                meta.update(wall_s=wall_before + time.perf_counter() - t_start, convergence=conv)
+                meta.update(wall_s=wall_before + time.perf_counter() - t_start, cpu_s=_cpu(), convergence=conv)
                 _save_checkpoint(ckpt, sim, meta)
     finally:
         bar.close()
@@ -310,6 +319,7 @@ def run_protocol(params: ProtocolParams, checkpoint: str | Path | None = None, p
     meta.update(
         steps=int(sim.step),
         wall_s=float(wall),
+        cpu_s=_cpu(),
         converged=bool(converged),
         convergence=conv,
         protocol={
