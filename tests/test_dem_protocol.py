@@ -97,25 +97,30 @@ def test_same_seed_gives_bit_identical_packing():
     assert not np.array_equal(a.radii, c.radii)
 
 
-def test_checkpoint_resume_is_bit_identical(tmp_path, monkeypatch):
-    params = _small(mu=0.1, initial_phi=0.78)
-    ref = run_protocol(params, progress=False)
-    assert ref.metadata["steps"] > 2000  # long enough to be interrupted after several windows
-    ckpt = tmp_path / "run.ckpt"
+def _interrupted_run(params, ckpt, monkeypatch, at_call):
+    """Run the protocol with checkpoints every 2 windows, interrupted (KeyboardInterrupt) at window ``at_call``."""
     real_run = Simulation.run
     calls = {"n": 0}
 
     def interrupted(self, n):
         calls["n"] += 1
-        if calls["n"] == 7:
+        if calls["n"] == at_call:
             raise KeyboardInterrupt
         return real_run(self, n)
 
     monkeypatch.setattr(Simulation, "run", interrupted)
     with pytest.raises(KeyboardInterrupt):
         run_protocol(params, checkpoint=ckpt, progress=False, checkpoint_every=2)
-    assert ckpt.exists()
     monkeypatch.setattr(Simulation, "run", real_run)
+
+
+def test_checkpoint_resume_is_bit_identical(tmp_path, monkeypatch):
+    params = _small(mu=0.1, initial_phi=0.78)
+    ref = run_protocol(params, progress=False)
+    assert ref.metadata["steps"] > 2000  # long enough to be interrupted after several windows
+    ckpt = tmp_path / "run.ckpt"
+    _interrupted_run(params, ckpt, monkeypatch, at_call=7)
+    assert ckpt.exists()
     resumed = run_protocol(params, checkpoint=ckpt, progress=False, checkpoint_every=2)
     assert not ckpt.exists()
     assert resumed.metadata["steps"] == ref.metadata["steps"]
@@ -128,19 +133,7 @@ def test_cpu_time_is_unknown_for_a_checkpoint_that_did_not_record_it(tmp_path, m
     """A checkpoint written before cpu_s was recorded: the run resumes, and its CPU time is None, not a part."""
     params = _small(mu=0.1, initial_phi=0.78)
     ckpt = tmp_path / "run.ckpt"
-    real_run = Simulation.run
-    calls = {"n": 0}
-
-    def interrupted(self, n):
-        calls["n"] += 1
-        if calls["n"] == 3:
-            raise KeyboardInterrupt
-        return real_run(self, n)
-
-    monkeypatch.setattr(Simulation, "run", interrupted)
-    with pytest.raises(KeyboardInterrupt):
-        run_protocol(params, checkpoint=ckpt, progress=False, checkpoint_every=2)
-    monkeypatch.setattr(Simulation, "run", real_run)
+    _interrupted_run(params, ckpt, monkeypatch, at_call=3)
     with np.load(ckpt, allow_pickle=False) as z:
         arrays = {k: z[k] for k in z.files}
     meta = json.loads(str(arrays["meta"]))

@@ -38,8 +38,8 @@ import numpy as np
 from . import statistics
 
 __all__ = ["PAPER_MU001", "PAPER_STATES", "CHAPTERS", "packing_numbers", "z_phi_scatter", "PuEvidence",
-           "pu_evidence", "CellOrderEvidence", "cell_order_evidence", "ConditionalEvidence", "conditional_evidence",
-           "evidence"]
+           "pu_evidence", "CellOrderEvidence", "fit_order_collapse", "cell_order_evidence", "ConditionalEvidence",
+           "conditional_evidence", "evidence"]
 
 #: The paper's only printed (z_mean, phi) values: the three mu = 0.01 assemblies (Section III).
 PAPER_MU001 = {"LIS": (3.941, 0.840), "IIS": (3.944, 0.842), "DIS": (3.943, 0.843)}
@@ -215,6 +215,27 @@ class CellOrderEvidence:
     numbers: dict = field(default_factory=dict)
 
 
+def fit_order_collapse(assemblies: Sequence[Any], n_boot: int = 200) -> tuple[Any, Any, bool, np.ndarray]:
+    """The truncated Gaussian (Eq. 14) fitted to the collapsed ē e Q(e) of every assembly, cut fixed at the paper's
+    e′ = -0.076 and free. Reads only each record's cell orders (``order``), so digests serve as well as records.
+
+    Returns
+    -------
+    sigma_fit, free_fit : FitResult
+    weighted : bool
+        Whether the fits are weighted by the bootstrap errors (orders seen in a single cell have none: unweighted).
+    e_prime : ndarray
+        The points' e′, all assemblies.
+    """
+    collapsed = [statistics.collapsed_order_density(statistics.cell_order_distribution(s.order, n_boot=n_boot))
+                 for s in assemblies]
+    x, y, y_err = (np.concatenate(parts) for parts in zip(*collapsed))
+    weighted = bool(np.all(y_err > 0))
+    sigma_fit = statistics.fit_sigma_r(x, y, y_err if weighted else None)
+    free_fit = statistics.fit_sigma_r(x, y, y_err if weighted else None, free_cut=True)
+    return sigma_fit, free_fit, weighted, x
+
+
 def cell_order_evidence(assemblies: Sequence[Any], n_boot: int = 200) -> CellOrderEvidence:
     """Share of large cells at the lowest and highest friction, the width σ_r of the collapse of Q(e) (Sec. IV B,
     Eq. 14; the paper's 0.082) and the collapse metrics of ē e Q(e) against e′ and e Q(e) against e.
@@ -231,12 +252,7 @@ def cell_order_evidence(assemblies: Sequence[Any], n_boot: int = 200) -> CellOrd
     numbers: dict[str, Any] = {"mu_low": float(mus.min()), "mu_high": float(mus.max()),
                                "large_low": float(large[mus == mus.min()].mean()),
                                "large_high": float(large[mus == mus.max()].mean())}
-    collapsed = [statistics.collapsed_order_density(statistics.cell_order_distribution(s.order, n_boot=n_boot))
-                 for s in assemblies]
-    x, y, y_err = (np.concatenate(parts) for parts in zip(*collapsed))
-    weighted = bool(np.all(y_err > 0))  # orders seen in a single cell have no bootstrap error: fit unweighted then
-    sigma_fit = statistics.fit_sigma_r(x, y, y_err if weighted else None)
-    free_fit = statistics.fit_sigma_r(x, y, y_err if weighted else None, free_cut=True)
+    sigma_fit, free_fit, weighted, x = fit_order_collapse(assemblies, n_boot=n_boot)
     numbers.update(sigma_r=sigma_fit.params["sigma_r"], sigma_r_err=sigma_fit.errors["sigma_r"],
                    sigma_chi2=sigma_fit.reduced_chi2 if weighted else math.nan,
                    sigma_r_free=free_fit.params["sigma_r"], e_cut_free=free_fit.params["e_cut"],
