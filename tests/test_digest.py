@@ -107,8 +107,8 @@ def test_load_names_what_is_wrong(smoke, tmp_path):
 def test_partial_and_full_digests_agree_on_shared_assemblies(smoke):
     """Fixed edges: digesting the first assembly alone or with the others gives it the same histograms."""
     specs = smoke[0]
-    one = digest.digest_ensemble(specs[:1], n_boot=20)
-    three = digest.digest_ensemble(specs, n_boot=20)
+    one = digest.digest_ensemble(specs[:1], n_boot=20, with_evidence=False)
+    three = digest.digest_ensemble(specs, n_boot=20, with_evidence=False)
     assert one.provenance["missing"] == [] and three.provenance["assemblies"][0] == one.assemblies[0].key
     for name in one.assemblies[0].pdfs:
         assert np.array_equal(one.assemblies[0].pdf(name).density, three.assemblies[0].pdf(name).density)
@@ -121,7 +121,7 @@ def test_missing_packings_are_named_or_listed(smoke, tmp_path):
     other = get_preset("smoke").specs(mu_values=[0.01], initial_phis=[0.76], seeds=[987654])
     with pytest.raises(ValueError, match=r"1 packing\(s\) not in the cache: LIS-mu0.01-s987654"):
         digest.digest_ensemble(list(specs) + other)
-    with pytest.raises(ValueError, match="need n_boot >= 2"):
+    with pytest.raises(ValueError, match="needs n_boot >= 20"):
         digest.digest_ensemble(list(specs) + other, allow_missing=True, n_boot=0)
     part = digest.digest_ensemble(list(specs) + other, allow_missing=True, n_boot=0, with_evidence=False)
     assert part.provenance["missing"] == ["LIS-mu0.01-s987654"] and not part.complete and len(part) == 3
@@ -160,17 +160,27 @@ def test_cli_digest(smoke, tmp_path, capsys):
     assert len(back) >= 3 and back.provenance["preset"] == "smoke" and back.evidence == {}
     assert main(["digest", "--preset", "smoke", "--out", str(tmp_path / "d"), "--partial", "--n-boot", "0",
                  "--no-progress"]) == 2
-    assert "need n_boot >= 2" in capsys.readouterr().err
-    assert main(["digest", "--preset", "smoke", "--out", str(tmp_path / "d"), "--partial", "--n-boot", "10",
+    assert "needs n_boot >= 20" in capsys.readouterr().err
+    assert main(["digest", "--preset", "smoke", "--out", str(tmp_path / "d"), "--partial", "--n-boot", "20",
                  "--no-progress"]) == 0
     capsys.readouterr()
-    assert sorted(digest.load(tmp_path / "d").evidence) == ["01_packing", "02_phi_prime", "03_cell_order",
-                                                            "04_conditional_pdfs"]
-    # the verdicts of a digest: one line per rule, the rules of chapters 05-06 not judged
+    full = digest.load(tmp_path / "d")
+    assert sorted(full.evidence) == ["01_packing", "02_phi_prime", "03_cell_order", "04_conditional_pdfs",
+                                     "05_free_cell_model", "06_uniform_measure"]
+    assert full.provenance["fcm_cells"] == get_preset("smoke").fcm_cells  # the preset's free cells
+    # the verdicts of a digest: one line per rule, every rule judged
     assert main(["verdicts", str(tmp_path / "d")]) == 0
     lines = capsys.readouterr().out.splitlines()
-    assert len(lines) == 23 and lines[-1].endswith(f"of 16 rules judged on {len(back)} assemblies")
-    assert lines[0].startswith("mu001") and "not judged" in lines[-2]
+    assert len(lines) == 23 and lines[-1].endswith(f"of 22 rules judged on {len(back)} assemblies")
+    assert lines[0].startswith("mu001") and not any("not judged" in line for line in lines)
+    # without the evidence of chapters 05-06 their rules are not judged
+    ev = json.loads((tmp_path / "d" / "evidence.json").read_text())
+    for chapter in ("05_free_cell_model", "06_uniform_measure"):
+        del ev[chapter]
+    (tmp_path / "d" / "evidence.json").write_text(json.dumps(ev))
+    assert main(["verdicts", str(tmp_path / "d")]) == 0
+    lines = capsys.readouterr().out.splitlines()
+    assert lines[-1].endswith(f"of 16 rules judged on {len(back)} assemblies") and "not judged" in lines[-2]
     assert main(["digest", "--preset", "smoke", "--out", str(tmp_path / "e"), "--partial", "--n-boot", "0",
                  "--no-evidence", "--no-progress"]) == 0
     capsys.readouterr()

@@ -97,9 +97,12 @@ def test_evidence_is_deterministic(smoke4):
 
 def test_digest_carries_the_evidence_exactly(smoke4, tmp_path):
     specs, systems = smoke4
-    ens = digest.digest_ensemble(specs, n_boot=20)
+    ens = digest.digest_ensemble(specs, n_boot=20, fcm_cells=FCM_CELLS)
     direct = evidence.evidence(systems, n_boot=20)
-    assert ens.provenance["evidence"] == sorted(direct)
+    packings = ensemble.run(specs, progress=False)
+    direct.update(evidence.fcm_evidence(evidence.tessellate_runs(packings, specs), FCM_CELLS, n_boot=20))
+    assert ens.provenance["evidence"] == sorted(direct) == sorted(evidence.CHAPTERS + evidence.FCM_CHAPTERS)
+    assert ens.provenance["fcm_cells"] == FCM_CELLS and ens.provenance["fcm_seed"] == 0
     ens.save(tmp_path / "d")
     back = digest.load(tmp_path / "d")
     for chapter, numbers in direct.items():
@@ -114,3 +117,109 @@ def test_digest_carries_the_evidence_exactly(smoke4, tmp_path):
 def test_evidence_of_nothing_is_an_error():
     with pytest.raises(ValueError, match="systems is empty"):
         evidence.evidence([])
+
+
+# ------------------------------------------------------------------------------ chapters 05-06: the free cell model
+FCM_CELLS = 2000  # per order: enough for every number to be defined, fast
+
+
+@pytest.fixture(scope="module")
+def fcm_runs(smoke4):
+    """The four smoke packings tessellated with both vertices, and a small free cell model at every order."""
+    specs, _ = smoke4
+    packings = ensemble.run(specs, progress=False)
+    runs = evidence.tessellate_runs(packings, specs)
+    free = {e: ensemble.cached_free_cells(e, FCM_CELLS, seed=0, angles="simplex", solved="consecutive")
+            for e in evidence.FCM_ORDERS}
+    return runs, free
+
+
+def test_tessellated_runs_carry_both_vertices(smoke4, fcm_runs):
+    """Each run: the records equal structure_of with either vertex; the signed quadron areas of both
+    tessellations tile the box exactly (the vertex moves area between cells, never out of the packing)."""
+    specs, systems = smoke4
+    runs, _ = fcm_runs
+    for r, s, spec in zip(runs, systems, specs):
+        assert (r.mu, r.initial_phi, r.seed) == (spec.mu, spec.initial_phi, spec.seed)
+        assert np.array_equal(r.record.v, s.v) and np.array_equal(r.record.order, s.order)
+        for t in (r.centroid, r.centre):
+            assert t.signed_area.sum() == pytest.approx(t.box[0] * t.box[1], rel=1e-12)
+        assert not np.array_equal(r.record.v, r.record_centre.v)  # the vertex does move area
+
+
+def test_free_cell_evidence_agrees_with_direct_computation(fcm_runs):
+    runs, free = fcm_runs
+    fce = evidence.free_cell_evidence(runs, free)
+    n = fce.numbers
+    assert (n["e_lo"], n["e_hi"]) == (3, 12)
+    for e, fc in free.items():
+        assert n[f"gamma_fcm_e{e}"] == fc.gamma
+    assert n["gamma_fcm_min"] == min(fc.gamma for fc in free.values())
+    # the mean quadron volume does not depend on the vertex (the areas tile the box either way)
+    assert n["vbar_change"] < 1e-12
+    # gamma(3) with the disc centre minus with the centroid, averaged over the assemblies that have >= 5 triangles
+    diffs = []
+    for r in runs:
+        g = []
+        for rec in (r.record, r.record_centre):
+            sel = rec.cell_order == 3
+            g.append(rec.v[sel].mean() / statistics.v_rpc(3) if np.count_nonzero(rec.order == 3) >= 5 else np.nan)
+        diffs.append(g[1] - g[0])
+    assert n["dem_vertex_e3"] == pytest.approx(np.nanmean(diffs), rel=1e-12)
+    assert n["fcm_dem_gap_e3"] == pytest.approx(free[3].gamma - fce.by_order.loc[3, "centroid"], rel=1e-15)
+    # the bound of Fig. 21: the prediction with each assembly's own Q(e)
+    below = 0
+    for s in fce.assemblies:
+        pred = statistics.vbar_prediction(s.order, {e: fc.v_mean for e, fc in free.items()})
+        below += pred.vbar < s.v.mean()
+    assert n["n_below"] == below and n["n_assemblies"] == len(runs) == 4
+    # Fig. 20 at mu = 10: FCM mean minus the packings' pooled mean, per order
+    v10 = np.concatenate([s.v[s.cell_order == 4] for s in fce.assemblies if s.mu == 10.0])
+    assert n["mu20"] == 10.0 and n["d20_centroid_e4"] == pytest.approx(free[4].v_mean - v10.mean(), rel=1e-12)
+    assert n["mu_low"] == 0.01 and n["argmin_centroid_low"] in range(3, 13)
+    assert 0.5 < n["size_lo"] <= n["size_hi"] < 1.5
+
+
+def test_uniform_measure_evidence_counts_its_tests(fcm_runs):
+    runs, free = fcm_runs
+    ume = evidence.uniform_measure_evidence(runs, free, n_boot=20, n_null=50, min_cells=5)
+    n = ume.numbers
+    # the comparisons: every (order, friction) with at least min_cells cells that have an aspect ratio
+    expected = []
+    for e in evidence.UNIFORM_ORDERS:
+        for mu in (0.01, 10.0):
+            cells = sum(np.count_nonzero((r.record_centre.order == e) & np.isfinite(r.record_centre.aspect_ratio))
+                        for r in runs if r.mu == mu)
+            assert ume.counts.loc[e, f"mu = {mu:g}"] == cells
+            if cells >= 5:
+                expected.append((e, mu))
+    assert ume.pairs == expected and n["n_pairs"] == n["n_tests"] == len(expected) > 0
+    assert len(ume.divergences) == 2 * len(expected) and len(ume.tests) == len(expected)
+    assert 0 <= n["n_bonf"] <= n["n_p05"] <= n["n_tests"] and n["p_min"] == 1 / 51
+    assert (ume.equal_volume["p"] >= n["p_min"]).all() and (ume.equal_volume["p"] <= 1).all()
+    assert n["n_rounder"] == int((ume.equal_volume["packings - model, mean aspect"] < 0).sum())
+    with pytest.raises(ValueError, match=r"no ensemble of order\(s\) \[9\]"):
+        evidence.uniform_measure_evidence(runs, {e: free[e] for e in range(3, 9)}, orders=[3, 9])
+
+
+def test_fcm_evidence_gives_every_number_the_rules_read(fcm_runs):
+    runs, _ = fcm_runs
+    ev = evidence.fcm_evidence(runs, FCM_CELLS, n_boot=20)
+    assert sorted(ev) == sorted(evidence.FCM_CHAPTERS)
+    for r in RULES:
+        if r.chapter in evidence.FCM_CHAPTERS:
+            missing = set(r.reads) - set(ev[r.chapter])
+            assert not missing, f"rule {r.key} reads {sorted(missing)}, which fcm_evidence() does not compute"
+    again = evidence.fcm_evidence(runs, FCM_CELLS, n_boot=20)  # the free cells now come from the cache
+    for chapter in ev:
+        for k, x in ev[chapter].items():
+            y = again[chapter][k]
+            assert x == y or (isinstance(x, float) and math.isnan(x) and math.isnan(y)), (chapter, k)
+
+
+def test_fcm_evidence_of_nothing_is_an_error(fcm_runs):
+    runs, free = fcm_runs
+    with pytest.raises(ValueError, match="runs is empty"):
+        evidence.free_cell_evidence([], free)
+    with pytest.raises(ValueError, match="free_cells is empty"):
+        evidence.free_cell_evidence(runs, {})

@@ -117,7 +117,9 @@ def build_parser() -> argparse.ArgumentParser:
                    help="digest the packings there are and list the missing ones (default: all must be cached)")
     d.add_argument("--n-boot", type=_integer, default=200, metavar="B", help="bootstrap resamples (default 200)")
     d.add_argument("--no-evidence", action="store_true",
-                   help="leave out evidence.json (the verdicts' numbers; they need --n-boot >= 2)")
+                   help="leave out evidence.json (the verdicts' numbers; they need --n-boot >= 20)")
+    d.add_argument("--fcm-cells", type=_integer, default=None, metavar="K",
+                   help="free cells per order behind the evidence of chapters 05-06 (default: the preset's)")
     d.add_argument("--no-progress", action="store_true", help="no progress bar")
 
     a = sub.add_parser("analyze", help="tessellate a packing: quadrons.csv, cells.csv, grains.csv, summary.json",
@@ -254,7 +256,7 @@ def _cmd_digest(args) -> int:
         raise ValueError(f"--out {args.out!r} exists and is not a folder")
     d = digest_ensemble(preset.specs(), cache_dir=args.cache, preset=preset.name, n_boot=args.n_boot,
                         allow_missing=args.partial, progress=not args.no_progress,
-                        with_evidence=not args.no_evidence)
+                        with_evidence=not args.no_evidence, fcm_cells=args.fcm_cells)
     d.save(args.out)
     missing = d.provenance["missing"]
     print(f"{len(d)} assemblies of preset {preset.name!r} digested into {args.out}"

@@ -12,9 +12,11 @@ them is small. A digest keeps, for every assembly (one :class:`~quadrons.structu
   the density (cells resampled, ``n_boot`` resamples, seeded);
 - the conditional means :math:`\\bar v(e)` with bootstrap errors (and the numbers of cells and quadrons per order).
 
-Beside the assemblies, the numbers the paper's claims are judged by (:func:`quadrons.evidence.evidence`, computed on
-the full records of the digested assemblies, as chapters 01-04 compute them): ``evidence.json``, read by the verdicts
-chapter to judge the claims at the digest's scale.
+Beside the assemblies, the numbers the paper's claims are judged by, computed on the full records of the digested
+assemblies as the chapters compute them (:func:`quadrons.evidence.evidence` for chapters 01-04;
+:func:`quadrons.evidence.fcm_evidence` for chapters 05-06, from each packing tessellated with both grain vertices and
+the free cell model drawn at the preset's size): ``evidence.json``, read by the verdicts chapter to judge the claims
+at the digest's scale.
 
 The edges are fixed, not fitted to the data, so a digest of part of an ensemble and a digest of all of it agree on
 every assembly they share (the paper ensemble is digested as it completes). On disk (:meth:`EnsembleDigest.save`,
@@ -229,10 +231,10 @@ class EnsembleDigest:
         ``format``, ``quadrons_version``, ``git_commit``, ``dem_model_version``, ``preset``, ``n_boot``, ``seed``,
         ``v_edges``/``u_edges`` (first, last, bins), ``max_order``, ``assemblies`` (keys present), ``missing``
         (keys of the preset not digested yet), ``total_wall_s`` (sum of the DEM wall times), ``evidence`` (the
-        chapters with evidence).
+        chapters with evidence), ``fcm_cells`` and ``fcm_seed`` (the free cells behind chapters 05-06' evidence).
     evidence : dict
-        ``{chapter: {name: value}}`` (:func:`quadrons.evidence.evidence`) over the digested assemblies; empty if
-        not computed.
+        ``{chapter: {name: value}}`` (:func:`quadrons.evidence.evidence` and
+        :func:`quadrons.evidence.fcm_evidence`) over the digested assemblies; empty if not computed.
     """
 
     assemblies: list
@@ -424,7 +426,8 @@ def load(folder: str | Path) -> EnsembleDigest:
 # ------------------------------------------------------------------------------------------ from the cache
 def digest_ensemble(specs: Sequence[Any], cache_dir: str | Path | None = None, preset: str | None = None,
                     n_boot: int = 200, seed: int = 0, allow_missing: bool = False,
-                    progress: bool = False, with_evidence: bool = True) -> EnsembleDigest:
+                    progress: bool = False, with_evidence: bool = True, fcm_cells: int | None = None,
+                    fcm_seed: int = 0) -> EnsembleDigest:
     """Digest the packings of ``specs`` that are in the cache (never runs the DEM).
 
     Parameters
@@ -443,8 +446,15 @@ def digest_ensemble(specs: Sequence[Any], cache_dir: str | Path | None = None, p
     progress : bool
         A tqdm bar over the assemblies.
     with_evidence : bool
-        Also compute :func:`quadrons.evidence.evidence` over the digested assemblies (with ``n_boot``; it holds
-        every record in memory at once, a few MB per paper-scale assembly).
+        Also compute the numbers of the verdicts over the digested assemblies: :func:`quadrons.evidence.evidence`
+        (chapters 01-04, with ``n_boot``) and :func:`quadrons.evidence.fcm_evidence` (chapters 05-06: each packing
+        tessellated with the disc centre too, against ``fcm_cells`` free cells per order). It holds every record
+        and both tessellations of every packing in memory at once, some tens of MB per paper-scale assembly.
+    fcm_cells : int, optional
+        Accepted free cells per order for chapters 05-06 (drawn through the cache and reused there); default the
+        preset's (:attr:`quadrons.presets.Preset.fcm_cells`: paper 1,000,000), or 200,000 without a preset.
+    fcm_seed : int
+        Seed of the free cells (the chapters' ``fcm_seed``).
 
     Returns
     -------
@@ -455,35 +465,48 @@ def digest_ensemble(specs: Sequence[Any], cache_dir: str | Path | None = None, p
     from .dem.protocol import DEM_MODEL_VERSION
     from .packing import Packing
     from .progress import progress_bar
+    from .evidence import tessellate_runs
     from .structure import structure_of
 
     present, missing = [], []
     for spec in specs:
         path = cached_packing_path(spec, cache_dir)
         (present if path.is_file() else missing).append((spec, path))
-    if with_evidence and int(n_boot) < 2:
-        raise ValueError(f"n_boot = {n_boot}: the evidence's fits and collapse metrics need n_boot >= 2 "
-                         "(or digest without evidence: with_evidence=False)")
+    if with_evidence and int(n_boot) < 20:
+        raise ValueError(f"n_boot = {n_boot}: the evidence needs n_boot >= 20 (its fits and collapse metrics, and "
+                         "the null samples of chapter 06's equal-volume checks; or digest without evidence: "
+                         "with_evidence=False)")
+    if fcm_cells is None:
+        from .presets import get_preset
+
+        fcm_cells = get_preset(preset).fcm_cells if preset is not None else 200_000
+    if int(fcm_cells) < 2:
+        raise ValueError(f"fcm_cells = {fcm_cells}: the free cell model needs at least 2 cells per order")
     names = [_assembly_key(_state(s.initial_phi), float(s.mu), int(s.seed)) for s, _ in missing]
     if missing and not allow_missing:
         raise ValueError(f"{len(missing)} packing(s) not in the cache: {', '.join(names)} "
                          f"(run `quadrons ensemble` first, or digest what there is: allow_missing=True, `quadrons digest --partial`)")
     if not present:
         raise ValueError("none of the packings is in the cache: nothing to digest")
-    assemblies, systems = [], []
+    assemblies, runs = [], []
     for spec, path in progress_bar(iterable=present, disable=not progress, desc="digest", unit="assembly"):
         packing = Packing.load(path)
         meta = dict(packing.metadata)
         meta["cache_key"] = cache_key(spec)
-        system = structure_of(packing, spec)
-        assemblies.append(digest_assembly(system, meta, n_boot=n_boot, seed=seed))
         if with_evidence:
-            systems.append(system)
+            run = tessellate_runs([packing], [spec])[0]
+            runs.append(run)
+            system = run.record
+        else:
+            system = structure_of(packing, spec)
+        assemblies.append(digest_assembly(system, meta, n_boot=n_boot, seed=seed))
     evidence = {}
     if with_evidence:
-        from .evidence import evidence as compute_evidence
+        from .evidence import evidence as compute_evidence, fcm_evidence
 
-        evidence = compute_evidence(systems, n_boot=n_boot)
+        evidence = compute_evidence([r.record for r in runs], n_boot=n_boot)
+        evidence.update(fcm_evidence(runs, int(fcm_cells), fcm_seed=fcm_seed, cache_dir=cache_dir, n_boot=n_boot,
+                                     progress=progress))
     walls = [a.summary.get("wall_s") for a in assemblies]
     provenance = {
         "format": DIGEST_FORMAT, "quadrons_version": __version__, "git_commit": _git_commit(),
@@ -494,6 +517,7 @@ def digest_ensemble(specs: Sequence[Any], cache_dir: str | Path | None = None, p
         "assemblies": [a.key for a in assemblies], "missing": names,
         "total_wall_s": float(sum(w for w in walls if isinstance(w, (int, float)))),
         "evidence": sorted(evidence),
+        "fcm_cells": int(fcm_cells) if with_evidence else None, "fcm_seed": int(fcm_seed) if with_evidence else None,
     }
     return EnsembleDigest(assemblies=assemblies, provenance=provenance, evidence=evidence)
 

@@ -24,6 +24,20 @@ The keys, by chapter:
 - ``04_conditional_pdfs`` (:func:`conditional_evidence`): ``n_points``, ``n_above_rpc``, ``mu_low``, ``mu_high``,
   ``gamma_low_e<e>``/``gamma_high_e<e>`` (e = 4, 5, 6), ``argmin_low``, ``argmin_high``, ``ratio_e<e>``
   (e = 3 ... 10), ``ratio_u``, ``ratio_eq``, ``r_within``, ``r_within_lo``, ``r_within_hi``, ``r_pooled``.
+
+Chapters 05 and 06 compare the packings with the free cell model (:data:`FCM_CHAPTERS`). Their numbers need what
+the records do not keep: each packing tessellated with both grain vertices (:func:`tessellate_runs`) and the free
+cells themselves. :func:`free_cell_evidence` and :func:`uniform_measure_evidence` compute them from those, and
+:func:`fcm_evidence` draws the free cells (through the cache) and computes both, as the digest does:
+
+- ``05_free_cell_model`` (:func:`free_cell_evidence`): the FCM's ``gamma_fcm_e<e>``, its minimum; the grain
+  vertex in the packings (``dem_vertex_e3``, ...), against the model-packing gap (``fcm_dem_gap_e3``, ...); the
+  disc sizes around the cells (``size_lo``, ``size_hi``); the mean P(v|e) differences at mu = 10
+  (``d20_centroid_e<e>``, ``d20_centre_e<e>``); the minima of γ(e) (``argmin_centroid_low``, ...); the bound on v̄
+  (``n_below``, ``n_assemblies``, ...);
+- ``06_uniform_measure`` (:func:`uniform_measure_evidence`): the divergences from the model against their noise
+  nulls (``n_above_v``, ...) and the equal-volume tests (``n_tests``, ``n_bonf``, ``n_bonf_own``,
+  ``n_p05_calib``, ``n_rounder``, ``d_aspect_median``, ...).
 """
 
 from __future__ import annotations
@@ -39,7 +53,9 @@ from . import statistics
 
 __all__ = ["PAPER_MU001", "PAPER_STATES", "CHAPTERS", "packing_numbers", "z_phi_scatter", "PuEvidence",
            "pu_evidence", "CellOrderEvidence", "fit_order_collapse", "cell_order_evidence", "ConditionalEvidence",
-           "conditional_evidence", "evidence"]
+           "conditional_evidence", "evidence", "FCM_CHAPTERS", "FCM_ORDERS", "UNIFORM_ORDERS", "TessellatedRun",
+           "tessellate_runs", "FreeCellEvidence", "free_cell_evidence", "UniformMeasureEvidence", "centre_cells",
+           "uniform_measure_evidence", "fcm_evidence"]
 
 #: The paper's only printed (z_mean, phi) values: the three mu = 0.01 assemblies (Section III).
 PAPER_MU001 = {"LIS": (3.941, 0.840), "IIS": (3.944, 0.842), "DIS": (3.943, 0.843)}
@@ -407,3 +423,486 @@ def evidence(systems: Sequence[Any], n_boot: int = 200, pu_bins: Any = 50, pu_fo
         "04_conditional_pdfs": conditional_evidence(assemblies, n_boot=n_boot, min_cells=min_cells,
                                                     min_quadrons=min_quadrons).numbers,
     }
+
+
+# ------------------------------------------------------------------------ 05 free cell model, 06 uniform measure
+#: The chapters whose numbers need the free cell model and both grain vertices (:func:`free_cell_evidence`,
+#: :func:`uniform_measure_evidence`): computed from the packings themselves, not from their records.
+FCM_CHAPTERS = ("05_free_cell_model", "06_uniform_measure")
+
+#: Cell orders of the free cell model in chapter 05 (and the digest), and those compared in chapter 06.
+FCM_ORDERS = (3, 4, 5, 6, 7, 8, 9, 10, 11, 12)
+UNIFORM_ORDERS = (3, 4, 5, 6, 7, 8)
+
+
+@dataclass(frozen=True, eq=False)
+class TessellatedRun:
+    """One packing tessellated with both grain vertices (the input of chapters 05 and 06).
+
+    Attributes
+    ----------
+    mu, initial_phi : float
+    seed : int
+    centroid : Tessellation
+        ``tessellate(packing)``: the grain vertex at the centroid of the grain's contact points (the paper's
+        analysis, chapters 01-04).
+    centre : Tessellation
+        ``tessellate(packing, grain_vertex="centre")``: the disc centre, as in v_RPC and the free cell model.
+    record, record_centre : SystemStructure
+        :func:`~quadrons.structure.structure_of` with each tessellation.
+    """
+
+    mu: float
+    initial_phi: float
+    seed: int
+    centroid: Any = field(repr=False)
+    centre: Any = field(repr=False)
+    record: Any = field(repr=False)
+    record_centre: Any = field(repr=False)
+
+
+def tessellate_runs(packings: Sequence[Any], specs: Sequence[Any] | None = None) -> list[TessellatedRun]:
+    """Tessellate each packing with both grain vertices.
+
+    Parameters
+    ----------
+    packings : sequence of Packing
+    specs : sequence of ProtocolParams, optional
+        Their parameters (mu, initial_phi, seed); default each packing's ``metadata["params"]``.
+
+    Returns
+    -------
+    list of TessellatedRun
+    """
+    from .structure import _params_of, structure_of
+    from .tessellation import tessellate
+
+    packings = list(packings)
+    specs = [None] * len(packings) if specs is None else list(specs)
+    if len(specs) != len(packings):
+        raise ValueError(f"{len(packings)} packings but {len(specs)} specs")
+    out = []
+    for p, s in zip(packings, specs):
+        mu, phi0, seed = _params_of(p, s)
+        t_centroid, t_centre = tessellate(p), tessellate(p, grain_vertex="centre")
+        out.append(TessellatedRun(mu=mu, initial_phi=phi0, seed=seed, centroid=t_centroid, centre=t_centre,
+                                  record=structure_of(p, s, tessellation=t_centroid),
+                                  record_centre=structure_of(p, s, tessellation=t_centre)))
+    return out
+
+
+@dataclass(frozen=True, eq=False)
+class FreeCellEvidence:
+    """The free cell model against the packings (chapter 05, the paper's Section V).
+
+    Attributes
+    ----------
+    assemblies, assemblies_centre : list of SystemStructure
+        The assemblies (seeds pooled) with the centroid vertex and with the disc centre.
+    vertex : DataFrame
+        One row per (assembly, e) with at least ``min_cells`` cells: γ(e) with each vertex and their difference.
+    by_order : DataFrame
+        ``vertex`` averaged per order (``assemblies``, ``centroid``, ``centre``, ``mean_difference``, ``smallest``,
+        ``largest``).
+    sizes : DataFrame
+        Mean disc area per grain visit around the cells of each order over the mean disc area, per mu (rows) and e
+        (columns); nan where an order has fewer than 5 e visits.
+    means : DataFrame
+        Mean quadron volume per order at ``mu20``: the packings pooled (both vertices) and the FCM, and the
+        differences FCM - DEM.
+    gamma_table : DataFrame
+        γ(e) per mu (rows) and e (columns), both vertices, mean over the initial states.
+    prediction : DataFrame
+        Per assembly: v̄ (DEM), the FCM prediction of Fig. 21 with the assembly's own Q(e), their ratio, coverage.
+    mu20 : float
+        The friction of the paper's Fig. 20 (10, else the highest).
+    numbers : dict
+    """
+
+    assemblies: list
+    assemblies_centre: list
+    vertex: Any
+    by_order: Any
+    sizes: Any
+    means: Any
+    gamma_table: Any
+    prediction: Any
+    mu20: float
+    numbers: dict = field(default_factory=dict)
+
+
+def _gamma_points(records: Sequence[Any], column: str, min_cells: int):
+    """γ(e) of every assembly at the orders with at least ``min_cells`` cells (a DataFrame)."""
+    import pandas as pd
+
+    rows = []
+    for s in records:
+        m = statistics.conditional_means(s.v, s.cell_order, groups=s.cell, n_boot=0)
+        for e, vbar in zip(m.e, m.mean):
+            cells = int(np.count_nonzero(s.order == e))
+            if e >= 3 and cells >= min_cells:
+                rows.append({"assembly": s.label, "mu": s.mu, "state": s.initial_state, "e": int(e), "cells": cells,
+                             column: vbar / statistics.v_rpc(int(e))})
+    return pd.DataFrame(rows, columns=["assembly", "mu", "state", "e", "cells", column])
+
+
+def free_cell_evidence(runs: Sequence[TessellatedRun], free_cells: Mapping[int, Any],
+                       min_cells: int = 5) -> FreeCellEvidence:
+    """The numbers of chapter 05: the FCM's γ(e), the grain vertex and the disc sizes next to the model-packing
+    gap, P(v|e) means at mu = 10 (Fig. 20), the minima of γ(e) (Fig. 17) and the bound on v̄ (Fig. 21).
+
+    Parameters
+    ----------
+    runs : sequence of TessellatedRun
+        Every run (:func:`tessellate_runs`); seeds are pooled here.
+    free_cells : mapping int -> FreeCells
+        The free cell model (disc-centre vertex, the chapter's sampling rule) at each order.
+    min_cells : int
+        Fewest cells of an order for a point of γ(e).
+
+    Returns
+    -------
+    FreeCellEvidence
+        ``numbers`` holds ``e_lo``, ``e_hi``, ``gamma_fcm_e<e>``, ``gamma_fcm_min``, ``gamma_fcm_argmin``,
+        ``vbar_change``, ``n_negative``, ``dem_vertex_e3``/``e4`` (and ``_rel_``), ``dem_vertex_high_lo``/``_hi``,
+        ``dem_vertex_max``, ``fcm_dem_gap_e3``/``e4``, ``size_lo``, ``size_hi``, ``size_e3``, ``size_e8``, ``mu20``,
+        ``n_orders20``, ``n_fcm_lower_centroid``/``_centre``, ``d20_centroid_e<e>``, ``d20_centre_e<e>``
+        (e = 3 ... 8), ``mu_low``, ``mu_high``, ``argmin_<vertex>_<low|high>``, ``gmin_<vertex>_<low|high>``,
+        ``n_assemblies``, ``n_below``, ``ratio_mean``, ``ratio_min``, ``ratio_max``, ``coverage_min``.
+    """
+    import pandas as pd
+
+    from .structure import pool_seeds
+
+    runs = list(runs)
+    if not runs:
+        raise ValueError("runs is empty: no packings to compare with the free cell model")
+    if not free_cells:
+        raise ValueError("free_cells is empty: no free cell model to compare with")
+    main = {int(e): free_cells[e] for e in sorted(free_cells)}
+    numbers: dict[str, Any] = {"e_lo": min(main), "e_hi": max(main)}
+    gamma_fcm = pd.Series({e: float(fc.gamma) for e, fc in main.items()})
+    for e, g in gamma_fcm.items():
+        numbers[f"gamma_fcm_e{e}"] = float(g)
+    numbers["gamma_fcm_min"] = float(gamma_fcm.min())
+    numbers["gamma_fcm_argmin"] = int(gamma_fcm.idxmin())
+
+    # the grain vertex in the packings
+    assemblies = pool_seeds([r.record for r in runs])
+    assemblies_centre = pool_seeds([r.record_centre for r in runs])
+    vertex = _gamma_points(assemblies, "gamma (centroid)", min_cells).merge(
+        _gamma_points(assemblies_centre, "gamma (centre)", min_cells)[["assembly", "e", "gamma (centre)"]],
+        on=["assembly", "e"])
+    vertex["difference"] = vertex["gamma (centre)"] - vertex["gamma (centroid)"]
+    by_e = vertex.groupby("e").agg(assemblies=("difference", "size"), centroid=("gamma (centroid)", "mean"),
+                                   centre=("gamma (centre)", "mean"), mean_difference=("difference", "mean"),
+                                   smallest=("difference", "min"), largest=("difference", "max"))
+    numbers["vbar_change"] = float(max(abs(a.summary["v_mean"] - b.summary["v_mean"])
+                                       for a, b in zip(assemblies, assemblies_centre)))
+    numbers["n_negative"] = int(sum(np.count_nonzero(r.centre.signed_area < 0)
+                                    + np.count_nonzero(r.centroid.signed_area < 0) for r in runs))
+    for e in (3, 4):
+        numbers[f"dem_vertex_e{e}"] = float(by_e["mean_difference"].get(e, np.nan))
+        numbers[f"dem_vertex_rel_e{e}"] = float((by_e["mean_difference"] / by_e["centroid"]).get(e, np.nan))
+    high = by_e[by_e.index >= 5]
+    numbers["dem_vertex_high_lo"] = float(high["mean_difference"].min()) if len(high) else math.nan
+    numbers["dem_vertex_high_hi"] = float(high["mean_difference"].max()) if len(high) else math.nan
+    numbers["dem_vertex_max"] = float(vertex["difference"].abs().max()) if len(vertex) else math.nan
+    for e in (3, 4):
+        numbers[f"fcm_dem_gap_e{e}"] = (float(main[e].gamma - by_e["centroid"].get(e, np.nan)) if e in main
+                                        else math.nan)
+
+    # the disc sizes around the cells of each order
+    size_rows = []
+    for r in runs:
+        t = r.centroid
+        area = np.pi * t.radii[t.grain] ** 2 / t.mean_grain_area
+        for e in np.unique(t.cell_order):
+            sel = t.cell_order == e
+            size_rows.append({"mu": float(r.mu), "e": int(e), "visits": int(sel.sum()), "area": float(area[sel].sum())})
+    sizes = pd.DataFrame(size_rows, columns=["mu", "e", "visits", "area"]).groupby(["mu", "e"]).sum()
+    sizes = (sizes["area"] / sizes["visits"]).where(sizes["visits"] >= 5 * sizes.index.get_level_values("e")).unstack()
+    low = sizes[[e for e in sizes.columns if 3 <= e <= 8]]
+    numbers["size_lo"] = float(np.nanmin(low.to_numpy())) if low.size and np.isfinite(low.to_numpy()).any() else math.nan
+    numbers["size_hi"] = float(np.nanmax(low.to_numpy())) if low.size and np.isfinite(low.to_numpy()).any() else math.nan
+    for e in (3, 8):
+        numbers[f"size_e{e}"] = float(low[e].mean()) if e in low else math.nan
+
+    # P(v|e) of the FCM against the packings at mu = 10 (Fig. 20)
+    mus = sorted({s.mu for s in assemblies})
+    mu20 = 10.0 if any(np.isclose(m, 10.0) for m in mus) else mus[-1]
+    rows = []
+    for e in [e for e in range(3, 9) if e in main]:
+        v_cd = np.concatenate([s.v[s.cell_order == e] for s in assemblies if np.isclose(s.mu, mu20)])
+        v_cc = np.concatenate([s.v[s.cell_order == e] for s in assemblies_centre if np.isclose(s.mu, mu20)])
+        rows.append({"e": e, "quadrons": v_cd.size, "DEM (centroid)": v_cd.mean() if v_cd.size else np.nan,
+                     "DEM (centre)": v_cc.mean() if v_cc.size else np.nan, "FCM": main[e].v_mean})
+    means = pd.DataFrame(rows, columns=["e", "quadrons", "DEM (centroid)", "DEM (centre)", "FCM"]).set_index("e")
+    means["FCM - DEM (centroid)"] = means["FCM"] - means["DEM (centroid)"]
+    means["FCM - DEM (centre)"] = means["FCM"] - means["DEM (centre)"]
+    known = means.dropna()
+    numbers["mu20"] = float(mu20)
+    numbers["n_orders20"] = len(known)
+    numbers["n_fcm_lower_centroid"] = int((known["FCM - DEM (centroid)"] < 0).sum())
+    numbers["n_fcm_lower_centre"] = int((known["FCM - DEM (centre)"] < 0).sum())
+    for e in range(3, 9):
+        numbers[f"d20_centroid_e{e}"] = float(means["FCM - DEM (centroid)"].get(e, np.nan))
+        numbers[f"d20_centre_e{e}"] = float(means["FCM - DEM (centre)"].get(e, np.nan))
+
+    # the minima of gamma(e), both vertices, at the lowest and highest friction (Fig. 17)
+    table = vertex.groupby(["mu", "e"])[["gamma (centroid)", "gamma (centre)"]].mean().unstack()
+    mu_low, mu_high = float(min(mus)), float(max(mus))
+    numbers["mu_low"] = mu_low
+    numbers["mu_high"] = mu_high
+    for col, key in (("gamma (centroid)", "centroid"), ("gamma (centre)", "centre")):
+        for mu, name in ((mu_low, "low"), (mu_high, "high")):
+            g = table[col].loc[mu].dropna() if mu in table.index else pd.Series(dtype=float)
+            numbers[f"argmin_{key}_{name}"] = int(g.idxmin()) if len(g) else math.nan
+            numbers[f"gmin_{key}_{name}"] = float(g.min()) if len(g) else math.nan
+
+    # the bound on the mean quadron volume (Fig. 21)
+    fcm_vbar = {e: fc.v_mean for e, fc in main.items()}
+    rows = []
+    for s in assemblies:
+        pred = statistics.vbar_prediction(s.order, fcm_vbar)
+        rows.append({"assembly": s.label, "z_mean": s.summary["z_mean"], "v_mean (DEM)": float(s.v.mean()),
+                     "v_mean (FCM prediction)": pred.vbar, "coverage": pred.coverage})
+    prediction = pd.DataFrame(rows)
+    prediction["ratio"] = prediction["v_mean (FCM prediction)"] / prediction["v_mean (DEM)"]
+    numbers["n_assemblies"] = len(prediction)
+    numbers["n_below"] = int((prediction["ratio"] < 1).sum())
+    numbers["ratio_mean"] = float(prediction["ratio"].mean())
+    numbers["ratio_min"] = float(prediction["ratio"].min())
+    numbers["ratio_max"] = float(prediction["ratio"].max())
+    numbers["coverage_min"] = float(prediction["coverage"].min())
+    return FreeCellEvidence(assemblies=assemblies, assemblies_centre=assemblies_centre, vertex=vertex, by_order=by_e,
+                            sizes=sizes, means=means, gamma_table=table, prediction=prediction, mu20=float(mu20),
+                            numbers=numbers)
+
+
+@dataclass(frozen=True, eq=False)
+class UniformMeasureEvidence:
+    """The packings' cells against the free cell model, order by order and friction by friction (chapter 06).
+
+    Attributes
+    ----------
+    dem : dict
+        mu -> pooled arrays of the non-wrapping cells (disc-centre vertex): ``v``, ``quadron_order`` (per
+        quadron), ``volume`` (cell area over the mean disc area), ``own`` (cell area over its own discs' mean
+        area), ``aspect``, ``order`` (per cell).
+    fcm : dict
+        e -> the free cells' ``v``, ``volume``, ``own``, ``aspect``.
+    counts : DataFrame
+        Cells with an aspect ratio per order (rows) and friction (columns).
+    pairs : list of (e, mu)
+        The comparisons made (at least ``min_cells`` cells).
+    divergences : DataFrame
+        One row per (variable, e, mu): the Jensen-Shannon divergence, its bootstrap interval and noise null.
+    tests : list of dict
+        ``{"e", "mu", "test"}`` with the :class:`~quadrons.uniform_measure.EqualVolumeTest` of each pair.
+    equal_volume : DataFrame
+        One row per pair: the equal-volume test and its three checks (finer volume bins, free cells as packings,
+        volumes in units of the cell's own discs).
+    numbers : dict
+    """
+
+    dem: dict
+    fcm: dict
+    counts: Any
+    pairs: list
+    divergences: Any
+    tests: list
+    equal_volume: Any
+    numbers: dict = field(default_factory=dict)
+
+
+def centre_cells(runs: Sequence[TessellatedRun]) -> dict[float, dict[str, np.ndarray]]:
+    """Per friction, the pooled arrays of the non-wrapping cells and their quadrons, disc-centre vertex (see
+    :class:`UniformMeasureEvidence`; the initial states and seeds of one friction pooled, in run order)."""
+    dem: dict[float, dict[str, list]] = {}
+    for r in runs:
+        t = r.centre
+        keep = ~np.asarray(t.wraps)
+        q = keep[t.cell]
+        d = dem.setdefault(float(r.mu), {"v": [], "quadron_order": [], "volume": [], "own": [], "aspect": [],
+                                         "order": []})
+        own = np.bincount(t.cell, weights=np.pi * t.radii[t.grain] ** 2, minlength=t.n_cells) / t.order
+        d["v"].append(t.area[q] / t.mean_grain_area)
+        d["quadron_order"].append(t.cell_order[q])
+        d["volume"].append(t.cell_area[keep] / t.mean_grain_area)
+        d["own"].append(t.cell_area[keep] / own[keep])
+        d["aspect"].append(t.aspect_ratio[keep])
+        d["order"].append(t.order[keep])
+    return {mu: {k: np.concatenate(v) for k, v in d.items()} for mu, d in sorted(dem.items())}
+
+
+def uniform_measure_evidence(runs: Sequence[TessellatedRun], free_cells: Mapping[int, Any],
+                             orders: Sequence[int] = UNIFORM_ORDERS, bins: int = 30, shape_bins: int = 20,
+                             volume_bins: int = 8, n_boot: int = 200, n_null: int = 1000, min_cells: int = 20,
+                             fcm_factor: int = 10, fcm_seed: int = 0) -> UniformMeasureEvidence:
+    """The numbers of chapter 06: divergences of P(v|e) and of the cells' aspect ratio from the free cell model,
+    and the equal-volume test of the uniform measure (:mod:`quadrons.uniform_measure`) with its checks.
+
+    Parameters
+    ----------
+    runs : sequence of TessellatedRun
+        Every run (:func:`tessellate_runs`); the disc-centre tessellations are used.
+    free_cells : mapping int -> FreeCells
+        The free cell model at (at least) each of ``orders``; the first half of each ensemble is the reference of
+        the calibration check, the second half its synthetic packings.
+    orders, bins, shape_bins, volume_bins, n_boot, n_null, min_cells, fcm_factor, fcm_seed
+        The chapter's parameters of the same names.
+
+    Returns
+    -------
+    UniformMeasureEvidence
+        ``numbers`` holds ``n_pairs``; ``n_above_<k>``, ``js_max_<k>``, ``js_max_<k>_e``, ``js_max_<k>_mu``,
+        ``js_median_<k>``, ``ratio_median_<k>`` for k = ``v``, ``aspect``; ``n_tests``, ``bonferroni``, ``p_min``,
+        ``n_p05``, ``n_bonf``, ``n_p05_finer``, ``n_p05_calib``, ``n_p05_expected``, ``n_p05_own``, ``n_bonf_own``,
+        ``n_null``, ``covered_min``, ``volume_bins_finer``, ``p_max_e<e>``, ``n_rounder``, ``n_rounder_own``,
+        ``d_aspect_median``, ``d_aspect_median_own``.
+    """
+    import pandas as pd
+
+    from . import uniform_measure
+
+    orders = sorted(int(e) for e in orders)
+    missing = [e for e in orders if e not in free_cells]
+    if missing:
+        raise ValueError(f"free_cells has no ensemble of order(s) {missing}")
+    runs = list(runs)
+    if not runs:
+        raise ValueError("runs is empty: no packings to compare with the free cell model")
+    dem = centre_cells(runs)
+    fcm = {}
+    for e in orders:
+        fc = free_cells[e]
+        area, aspect = fc.cell_shapes("centre")
+        fcm[e] = {"v": fc.v, "volume": area / fc.mean_grain_area, "own": area / (np.pi * fc.radii**2).mean(axis=1),
+                  "aspect": aspect}
+    counts = pd.DataFrame({f"mu = {mu:g}": {e: int(np.count_nonzero((d["order"] == e) & np.isfinite(d["aspect"])))
+                                            for e in orders} for mu, d in dem.items()})
+    counts.index.name = "e"
+
+    def fcm_sample(x, n_dem):
+        """The first values of the model's sample, at most fcm_factor per packing value and at least 10,000."""
+        return x[: min(x.size, max(10_000, fcm_factor * n_dem))]
+
+    rows, pairs = [], []
+    for e in orders:
+        for mu, d in dem.items():
+            cells = (d["order"] == e) & np.isfinite(d["aspect"])
+            if np.count_nonzero(cells) < min_cells:
+                continue
+            pairs.append((e, mu))
+            samples = {"v": (d["v"][d["quadron_order"] == e], fcm[e]["v"]),
+                       "aspect_ratio": (d["aspect"][cells], fcm[e]["aspect"][np.isfinite(fcm[e]["aspect"])])}
+            for variable, (x_dem, x_fcm) in samples.items():
+                div = uniform_measure.divergence(x_dem, fcm_sample(x_fcm, x_dem.size), bins=bins, n_boot=n_boot,
+                                                 seed=e)
+                rows.append({"variable": variable, "e": e, "mu": mu, "n_dem": div.n_dem, "n_fcm": div.n_fcm,
+                             "js": div.js, "ci_low": div.ci_low, "ci_high": div.ci_high, "null_q95": div.null_q95,
+                             "above null": div.js > div.null_q95})
+    divergences = pd.DataFrame(rows, columns=["variable", "e", "mu", "n_dem", "n_fcm", "js", "ci_low", "ci_high",
+                                              "null_q95", "above null"])
+    numbers: dict[str, Any] = {"n_pairs": len(pairs)}
+    for variable, key in (("v", "v"), ("aspect_ratio", "aspect")):
+        sub = divergences[divergences["variable"] == variable]
+        numbers[f"n_above_{key}"] = int(sub["above null"].sum())
+        numbers[f"js_max_{key}"] = float(sub["js"].max()) if len(sub) else math.nan
+        top = sub.loc[sub["js"].idxmax()] if len(sub) else None
+        numbers[f"js_max_{key}_e"] = int(top["e"]) if top is not None else math.nan
+        numbers[f"js_max_{key}_mu"] = float(top["mu"]) if top is not None else math.nan
+        numbers[f"js_median_{key}"] = float(sub["js"].median()) if len(sub) else math.nan
+        numbers[f"ratio_median_{key}"] = float((sub["js"] / sub["null_q95"]).median()) if len(sub) else math.nan
+
+    tests, rows = [], []
+    finer_col = f"p ({2 * volume_bins} volume bins)"
+    for k, (e, mu) in enumerate(pairs):
+        d, f = dem[mu], fcm[e]
+        half = free_cells[e].n_cells // 2
+        cells = (d["order"] == e) & np.isfinite(d["aspect"])
+        ok = np.isfinite(f["aspect"])
+        fv, fs = f["volume"][ok], f["aspect"][ok]
+        test = uniform_measure.equal_volume_test(d["volume"][cells], d["aspect"][cells], fv, fs,
+                                                 volume_bins=volume_bins, shape_bins=shape_bins, n_boot=n_null, seed=k)
+        own = uniform_measure.equal_volume_test(d["own"][cells], d["aspect"][cells], f["own"][ok], fs,
+                                                volume_bins=volume_bins, shape_bins=shape_bins, n_boot=n_null, seed=k)
+        finer = uniform_measure.equal_volume_test(d["volume"][cells], d["aspect"][cells], fv, fs,
+                                                  volume_bins=2 * volume_bins, shape_bins=shape_bins, n_boot=n_boot,
+                                                  seed=k)
+        n = int(cells.sum())
+        ref = slice(0, ok[:half].sum())  # the first half of the free cells as the reference ...
+        fake = np.random.default_rng([fcm_seed, e, k]).integers(ref.stop, fv.size, n)  # ... the second half
+        calib = uniform_measure.equal_volume_test(fv[fake], fs[fake], fv[ref], fs[ref], volume_bins=volume_bins,
+                                                  shape_bins=shape_bins, n_boot=n_boot, seed=k)
+        tests.append({"e": e, "mu": mu, "test": test})
+        rows.append({"e": e, "mu": mu, "cells": n, "js_raw": test.js_raw, "js": test.js, "null_q95": test.null_q95,
+                     "p": test.p_value, finer_col: finer.p_value, "p (free cells as packings)": calib.p_value,
+                     "p (own discs)": own.p_value, "covered": test.covered,
+                     "packings - model, mean aspect": float(np.nanmean(test.dem_shape_by_volume
+                                                                       - test.fcm_shape_by_volume)),
+                     "packings - model, mean aspect (own discs)": float(np.nanmean(own.dem_shape_by_volume
+                                                                                    - own.fcm_shape_by_volume))})
+    equal_volume = pd.DataFrame(rows, columns=["e", "mu", "cells", "js_raw", "js", "null_q95", "p", finer_col,
+                                               "p (free cells as packings)", "p (own discs)", "covered",
+                                               "packings - model, mean aspect",
+                                               "packings - model, mean aspect (own discs)"])
+    n_tests = len(equal_volume)
+    bonferroni = 0.05 / n_tests if n_tests else math.nan
+    numbers.update(
+        n_tests=n_tests, bonferroni=bonferroni, p_min=1.0 / (n_null + 1), n_null=int(n_null),
+        n_p05=int((equal_volume["p"] < 0.05).sum()), n_bonf=int((equal_volume["p"] < bonferroni).sum()),
+        n_p05_finer=int((equal_volume[finer_col] < 0.05).sum()),
+        n_p05_calib=int((equal_volume["p (free cells as packings)"] < 0.05).sum()),
+        n_p05_expected=0.05 * n_tests, n_p05_own=int((equal_volume["p (own discs)"] < 0.05).sum()),
+        n_bonf_own=int((equal_volume["p (own discs)"] < bonferroni).sum()),
+        covered_min=float(equal_volume["covered"].min()) if n_tests else math.nan,
+        volume_bins_finer=2 * volume_bins,
+        n_rounder=int((equal_volume["packings - model, mean aspect"] < 0).sum()),
+        n_rounder_own=int((equal_volume["packings - model, mean aspect (own discs)"] < 0).sum()),
+        d_aspect_median=float(equal_volume["packings - model, mean aspect"].median()) if n_tests else math.nan,
+        d_aspect_median_own=(float(equal_volume["packings - model, mean aspect (own discs)"].median()) if n_tests
+                             else math.nan))
+    for e in orders:
+        sub = equal_volume[equal_volume["e"] == e]
+        numbers[f"p_max_e{e}"] = float(sub["p"].max()) if len(sub) else math.nan
+    return UniformMeasureEvidence(dem=dem, fcm=fcm, counts=counts, pairs=pairs, divergences=divergences, tests=tests,
+                                  equal_volume=equal_volume, numbers=numbers)
+
+
+def fcm_evidence(runs: Sequence[TessellatedRun], fcm_cells: int, fcm_seed: int = 0, cache_dir: Any = None,
+                 n_boot: int = 200, progress: bool = False) -> dict[str, dict[str, Any]]:
+    """Every number of :data:`FCM_CHAPTERS`, as chapters 05 and 06 compute them with their default parameters.
+
+    Parameters
+    ----------
+    runs : sequence of TessellatedRun
+        Every run (:func:`tessellate_runs`).
+    fcm_cells : int
+        Accepted free cells per order (the chapters' ``fcm_cells``), drawn for the orders of :data:`FCM_ORDERS`
+        with the chapters' sampling rule (simplex free angles, consecutive solved angles), through the cache
+        (:func:`quadrons.ensemble.cached_free_cells`; the chapters reuse them).
+    fcm_seed : int
+        Seed of the free cells.
+    cache_dir : path, optional
+        The cache of the free cells.
+    n_boot : int
+        Bootstrap resamples of chapter 06's divergences and of the checks of its equal-volume test.
+    progress : bool
+        A tqdm bar over the orders of the free cell model.
+
+    Returns
+    -------
+    dict
+        ``{chapter: {name: value}}`` for the chapters of :data:`FCM_CHAPTERS`.
+    """
+    from .ensemble import cached_free_cells
+    from .progress import progress_bar
+
+    free = {e: cached_free_cells(e, int(fcm_cells), seed=fcm_seed, cache_dir=cache_dir, angles="simplex",
+                                 solved="consecutive")
+            for e in progress_bar(iterable=FCM_ORDERS, disable=not progress, desc="free cells", unit="order")}
+    runs = list(runs)
+    return {"05_free_cell_model": free_cell_evidence(runs, free).numbers,
+            "06_uniform_measure": uniform_measure_evidence(runs, free, n_boot=n_boot, fcm_seed=fcm_seed).numbers}
