@@ -190,6 +190,11 @@ def test_cell_order_distribution():
     assert dist.quadron_fraction.sum() == pytest.approx(1.0)
     np.testing.assert_allclose(dist.error, np.sqrt(dist.q * (1 - dist.q) / order.size), rtol=0.2)
     assert dist.e_mean_error == pytest.approx(order.std() / math.sqrt(order.size), rel=0.2)
+    # the errors depend on the counts alone: the cells listed in another order (a digest lists them sorted) give
+    # the same bits
+    shuffled = st.cell_order_distribution(np.random.default_rng(5).permutation(order), n_boot=300, seed=2)
+    assert np.array_equal(shuffled.error, dist.error) and shuffled.e_mean_error == dist.e_mean_error
+    assert np.array_equal(st.cell_order_distribution(np.sort(order), n_boot=300, seed=2).error, dist.error)
 
 
 def test_collapsed_order_density_is_a_density_in_e_prime():

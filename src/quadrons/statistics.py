@@ -818,6 +818,9 @@ def bootstrap_mean(x: Any, groups: Any = None, n_boot: int = 200, seed: Any = 0)
 def cell_order_distribution(order: Any, n_boot: int = 200, seed: Any = 0) -> OrderDistribution:
     """The cell-order distribution :math:`Q(e)` and :math:`\\bar e`, with bootstrap errors (cells resampled).
 
+    The bootstrap depends on the counts of each order only (cells are resampled in order of e), so any permutation
+    of ``order`` gives the same bits.
+
     Parameters
     ----------
     order : array_like of int, shape (n_cells,)
@@ -833,8 +836,7 @@ def cell_order_distribution(order: Any, n_boot: int = 200, seed: Any = 0) -> Ord
     """
     order = _int_1d(order, "order", minimum=1)
     n_boot = _check_n_boot(n_boot)
-    e, codes, counts = np.unique(order, return_inverse=True, return_counts=True)
-    codes = codes.reshape(-1)
+    e, counts = np.unique(order, return_counts=True)
     n = order.size
     q = counts / n
     e_mean = float(order.mean())
@@ -843,8 +845,11 @@ def cell_order_distribution(order: Any, n_boot: int = 200, seed: Any = 0) -> Ord
     if n_boot:
         rng = _rng(seed)
         reps = np.empty((n_boot, e.size))
+        # resample the cells sorted by order: the errors then depend on the counts alone, not on the order in
+        # which the cells happen to be listed (a digest, which keeps only the counts, gives the same bits)
+        ranked = np.repeat(np.arange(e.size), counts)
         for b in range(n_boot):
-            reps[b] = np.bincount(codes[rng.integers(0, n, size=n)], minlength=e.size) / n
+            reps[b] = np.bincount(ranked[rng.integers(0, n, size=n)], minlength=e.size) / n
         q_err = reps.std(axis=0, ddof=1)
         e_mean_err = float(np.einsum("bi,i->b", reps, e.astype(float)).std(ddof=1))
     return OrderDistribution(e=e, q=q, error=q_err, e_mean=e_mean, e_mean_error=e_mean_err, n_cells=n, n_boot=n_boot)
