@@ -135,16 +135,28 @@ def fcm_runs(smoke4):
 
 
 def test_tessellated_runs_carry_both_vertices(smoke4, fcm_runs):
-    """Each run: the records equal structure_of with either vertex; the signed quadron areas of both
-    tessellations tile the box exactly (the vertex moves area between cells, never out of the packing)."""
+    """Each run: the records equal structure_of with either vertex; the quadron areas of the disc-centre cells sum
+    to the cells' areas, and with either vertex to the box's (the vertex moves area between cells, never out of the
+    packing)."""
+    from quadrons import tessellate
+
     specs, systems = smoke4
     runs, _ = fcm_runs
-    for r, s, spec in zip(runs, systems, specs):
+    packings = ensemble.run(specs, progress=False)
+    for r, s, spec, p in zip(runs, systems, specs, packings):
         assert (r.mu, r.initial_phi, r.seed) == (spec.mu, spec.initial_phi, spec.seed)
         assert np.array_equal(r.record.v, s.v) and np.array_equal(r.record.order, s.order)
-        for t in (r.centroid, r.centre):
-            assert t.signed_area.sum() == pytest.approx(t.box[0] * t.box[1], rel=1e-12)
+        centre = tessellate(p, grain_vertex="centre")
+        assert np.array_equal(r.record_centre.v, structure.structure_of(p, spec, tessellation=centre).v)
         assert not np.array_equal(r.record.v, r.record_centre.v)  # the vertex does move area
+        box = p.box[0] * p.box[1] / centre.mean_grain_area
+        assert r.cells["v"].sum() == pytest.approx(r.cells["volume"].sum(), rel=1e-12)
+        if not np.any(centre.wraps):
+            assert r.cells["volume"].sum() == pytest.approx(box, rel=1e-12)
+            assert r.record.v.sum() == pytest.approx(box, rel=1e-12) and r.record_centre.v.sum() == pytest.approx(box, rel=1e-12)
+        assert r.cells["order"].size == r.record_centre.n_cells
+        visits = sum(n for n, _ in r.disc_area_visits.values())
+        assert visits == centre.cell_order.size  # every quadron is one grain visit
 
 
 def test_free_cell_evidence_agrees_with_direct_computation(fcm_runs):

@@ -437,32 +437,62 @@ UNIFORM_ORDERS = (3, 4, 5, 6, 7, 8)
 
 @dataclass(frozen=True, eq=False)
 class TessellatedRun:
-    """One packing tessellated with both grain vertices (the input of chapters 05 and 06).
+    """What chapters 05 and 06 need of one packing tessellated with both grain vertices (:func:`tessellate_runs`).
+
+    The tessellations themselves are not kept (some 45 MB at 20,000 discs); these fields are about a tenth of it,
+    so that the digest of a large ensemble holds every run at once.
 
     Attributes
     ----------
     mu, initial_phi : float
     seed : int
-    centroid : Tessellation
-        ``tessellate(packing)``: the grain vertex at the centroid of the grain's contact points (the paper's
-        analysis, chapters 01-04).
-    centre : Tessellation
-        ``tessellate(packing, grain_vertex="centre")``: the disc centre, as in v_RPC and the free cell model.
-    record, record_centre : SystemStructure
-        :func:`~quadrons.structure.structure_of` with each tessellation.
+    record : SystemStructure
+        :func:`~quadrons.structure.structure_of` with ``tessellate(packing)``: the grain vertex at the centroid of
+        the grain's contact points (the paper's analysis, chapters 01-04).
+    record_centre : SystemStructure
+        The same with ``tessellate(packing, grain_vertex="centre")``: the disc centre, as in v_RPC and the free
+        cell model.
+    n_negative : int
+        Quadrons of negative signed area in the two tessellations together.
+    disc_area_visits : dict
+        e -> (grain visits around the cells of order e, the sum of their disc areas over the mean disc area), all
+        cells of the centroid-vertex tessellation.
+    cells : dict
+        The disc-centre tessellation's non-wrapping cells: per quadron ``v`` (V_q over the mean disc area) and
+        ``quadron_order``; per cell ``volume`` (area over the mean disc area), ``own`` (area over the mean area
+        of its own discs), ``aspect`` (aspect ratio) and ``order``.
     """
 
     mu: float
     initial_phi: float
     seed: int
-    centroid: Any = field(repr=False)
-    centre: Any = field(repr=False)
     record: Any = field(repr=False)
     record_centre: Any = field(repr=False)
+    n_negative: int = 0
+    disc_area_visits: dict = field(default_factory=dict, repr=False)
+    cells: dict = field(default_factory=dict, repr=False)
+
+
+def _disc_area_visits(t: Any) -> dict[int, tuple[int, float]]:
+    area = np.pi * t.radii[t.grain] ** 2 / t.mean_grain_area
+    out = {}
+    for e in np.unique(t.cell_order):
+        sel = t.cell_order == e
+        out[int(e)] = (int(sel.sum()), float(area[sel].sum()))
+    return out
+
+
+def _centre_cell_arrays(t: Any) -> dict[str, np.ndarray]:
+    keep = ~np.asarray(t.wraps)
+    q = keep[t.cell]
+    own = np.bincount(t.cell, weights=np.pi * t.radii[t.grain] ** 2, minlength=t.n_cells) / t.order  # its discs' area
+    return {"v": t.area[q] / t.mean_grain_area, "quadron_order": t.cell_order[q],
+            "volume": t.cell_area[keep] / t.mean_grain_area, "own": t.cell_area[keep] / own[keep],
+            "aspect": t.aspect_ratio[keep], "order": t.order[keep]}
 
 
 def tessellate_runs(packings: Sequence[Any], specs: Sequence[Any] | None = None) -> list[TessellatedRun]:
-    """Tessellate each packing with both grain vertices.
+    """Tessellate each packing with both grain vertices and keep what chapters 05 and 06 need.
 
     Parameters
     ----------
@@ -485,9 +515,11 @@ def tessellate_runs(packings: Sequence[Any], specs: Sequence[Any] | None = None)
     for p, s in zip(packings, specs):
         mu, phi0, seed = _params_of(p, s)
         t_centroid, t_centre = tessellate(p), tessellate(p, grain_vertex="centre")
-        out.append(TessellatedRun(mu=mu, initial_phi=phi0, seed=seed, centroid=t_centroid, centre=t_centre,
-                                  record=structure_of(p, s, tessellation=t_centroid),
-                                  record_centre=structure_of(p, s, tessellation=t_centre)))
+        out.append(TessellatedRun(
+            mu=mu, initial_phi=phi0, seed=seed, record=structure_of(p, s, tessellation=t_centroid),
+            record_centre=structure_of(p, s, tessellation=t_centre),
+            n_negative=int(np.count_nonzero(t_centre.signed_area < 0) + np.count_nonzero(t_centroid.signed_area < 0)),
+            disc_area_visits=_disc_area_visits(t_centroid), cells=_centre_cell_arrays(t_centre)))
     return out
 
 
@@ -599,8 +631,7 @@ def free_cell_evidence(runs: Sequence[TessellatedRun], free_cells: Mapping[int, 
                                    smallest=("difference", "min"), largest=("difference", "max"))
     numbers["vbar_change"] = float(max(abs(a.summary["v_mean"] - b.summary["v_mean"])
                                        for a, b in zip(assemblies, assemblies_centre)))
-    numbers["n_negative"] = int(sum(np.count_nonzero(r.centre.signed_area < 0)
-                                    + np.count_nonzero(r.centroid.signed_area < 0) for r in runs))
+    numbers["n_negative"] = int(sum(r.n_negative for r in runs))
     for e in (3, 4):
         numbers[f"dem_vertex_e{e}"] = float(by_e["mean_difference"].get(e, np.nan))
         numbers[f"dem_vertex_rel_e{e}"] = float((by_e["mean_difference"] / by_e["centroid"]).get(e, np.nan))
@@ -615,11 +646,8 @@ def free_cell_evidence(runs: Sequence[TessellatedRun], free_cells: Mapping[int, 
     # the disc sizes around the cells of each order
     size_rows = []
     for r in runs:
-        t = r.centroid
-        area = np.pi * t.radii[t.grain] ** 2 / t.mean_grain_area
-        for e in np.unique(t.cell_order):
-            sel = t.cell_order == e
-            size_rows.append({"mu": float(r.mu), "e": int(e), "visits": int(sel.sum()), "area": float(area[sel].sum())})
+        for e, (visits, area) in r.disc_area_visits.items():
+            size_rows.append({"mu": float(r.mu), "e": e, "visits": visits, "area": area})
     sizes = pd.DataFrame(size_rows, columns=["mu", "e", "visits", "area"]).groupby(["mu", "e"]).sum()
     sizes = (sizes["area"] / sizes["visits"]).where(sizes["visits"] >= 5 * sizes.index.get_level_values("e")).unstack()
     low = sizes[[e for e in sizes.columns if 3 <= e <= 8]]
@@ -721,18 +749,9 @@ def centre_cells(runs: Sequence[TessellatedRun]) -> dict[float, dict[str, np.nda
     :class:`UniformMeasureEvidence`; the initial states and seeds of one friction pooled, in run order)."""
     dem: dict[float, dict[str, list]] = {}
     for r in runs:
-        t = r.centre
-        keep = ~np.asarray(t.wraps)
-        q = keep[t.cell]
-        d = dem.setdefault(float(r.mu), {"v": [], "quadron_order": [], "volume": [], "own": [], "aspect": [],
-                                         "order": []})
-        own = np.bincount(t.cell, weights=np.pi * t.radii[t.grain] ** 2, minlength=t.n_cells) / t.order
-        d["v"].append(t.area[q] / t.mean_grain_area)
-        d["quadron_order"].append(t.cell_order[q])
-        d["volume"].append(t.cell_area[keep] / t.mean_grain_area)
-        d["own"].append(t.cell_area[keep] / own[keep])
-        d["aspect"].append(t.aspect_ratio[keep])
-        d["order"].append(t.order[keep])
+        d = dem.setdefault(float(r.mu), {k: [] for k in r.cells})
+        for k, v in r.cells.items():
+            d[k].append(v)
     return {mu: {k: np.concatenate(v) for k, v in d.items()} for mu, d in sorted(dem.items())}
 
 
