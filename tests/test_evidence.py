@@ -222,6 +222,13 @@ def test_fcm_evidence_gives_every_number_the_rules_read(fcm_runs):
         if r.chapter in evidence.FCM_CHAPTERS:
             missing = set(r.reads) - set(ev[r.chapter])
             assert not missing, f"rule {r.key} reads {sorted(missing)}, which fcm_evidence() does not compute"
+    # fcm_evidence keeps only the means of the orders chapter 06 does not compare: the same numbers as the full model
+    runs, free = fcm_runs
+    full = evidence.free_cell_evidence(runs, free).numbers
+    assert full.keys() == ev["05_free_cell_model"].keys()
+    for k, x in full.items():
+        y = ev["05_free_cell_model"][k]
+        assert x == y or (isinstance(x, float) and math.isnan(x) and math.isnan(y)), k
     again = evidence.fcm_evidence(runs, FCM_CELLS, n_boot=20)  # the free cells now come from the cache
     for chapter in ev:
         for k, x in ev[chapter].items():

@@ -55,7 +55,7 @@ __all__ = ["PAPER_MU001", "PAPER_STATES", "CHAPTERS", "packing_numbers", "z_phi_
            "pu_evidence", "CellOrderEvidence", "fit_order_collapse", "cell_order_evidence", "ConditionalEvidence",
            "conditional_evidence", "evidence", "FCM_CHAPTERS", "FCM_ORDERS", "UNIFORM_ORDERS", "TessellatedRun",
            "tessellate_runs", "FreeCellEvidence", "free_cell_evidence", "UniformMeasureEvidence", "centre_cells",
-           "uniform_measure_evidence", "fcm_evidence"]
+           "uniform_measure_evidence", "fcm_evidence", "FreeCellMeans"]
 
 #: The paper's only printed (z_mean, phi) values: the three mu = 0.01 assemblies (Section III).
 PAPER_MU001 = {"LIS": (3.941, 0.840), "IIS": (3.944, 0.842), "DIS": (3.943, 0.843)}
@@ -588,7 +588,8 @@ def free_cell_evidence(runs: Sequence[TessellatedRun], free_cells: Mapping[int, 
     runs : sequence of TessellatedRun
         Every run (:func:`tessellate_runs`); seeds are pooled here.
     free_cells : mapping int -> FreeCells
-        The free cell model (disc-centre vertex, the chapter's sampling rule) at each order.
+        The free cell model (disc-centre vertex, the chapter's sampling rule) at each order (only ``gamma`` and
+        ``v_mean`` are read: a :class:`FreeCellMeans` will do).
     min_cells : int
         Fewest cells of an order for a point of γ(e).
 
@@ -919,9 +920,25 @@ def fcm_evidence(runs: Sequence[TessellatedRun], fcm_cells: int, fcm_seed: int =
     from .ensemble import cached_free_cells
     from .progress import progress_bar
 
-    free = {e: cached_free_cells(e, int(fcm_cells), seed=fcm_seed, cache_dir=cache_dir, angles="simplex",
-                                 solved="consecutive")
-            for e in progress_bar(iterable=FCM_ORDERS, disable=not progress, desc="free cells", unit="order")}
+    free: dict[int, Any] = {}
+    for e in progress_bar(iterable=FCM_ORDERS, disable=not progress, desc="free cells", unit="order"):
+        fc = cached_free_cells(e, int(fcm_cells), seed=fcm_seed, cache_dir=cache_dir, angles="simplex",
+                               solved="consecutive")
+        # chapter 06 needs the cells of its orders; chapter 05 only the means of the others (e = 12 alone holds
+        # some 400 MB at 1,000,000 cells)
+        free[e] = fc if e in UNIFORM_ORDERS else FreeCellMeans(order=e, gamma=fc.gamma, v_mean=fc.v_mean)
+        del fc
     runs = list(runs)
     return {"05_free_cell_model": free_cell_evidence(runs, free).numbers,
-            "06_uniform_measure": uniform_measure_evidence(runs, free, n_boot=n_boot, fcm_seed=fcm_seed).numbers}
+            "06_uniform_measure": uniform_measure_evidence(runs, {e: free[e] for e in UNIFORM_ORDERS}, n_boot=n_boot,
+                                                           fcm_seed=fcm_seed).numbers}
+
+
+@dataclass(frozen=True)
+class FreeCellMeans:
+    """The two numbers chapter 05 reads of a free-cell ensemble of one order (in place of the ensemble, whose
+    arrays are large): its γ_FCM(e) and its mean quadron volume v̄_FCM(e) (disc-centre vertex)."""
+
+    order: int
+    gamma: float
+    v_mean: float
