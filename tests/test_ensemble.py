@@ -505,3 +505,45 @@ def test_a_worker_killed_mid_run_is_retried_and_nothing_is_half_written(tmp_path
     files = list((tmp_path / "c").rglob("*"))
     assert not [f for f in files if f.name.endswith(".tmp")], "a temporary file was left behind"
     assert _cache_files(tmp_path / "c") == _cache_files(tmp_path / "ref")
+
+
+# ---------------------------------------------------------------- status
+def test_status_reports_done_checkpointed_and_not_started(tmp_path, monkeypatch, capsys):
+    """A real (small) protocol run interrupted after its second checkpoint, a finished one and one never started:
+    status reads each from the cache (the checkpoint's step and figures are those the run had reached)."""
+    from quadrons.cli import main
+    from quadrons.dem.simulation import Simulation
+
+    cache = tmp_path / "cache"
+    done, stopped, never = (ProtocolParams(n_grains=60, mu=0.5, initial_phi=0.82, seed=s, check_every=200)
+                            for s in (1, 2, 3))
+    ensemble.run([done], cache_dir=cache, progress=False)
+    ckpt = ensemble.checkpoint_path(stopped, cache)
+    ckpt.parent.mkdir(parents=True, exist_ok=True)
+    real_run, calls = Simulation.run, {"n": 0}
+
+    def interrupted(self, n):
+        calls["n"] += 1
+        if calls["n"] == 5:
+            raise KeyboardInterrupt
+        return real_run(self, n)
+
+    monkeypatch.setattr(Simulation, "run", interrupted)
+    with pytest.raises(KeyboardInterrupt):
+        protocol.run_protocol(stopped, checkpoint=ckpt, progress=False, checkpoint_every=2)
+    monkeypatch.setattr(Simulation, "run", real_run)
+
+    rows = ensemble.status([done, stopped, never], cache_dir=cache)
+    assert [r.state for r in rows] == ["done", "checkpointed", "not started"]
+    finished = Packing.load(ensemble.cached_packing_path(done, cache))
+    assert rows[0].steps == finished.metadata["steps"] and rows[0].converged is True
+    assert all(v < 1 for v in rows[0].ratios().values()) and len(rows[0].ratios()) == 3  # converged: all below 1
+    assert rows[1].steps == 4 * 200 and rows[1].wall_s > 0  # the last checkpoint: after window 4 of 200 steps
+    assert rows[1].convergence["stress_error"] >= 0 and rows[1].label == "IIS-mu0.5-s2"
+    assert rows[2].steps is None and rows[2].ratios() == {}
+    with pytest.raises(TypeError, match="specs must be ProtocolParams"):
+        ensemble.status([{"mu": 0.5}])
+    # the command line: one line per assembly of the preset and a count
+    assert main(["status", "--preset", "smoke", "--cache", str(cache), "--mu-values", "0.5"]) == 0
+    out = capsys.readouterr().out.splitlines()
+    assert len(out) == 1 + 3 + 1 and out[-1].startswith("0 done, 0 checkpointed, 3 not started, of 3 assemblies")

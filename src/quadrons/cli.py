@@ -6,6 +6,9 @@
 ``quadrons ensemble --preset P --out SUMMARY.csv [--cache DIR] [--workers K] [--scheduler tcp://host:8786]``
     Runs (or reuses from the cache) the preset's assemblies and writes the summary CSV. With ``--scheduler`` (or
     ``QUADRONS_SCHEDULER``) the runs go to a Dask distributed cluster.
+``quadrons status --preset P [--cache DIR]``
+    Where each assembly of the preset stands in the cache: done, checkpointed (its step, wall time and convergence
+    figures over their tolerances) or not started; reads the cache only.
 ``quadrons analyze PACKING --out DIR [--tol TOL] [--from-geometry] [--max-overlap X]``
     Tessellates a packing (our .npz, one without contacts, or a 2D LAMMPS dump) and writes ``DIR/quadrons.csv``
     (one row per quadron: grain, cell, cell_order, area, rx, ry, Rx, Ry; sorted by grain), ``DIR/cells.csv`` (one row
@@ -104,6 +107,20 @@ def build_parser() -> argparse.ArgumentParser:
     e.add_argument("--scheduler", default=None, metavar="ADDRESS",
                    help="Dask scheduler, e.g. tcp://host:8786 (default: $QUADRONS_SCHEDULER, else local processes)")
     e.add_argument("--no-progress", action="store_true", help="no progress bar")
+
+    t = sub.add_parser("status", help="where each assembly of a preset stands in the cache (done, checkpointed, ...)",
+                       description="For each assembly of a preset: done (its packing is cached), checkpointed (a run "
+                                   "started: its step, wall time and the three convergence figures over their "
+                                   "tolerances, all below 1 at convergence) or not started. Reads the cache only.")
+    t.add_argument("--preset", required=True, help="smoke, default or paper")
+    t.add_argument("--cache", default=None, metavar="DIR", help="cache folder (default: $QUADRONS_CACHE or data/cache)")
+    t.add_argument("--mu-values", type=_finite_float, nargs="+", default=None, metavar="MU",
+                   help="friction coefficients (default: the preset's)")
+    t.add_argument("--initial-phis", type=_finite_float, nargs="+", default=None, metavar="PHI",
+                   help="initial packing fractions (default: the preset's)")
+    t.add_argument("--seeds", type=_integer, nargs="+", default=None, metavar="S", help="seeds (default: the preset's)")
+    t.add_argument("--grains", type=_integer, default=None, metavar="N",
+                   help="discs at phi0 = 0.82, the others scaled with phi0 (default: the preset's)")
 
     d = sub.add_parser("digest", help="digest a preset's cached packings: summary and binned PDFs (small, committable)",
                        description="Digest the cached packings of a preset (never runs the DEM): summary.csv, "
@@ -242,6 +259,44 @@ def _cmd_ensemble(args) -> int:
         packings = run(specs, cache_dir=args.cache, progress=progress, workers=args.workers)
     write_summary_csv(packings, args.out)
     print(f"{len(packings)} assemblies of preset {preset.name!r}; summary written to {args.out}")
+    return 0
+
+
+def _duration(seconds) -> str:
+    if not isinstance(seconds, (int, float)) or not math.isfinite(seconds):
+        return "-"
+    if seconds < 120:
+        return f"{seconds:.0f} s"
+    if seconds < 7200:
+        return f"{seconds / 60:.0f} min"
+    return f"{seconds / 3600:.1f} h"
+
+
+def _cmd_status(args) -> int:
+    import time
+
+    from .ensemble import status
+    from .presets import get_preset
+
+    preset = get_preset(args.preset)
+    specs = preset.specs(mu_values=args.mu_values, initial_phis=args.initial_phis, seeds=args.seeds,
+                         n_grains=args.grains)
+    rows = status(specs, cache_dir=args.cache)
+    now = time.time()
+    print(f"{'assembly':<16} {'N':>6} {'state':<13} {'steps':>11} {'wall':>8} {'dx/tol':>8} {'df/tol':>8} "
+          f"{'ds/tol':>8}  updated")
+    for r in rows:
+        q = r.ratios()
+        figs = " ".join(f"{q[k]:8.2g}" if k in q else f"{'-':>8}"
+                        for k in ("position_fluctuation", "force_fluctuation", "stress_error"))
+        state = r.state if r.state != "done" or r.converged is not False else "done (max)"
+        steps = f"{r.steps:,}" if isinstance(r.steps, int) else "-"
+        ago = _duration(now - r.updated) + " ago" if r.updated is not None else "-"
+        print(f"{r.label:<16} {r.params.n_grains:>6} {state:<13} {steps:>11} {_duration(r.wall_s):>8} {figs}  {ago}")
+    n = {k: sum(r.state == k for r in rows) for k in ("done", "checkpointed", "not started")}
+    wall = sum(r.wall_s for r in rows if isinstance(r.wall_s, (int, float)))
+    print(f"{n['done']} done, {n['checkpointed']} checkpointed, {n['not started']} not started, of {len(rows)} "
+          f"assemblies of preset {preset.name!r} (DEM wall time so far {_duration(wall)})")
     return 0
 
 
@@ -524,6 +579,8 @@ def main(argv: Sequence[str] | None = None) -> int:
             return _cmd_ensemble(args)
         if args.command == "digest":
             return _cmd_digest(args)
+        if args.command == "status":
+            return _cmd_status(args)
         if args.command == "analyze":
             return _cmd_analyze(args)
         if args.command == "fcm":

@@ -64,6 +64,8 @@ __all__ = [
     "fcm_cache_key",
     "fcm_path",
     "cached_free_cells",
+    "RunStatus",
+    "status",
 ]
 
 #: Columns of the ensemble summary CSV.
@@ -368,6 +370,111 @@ def run(
 #: Environment variable naming a Dask scheduler (``tcp://host:8786``): :func:`run` then sends missing runs there
 #: when no executor is given, so a notebook (and ``make book``) uses the cluster without code changes.
 SCHEDULER_ENV = "QUADRONS_SCHEDULER"
+
+
+@dataclasses.dataclass(frozen=True)
+class RunStatus:
+    """Where one assembly of an ensemble stands in the cache (:func:`status`).
+
+    Attributes
+    ----------
+    params : ProtocolParams
+    state : str
+        ``"done"`` (its packing is cached), ``"checkpointed"`` (a run has started and left a checkpoint: it runs
+        now, or resumes from there next time) or ``"not started"``.
+    steps : int or None
+        Steps run (at the last checkpoint, for a checkpointed run).
+    wall_s, cpu_s : float or None
+        Wall-clock and CPU seconds so far (summed over resumes; see
+        :func:`quadrons.dem.protocol.run_protocol`).
+    converged : bool or None
+        For a finished run: whether it met the tolerances (else it stopped at ``max_steps``).
+    convergence : dict or None
+        The last window's ``position_fluctuation``, ``force_fluctuation``, ``stress_error`` (the three figures
+        the protocol compares with ``tol_position``, ``tol_force``, ``tol_stress``).
+    updated : float or None
+        When the packing or checkpoint was written (seconds since the epoch).
+    """
+
+    params: Any
+    state: str
+    steps: int | None = None
+    wall_s: float | None = None
+    cpu_s: float | None = None
+    converged: bool | None = None
+    convergence: dict | None = None
+    updated: float | None = None
+
+    @property
+    def label(self) -> str:
+        """``"LIS-mu0.01-s0"``: initial state, friction and seed."""
+        from .structure import _state_name
+
+        return f"{_state_name(self.params.initial_phi)}-mu{float(self.params.mu):g}-s{int(self.params.seed)}"
+
+    def ratios(self) -> dict[str, float]:
+        """Each convergence figure over its tolerance (all below 1: converged); empty without figures."""
+        c = self.convergence or {}
+        p = self.params
+        out = {}
+        for name, tol in (("position_fluctuation", p.tol_position), ("force_fluctuation", p.tol_force),
+                          ("stress_error", p.tol_stress)):
+            if isinstance(c.get(name), (int, float)):
+                out[name] = float(c[name]) / float(tol)
+        return out
+
+
+def _npz_member(path: Path, name: str):
+    """One array of an .npz (a zip: only that member is read)."""
+    import numpy as np
+
+    with np.load(path, allow_pickle=False) as z:
+        return z[name] if name in z.files else None
+
+
+def status(specs: Iterable[Any], cache_dir: str | os.PathLike | None = None) -> list[RunStatus]:
+    """Where each run of ``specs`` stands: done, checkpointed (with its step and convergence figures), or not
+    started. Reads only the metadata of the cached packings and checkpoints; computes nothing.
+
+    Parameters
+    ----------
+    specs : iterable of ProtocolParams
+    cache_dir : path, optional
+        The cache (default :func:`default_cache_dir`).
+
+    Returns
+    -------
+    list of RunStatus
+        In the order of ``specs``. A file that cannot be read (being replaced, foreign) gives ``state`` with
+        ``steps`` None.
+    """
+    from .dem.protocol import ProtocolParams
+
+    out = []
+    for spec in specs:
+        if not isinstance(spec, ProtocolParams):
+            raise TypeError(f"specs must be ProtocolParams; got {type(spec).__name__}")
+        done, ckpt = cached_packing_path(spec, cache_dir), checkpoint_path(spec, cache_dir)
+        if done.is_file():
+            try:
+                meta = json.loads(str(_npz_member(done, "metadata")))
+            except Exception:  # noqa: BLE001 - report what can be read
+                meta = {}
+            out.append(RunStatus(spec, "done", steps=meta.get("steps"), wall_s=meta.get("wall_s"),
+                                 cpu_s=meta.get("cpu_s"), converged=meta.get("converged"),
+                                 convergence=meta.get("convergence"), updated=done.stat().st_mtime))
+        elif ckpt.is_file():
+            try:
+                meta = json.loads(str(_npz_member(ckpt, "meta")))
+                steps = int(_npz_member(ckpt, "step"))
+            except Exception:  # noqa: BLE001
+                meta, steps = {}, None
+            out.append(RunStatus(spec, "checkpointed", steps=steps, wall_s=meta.get("wall_s"),
+                                 cpu_s=meta.get("cpu_s"), convergence=meta.get("convergence"),
+                                 updated=ckpt.stat().st_mtime))
+        else:
+            out.append(RunStatus(spec, "not started"))
+    return out
 
 
 def dask_client(address: str, timeout: str = "30s"):
