@@ -72,6 +72,23 @@ def _integer(text: str) -> int:
         raise argparse.ArgumentTypeError(f"not an integer: {text!r}") from None
 
 
+def _add_grid_arguments(parser: argparse.ArgumentParser) -> None:
+    """The options that narrow or resize a preset's grid of assemblies (see :meth:`quadrons.presets.Preset.specs`)."""
+    parser.add_argument("--mu-values", type=_finite_float, nargs="+", default=None, metavar="MU",
+                        help="friction coefficients (default: the preset's)")
+    parser.add_argument("--initial-phis", type=_finite_float, nargs="+", default=None, metavar="PHI",
+                        help="initial packing fractions (default: the preset's)")
+    parser.add_argument("--seeds", type=_integer, nargs="+", default=None, metavar="S",
+                        help="seeds (default: the preset's)")
+    parser.add_argument("--grains", type=_integer, default=None, metavar="N",
+                        help="discs at phi0 = 0.82, the others scaled with phi0 (default: the preset's)")
+
+
+def _grid_specs(preset, args) -> list:
+    return preset.specs(mu_values=args.mu_values, initial_phis=args.initial_phis, seeds=args.seeds,
+                        n_grains=args.grains)
+
+
 def build_parser() -> argparse.ArgumentParser:
     from . import __version__
 
@@ -97,13 +114,7 @@ def build_parser() -> argparse.ArgumentParser:
     e.add_argument("--out", required=True, metavar="SUMMARY.csv", help="summary CSV to write")
     e.add_argument("--cache", default=None, metavar="DIR", help="cache folder (default: $QUADRONS_CACHE or data/cache)")
     e.add_argument("--workers", type=_integer, default=None, metavar="K", help="local worker processes (default: all cores)")
-    e.add_argument("--mu-values", type=_finite_float, nargs="+", default=None, metavar="MU",
-                   help="friction coefficients (default: the preset's)")
-    e.add_argument("--initial-phis", type=_finite_float, nargs="+", default=None, metavar="PHI",
-                   help="initial packing fractions (default: the preset's)")
-    e.add_argument("--seeds", type=_integer, nargs="+", default=None, metavar="S", help="seeds (default: the preset's)")
-    e.add_argument("--grains", type=_integer, default=None, metavar="N",
-                   help="discs at phi0 = 0.82, the others scaled with phi0 (default: the preset's)")
+    _add_grid_arguments(e)
     e.add_argument("--scheduler", default=None, metavar="ADDRESS",
                    help="Dask scheduler, e.g. tcp://host:8786 (default: $QUADRONS_SCHEDULER, else local processes)")
     e.add_argument("--no-progress", action="store_true", help="no progress bar")
@@ -114,13 +125,7 @@ def build_parser() -> argparse.ArgumentParser:
                                    "tolerances, all below 1 at convergence) or not started. Reads the cache only.")
     t.add_argument("--preset", required=True, help="smoke, default or paper")
     t.add_argument("--cache", default=None, metavar="DIR", help="cache folder (default: $QUADRONS_CACHE or data/cache)")
-    t.add_argument("--mu-values", type=_finite_float, nargs="+", default=None, metavar="MU",
-                   help="friction coefficients (default: the preset's)")
-    t.add_argument("--initial-phis", type=_finite_float, nargs="+", default=None, metavar="PHI",
-                   help="initial packing fractions (default: the preset's)")
-    t.add_argument("--seeds", type=_integer, nargs="+", default=None, metavar="S", help="seeds (default: the preset's)")
-    t.add_argument("--grains", type=_integer, default=None, metavar="N",
-                   help="discs at phi0 = 0.82, the others scaled with phi0 (default: the preset's)")
+    _add_grid_arguments(t)
 
     d = sub.add_parser("digest", help="digest a preset's cached packings: summary and binned PDFs (small, committable)",
                        description="Digest the cached packings of a preset (never runs the DEM): summary.csv, "
@@ -243,8 +248,7 @@ def _cmd_ensemble(args) -> int:
     out_dir = os.path.dirname(os.path.abspath(args.out))
     if not os.path.isdir(out_dir):
         raise ValueError(f"output folder {out_dir!r} does not exist")
-    specs = preset.specs(mu_values=args.mu_values, initial_phis=args.initial_phis, seeds=args.seeds,
-                         n_grains=args.grains)
+    specs = _grid_specs(preset, args)
     address = args.scheduler or os.environ.get("QUADRONS_SCHEDULER") or None
     progress = not args.no_progress
     if address:
@@ -279,8 +283,7 @@ def _cmd_status(args) -> int:
     from .presets import get_preset
 
     preset = get_preset(args.preset)
-    specs = preset.specs(mu_values=args.mu_values, initial_phis=args.initial_phis, seeds=args.seeds,
-                         n_grains=args.grains)
+    specs = _grid_specs(preset, args)
     rows = status(specs, cache_dir=args.cache)
     now = time.time()
     print(f"{'assembly':<16} {'N':>6} {'state':<13} {'steps':>11} {'wall':>8} {'dx/tol':>8} {'df/tol':>8} "

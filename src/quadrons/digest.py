@@ -448,8 +448,9 @@ def digest_ensemble(specs: Sequence[Any], cache_dir: str | Path | None = None, p
     with_evidence : bool
         Also compute the numbers of the verdicts over the digested assemblies: :func:`quadrons.evidence.evidence`
         (chapters 01-04, with ``n_boot``) and :func:`quadrons.evidence.fcm_evidence` (chapters 05-06: each packing
-        tessellated with the disc centre too, against ``fcm_cells`` free cells per order). It holds every record
-        and both tessellations of every packing in memory at once, some tens of MB per paper-scale assembly.
+        tessellated with the disc centre too, against ``fcm_cells`` free cells per order). It holds what these need
+        of every packing at once (:class:`quadrons.evidence.TessellatedRun`, about 5 MB per paper-scale assembly)
+        and the free cells of chapter 06's orders (some 1.5 GB at 1,000,000 per order).
     fcm_cells : int, optional
         Accepted free cells per order for chapters 05-06 (drawn through the cache and reused there); default the
         preset's (:attr:`quadrons.presets.Preset.fcm_cells`: paper 1,000,000), or 200,000 without a preset.

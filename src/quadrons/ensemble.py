@@ -408,9 +408,9 @@ class RunStatus:
     @property
     def label(self) -> str:
         """``"LIS-mu0.01-s0"``: initial state, friction and seed."""
-        from .structure import _state_name
+        from .digest import _assembly_key, _state
 
-        return f"{_state_name(self.params.initial_phi)}-mu{float(self.params.mu):g}-s{int(self.params.seed)}"
+        return _assembly_key(_state(self.params.initial_phi), float(self.params.mu), int(self.params.seed))
 
     def ratios(self) -> dict[str, float]:
         """Each convergence figure over its tolerance (all below 1: converged); empty without figures."""
@@ -424,12 +424,12 @@ class RunStatus:
         return out
 
 
-def _npz_member(path: Path, name: str):
-    """One array of an .npz (a zip: only that member is read)."""
+def _npz_members(path: Path, *names: str) -> list:
+    """Some arrays of an .npz (a zip: only those members are read); None for a missing one."""
     import numpy as np
 
     with np.load(path, allow_pickle=False) as z:
-        return z[name] if name in z.files else None
+        return [z[name] if name in z.files else None for name in names]
 
 
 def status(specs: Iterable[Any], cache_dir: str | os.PathLike | None = None) -> list[RunStatus]:
@@ -457,7 +457,7 @@ def status(specs: Iterable[Any], cache_dir: str | os.PathLike | None = None) -> 
         done, ckpt = cached_packing_path(spec, cache_dir), checkpoint_path(spec, cache_dir)
         if done.is_file():
             try:
-                meta = json.loads(str(_npz_member(done, "metadata")))
+                meta = json.loads(str(_npz_members(done, "metadata")[0]))
             except Exception:  # noqa: BLE001 - report what can be read
                 meta = {}
             out.append(RunStatus(spec, "done", steps=meta.get("steps"), wall_s=meta.get("wall_s"),
@@ -465,8 +465,8 @@ def status(specs: Iterable[Any], cache_dir: str | os.PathLike | None = None) -> 
                                  convergence=meta.get("convergence"), updated=done.stat().st_mtime))
         elif ckpt.is_file():
             try:
-                meta = json.loads(str(_npz_member(ckpt, "meta")))
-                steps = int(_npz_member(ckpt, "step"))
+                raw, step = _npz_members(ckpt, "meta", "step")
+                meta, steps = json.loads(str(raw)), int(step)
             except Exception:  # noqa: BLE001
                 meta, steps = {}, None
             out.append(RunStatus(spec, "checkpointed", steps=steps, wall_s=meta.get("wall_s"),

@@ -652,8 +652,10 @@ def free_cell_evidence(runs: Sequence[TessellatedRun], free_cells: Mapping[int, 
     sizes = pd.DataFrame(size_rows, columns=["mu", "e", "visits", "area"]).groupby(["mu", "e"]).sum()
     sizes = (sizes["area"] / sizes["visits"]).where(sizes["visits"] >= 5 * sizes.index.get_level_values("e")).unstack()
     low = sizes[[e for e in sizes.columns if 3 <= e <= 8]]
-    numbers["size_lo"] = float(np.nanmin(low.to_numpy())) if low.size and np.isfinite(low.to_numpy()).any() else math.nan
-    numbers["size_hi"] = float(np.nanmax(low.to_numpy())) if low.size and np.isfinite(low.to_numpy()).any() else math.nan
+    ratios = low.to_numpy()
+    known = ratios[np.isfinite(ratios)]
+    numbers["size_lo"] = float(known.min()) if known.size else math.nan
+    numbers["size_hi"] = float(known.max()) if known.size else math.nan
     for e in (3, 8):
         numbers[f"size_e{e}"] = float(low[e].mean()) if e in low else math.nan
 
