@@ -152,3 +152,169 @@ def test_stress_of_a_single_contact():
     contact_forces(a["x"], a["v"], a["w"], a["r"], a["m"], box, a["edot"], a["pi"], a["pj"], hist, 1.0, 0.25, 0.5,
                    0.0, 0.01, a["f"], a["tq"], a["stress"])
     np.testing.assert_allclose(a["stress"], [delta * (1 - delta) / 200.0, 0, 0, 0], atol=1e-20)
+
+
+# --------------------------------------------------------------------------- the kernel against the plain law
+def _plain_forces(x, v, w, r, m, box, edot, pi, pj, hist, kn, kt, mu, gamma_n, dt):
+    """The contact law of the module docstring as a plain Python loop over the pairs, in pair order, branches and
+    all (Python floats are IEEE doubles, as the kernel's): forces (N, 2), torques (N,), the four stress sums times
+    the area, and the per-block figures (sum of force magnitudes, energy, largest squared force change, largest
+    overlap, contacts, sliding contacts). ``hist`` is updated in place."""
+    n = len(r)
+    f = [[0.0, 0.0] for _ in range(n)]
+    tq = [0.0] * n
+    s = [0.0] * 4
+    sum_force = energy = max_df2 = max_overlap = 0.0
+    nc = ns = 0
+    lx, ly = float(box[0]), float(box[1])
+    for k in range(len(pi)):
+        i, j = int(pi[k]), int(pj[k])
+        dx = float(x[j, 0]) - float(x[i, 0])
+        dx = dx - lx if dx >= 0.5 * lx else (dx + lx if dx < -0.5 * lx else dx)
+        dy = float(x[j, 1]) - float(x[i, 1])
+        dy = dy - ly if dy >= 0.5 * ly else (dy + ly if dy < -0.5 * ly else dy)
+        h = [float(c) for c in hist[k]]
+        rs = float(r[i]) + float(r[j])
+        if dx * dx + dy * dy >= rs * rs:
+            max_df2 = max(max_df2, h[2] * h[2] + h[3] * h[3])
+            hist[k] = 0.0
+            continue
+        d = math.sqrt(dx * dx + dy * dy)
+        nx, ny = (dx / d, dy / d) if d > 1e-300 else (1.0, 0.0)
+        delta = rs - d
+        max_overlap = max(max_overlap, delta)
+        ai, aj = float(r[i]) - 0.5 * delta, float(r[j]) - 0.5 * delta
+        wsum = float(w[i]) * ai + float(w[j]) * aj
+        vrx = float(v[i, 0]) - float(v[j, 0]) - float(edot[0]) * dx - ny * wsum
+        vry = float(v[i, 1]) - float(v[j, 1]) - float(edot[1]) * dy + nx * wsum
+        vn = vrx * nx + vry * ny
+        meff = float(m[i]) * float(m[j]) / (float(m[i]) + float(m[j]))
+        fn = kn * delta + gamma_n * meff * vn
+        if fn < 0.0:
+            fn = 0.0
+        vtx, vty = vrx - vn * nx, vry - vn * ny
+        sx, sy = h[0], h[1]
+        if sx != 0.0 or sy != 0.0:
+            mag_old = math.sqrt(sx * sx + sy * sy)
+            sn = sx * nx + sy * ny
+            sx, sy = sx - sn * nx, sy - sn * ny
+            mag_new = math.sqrt(sx * sx + sy * sy)
+            if mag_new > 0.0:
+                sx, sy = sx * (mag_old / mag_new), sy * (mag_old / mag_new)
+        sx, sy = sx + vtx * dt, sy + vty * dt
+        ftx, fty = -kt * sx, -kt * sy
+        fmax = mu * fn
+        if ftx * ftx + fty * fty > fmax * fmax:
+            ratio = fmax / math.sqrt(ftx * ftx + fty * fty)
+            ftx, fty = ftx * ratio, fty * ratio
+            if kt > 0.0:
+                sx, sy = -ftx / kt, -fty / kt
+            ns += 1
+        fix, fiy = -fn * nx + ftx, -fn * ny + fty
+        tc = nx * fty - ny * ftx
+        f[i][0] += fix
+        f[i][1] += fiy
+        tq[i] += ai * tc
+        f[j][0] -= fix
+        f[j][1] -= fiy
+        tq[j] += aj * tc
+        s = [s[0] - fix * dx, s[1] - fix * dy, s[2] - fiy * dx, s[3] - fiy * dy]
+        max_df2 = max(max_df2, (fix - h[2]) ** 2 + (fiy - h[3]) ** 2)
+        hist[k] = [sx, sy, fix, fiy]
+        sum_force += math.sqrt(fix * fix + fiy * fiy)
+        nc += 1
+        energy += 0.5 * kn * delta * delta + 0.5 * kt * (sx * sx + sy * sy)
+    return np.array(f), np.array(tq), np.array(s + [sum_force, energy, max_df2, max_overlap, nc, ns])
+
+
+def _random_state(n, phi, seed, coincident=False):
+    """Discs at random in a periodic box, numbered cell by cell, with random velocities, spins and history."""
+    from quadrons.dem.neighbours import build_pairs, spatial_order
+
+    rng = np.random.default_rng(seed)
+    r = 0.5 * np.exp(0.2 * rng.standard_normal(n))
+    side = math.sqrt(math.pi * np.sum(r**2) / phi)
+    box = np.array([side, 1.1 * side])
+    x = rng.random((n, 2)) * box
+    if coincident:
+        x[1] = x[0]
+    order = spatial_order(x, box, float(np.mean(2 * r)))
+    x, r = x[order], r[order]
+    pi, pj = build_pairs(x, r, box, 0.3)
+    hist = np.zeros((pi.size, 4))
+    hist[:, :2] = 1e-2 * rng.standard_normal((pi.size, 2)) * (rng.random((pi.size, 1)) < 0.7)
+    hist[:, 2:] = 0.1 * rng.standard_normal((pi.size, 2))
+    return dict(x=x, v=1e-2 * rng.standard_normal((n, 2)), w=1e-2 * rng.standard_normal(n), r=r,
+                m=disc_masses(r)[0], box=box, pi=pi, pj=pj, hist=hist)
+
+
+def _run_kernel(kernel, st, law, edot, calls):
+    from quadrons.dem.forces import (BSUM_WIDTH, CROSS_WIDTH, FORCE_BLOCK, add_cross_forces_serial, cross_index,
+                                     pair_masses)
+
+    n = st["r"].size
+    start, slots, base = cross_index(st["pi"], st["pj"], n)
+    hist = st["hist"].copy()
+    f, tq = np.zeros((n, 2)), np.zeros(n)
+    cross = np.full((start[n], CROSS_WIDTH), np.nan)
+    bsum = np.zeros(((n + FORCE_BLOCK - 1) // FORCE_BLOCK, BSUM_WIDTH))
+    meff = pair_masses(st["m"], st["pi"], st["pj"])
+    for _ in range(calls):
+        kernel(st["x"], st["v"], st["w"], st["r"], st["m"], st["box"], edot, st["pi"], st["pj"], meff, hist, *law, f,
+               tq, cross, base, bsum)
+        add_cross_forces_serial(f, tq, start, slots, cross)
+    return f, tq, hist, bsum
+
+
+LAWS = [  # kn, kt, mu, gamma_n, dt: the paper's, frictionless, the minimiser's, stiff friction, ...
+    (1.0, 0.25, 0.5, 0.5, 0.01), (1.0, 0.25, 0.0, 0.5, 0.01), (1.0, 0.0, 0.0, 0.0, 0.0), (1.0, 0.25, 10.0, 0.0, 0.02),
+    (1.0, 0.25, 0.01, 0.5, 0.01), (2.0, 0.5, 1e-4, 1.0, 0.05)]
+
+
+@pytest.mark.parametrize("phi, coincident", [(0.85, False), (1.3, True)])
+def test_tiled_kernel_is_the_plain_law_bit_for_bit(phi, coincident):
+    """One block (N <= FORCE_BLOCK): forces, torques, history, stress and every per-block figure equal a plain
+    pair-by-pair loop bit for bit, for both compilations and through three successive evaluations (the history
+    carries over); the states cover coincident centres, contacts not touching, zero springs, the minimiser's law
+    (kt = mu = 0), and both ways of handling sliding contacts (a tile with more than 1/16 of its contacts sliding
+    takes the Coulomb limit in the vectorised pass)."""
+    from quadrons.dem.forces import FORCE_BLOCK, block_forces, block_forces_serial
+
+    st = _random_state(900, phi, seed=3, coincident=coincident)
+    assert st["r"].size <= FORCE_BLOCK
+    fractions = []
+    for law in LAWS:
+        for edot in (np.zeros(2), np.array([1e-4, -2e-4])):
+            hist = st["hist"].copy()
+            for _ in range(3):
+                want_f, want_tq, want_sums = _plain_forces(st["x"], st["v"], st["w"], st["r"], st["m"], st["box"],
+                                                           edot, st["pi"], st["pj"], hist, *law)
+            for kernel in (block_forces_serial, block_forces):
+                f, tq, got_hist, bsum = _run_kernel(kernel, st, law, edot, calls=3)
+                assert f.tobytes() == want_f.tobytes(), (law, edot)
+                assert tq.tobytes() == want_tq.tobytes(), (law, edot)
+                assert got_hist.tobytes() == hist.tobytes(), (law, edot)
+                assert bsum[0].tobytes() == want_sums.tobytes(), (law, edot)
+            fractions.append(want_sums[9] / want_sums[8])
+    assert max(fractions) > 1 / 16 and 0 < min(f for f in fractions if f > 0) < 1 / 16
+    assert min(fractions) == 0.0  # and laws where nothing slides
+
+
+def test_tiled_kernel_many_blocks_and_threads():
+    """Several blocks with cross pairs: the per-pair results (history) equal the plain loop bit for bit, the
+    forces to round-off (the sums run in another order), and the parallel and serial compilations agree exactly."""
+    from quadrons.dem.forces import block_forces, block_forces_serial
+
+    st = _random_state(3500, 0.9, seed=5)
+    law = LAWS[0]
+    edot = np.array([1e-4, -2e-4])
+    hist = st["hist"].copy()
+    want_f, want_tq, _ = _plain_forces(st["x"], st["v"], st["w"], st["r"], st["m"], st["box"], edot, st["pi"],
+                                       st["pj"], hist, *law)
+    f1, tq1, h1, b1 = _run_kernel(block_forces_serial, st, law, edot, calls=1)
+    f2, tq2, h2, b2 = _run_kernel(block_forces, st, law, edot, calls=1)
+    assert h1.tobytes() == hist.tobytes()
+    assert f1.tobytes() == f2.tobytes() and tq1.tobytes() == tq2.tobytes() and h1.tobytes() == h2.tobytes()
+    assert b1.tobytes() == b2.tobytes()
+    np.testing.assert_allclose(f1, want_f, rtol=0, atol=1e-12 * np.abs(want_f).max())
+    np.testing.assert_allclose(tq1, want_tq, rtol=0, atol=1e-12 * np.abs(want_tq).max())

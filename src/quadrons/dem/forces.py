@@ -30,18 +30,34 @@ pairs (stress, energy, mean force) are taken per block, then over blocks in bloc
 one fixed order, set by the data and :data:`FORCE_BLOCK` alone: the forces, the trajectory and every statistic are
 the same bits for any number of threads (a test checks it), and one thread does almost exactly the work of a
 plain serial loop.
+
+**Tiles and vectors.** Within a block the pairs go in tiles of :data:`PAIR_TILE`, in three passes: (1) a scalar
+pass gathers each touching pair's data (separation, radii, relative velocity, spins, reduced mass, history) into a
+column of a scratch array on the stack (:mod:`quadrons.dem._stack`) and settles the pairs not touching; (2) the
+contact law runs on the columns with no branches, which LLVM vectorises (four pairs per AVX2 instruction); (3) a
+scalar pass adds the results to the grains and the sums, in pair order. A pair's arithmetic is the same operations
+in the same order as the plain branchy loop (each select keeps exactly the value that the branch computes), and
+every sum still takes the pairs in pair order: the results are the same bits as the plain loop's (a test compares
+them with a pair-by-pair Python loop) and as engine ``dem-4``'s before the tiles. The square roots and divisions
+bound pass (2); the Coulomb limit's (one root, three divisions) are left out of it unless the tile before had more
+than 1/16 of its contacts sliding, and the few sliding contacts are redone one by one. Measured on the
+benchmark's jammed state (N = 20,000, 2.8 listed pairs per disc, one thread): 31 -> 19.5 ns per listed pair at
+mu = 0.5, 36 -> 22 at mu = 0.01.
 """
 
 from __future__ import annotations
 
 import math
+import types
 
+import numba
 import numpy as np
 from numba import njit, prange
 
 from ._jit import parallel_and_serial
+from ._stack import stack_f64, stack_i64
 
-__all__ = ["contact_forces", "block_forces", "block_forces_serial", "add_cross_forces", "add_cross_forces_serial", "add_cross_share", "reduce_blocks", "cross_index", "pair_masses", "FORCE_BLOCK", "BSUM_WIDTH",
+__all__ = ["contact_forces", "block_forces", "block_forces_serial", "add_cross_forces", "add_cross_forces_serial", "add_cross_share", "reduce_blocks", "cross_index", "pair_masses", "FORCE_BLOCK", "PAIR_TILE", "BSUM_WIDTH",
            "CROSS_WIDTH"]
 
 #: Grains per block of the force evaluation. Fixed (never derived from the thread count), so that results are.
@@ -55,6 +71,198 @@ BSUM_WIDTH = 10
 CROSS_WIDTH = 3
 
 
+#: Listed pairs per tile of the force evaluation (see the module docstring). Only the speed depends on it.
+PAIR_TILE = 64
+
+# Rows of a tile's scratch array (one row of _TS numbers per quantity, a column per touching pair): the inputs
+# gathered in pass 1 and the outputs of the contact law (pass 2). The row stride is not a multiple of 512 bytes,
+# so that rows do not alias in the cache's set index.
+_TS = PAIR_TILE + 8
+(_DX, _DY, _RI, _RJ, _DVX, _DVY, _WI, _WJ, _ME, _H0, _H1, _H2, _H3,
+ _FIX, _FIY, _TI, _TJ, _PXX, _PXY, _PYX, _PYY, _DF2, _DEL, _FMAG, _EN, _SL, _N0, _N1) = range(28)
+_NBUF = 28 * _TS
+#: A tile whose predecessor (same block) had more than this fraction of its contacts sliding evaluates the Coulomb
+#: limit inside the vectorised pass; otherwise the rare sliding contacts are redone one by one (same bits).
+_SLIDE_FRACTION = 0.0625
+
+
+def _contact_law(buf, nt, edx, edy, kn, kt, mu, gamma_n, dt):
+    """The contact law on the ``nt`` columns of a tile's scratch array (every column a touching pair).
+
+    Written without branches (selects), so that LLVM vectorises it; every select picks the value that the plain
+    branchy form computes, so the results are the same bits. Compiled twice (:func:`_with_slip`): with ``_SLIP``
+    the Coulomb limit included; without, the limit is left out (its square root and three divisions cost a third
+    of the loop) and a sliding contact is only flagged in row ``_SL``, for the caller to redo with
+    :func:`_contact_law_column`.
+    """
+    T = _TS
+    for c in range(nt):
+        q = c
+        dx = buf[np.uint64(_DX * T + q)]
+        dy = buf[np.uint64(_DY * T + q)]
+        ri = buf[np.uint64(_RI * T + q)]
+        rj = buf[np.uint64(_RJ * T + q)]
+        d2 = dx * dx + dy * dy
+        rs = ri + rj
+        d = math.sqrt(d2)
+        ok = d > 1e-300  # coincident centres (random initial states only): any direction will do
+        nx = dx / d if ok else 1.0
+        ny = dy / d if ok else 0.0
+        delta = rs - d
+        ai = ri - 0.5 * delta
+        aj = rj - 0.5 * delta
+        wsum = buf[np.uint64(_WI * T + q)] * ai + buf[np.uint64(_WJ * T + q)] * aj
+        vrx = buf[np.uint64(_DVX * T + q)] - edx * dx - ny * wsum
+        vry = buf[np.uint64(_DVY * T + q)] - edy * dy + nx * wsum
+        vn = vrx * nx + vry * ny
+        fn = kn * delta + gamma_n * buf[np.uint64(_ME * T + q)] * vn
+        fn = 0.0 if fn < 0.0 else fn
+        vtx = vrx - vn * nx
+        vty = vry - vn * ny
+        # rotate the stored spring into the current tangent plane, keeping its magnitude
+        sx = buf[np.uint64(_H0 * T + q)]
+        sy = buf[np.uint64(_H1 * T + q)]
+        mag_old = math.sqrt(sx * sx + sy * sy)
+        sn = sx * nx + sy * ny
+        rx = sx - sn * nx
+        ry = sy - sn * ny
+        mag_new = math.sqrt(rx * rx + ry * ry)
+        sc = mag_old / mag_new
+        stored = sx != 0.0 or sy != 0.0
+        turned = mag_new > 0.0
+        sx = (rx * sc if turned else rx) if stored else sx
+        sy = (ry * sc if turned else ry) if stored else sy
+        sx += vtx * dt
+        sy += vty * dt
+        ftx = -kt * sx
+        fty = -kt * sy
+        ft2 = ftx * ftx + fty * fty
+        fmax = mu * fn
+        slide = ft2 > fmax * fmax
+        if _SLIP:  # a compile-time constant
+            ratio = fmax / math.sqrt(ft2)
+            ftx = ftx * ratio if slide else ftx
+            fty = fty * ratio if slide else fty
+            if kt > 0.0:
+                sx = -ftx / kt if slide else sx
+                sy = -fty / kt if slide else sy
+        fix = -fn * nx + ftx
+        fiy = -fn * ny + fty
+        tc = nx * fty - ny * ftx
+        buf[np.uint64(_FIX * T + q)] = fix
+        buf[np.uint64(_FIY * T + q)] = fiy
+        buf[np.uint64(_TI * T + q)] = ai * tc
+        buf[np.uint64(_TJ * T + q)] = aj * tc
+        buf[np.uint64(_PXX * T + q)] = fix * dx
+        buf[np.uint64(_PXY * T + q)] = fix * dy
+        buf[np.uint64(_PYX * T + q)] = fiy * dx
+        buf[np.uint64(_PYY * T + q)] = fiy * dy
+        ddx = fix - buf[np.uint64(_H2 * T + q)]
+        ddy = fiy - buf[np.uint64(_H3 * T + q)]
+        buf[np.uint64(_DF2 * T + q)] = ddx * ddx + ddy * ddy
+        buf[np.uint64(_DEL * T + q)] = delta
+        buf[np.uint64(_FMAG * T + q)] = math.sqrt(fix * fix + fiy * fiy)
+        buf[np.uint64(_EN * T + q)] = 0.5 * kn * delta * delta + 0.5 * kt * (sx * sx + sy * sy)
+        buf[np.uint64(_SL * T + q)] = 1.0 if slide else 0.0
+        buf[np.uint64(_N0 * T + q)] = sx
+        buf[np.uint64(_N1 * T + q)] = sy
+
+
+def _with_slip(func, slip):
+    """``func`` compiled with the global ``_SLIP`` set to ``slip`` (its own name, hence its own cache entry)."""
+    scope = dict(func.__globals__)
+    scope["_SLIP"] = slip
+    name = f"{func.__name__}_{'slip' if slip else 'noslip'}"
+    twin = types.FunctionType(func.__code__, scope, name=name, argdefs=func.__defaults__, closure=func.__closure__)
+    twin.__qualname__ = name
+    twin.__doc__ = func.__doc__
+    twin.__module__ = func.__module__
+    return njit(cache=True, error_model="numpy")(twin)
+
+
+_contact_law_noslip = _with_slip(_contact_law, False)
+_contact_law_slip = _with_slip(_contact_law, True)
+
+
+@njit(cache=True, error_model="numpy")
+def _contact_law_column(buf, c, edx, edy, kn, kt, mu, gamma_n, dt):
+    """The whole contact law (the Coulomb limit included) on column ``c`` of a tile: a sliding contact that
+    :func:`_contact_law` evaluated with ``slip`` False. Same arithmetic, scalar."""
+    T = _TS
+    q = c
+    dx = buf[np.uint64(_DX * T + q)]
+    dy = buf[np.uint64(_DY * T + q)]
+    ri = buf[np.uint64(_RI * T + q)]
+    rj = buf[np.uint64(_RJ * T + q)]
+    d2 = dx * dx + dy * dy
+    rs = ri + rj
+    d = math.sqrt(d2)
+    if d > 1e-300:
+        nx = dx / d
+        ny = dy / d
+    else:
+        nx = 1.0
+        ny = 0.0
+    delta = rs - d
+    ai = ri - 0.5 * delta
+    aj = rj - 0.5 * delta
+    wsum = buf[np.uint64(_WI * T + q)] * ai + buf[np.uint64(_WJ * T + q)] * aj
+    vrx = buf[np.uint64(_DVX * T + q)] - edx * dx - ny * wsum
+    vry = buf[np.uint64(_DVY * T + q)] - edy * dy + nx * wsum
+    vn = vrx * nx + vry * ny
+    fn = kn * delta + gamma_n * buf[np.uint64(_ME * T + q)] * vn
+    if fn < 0.0:
+        fn = 0.0
+    vtx = vrx - vn * nx
+    vty = vry - vn * ny
+    sx = buf[np.uint64(_H0 * T + q)]
+    sy = buf[np.uint64(_H1 * T + q)]
+    if sx != 0.0 or sy != 0.0:
+        mag_old = math.sqrt(sx * sx + sy * sy)
+        sn = sx * nx + sy * ny
+        sx -= sn * nx
+        sy -= sn * ny
+        mag_new = math.sqrt(sx * sx + sy * sy)
+        if mag_new > 0.0:
+            sc = mag_old / mag_new
+            sx *= sc
+            sy *= sc
+    sx += vtx * dt
+    sy += vty * dt
+    ftx = -kt * sx
+    fty = -kt * sy
+    ft2 = ftx * ftx + fty * fty
+    fmax = mu * fn
+    slide = ft2 > fmax * fmax
+    if slide:
+        ratio = fmax / math.sqrt(ft2)
+        ftx *= ratio
+        fty *= ratio
+        if kt > 0.0:
+            sx = -ftx / kt
+            sy = -fty / kt
+    fix = -fn * nx + ftx
+    fiy = -fn * ny + fty
+    tc = nx * fty - ny * ftx
+    buf[np.uint64(_FIX * T + q)] = fix
+    buf[np.uint64(_FIY * T + q)] = fiy
+    buf[np.uint64(_TI * T + q)] = ai * tc
+    buf[np.uint64(_TJ * T + q)] = aj * tc
+    buf[np.uint64(_PXX * T + q)] = fix * dx
+    buf[np.uint64(_PXY * T + q)] = fix * dy
+    buf[np.uint64(_PYX * T + q)] = fiy * dx
+    buf[np.uint64(_PYY * T + q)] = fiy * dy
+    ddx = fix - buf[np.uint64(_H2 * T + q)]
+    ddy = fiy - buf[np.uint64(_H3 * T + q)]
+    buf[np.uint64(_DF2 * T + q)] = ddx * ddx + ddy * ddy
+    buf[np.uint64(_DEL * T + q)] = delta
+    buf[np.uint64(_FMAG * T + q)] = math.sqrt(fix * fix + fiy * fiy)
+    buf[np.uint64(_EN * T + q)] = 0.5 * kn * delta * delta + 0.5 * kt * (sx * sx + sy * sy)
+    buf[np.uint64(_SL * T + q)] = 1.0 if slide else 0.0
+    buf[np.uint64(_N0 * T + q)] = sx
+    buf[np.uint64(_N1 * T + q)] = sy
+
+
 def block_forces(x, v, w, r, m, box, edot, pi, pj, meff, hist, kn, kt, mu, gamma_n, dt, f, tq, cross, cross_base,
                  bsum):
     """Evaluate every listed pair, the grain blocks in parallel; set the blocks' own forces and torques.
@@ -65,14 +273,24 @@ def block_forces(x, v, w, r, m, box, edot, pi, pj, meff, hist, kn, kt, mu, gamma
     ``cross`` (n_cross, 3), row = the pair's rank among the cross pairs (zeros for a cross pair not touching); block
     ``b`` starts at row ``cross_base[b]`` (:func:`cross_index`). Add the shares with :func:`add_cross_forces`.
     ``bsum`` (n_blocks, :data:`BSUM_WIDTH`) receives each block's sums. ``pi`` must be non-decreasing.
+
+    Each block takes its pairs in tiles of :data:`PAIR_TILE` (see the module docstring): (1) gather the touching
+    pairs' data into a scratch array on the stack, a column each, and settle the pairs not touching; (2) the
+    contact law on the columns (:func:`_contact_law`, vectorised); (3) add the results in pair order.
     """
     n = x.shape[0]
     lx = box[0]
     ly = box[1]
     hlx = 0.5 * lx
     hly = 0.5 * ly
+    edx = edot[0]
+    edy = edot[1]
+    T = _TS
     nb = (n + FORCE_BLOCK - 1) // FORCE_BLOCK
     for b in prange(nb):
+        buf = numba.carray(stack_f64(_NBUF), (_NBUF,))
+        kidx = numba.carray(stack_i64(PAIR_TILE), (PAIR_TILE,))
+        slot = numba.carray(stack_i64(PAIR_TILE), (PAIR_TILE,))
         g0 = b * FORCE_BLOCK
         g1 = min(g0 + FORCE_BLOCK, n)
         for g in range(g0, g1):
@@ -92,117 +310,115 @@ def block_forces(x, v, w, r, m, box, edot, pi, pj, meff, hist, kn, kt, mu, gamma
         nc = 0
         ns = 0
         c = cross_base[b]  # this block's next row of the cross store
-        for k in range(k0, k1):
-            i = pi[k]
-            j = pj[k]
-            inside = j < g1  # i < j, so j is this block's exactly when j < g1
-            # positions are wrapped into the box, so |dx| < L and one conditional shift is the minimum image
-            dx = x[j, 0] - x[i, 0]
-            if dx >= hlx:
-                dx -= lx
-            elif dx < -hlx:
-                dx += lx
-            dy = x[j, 1] - x[i, 1]
-            if dy >= hly:
-                dy -= ly
-            elif dy < -hly:
-                dy += ly
-            d2 = dx * dx + dy * dy
-            rs = r[i] + r[j]
-            if d2 >= rs * rs:  # not touching: forget the spring (a broken contact counts with its whole force)
-                df2 = hist[k, 2] * hist[k, 2] + hist[k, 3] * hist[k, 3]
+        slip = False
+        for t0 in range(k0, k1, PAIR_TILE):
+            t1 = min(t0 + PAIR_TILE, k1)
+            # 1. gather; a pair not touching forgets its spring and counts with its whole force as a change
+            cnt = 0
+            for k in range(t0, t1):
+                i = pi[k]
+                j = pj[k]
+                ui = np.uint64(i)
+                uj = np.uint64(j)
+                uk = np.uint64(k)
+                q = cnt
+                # positions are wrapped into the box, so |dx| < L and one conditional shift is the minimum image
+                dx = x[uj, 0] - x[ui, 0]
+                if dx >= hlx:
+                    dx -= lx
+                elif dx < -hlx:
+                    dx += lx
+                dy = x[uj, 1] - x[ui, 1]
+                if dy >= hly:
+                    dy -= ly
+                elif dy < -hly:
+                    dy += ly
+                rs = r[ui] + r[uj]
+                touching = not (dx * dx + dy * dy >= rs * rs)
+                h2 = hist[uk, 2]
+                h3 = hist[uk, 3]
+                buf[np.uint64(_DX * T + q)] = dx
+                buf[np.uint64(_DY * T + q)] = dy
+                buf[np.uint64(_RI * T + q)] = r[ui]
+                buf[np.uint64(_RJ * T + q)] = r[uj]
+                buf[np.uint64(_DVX * T + q)] = v[ui, 0] - v[uj, 0]
+                buf[np.uint64(_DVY * T + q)] = v[ui, 1] - v[uj, 1]
+                buf[np.uint64(_WI * T + q)] = w[ui]
+                buf[np.uint64(_WJ * T + q)] = w[uj]
+                buf[np.uint64(_ME * T + q)] = meff[uk]
+                buf[np.uint64(_H0 * T + q)] = hist[uk, 0]
+                buf[np.uint64(_H1 * T + q)] = hist[uk, 1]
+                buf[np.uint64(_H2 * T + q)] = h2
+                buf[np.uint64(_H3 * T + q)] = h3
+                kidx[np.uint64(q)] = k
+                df2 = 0.0 if touching else h2 * h2 + h3 * h3
                 if df2 > max_df2:
                     max_df2 = df2
-                hist[k, 0] = 0.0
-                hist[k, 1] = 0.0
-                hist[k, 2] = 0.0
-                hist[k, 3] = 0.0
-                if not inside:
-                    cross[c, 0] = 0.0
-                    cross[c, 1] = 0.0
-                    cross[c, 2] = 0.0
+                hist[uk, 0] = 0.0  # rewritten in 3. if touching
+                hist[uk, 1] = 0.0
+                hist[uk, 2] = 0.0
+                hist[uk, 3] = 0.0
+                if j >= g1:  # a cross pair (i < j, so j is this block's exactly when j < g1): zero unless touching
+                    uc = np.uint64(c)
+                    cross[uc, 0] = 0.0
+                    cross[uc, 1] = 0.0
+                    cross[uc, 2] = 0.0
+                    slot[np.uint64(q)] = c
                     c += 1
-                continue
-            d = math.sqrt(d2)
-            if d > 1e-300:
-                nx = dx / d
-                ny = dy / d
-            else:  # coincident centres (random initial states only): any direction will do
-                nx = 1.0
-                ny = 0.0
-            delta = rs - d
-            if delta > max_overlap:
-                max_overlap = delta
-            ai = r[i] - 0.5 * delta
-            aj = r[j] - 0.5 * delta
-            wsum = w[i] * ai + w[j] * aj
-            vrx = v[i, 0] - v[j, 0] - edot[0] * dx - ny * wsum
-            vry = v[i, 1] - v[j, 1] - edot[1] * dy + nx * wsum
-            vn = vrx * nx + vry * ny
-            fn = kn * delta + gamma_n * meff[k] * vn
-            if fn < 0.0:
-                fn = 0.0
-            vtx = vrx - vn * nx
-            vty = vry - vn * ny
-            # rotate the stored spring into the current tangent plane, keeping its magnitude
-            sx = hist[k, 0]
-            sy = hist[k, 1]
-            if sx != 0.0 or sy != 0.0:
-                mag_old = math.sqrt(sx * sx + sy * sy)
-                sn = sx * nx + sy * ny
-                sx -= sn * nx
-                sy -= sn * ny
-                mag_new = math.sqrt(sx * sx + sy * sy)
-                if mag_new > 0.0:
-                    sc = mag_old / mag_new
-                    sx *= sc
-                    sy *= sc
-            sx += vtx * dt
-            sy += vty * dt
-            ftx = -kt * sx
-            fty = -kt * sy
-            ft2 = ftx * ftx + fty * fty
-            fmax = mu * fn
-            if ft2 > fmax * fmax:
-                ratio = fmax / math.sqrt(ft2)
-                ftx *= ratio
-                fty *= ratio
-                if kt > 0.0:
-                    sx = -ftx / kt
-                    sy = -fty / kt
-                ns += 1
-            hist[k, 0] = sx
-            hist[k, 1] = sy
-            fix = -fn * nx + ftx
-            fiy = -fn * ny + fty
-            tc = nx * fty - ny * ftx
-            f[i, 0] += fix
-            f[i, 1] += fiy
-            tq[i] += ai * tc
-            if inside:
-                f[j, 0] -= fix
-                f[j, 1] -= fiy
-                tq[j] += aj * tc
+                else:
+                    slot[np.uint64(q)] = -1
+                cnt += 1 if touching else 0
+            # 2. the contact law on the touching pairs
+            if slip:
+                _contact_law_slip(buf, cnt, edx, edy, kn, kt, mu, gamma_n, dt)
             else:
-                cross[c, 0] = fix
-                cross[c, 1] = fiy
-                cross[c, 2] = aj * tc
-                c += 1
-            # stress: force on j from i (= -F_i) times branch vector l = (dx, dy)
-            sxx -= fix * dx
-            sxy -= fix * dy
-            syx -= fiy * dx
-            syy -= fiy * dy
-            ddx = fix - hist[k, 2]
-            ddy = fiy - hist[k, 3]
-            df2 = ddx * ddx + ddy * ddy
-            if df2 > max_df2:
-                max_df2 = df2
-            hist[k, 2] = fix
-            hist[k, 3] = fiy
-            sum_force += math.sqrt(fix * fix + fiy * fiy)
-            nc += 1
-            energy += 0.5 * kn * delta * delta + 0.5 * kt * (sx * sx + sy * sy)
+                _contact_law_noslip(buf, cnt, edx, edy, kn, kt, mu, gamma_n, dt)
+            # 3. add them up in pair order
+            tile_ns = 0
+            for cq in range(cnt):
+                q = cq
+                if not slip and buf[np.uint64(_SL * T + q)] != 0.0:
+                    _contact_law_column(buf, cq, edx, edy, kn, kt, mu, gamma_n, dt)
+                k = kidx[np.uint64(q)]
+                uk = np.uint64(k)
+                ui = np.uint64(pi[k])
+                fix = buf[np.uint64(_FIX * T + q)]
+                fiy = buf[np.uint64(_FIY * T + q)]
+                f[ui, 0] += fix
+                f[ui, 1] += fiy
+                tq[ui] += buf[np.uint64(_TI * T + q)]
+                s = slot[np.uint64(q)]
+                if s < 0:
+                    uj = np.uint64(pj[k])
+                    f[uj, 0] -= fix
+                    f[uj, 1] -= fiy
+                    tq[uj] += buf[np.uint64(_TJ * T + q)]
+                else:
+                    us = np.uint64(s)
+                    cross[us, 0] = fix
+                    cross[us, 1] = fiy
+                    cross[us, 2] = buf[np.uint64(_TJ * T + q)]
+                # stress: force on j from i (= -F_i) times branch vector l = (dx, dy)
+                sxx -= buf[np.uint64(_PXX * T + q)]
+                sxy -= buf[np.uint64(_PXY * T + q)]
+                syx -= buf[np.uint64(_PYX * T + q)]
+                syy -= buf[np.uint64(_PYY * T + q)]
+                df2 = buf[np.uint64(_DF2 * T + q)]
+                if df2 > max_df2:
+                    max_df2 = df2
+                delta = buf[np.uint64(_DEL * T + q)]
+                if delta > max_overlap:
+                    max_overlap = delta
+                sum_force += buf[np.uint64(_FMAG * T + q)]
+                energy += buf[np.uint64(_EN * T + q)]
+                tile_ns += 1 if buf[np.uint64(_SL * T + q)] != 0.0 else 0
+                hist[uk, 0] = buf[np.uint64(_N0 * T + q)]
+                hist[uk, 1] = buf[np.uint64(_N1 * T + q)]
+                hist[uk, 2] = fix
+                hist[uk, 3] = fiy
+            nc += cnt
+            ns += tile_ns
+            slip = tile_ns > _SLIDE_FRACTION * cnt
         bsum[b, 0] = sxx
         bsum[b, 1] = sxy
         bsum[b, 2] = syx

@@ -67,6 +67,7 @@ __all__ = ["DEM_MODEL_VERSION", "INITIAL_STATES", "ProtocolParams", "run_protoco
 
 #: Bumped whenever a change of the engine or protocol changes the packings it makes (part of the cache key).
 DEM_MODEL_VERSION = "dem-4"  # dem-4: forces summed per grain block (thread-count independent), not in one serial pass
+# (the vectorised tiles of quadrons.dem.forces kept dem-4: same bits, tested against the plain pair loop)
 
 #: Named initial states of the paper: loose, intermediate and dense.
 INITIAL_STATES = {"LIS": 0.76, "IIS": 0.82, "DIS": 0.84}
