@@ -214,3 +214,20 @@ def test_block_forces_equal_a_direct_pair_sum(many_blocks_state):
     assert np.abs(f.sum(axis=0)).max() < 1e-13 * np.abs(fi[t]).sum()
     sigma_ref = -np.einsum("ka,kb->ab", fi[t], l[t]) / (box[0] * box[1])
     assert np.allclose(stress.reshape(2, 2), sigma_ref, rtol=1e-12, atol=0)
+
+
+def test_parallel_kernels_only_for_more_than_one_force_block():
+    """One force block has nothing to share out: the serial twins run it whatever the thread count."""
+    import numba
+
+    from quadrons.dem.forces import FORCE_BLOCK, use_threads
+
+    saved = numba.get_num_threads()
+    try:
+        numba.set_num_threads(1)
+        assert not use_threads(FORCE_BLOCK + 1)
+        if numba.config.NUMBA_NUM_THREADS > 1:
+            numba.set_num_threads(2)
+            assert use_threads(FORCE_BLOCK + 1) and not use_threads(FORCE_BLOCK) and not use_threads(60)
+    finally:
+        numba.set_num_threads(saved)

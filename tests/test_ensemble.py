@@ -410,6 +410,24 @@ def test_local_dask_cluster_gives_the_local_summary(tmp_path):
                      "--out", str(tmp_path / "again.csv")]) == 0
         assert {n: (dask_cache / "packings" / n).stat().st_mtime_ns for n in _cache_files(dask_cache)} == mtimes
         assert _summary_rows(tmp_path / "again.csv") == _summary_rows(tmp_path / "local.csv")
+        # a run on a worker takes the nanny's OMP_NUM_THREADS (1), not a numba thread per core (unless the workers
+        # inherit a NUMBA_NUM_THREADS, which rules); here, numba's own
+        with distributed.Client(cluster) as client:
+            from quadrons.ensemble import _dask_worker_threads
+
+            want = None if "NUMBA_NUM_THREADS" in os.environ else 1
+            assert client.submit(_dask_worker_threads, pure=False).result() == want
+        assert _dask_worker_threads() is None
+
+
+def test_dask_worker_threads_honour_numba_num_threads(monkeypatch):
+    """NUMBA_NUM_THREADS in a worker's environment rules; OMP_NUM_THREADS only caps numba inside a Dask task."""
+    from quadrons.ensemble import _dask_worker_threads
+
+    monkeypatch.setenv("OMP_NUM_THREADS", "1")
+    assert _dask_worker_threads() is None  # not in a Dask task
+    monkeypatch.setenv("NUMBA_NUM_THREADS", "2")
+    assert _dask_worker_threads() is None
 
 
 def test_scheduler_and_worker_as_separate_processes(tmp_path, monkeypatch):

@@ -192,7 +192,43 @@ def compute_packing(params, checkpoint: str | os.PathLike | None = None, progres
 
     if checkpoint is not None:
         Path(checkpoint).parent.mkdir(parents=True, exist_ok=True)
-    return protocol.run_protocol(params, checkpoint=checkpoint, progress=progress)
+    threads = _dask_worker_threads()
+    if threads is None:
+        return protocol.run_protocol(params, checkpoint=checkpoint, progress=progress)
+    import numba
+
+    saved = numba.get_num_threads()  # per calling thread: tasks in a worker's other threads are not affected
+    numba.set_num_threads(min(threads, numba.config.NUMBA_NUM_THREADS))
+    try:
+        return protocol.run_protocol(params, checkpoint=checkpoint, progress=progress)
+    finally:
+        numba.set_num_threads(saved)
+
+
+def _dask_worker_threads() -> int | None:
+    """numba threads for a run on a Dask worker, None elsewhere (numba's own setting applies).
+
+    A Dask nanny starts each worker process with ``OMP_NUM_THREADS=1`` (``distributed.nanny.pre-spawn-environ``):
+    the convention that a task's compiled code runs on one core, the cluster's cores being shared out as worker
+    processes and threads (``dask worker --nworkers K --nthreads 1``). numba ignores that variable and would start
+    a thread per core in every worker process (four threads on two cores for two processes); a run on a worker
+    therefore uses ``OMP_NUM_THREADS`` threads, unless ``NUMBA_NUM_THREADS`` is set in the worker's environment,
+    which then rules as everywhere. The packing is the same bits for any number of threads.
+    """
+    import sys
+
+    if "NUMBA_NUM_THREADS" in os.environ or "distributed" not in sys.modules:
+        return None
+    try:
+        from distributed import get_worker
+
+        get_worker()
+    except (ImportError, ValueError):  # not inside a Dask task
+        return None
+    try:
+        return max(1, int(os.environ.get("OMP_NUM_THREADS", "")))
+    except ValueError:
+        return None
 
 
 def pack(

@@ -57,7 +57,7 @@ from numba import njit, prange
 from ._jit import parallel_and_serial
 from ._stack import stack_f64, stack_i64
 
-__all__ = ["contact_forces", "block_forces", "block_forces_serial", "add_cross_forces", "add_cross_forces_serial", "add_cross_share", "reduce_blocks", "cross_index", "pair_masses", "FORCE_BLOCK", "PAIR_TILE", "BSUM_WIDTH",
+__all__ = ["contact_forces", "block_forces", "block_forces_serial", "add_cross_forces", "add_cross_forces_serial", "add_cross_share", "reduce_blocks", "cross_index", "pair_masses", "FORCE_BLOCK", "PAIR_TILE", "use_threads", "BSUM_WIDTH",
            "CROSS_WIDTH"]
 
 #: Grains per block of the force evaluation. Fixed (never derived from the thread count), so that results are.
@@ -69,6 +69,14 @@ BSUM_WIDTH = 10
 
 #: Columns of the compact store ``cross`` of the cross pairs' shares: the force on i from j (x, y), the torque on j.
 CROSS_WIDTH = 3
+
+
+def use_threads(n_grains: int) -> bool:
+    """Whether a system of ``n_grains`` runs the parallel kernels: numba has more than one thread and there is more
+    than one force block (a single block has nothing to share out, and its parallel regions would only pay for
+    starting and joining the threads: ten times the cost of a step at N = 60). The results are the same bits
+    either way."""
+    return numba.get_num_threads() > 1 and n_grains > FORCE_BLOCK
 
 
 #: Listed pairs per tile of the force evaluation (see the module docstring). Only the speed depends on it.

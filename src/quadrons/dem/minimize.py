@@ -9,12 +9,11 @@ from __future__ import annotations
 
 import math
 
-import numba
 import numpy as np
 from numba import njit
 
 from .forces import (BSUM_WIDTH, CROSS_WIDTH, FORCE_BLOCK, add_cross_forces, add_cross_forces_serial, block_forces,
-                     block_forces_serial, cross_index, pair_masses, reduce_blocks)
+                     block_forces_serial, cross_index, pair_masses, reduce_blocks, use_threads)
 from .integrate import _needs_rebuild
 from .box import wrap_positions
 from .neighbours import HISTORY_WIDTH, build_pairs
@@ -152,7 +151,7 @@ def fire_relax(positions: np.ndarray, radii: np.ndarray, box: np.ndarray, *, ove
     pi, pj = build_pairs(x, r, b, skin)
     dt0 = 0.1  # unit masses, kn = 1: a tenth of the contact period / 2 pi
     it, energy, max_overlap, fmax = _fire_loop(x, r, b, skin, dt0, int(max_iter), float(overlap_tol),
-                                               float(force_tol), pi, pj, numba.get_num_threads() > 1)
+                                               float(force_tol), pi, pj, use_threads(r.shape[0]))
     return x, {"iterations": int(it), "energy": float(energy), "max_overlap": float(max_overlap),
                "max_net_force_relative": float(fmax), "overlap_free": bool(max_overlap <= overlap_tol),
                "jammed_minimum": bool(max_overlap > overlap_tol and fmax <= force_tol)}

@@ -9,11 +9,10 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-import numba
 import numpy as np
 
 from .box import wrap_positions
-from .forces import contact_forces
+from .forces import contact_forces, use_threads
 from .integrate import FIRE, PRM, STAT, run_chunk
 from .neighbours import HISTORY_WIDTH, build_pairs
 
@@ -173,15 +172,16 @@ class Simulation:
 
     # ---------------------------------------------------------------- running
     def run(self, n_steps: int) -> ChunkStats:
-        """Advance ``n_steps`` steps (compiled loop, on ``numba.get_num_threads()`` threads); return the chunk's
-        statistics. The trajectory is the same, bit for bit, for any number of threads."""
+        """Advance ``n_steps`` steps (compiled loop, on ``numba.get_num_threads()`` threads if the system has more
+        than one force block, see :func:`quadrons.dem.forces.use_threads`); return the chunk's statistics. The
+        trajectory is the same, bit for bit, for any number of threads."""
         n_steps = int(n_steps)
         if n_steps < 0:
             raise ValueError(f"n_steps must be >= 0; got {n_steps}")
         self.pi, self.pj, self.hist, st = run_chunk(
             self.x, self.v, self.w, self.r, self.m, self.inertia, self.box, self.box_ref, self.pi, self.pj,
             self.hist, self.f, self.tq, self.stress, self.dsp, self.edot, self.prm, self.fire, n_steps,
-            numba.get_num_threads() > 1)
+            use_threads(self.r.shape[0]))
         self.step += n_steps
         nc = int(st[STAT.N_CONTACTS])
         return ChunkStats(
