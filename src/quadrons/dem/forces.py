@@ -94,17 +94,17 @@ _NBUF = 28 * _TS
 _SLIDE_FRACTION = 0.0625
 
 
-def _contact_law(buf, nt, edx, edy, kn, kt, mu, gamma_n, dt):
-    """The contact law on the ``nt`` columns of a tile's scratch array (every column a touching pair).
+def _contact_law(buf, c0, c1, edx, edy, kn, kt, mu, gamma_n, dt):
+    """The contact law on columns ``c0 .. c1 - 1`` of a tile's scratch array (every column a touching pair).
 
     Written without branches (selects), so that LLVM vectorises it; every select picks the value that the plain
     branchy form computes, so the results are the same bits. Compiled twice (:func:`_with_slip`): with ``_SLIP``
     the Coulomb limit included; without, the limit is left out (its square root and three divisions cost a third
-    of the loop) and a sliding contact is only flagged in row ``_SL``, for the caller to redo with
-    :func:`_contact_law_column`.
+    of the loop) and a sliding contact is only flagged in row ``_SL``, for the caller to redo (the variant with the
+    limit, on that one column).
     """
     T = _TS
-    for c in range(nt):
+    for c in range(c0, c1):
         q = c
         dx = buf[np.uint64(_DX * T + q)]
         dy = buf[np.uint64(_DY * T + q)]
@@ -190,85 +190,6 @@ def _with_slip(func, slip):
 
 _contact_law_noslip = _with_slip(_contact_law, False)
 _contact_law_slip = _with_slip(_contact_law, True)
-
-
-@njit(cache=True, error_model="numpy")
-def _contact_law_column(buf, c, edx, edy, kn, kt, mu, gamma_n, dt):
-    """The whole contact law (the Coulomb limit included) on column ``c`` of a tile: a sliding contact that
-    :func:`_contact_law` evaluated with ``slip`` False. Same arithmetic, scalar."""
-    T = _TS
-    q = c
-    dx = buf[np.uint64(_DX * T + q)]
-    dy = buf[np.uint64(_DY * T + q)]
-    ri = buf[np.uint64(_RI * T + q)]
-    rj = buf[np.uint64(_RJ * T + q)]
-    d2 = dx * dx + dy * dy
-    rs = ri + rj
-    d = math.sqrt(d2)
-    if d > 1e-300:
-        nx = dx / d
-        ny = dy / d
-    else:
-        nx = 1.0
-        ny = 0.0
-    delta = rs - d
-    ai = ri - 0.5 * delta
-    aj = rj - 0.5 * delta
-    wsum = buf[np.uint64(_WI * T + q)] * ai + buf[np.uint64(_WJ * T + q)] * aj
-    vrx = buf[np.uint64(_DVX * T + q)] - edx * dx - ny * wsum
-    vry = buf[np.uint64(_DVY * T + q)] - edy * dy + nx * wsum
-    vn = vrx * nx + vry * ny
-    fn = kn * delta + gamma_n * buf[np.uint64(_ME * T + q)] * vn
-    if fn < 0.0:
-        fn = 0.0
-    vtx = vrx - vn * nx
-    vty = vry - vn * ny
-    sx = buf[np.uint64(_H0 * T + q)]
-    sy = buf[np.uint64(_H1 * T + q)]
-    if sx != 0.0 or sy != 0.0:
-        mag_old = math.sqrt(sx * sx + sy * sy)
-        sn = sx * nx + sy * ny
-        sx -= sn * nx
-        sy -= sn * ny
-        mag_new = math.sqrt(sx * sx + sy * sy)
-        if mag_new > 0.0:
-            sc = mag_old / mag_new
-            sx *= sc
-            sy *= sc
-    sx += vtx * dt
-    sy += vty * dt
-    ftx = -kt * sx
-    fty = -kt * sy
-    ft2 = ftx * ftx + fty * fty
-    fmax = mu * fn
-    slide = ft2 > fmax * fmax
-    if slide:
-        ratio = fmax / math.sqrt(ft2)
-        ftx *= ratio
-        fty *= ratio
-        if kt > 0.0:
-            sx = -ftx / kt
-            sy = -fty / kt
-    fix = -fn * nx + ftx
-    fiy = -fn * ny + fty
-    tc = nx * fty - ny * ftx
-    buf[np.uint64(_FIX * T + q)] = fix
-    buf[np.uint64(_FIY * T + q)] = fiy
-    buf[np.uint64(_TI * T + q)] = ai * tc
-    buf[np.uint64(_TJ * T + q)] = aj * tc
-    buf[np.uint64(_PXX * T + q)] = fix * dx
-    buf[np.uint64(_PXY * T + q)] = fix * dy
-    buf[np.uint64(_PYX * T + q)] = fiy * dx
-    buf[np.uint64(_PYY * T + q)] = fiy * dy
-    ddx = fix - buf[np.uint64(_H2 * T + q)]
-    ddy = fiy - buf[np.uint64(_H3 * T + q)]
-    buf[np.uint64(_DF2 * T + q)] = ddx * ddx + ddy * ddy
-    buf[np.uint64(_DEL * T + q)] = delta
-    buf[np.uint64(_FMAG * T + q)] = math.sqrt(fix * fix + fiy * fiy)
-    buf[np.uint64(_EN * T + q)] = 0.5 * kn * delta * delta + 0.5 * kt * (sx * sx + sy * sy)
-    buf[np.uint64(_SL * T + q)] = 1.0 if slide else 0.0
-    buf[np.uint64(_N0 * T + q)] = sx
-    buf[np.uint64(_N1 * T + q)] = sy
 
 
 def block_forces(x, v, w, r, m, box, edot, pi, pj, meff, hist, kn, kt, mu, gamma_n, dt, f, tq, cross, cross_base,
@@ -378,15 +299,15 @@ def block_forces(x, v, w, r, m, box, edot, pi, pj, meff, hist, kn, kt, mu, gamma
                 cnt += 1 if touching else 0
             # 2. the contact law on the touching pairs
             if slip:
-                _contact_law_slip(buf, cnt, edx, edy, kn, kt, mu, gamma_n, dt)
+                _contact_law_slip(buf, 0, cnt, edx, edy, kn, kt, mu, gamma_n, dt)
             else:
-                _contact_law_noslip(buf, cnt, edx, edy, kn, kt, mu, gamma_n, dt)
+                _contact_law_noslip(buf, 0, cnt, edx, edy, kn, kt, mu, gamma_n, dt)
             # 3. add them up in pair order
             tile_ns = 0
             for cq in range(cnt):
                 q = cq
-                if not slip and buf[np.uint64(_SL * T + q)] != 0.0:
-                    _contact_law_column(buf, cq, edx, edy, kn, kt, mu, gamma_n, dt)
+                if not slip and buf[np.uint64(_SL * T + q)] != 0.0:  # sliding: redo it with the Coulomb limit
+                    _contact_law_slip(buf, cq, cq + 1, edx, edy, kn, kt, mu, gamma_n, dt)
                 k = kidx[np.uint64(q)]
                 uk = np.uint64(k)
                 ui = np.uint64(pi[k])
