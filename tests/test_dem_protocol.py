@@ -97,6 +97,40 @@ def test_same_seed_gives_bit_identical_packing():
     assert not np.array_equal(a.radii, c.radii)
 
 
+def test_initial_state_cache_is_shared_across_mu_and_gives_the_same_packing(tmp_path, monkeypatch):
+    """A relaxed initial state is computed once for every mu of one (N, phi0, seed), and the packings made from
+    the cached state are the packings made without the cache, bit for bit (metadata included but for wall times)."""
+    from quadrons.dem import protocol
+
+    relaxations = []
+    real_relax = protocol.fire_relax
+
+    def counting(*args, **kwargs):
+        relaxations.append(1)
+        return real_relax(*args, **kwargs)
+
+    monkeypatch.setattr(protocol, "fire_relax", counting)
+    cache = tmp_path / "initial"
+    direct = run_protocol(_small(mu=0.5), progress=False)
+    via = [run_protocol(_small(mu=mu), progress=False, initial_cache=cache) for mu in (0.5, 10.0)]
+    assert len(relaxations) == 2  # the direct run, then once for both mu
+    assert len(list(cache.glob("*.npz"))) == 1
+    a, b = direct, via[0]
+    assert a.positions.tobytes() == b.positions.tobytes() and a.forces.tobytes() == b.forces.tobytes()
+    assert a.contacts.tobytes() == b.contacts.tobytes() and a.radii.tobytes() == b.radii.tobytes()
+    ma, mb = dict(a.metadata), dict(b.metadata)
+    for m in (ma, mb):
+        m.pop("wall_s"), m.pop("cpu_s"), m["initial_state"].pop("wall_s")
+    assert ma == mb
+    # another seed or phi0 is another entry; a damaged or foreign file is recomputed, not used
+    run_protocol(_small(seed=4), progress=False, initial_cache=cache)
+    assert len(list(cache.glob("*.npz"))) == 2 and len(relaxations) == 3
+    path = cache / f"{protocol.initial_state_key(_small())}.npz"
+    path.write_bytes(b"not an npz")
+    again = run_protocol(_small(mu=0.5), progress=False, initial_cache=cache)
+    assert len(relaxations) == 4 and again.positions.tobytes() == a.positions.tobytes()
+
+
 def _interrupted_run(params, ckpt, monkeypatch, at_call):
     """Run the protocol with checkpoints every 2 windows, interrupted (KeyboardInterrupt) at window ``at_call``."""
     real_run = Simulation.run

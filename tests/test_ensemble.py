@@ -52,7 +52,7 @@ def fake_packing(params: ProtocolParams) -> Packing:
     return Packing(positions=positions, radii=radii, box=box, contacts=contacts, forces=forces, metadata=meta)
 
 
-def fake_run_protocol(params, checkpoint=None, progress=True):
+def fake_run_protocol(params, checkpoint=None, progress=True, initial_cache=None):
     with _LOCK:
         CALLS.append((params, checkpoint, progress))
     return fake_packing(params)
@@ -282,6 +282,8 @@ def test_real_protocol_tiny_assembly_through_the_cache(tmp_path):
     assert first.contacts is not None and first.forces is not None
     net = contact_network(first)
     assert 3.0 <= net.z_mean <= 4.2
+    # the relaxed initial state went to the cache's initial/, keyed by what it depends on
+    assert [p.name for p in (tmp_path / "initial").glob("*.npz")] == [f"{protocol.initial_state_key(s)}.npz"]
 
 
 # ---------------------------------------------------------------- free cells

@@ -9,6 +9,8 @@ spaces) of ``{"model_version": ..., "params": params.to_dict()}``, with every fi
 
     <cache>/packings/<key>.npz       the packing (DESIGN.md's .npz), written atomically: complete or absent
     <cache>/checkpoints/<key>.ckpt   the run's checkpoint while it runs (deleted once the packing is cached)
+    <cache>/initial/<key>.npz        a relaxed initial state, shared by the runs of one N, phi0 and seed at every mu
+                                     (key: :func:`quadrons.dem.protocol.initial_state_key`), written atomically
     <cache>/fcm/<key>.npz            an ensemble of free cells, radii and angles (:func:`cached_free_cells`; key: the
                                      SHA-256 of the canonical free-cell parameters + ``FCM_MODEL_VERSION``)
 
@@ -32,6 +34,7 @@ from __future__ import annotations
 
 import csv
 import dataclasses
+import functools
 import hashlib
 import io
 import json
@@ -183,10 +186,12 @@ def checkpoint_path(params, cache_dir: str | os.PathLike | None = None) -> Path:
 
 
 # ---------------------------------------------------------------------- running
-def compute_packing(params, checkpoint: str | os.PathLike | None = None, progress: bool = False) -> Packing:
+def compute_packing(params, checkpoint: str | os.PathLike | None = None, progress: bool = False,
+                    initial_cache: str | os.PathLike | None = None) -> Packing:
     """Run the protocol for one assembly (top-level, so it pickles to process pools and Dask workers).
 
-    ``quadrons.dem.protocol.run_protocol`` is looked up at call time.
+    ``quadrons.dem.protocol.run_protocol`` is looked up at call time. ``initial_cache``: a folder of relaxed
+    initial states, shared by the runs that differ only in friction (:func:`run` passes the cache's ``initial/``).
     """
     from .dem import protocol
 
@@ -194,13 +199,13 @@ def compute_packing(params, checkpoint: str | os.PathLike | None = None, progres
         Path(checkpoint).parent.mkdir(parents=True, exist_ok=True)
     threads = _dask_worker_threads()
     if threads is None:
-        return protocol.run_protocol(params, checkpoint=checkpoint, progress=progress)
+        return protocol.run_protocol(params, checkpoint=checkpoint, progress=progress, initial_cache=initial_cache)
     import numba
 
     saved = numba.get_num_threads()  # per calling thread: tasks in a worker's other threads are not affected
     numba.set_num_threads(min(threads, numba.config.NUMBA_NUM_THREADS))
     try:
-        return protocol.run_protocol(params, checkpoint=checkpoint, progress=progress)
+        return protocol.run_protocol(params, checkpoint=checkpoint, progress=progress, initial_cache=initial_cache)
     finally:
         numba.set_num_threads(saved)
 
@@ -311,8 +316,9 @@ def run(
     workers : int, optional
         Size of the default process pool.
     runner : callable, optional
-        ``runner(params, checkpoint=..., progress=...) -> Packing``; default :func:`compute_packing`. Must be a
-        top-level function for process pools.
+        ``runner(params, checkpoint=..., progress=...) -> Packing``; default :func:`compute_packing`, with the
+        cache's ``initial/`` folder of relaxed initial states (one per N, phi0, seed, shared by every mu). Must be
+        a top-level function for process pools.
 
     Returns
     -------
@@ -324,8 +330,9 @@ def run(
         check_protocol_params(spec)
     if workers is not None:
         workers = _check_int("workers", workers, 1)
-    runner = compute_packing if runner is None else runner
     root = _cache_dir(cache_dir)
+    if runner is None:  # the cache's relaxed initial states are shared by the runs of one state at several mu
+        runner = functools.partial(compute_packing, initial_cache=str(root / "initial"))
     keys = [cache_key(s) for s in specs]
     unique: dict[str, Any] = {}
     for key, spec in zip(keys, specs):

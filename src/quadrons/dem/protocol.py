@@ -46,6 +46,7 @@ and last forces, box, servo and FIRE state, step, and the generator state) is wr
 
 from __future__ import annotations
 
+import hashlib
 import json
 import math
 import time
@@ -63,7 +64,7 @@ from .neighbours import spatial_order
 from .simulation import AREAL_DENSITY, Simulation
 
 __all__ = ["DEM_MODEL_VERSION", "INITIAL_STATES", "ProtocolParams", "run_protocol", "initial_state",
-           "ProtocolError"]
+           "initial_state_key", "ProtocolError"]
 
 #: Bumped whenever a change of the engine or protocol changes the packings it makes (part of the cache key).
 DEM_MODEL_VERSION = "dem-4"  # dem-4: forces summed per grain block (thread-count independent), not in one serial pass
@@ -161,8 +162,26 @@ class ProtocolParams:
 
 
 # ----------------------------------------------------------------------------- initial state
-def initial_state(params: ProtocolParams) -> tuple[np.ndarray, np.ndarray, np.ndarray, dict]:
+def initial_state_key(params: ProtocolParams) -> str:
+    """SHA-256 of what the initial state depends on: N, phi0, seed, the size distribution's sigma, the Verlet skin
+    and :data:`DEM_MODEL_VERSION` (not mu, nor anything of the compression)."""
+    ident = {"n_grains": int(params.n_grains), "initial_phi": float(params.initial_phi), "seed": int(params.seed),
+             "size_sigma": float(params.size_sigma), "skin": float(params.skin), "model_version": DEM_MODEL_VERSION}
+    return hashlib.sha256(json.dumps(ident, sort_keys=True).encode()).hexdigest()
+
+
+def initial_state(params: ProtocolParams, cache_dir: str | Path | None = None
+                  ) -> tuple[np.ndarray, np.ndarray, np.ndarray, dict]:
     """Sizes, box and the frictionlessly relaxed random initial positions of an assembly.
+
+    Parameters
+    ----------
+    params : ProtocolParams
+    cache_dir : path, optional
+        Keep the relaxed state in this folder (``<initial_state_key>.npz``, written atomically) and take it from
+        there when present: the assemblies of one initial state at several frictions (the paper's five) relax it
+        once (at the paper's DIS, N = 21,922, the relaxation takes 200,000 FIRE iterations: tens of minutes). A
+        file is used only if its radii are those the seed gives, bit for bit; else the state is recomputed.
 
     Returns
     -------
@@ -170,6 +189,11 @@ def initial_state(params: ProtocolParams) -> tuple[np.ndarray, np.ndarray, np.nd
     """
     rng = np.random.default_rng(int(params.seed))
     radii = 0.5 * lognormal_diameters(params.n_grains, sigma=params.size_sigma, rng=rng)
+    path = Path(cache_dir) / f"{initial_state_key(params)}.npz" if cache_dir is not None else None
+    if path is not None and path.exists():
+        cached = _load_initial_state(path, params)
+        if cached is not None:
+            return cached
     side = math.sqrt(math.pi * float(np.sum(radii**2)) / params.initial_phi)
     if side <= 4 * radii.max():
         raise ValueError(
@@ -186,6 +210,26 @@ def initial_state(params: ProtocolParams) -> tuple[np.ndarray, np.ndarray, np.nd
     info["phi0"] = float(params.initial_phi)
     info["box"] = [float(side), float(side)]
     info["rng_state"] = rng.bit_generator.state
+    if path is not None:
+        _atomic_savez(path, {"positions": x, "radii": radii, "box": box, "info": np.array(json.dumps(info))})
+    return x, radii, box, info
+
+
+def _load_initial_state(path: Path, params: ProtocolParams):
+    """A cached initial state, or None if the file is unreadable or not the one of ``params`` (its unsorted radii
+    regenerated from the seed must be a permutation of the file's, and N and phi0 must match)."""
+    try:
+        with np.load(path, allow_pickle=False) as z:
+            x, radii, box = z["positions"], z["radii"], z["box"]
+            info = json.loads(str(z["info"]))
+    except Exception:  # written atomically: a foreign or damaged file; recompute
+        return None
+    fresh = 0.5 * lognormal_diameters(params.n_grains, sigma=params.size_sigma,
+                                      rng=np.random.default_rng(int(params.seed)))
+    side = math.sqrt(math.pi * float(np.sum(fresh**2)) / params.initial_phi)
+    if (x.shape != (params.n_grains, 2) or np.sort(radii).tobytes() != np.sort(fresh).tobytes()
+            or box.tobytes() != np.array([side, side]).tobytes() or info.get("phi0") != float(params.initial_phi)):
+        return None
     return x, radii, box, info
 
 
@@ -248,7 +292,7 @@ def _converged(c: dict, params: ProtocolParams) -> bool:
 
 
 def run_protocol(params: ProtocolParams, checkpoint: str | Path | None = None, progress: bool = True,
-                 checkpoint_every: int = 100) -> Packing:
+                 checkpoint_every: int = 100, initial_cache: str | Path | None = None) -> Packing:
     """Make one assembly: initial state at ``initial_phi``, then compression to ``sigma_c`` until static.
 
     Parameters
@@ -259,6 +303,11 @@ def run_protocol(params: ProtocolParams, checkpoint: str | Path | None = None, p
         ``params.check_every`` steps, and removed when the run ends). A run that finds it resumes from it.
     progress : bool
         Show a tqdm bar (steps, with the current fluctuation figures).
+    checkpoint_every : int
+        Windows between checkpoints.
+    initial_cache : path or None
+        Folder of relaxed initial states shared by runs that differ only in the compression (see
+        :func:`initial_state`).
 
     Returns
     -------
@@ -279,7 +328,7 @@ def run_protocol(params: ProtocolParams, checkpoint: str | Path | None = None, p
     if ckpt is not None and ckpt.exists():
         sim, meta = _load_checkpoint(ckpt, params)
     else:
-        x, radii, box, info = initial_state(params)
+        x, radii, box, info = initial_state(params, cache_dir=initial_cache)
         sim = _make_simulation(params, x, radii, box)
         meta = {"params": params.to_dict(), "model_version": DEM_MODEL_VERSION, "initial_state": info,
                 "wall_s": 0.0, "cpu_s": 0.0, "converged": False, "convergence": None}
