@@ -84,7 +84,9 @@ PAIR_TILE = 64
 
 # Rows of a tile's scratch array (one row of _TS numbers per quantity, a column per touching pair): the inputs
 # gathered in pass 1 and the outputs of the contact law (pass 2). The row stride is not a multiple of 512 bytes,
-# so that rows do not alias in the cache's set index.
+# so that rows do not alias in the cache's set index. Indices in the tiled kernels are cast to np.uint64: numba
+# wraps a negative signed index around (a compare and a select per access), an unsigned one it takes as it is
+# (measured on the touching test alone, one thread: 3.9 -> 2.7 ns per pair).
 _TS = PAIR_TILE + 8
 (_DX, _DY, _RI, _RJ, _DVX, _DVY, _WI, _WJ, _ME, _H0, _H1, _H2, _H3,
  _FIX, _FIY, _TI, _TJ, _PXX, _PXY, _PYX, _PYY, _DF2, _DEL, _FMAG, _EN, _SL, _N0, _N1) = range(28)
