@@ -198,16 +198,17 @@ def compute_packing(params, checkpoint: str | os.PathLike | None = None, progres
     if checkpoint is not None:
         Path(checkpoint).parent.mkdir(parents=True, exist_ok=True)
     threads = _dask_worker_threads()
-    if threads is None:
-        return protocol.run_protocol(params, checkpoint=checkpoint, progress=progress, initial_cache=initial_cache)
-    import numba
+    saved = None
+    if threads is not None:
+        import numba
 
-    saved = numba.get_num_threads()  # per calling thread: tasks in a worker's other threads are not affected
-    numba.set_num_threads(min(threads, numba.config.NUMBA_NUM_THREADS))
+        saved = numba.get_num_threads()  # per calling thread: tasks in a worker's other threads are not affected
+        numba.set_num_threads(min(threads, numba.config.NUMBA_NUM_THREADS))
     try:
         return protocol.run_protocol(params, checkpoint=checkpoint, progress=progress, initial_cache=initial_cache)
     finally:
-        numba.set_num_threads(saved)
+        if saved is not None:
+            numba.set_num_threads(saved)
 
 
 def _dask_worker_threads() -> int | None:

@@ -16,16 +16,24 @@ import types
 
 from numba import njit
 
-__all__ = ["parallel_and_serial"]
+__all__ = ["parallel_and_serial", "renamed"]
+
+
+def renamed(func, suffix: str, constants: dict | None = None):
+    """A copy of the Python function ``func`` named ``<name>_<suffix>`` (so numba caches it under its own name),
+    optionally seeing some module-level names rebound (``constants``: numba reads globals as compile-time
+    constants, so a flag there selects code at compile time)."""
+    scope = func.__globals__ if not constants else {**func.__globals__, **constants}
+    name = f"{func.__name__}_{suffix}"
+    twin = types.FunctionType(func.__code__, scope, name=name, argdefs=func.__defaults__, closure=func.__closure__)
+    twin.__qualname__ = f"{func.__qualname__}_{suffix}"
+    twin.__doc__ = func.__doc__
+    twin.__module__ = func.__module__
+    return twin
 
 
 def parallel_and_serial(func, **options):
     """``(parallel, serial)`` numba dispatchers of ``func`` (``cache=True``, ``error_model="numpy"`` and any
     ``options``); the serial one is named ``<name>_serial``."""
     opts = {"cache": True, "error_model": "numpy", **options}
-    twin = types.FunctionType(func.__code__, func.__globals__, name=f"{func.__name__}_serial",
-                              argdefs=func.__defaults__, closure=func.__closure__)
-    twin.__qualname__ = f"{func.__qualname__}_serial"
-    twin.__doc__ = func.__doc__
-    twin.__module__ = func.__module__
-    return njit(parallel=True, **opts)(func), njit(**opts)(twin)
+    return njit(parallel=True, **opts)(func), njit(**opts)(renamed(func, "serial"))

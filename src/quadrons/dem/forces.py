@@ -48,13 +48,12 @@ mu = 0.5, 36 -> 22 at mu = 0.01.
 from __future__ import annotations
 
 import math
-import types
 
 import numba
 import numpy as np
 from numba import njit, prange
 
-from ._jit import parallel_and_serial
+from ._jit import parallel_and_serial, renamed
 from ._stack import stack_f64, stack_i64
 
 __all__ = ["contact_forces", "block_forces", "block_forces_serial", "add_cross_forces", "add_cross_forces_serial", "add_cross_share", "reduce_blocks", "cross_index", "pair_masses", "FORCE_BLOCK", "PAIR_TILE", "use_threads", "BSUM_WIDTH",
@@ -100,14 +99,13 @@ def _contact_law(buf, c0, c1, edx, edy, kn, kt, mu, gamma_n, dt):
     """The contact law on columns ``c0 .. c1 - 1`` of a tile's scratch array (every column a touching pair).
 
     Written without branches (selects), so that LLVM vectorises it; every select picks the value that the plain
-    branchy form computes, so the results are the same bits. Compiled twice (:func:`_with_slip`): with ``_SLIP``
+    branchy form computes, so the results are the same bits. Compiled twice (:func:`quadrons.dem._jit.renamed`): with ``_SLIP``
     the Coulomb limit included; without, the limit is left out (its square root and three divisions cost a third
     of the loop) and a sliding contact is only flagged in row ``_SL``, for the caller to redo (the variant with the
     limit, on that one column).
     """
     T = _TS
-    for c in range(c0, c1):
-        q = c
+    for q in range(c0, c1):
         dx = buf[np.uint64(_DX * T + q)]
         dy = buf[np.uint64(_DY * T + q)]
         ri = buf[np.uint64(_RI * T + q)]
@@ -178,20 +176,8 @@ def _contact_law(buf, c0, c1, edx, edy, kn, kt, mu, gamma_n, dt):
         buf[np.uint64(_N1 * T + q)] = sy
 
 
-def _with_slip(func, slip):
-    """``func`` compiled with the global ``_SLIP`` set to ``slip`` (its own name, hence its own cache entry)."""
-    scope = dict(func.__globals__)
-    scope["_SLIP"] = slip
-    name = f"{func.__name__}_{'slip' if slip else 'noslip'}"
-    twin = types.FunctionType(func.__code__, scope, name=name, argdefs=func.__defaults__, closure=func.__closure__)
-    twin.__qualname__ = name
-    twin.__doc__ = func.__doc__
-    twin.__module__ = func.__module__
-    return njit(cache=True, error_model="numpy")(twin)
-
-
-_contact_law_noslip = _with_slip(_contact_law, False)
-_contact_law_slip = _with_slip(_contact_law, True)
+_contact_law_noslip = njit(cache=True, error_model="numpy")(renamed(_contact_law, "noslip", {"_SLIP": False}))
+_contact_law_slip = njit(cache=True, error_model="numpy")(renamed(_contact_law, "slip", {"_SLIP": True}))
 
 
 def block_forces(x, v, w, r, m, box, edot, pi, pj, meff, hist, kn, kt, mu, gamma_n, dt, f, tq, cross, cross_base,
@@ -252,7 +238,7 @@ def block_forces(x, v, w, r, m, box, edot, pi, pj, meff, hist, kn, kt, mu, gamma
                 ui = np.uint64(i)
                 uj = np.uint64(j)
                 uk = np.uint64(k)
-                q = cnt
+                q = cnt  # this pair's column, if it touches
                 # positions are wrapped into the box, so |dx| < L and one conditional shift is the minimum image
                 dx = x[uj, 0] - x[ui, 0]
                 if dx >= hlx:
@@ -306,10 +292,9 @@ def block_forces(x, v, w, r, m, box, edot, pi, pj, meff, hist, kn, kt, mu, gamma
                 _contact_law_noslip(buf, 0, cnt, edx, edy, kn, kt, mu, gamma_n, dt)
             # 3. add them up in pair order
             tile_ns = 0
-            for cq in range(cnt):
-                q = cq
+            for q in range(cnt):
                 if not slip and buf[np.uint64(_SL * T + q)] != 0.0:  # sliding: redo it with the Coulomb limit
-                    _contact_law_slip(buf, cq, cq + 1, edx, edy, kn, kt, mu, gamma_n, dt)
+                    _contact_law_slip(buf, q, q + 1, edx, edy, kn, kt, mu, gamma_n, dt)
                 k = kidx[np.uint64(q)]
                 uk = np.uint64(k)
                 ui = np.uint64(pi[k])

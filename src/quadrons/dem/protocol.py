@@ -189,12 +189,12 @@ def initial_state(params: ProtocolParams, cache_dir: str | Path | None = None
     """
     rng = np.random.default_rng(int(params.seed))
     radii = 0.5 * lognormal_diameters(params.n_grains, sigma=params.size_sigma, rng=rng)
+    side = math.sqrt(math.pi * float(np.sum(radii**2)) / params.initial_phi)
     path = Path(cache_dir) / f"{initial_state_key(params)}.npz" if cache_dir is not None else None
     if path is not None and path.exists():
-        cached = _load_initial_state(path, params)
+        cached = _load_initial_state(path, params, radii, side)
         if cached is not None:
             return cached
-    side = math.sqrt(math.pi * float(np.sum(radii**2)) / params.initial_phi)
     if side <= 4 * radii.max():
         raise ValueError(
             f"n_grains = {params.n_grains} is too small for the box: side {side:.3g} <= 4 x largest radius "
@@ -215,18 +215,16 @@ def initial_state(params: ProtocolParams, cache_dir: str | Path | None = None
     return x, radii, box, info
 
 
-def _load_initial_state(path: Path, params: ProtocolParams):
-    """A cached initial state, or None if the file is unreadable or not the one of ``params`` (its unsorted radii
-    regenerated from the seed must be a permutation of the file's, and N and phi0 must match)."""
+def _load_initial_state(path: Path, params: ProtocolParams, fresh: np.ndarray, side: float):
+    """A cached initial state, or None if the file is unreadable or not the one of ``params``: the radii the seed
+    gives (``fresh``, in drawing order) must be a permutation of the file's, and N, the box ``side`` and phi0 must
+    match."""
     try:
         with np.load(path, allow_pickle=False) as z:
             x, radii, box = z["positions"], z["radii"], z["box"]
             info = json.loads(str(z["info"]))
     except Exception:  # written atomically: a foreign or damaged file; recompute
         return None
-    fresh = 0.5 * lognormal_diameters(params.n_grains, sigma=params.size_sigma,
-                                      rng=np.random.default_rng(int(params.seed)))
-    side = math.sqrt(math.pi * float(np.sum(fresh**2)) / params.initial_phi)
     if (x.shape != (params.n_grains, 2) or np.sort(radii).tobytes() != np.sort(fresh).tobytes()
             or box.tobytes() != np.array([side, side]).tobytes() or info.get("phi0") != float(params.initial_phi)):
         return None
