@@ -131,6 +131,41 @@ def test_initial_state_cache_is_shared_across_mu_and_gives_the_same_packing(tmp_
     assert len(relaxations) == 4 and again.positions.tobytes() == a.positions.tobytes()
 
 
+def test_a_given_initial_state_gives_the_same_packing_and_a_foreign_one_is_refused(tmp_path):
+    """run_protocol(initial=...) uses the state as relaxing would have made it (same bits, metadata but wall times);
+    the state of another seed or phi0, or a damaged one, is a ValueError that says so; store/cached round trip."""
+    params = _small(mu=10.0)
+    state = protocol.initial_state(params)
+    direct = run_protocol(params, progress=False)
+    given = run_protocol(params, progress=False, initial=state)
+    for name in ("positions", "radii", "contacts", "forces"):
+        assert getattr(direct, name).tobytes() == getattr(given, name).tobytes(), name
+    ma, mb = dict(direct.metadata), dict(given.metadata)
+    for m in (ma, mb):
+        m.pop("wall_s"), m.pop("cpu_s"), m["initial_state"].pop("wall_s")  # two relaxations, timed apart
+    assert ma == mb
+    other = protocol.initial_state(_small(seed=4))
+    with pytest.raises(ValueError, match="initial is not the initial state of these parameters.*seed = 3"):
+        run_protocol(params, progress=False, initial=other)
+    x, r, box, info = state
+    for bad in ((x[:-1], r, box, info), (x, r * (1 + 1e-16 * 4), box, info), (x, r, box * 1.01, info),
+                (x, r, box, {**info, "phi0": 0.76}), (np.full_like(x, np.nan), r, box, info), "junk"):
+        with pytest.raises(ValueError, match="not the initial state"):
+            run_protocol(params, progress=False, initial=bad)
+    # the cache file: written atomically, read back bit for bit; the mu does not enter its key
+    assert protocol.cached_initial_state(params, tmp_path) is None
+    path = protocol.store_initial_state(params, state, tmp_path)
+    assert path == tmp_path / f"{protocol.initial_state_key(_small(mu=0.01))}.npz"
+    back = protocol.cached_initial_state(_small(mu=0.01), tmp_path)
+    assert all(np.asarray(a).tobytes() == np.asarray(b).tobytes() for a, b in zip(back[:3], state[:3]))
+    assert back[3] == json.loads(json.dumps(info))
+    assert protocol.cached_initial_state(_small(seed=4), tmp_path) is None
+    with pytest.raises(ValueError, match="state is not the initial state"):
+        protocol.store_initial_state(params, other, tmp_path)
+    path.write_bytes(b"damaged")
+    assert protocol.cached_initial_state(params, tmp_path) is None
+
+
 def _interrupted_run(params, ckpt, monkeypatch, at_call):
     """Run the protocol with checkpoints every 2 windows, interrupted (KeyboardInterrupt) at window ``at_call``."""
     real_run = Simulation.run

@@ -52,16 +52,33 @@ def fake_packing(params: ProtocolParams) -> Packing:
     return Packing(positions=positions, radii=radii, box=box, contacts=contacts, forces=forces, metadata=meta)
 
 
-def fake_run_protocol(params, checkpoint=None, progress=True, initial_cache=None):
+INITIAL: dict = {}  # the initial state each fake run was handed, by params
+RELAXED: list = []  # the params of each fake relaxation
+
+
+def fake_run_protocol(params, checkpoint=None, progress=True, initial_cache=None, initial=None):
     with _LOCK:
         CALLS.append((params, checkpoint, progress))
+        INITIAL[params] = initial
     return fake_packing(params)
+
+
+def fake_initial_state(params, cache_dir=None):
+    """The seed's radii and box (as the protocol draws them), positions on a grid: what a relaxation returns."""
+    _, radii, side = protocol._draw_sizes(params)
+    with _LOCK:
+        RELAXED.append(params)
+    x = np.column_stack([np.arange(params.n_grains) % 10, np.arange(params.n_grains) // 10]) * side / 30
+    return x, radii, np.array([side, side]), {"phi0": float(params.initial_phi), "iterations": 7}
 
 
 @pytest.fixture
 def fake(monkeypatch, tmp_path):
     CALLS.clear()
+    INITIAL.clear()
+    RELAXED.clear()
     monkeypatch.setattr(protocol, "run_protocol", fake_run_protocol)
+    monkeypatch.setattr(protocol, "initial_state", fake_initial_state)
     monkeypatch.setenv("QUADRONS_CACHE", str(tmp_path / "cache"))
     return tmp_path / "cache"
 
@@ -130,6 +147,49 @@ def test_results_follow_spec_order_and_duplicates_run_once(fake):
     more = run(specs + [spec(mu=0.2)], workers=1, progress=True)
     assert [c[0] for c in CALLS] == [spec(mu=0.2)]
     assert all(same_packing(a, b) for a, b in zip(out[:4], more[:4]))
+
+
+def test_an_executor_relaxes_each_initial_state_once_and_hands_it_to_its_runs(fake):
+    """Three frictions of two initial states on a pool: two relaxations (not six), kept in the cache's initial/;
+    every run gets its own state; a later ensemble at another mu relaxes nothing."""
+    specs = [spec(initial_phi=phi, mu=mu) for phi in (0.76, 0.82) for mu in (0.01, 0.5, 10.0)]
+    with ThreadPoolExecutor(3) as pool:
+        out = run(specs, executor=pool, progress=False)
+    assert sorted(p.initial_phi for p in RELAXED) == [0.76, 0.82]
+    assert len(CALLS) == 6 and [p.metadata["params"]["mu"] for p in out] == [0.01, 0.5, 10.0] * 2
+    for s in specs:
+        x, radii, box, info = INITIAL[s]
+        want = fake_initial_state(s)
+        assert radii.tobytes() == want[1].tobytes() and box.tobytes() == want[2].tobytes(), s
+        assert info == {"phi0": s.initial_phi, "iterations": 7}
+    RELAXED.clear()
+    files = sorted((fake / "initial").glob("*.npz"))
+    assert [f.stem for f in files] == sorted({protocol.initial_state_key(s) for s in specs})
+    with ThreadPoolExecutor(2) as pool:
+        run([spec(initial_phi=0.82, mu=0.2), spec(initial_phi=0.82, mu=0.1)], executor=pool, progress=False)
+    assert RELAXED == []  # both from the cached state, not relaxed again
+    assert INITIAL[spec(initial_phi=0.82, mu=0.2)][0].tobytes() == INITIAL[specs[3]][0].tobytes()
+    # a given runner is left to relax what it needs: no relaxation task, all runs at once
+    with ThreadPoolExecutor(2) as pool:
+        run([spec(initial_phi=0.5, mu=0.3)], executor=pool, runner=fake_run_protocol, progress=False)
+    assert RELAXED == [] and INITIAL[spec(initial_phi=0.5, mu=0.3)] is None
+
+
+def test_plan_sends_relaxations_then_resumed_runs_then_runs_with_a_cached_state(fake):
+    """Order on an executor: relaxation tasks, runs with a checkpoint (no initial state), runs whose state is
+    cached (with it); the runs of a state being relaxed wait for it."""
+    specs = [spec(initial_phi=phi, mu=mu) for phi in (0.76, 0.82, 0.84) for mu in (0.1, 10.0)]
+    keys = [cache_key(s) for s in specs]
+    unique = dict(zip(keys, specs))
+    ckpts = {k: str(fake / "checkpoints" / f"{k}.ckpt") for k in keys}
+    Path(ckpts[keys[5]]).parent.mkdir(parents=True)
+    Path(ckpts[keys[5]]).write_bytes(b"state")  # DIS mu = 10 resumes
+    protocol.store_initial_state(specs[2], fake_initial_state(specs[2]), fake / "initial")  # IIS is cached
+    first, relax, groups, states = ensemble._plan(keys, unique, ckpts, fake / "initial")
+    lis, iis, dis = (protocol.initial_state_key(specs[i]) for i in (0, 2, 4))
+    assert first == [(keys[5], None), (keys[2], iis), (keys[3], iis)]
+    assert relax == [lis, dis] and groups[lis] == keys[:2] and groups[dis] == [keys[4]]
+    assert list(states) == [iis] and states[iis][1].tobytes() == fake_initial_state(specs[2])[1].tobytes()
 
 
 def test_checkpoint_is_passed_and_removed_after_caching(fake):

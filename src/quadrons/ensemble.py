@@ -27,11 +27,16 @@ go to that Dask scheduler (:func:`dask_client`); a task lost with a worker is re
 ``workers=1``) is computed inline and several go to a local :class:`~concurrent.futures.ProcessPoolExecutor`
 (spawned processes; ``os.cpu_count()`` workers unless ``workers`` says otherwise; each worker gets
 ``cpu_count // workers`` numba/OpenMP threads). Workers only compute and return the packing; the calling process
-writes the cache, so results land in the caller's cache wherever the runs ran.
+writes the cache, so results land in the caller's cache wherever the runs ran. On an executor, each initial state
+missing from the cache is relaxed once, by one task, before the runs that share it (the frictions of one N, phi0
+and seed), and goes into the caller's ``initial/`` with the packings; each fresh run gets its state with the task,
+runs that left a checkpoint resume first (:func:`_plan`). A resumed run reads its checkpoint where it runs: to
+resume on a cluster, the workers must see the caller's cache folder (a shared file system).
 """
 
 from __future__ import annotations
 
+import contextlib
 import csv
 import dataclasses
 import functools
@@ -42,7 +47,7 @@ import math
 import multiprocessing
 import os
 import warnings
-from concurrent.futures import Executor, ProcessPoolExecutor, as_completed
+from concurrent.futures import FIRST_COMPLETED, Executor, ProcessPoolExecutor, wait
 from pathlib import Path
 from typing import Any, Callable, Iterable, Sequence
 
@@ -59,6 +64,7 @@ __all__ = [
     "packing_path",
     "checkpoint_path",
     "compute_packing",
+    "relax_initial_state",
     "pack",
     "run",
     "summary_table",
@@ -187,28 +193,47 @@ def checkpoint_path(params, cache_dir: str | os.PathLike | None = None) -> Path:
 
 # ---------------------------------------------------------------------- running
 def compute_packing(params, checkpoint: str | os.PathLike | None = None, progress: bool = False,
-                    initial_cache: str | os.PathLike | None = None) -> Packing:
+                    initial_cache: str | os.PathLike | None = None, initial: tuple | None = None) -> Packing:
     """Run the protocol for one assembly (top-level, so it pickles to process pools and Dask workers).
 
     ``quadrons.dem.protocol.run_protocol`` is looked up at call time. ``initial_cache``: a folder of relaxed
-    initial states, shared by the runs that differ only in friction (:func:`run` passes the cache's ``initial/``).
+    initial states, shared by the runs that differ only in friction; ``initial``: the relaxed initial state itself
+    (:func:`run` hands each fresh run the state it relaxed once, see :func:`relax_initial_state`).
     """
     from .dem import protocol
 
     if checkpoint is not None:
         Path(checkpoint).parent.mkdir(parents=True, exist_ok=True)
-    threads = _dask_worker_threads()
-    saved = None
-    if threads is not None:
-        import numba
+    with _worker_threads():
+        return protocol.run_protocol(params, checkpoint=checkpoint, progress=progress, initial_cache=initial_cache,
+                                     initial=initial)
 
-        saved = numba.get_num_threads()  # per calling thread: tasks in a worker's other threads are not affected
-        numba.set_num_threads(min(threads, numba.config.NUMBA_NUM_THREADS))
+
+def relax_initial_state(params) -> tuple:
+    """The relaxed initial state of ``params`` (:func:`quadrons.dem.protocol.initial_state`, not cached where it
+    runs: top-level, for process pools and Dask workers). :func:`run` computes it once for all the runs that share
+    it (the paper's five frictions of one initial state), keeps it in the caller's cache and hands it to them."""
+    from .dem import protocol
+
+    with _worker_threads():
+        return protocol.initial_state(params)
+
+
+@contextlib.contextmanager
+def _worker_threads():
+    """numba's thread count for a task on a Dask worker (:func:`_dask_worker_threads`), restored afterwards."""
+    threads = _dask_worker_threads()
+    if threads is None:
+        yield
+        return
+    import numba
+
+    saved = numba.get_num_threads()  # per calling thread: tasks in a worker's other threads are not affected
+    numba.set_num_threads(min(threads, numba.config.NUMBA_NUM_THREADS))
     try:
-        return protocol.run_protocol(params, checkpoint=checkpoint, progress=progress, initial_cache=initial_cache)
+        yield
     finally:
-        if saved is not None:
-            numba.set_num_threads(saved)
+        numba.set_num_threads(saved)
 
 
 def _dask_worker_threads() -> int | None:
@@ -318,8 +343,10 @@ def run(
         Size of the default process pool.
     runner : callable, optional
         ``runner(params, checkpoint=..., progress=...) -> Packing``; default :func:`compute_packing`, with the
-        cache's ``initial/`` folder of relaxed initial states (one per N, phi0, seed, shared by every mu). Must be
-        a top-level function for process pools.
+        cache's ``initial/`` folder of relaxed initial states (one per N, phi0, seed, shared by every mu); on an
+        executor it is also handed each fresh run's state, relaxed once per state by :func:`relax_initial_state`
+        (a given ``runner`` gets all the missing runs at once, in order, and relaxes what it needs itself). Must
+        be a top-level function for process pools.
 
     Returns
     -------
@@ -332,7 +359,8 @@ def run(
     if workers is not None:
         workers = _check_int("workers", workers, 1)
     root = _cache_dir(cache_dir)
-    if runner is None:  # the cache's relaxed initial states are shared by the runs of one state at several mu
+    default_runner = runner is None
+    if default_runner:  # the cache's relaxed initial states are shared by the runs of one state at several mu
         runner = functools.partial(compute_packing, initial_cache=str(root / "initial"))
     keys = [cache_key(s) for s in specs]
     unique: dict[str, Any] = {}
@@ -390,12 +418,37 @@ def run(
                         initargs=(threads,),
                     )
                     executor = own_pool
-                futures = {}
+                futures: dict = {}  # pending future -> ("run", cache key) or ("relax", initial-state key)
+
+                def submit(key: str, initial: tuple | None = None) -> None:
+                    kw = {} if initial is None else {"initial": initial}
+                    fut = executor.submit(runner, unique[key], checkpoint=ckpts[key], progress=False, **kw)
+                    futures[fut] = ("run", key)
+
                 try:
-                    for k in missing:
-                        futures[executor.submit(runner, unique[k], checkpoint=ckpts[k], progress=False)] = k
-                    for fut in as_completed(futures):
-                        store(futures[fut], fut.result())
+                    if default_runner:
+                        from .dem import protocol
+
+                        first, relax, groups, states = _plan(missing, unique, ckpts, root / "initial")
+                        for ikey in relax:
+                            futures[executor.submit(relax_initial_state, unique[groups[ikey][0]])] = ("relax", ikey)
+                        for key, ikey in first:
+                            submit(key, states.get(ikey))
+                    else:
+                        for key in missing:
+                            submit(key)
+                    while futures:
+                        done, _ = wait(futures, return_when=FIRST_COMPLETED)
+                        # the finished runs are kept before a failed one raises
+                        for fut in sorted(done, key=lambda f: f.exception() is not None):
+                            kind, key = futures.pop(fut)
+                            if kind == "run":
+                                store(key, fut.result())
+                                continue
+                            state = fut.result()  # keep it (a later ensemble at another mu reuses it), then run
+                            protocol.store_initial_state(unique[groups[key][0]], state, root / "initial")
+                            for k in groups[key]:
+                                submit(k, state)
                 except BaseException:
                     for fut in futures:
                         fut.cancel()
@@ -409,6 +462,47 @@ def run(
         if bar is not None:
             bar.close()
     return [results[k] for k in keys]
+
+
+def _plan(missing: list[str], unique: dict[str, Any], ckpts: dict[str, str], initial_dir: Path):
+    """The order in which :func:`run` sends the missing runs to an executor.
+
+    A run with a checkpoint resumes (it needs no initial state). The others are grouped by initial state
+    (:func:`quadrons.dem.protocol.initial_state_key`: the paper's five frictions of one N, phi0 and seed share one);
+    a group whose state is in the caller's cache gets it with each run; for any other group one task relaxes the
+    state first (:func:`relax_initial_state`) and its runs are sent when it is back, with it. So a state is relaxed
+    once, not once per friction on as many workers at a time (200,000 FIRE iterations each for the paper's DIS),
+    and the workers need not share a file system. Relaxations go first (each unblocks several runs), then the
+    resumed runs (an interrupted ensemble finishes what it began), then the rest, each in the order of ``specs``.
+
+    Returns
+    -------
+    first : list of (cache key, initial-state key or None)
+        Runs to send at once (with ``states[initial-state key]`` where it is there).
+    relax : list of initial-state keys
+        States to relax first; ``groups[key]`` are the runs waiting for each.
+    groups : dict, initial-state key -> list of cache keys
+    states : dict, initial-state key -> the cached state
+    """
+    from .dem import protocol
+
+    resume = [k for k in missing if Path(ckpts[k]).exists()]
+    resumed = set(resume)
+    groups: dict[str, list[str]] = {}
+    for k in missing:
+        if k not in resumed:
+            groups.setdefault(protocol.initial_state_key(unique[k]), []).append(k)
+    states: dict[str, tuple] = {}
+    for ikey, members in groups.items():
+        state = protocol.cached_initial_state(unique[members[0]], initial_dir)
+        if state is not None:
+            states[ikey] = state
+    relax = [ikey for ikey in groups if ikey not in states]
+    first = [(k, None) for k in resume]
+    first += [(k, ikey) for ikey, members in groups.items() if ikey in states for k in members]
+    position = {k: i for i, k in enumerate(missing)}
+    first.sort(key=lambda item: (item[1] is not None, position[item[0]]))
+    return first, relax, groups, states
 
 
 #: Environment variable naming a Dask scheduler (``tcp://host:8786``): :func:`run` then sends missing runs there

@@ -64,7 +64,7 @@ from .neighbours import spatial_order
 from .simulation import AREAL_DENSITY, Simulation
 
 __all__ = ["DEM_MODEL_VERSION", "INITIAL_STATES", "ProtocolParams", "run_protocol", "initial_state",
-           "initial_state_key", "ProtocolError"]
+           "initial_state_key", "cached_initial_state", "store_initial_state", "ProtocolError"]
 
 #: Bumped whenever a change of the engine or protocol changes the packings it makes (part of the cache key).
 DEM_MODEL_VERSION = "dem-4"  # dem-4: forces summed per grain block (thread-count independent), not in one serial pass
@@ -170,6 +170,75 @@ def initial_state_key(params: ProtocolParams) -> str:
     return hashlib.sha256(json.dumps(ident, sort_keys=True).encode()).hexdigest()
 
 
+def _draw_sizes(params: ProtocolParams) -> tuple[np.random.Generator, np.ndarray, float]:
+    """The seed's generator after drawing the radii (length units, shape (N,)), the radii, and the box side."""
+    rng = np.random.default_rng(int(params.seed))
+    radii = 0.5 * lognormal_diameters(params.n_grains, sigma=params.size_sigma, rng=rng)
+    side = math.sqrt(math.pi * float(np.sum(radii**2)) / params.initial_phi)
+    return rng, radii, side
+
+
+def _matching_state(state, params: ProtocolParams, fresh: np.ndarray, side: float):
+    """``state`` as a tuple of arrays if it is the initial state of ``params``, else None: N positions, the radii the
+    seed gives (``fresh``, in drawing order) up to a permutation, bit for bit, the box ``side`` and phi0."""
+    try:
+        x, radii, box, info = state
+        x, radii, box = (np.asarray(a, dtype=np.float64) for a in (x, radii, box))
+    except (TypeError, ValueError):
+        return None
+    if (x.shape != (params.n_grains, 2) or radii.shape != fresh.shape
+            or np.sort(radii).tobytes() != np.sort(fresh).tobytes() or box.shape != (2,)
+            or box.tobytes() != np.array([side, side]).tobytes() or not isinstance(info, dict)
+            or info.get("phi0") != float(params.initial_phi) or not np.all(np.isfinite(x))):
+        return None
+    return x, radii, box, json.loads(json.dumps(info))  # a copy, as a file would give it back
+
+
+def _initial_state_path(params: ProtocolParams, cache_dir: str | Path) -> Path:
+    return Path(cache_dir) / f"{initial_state_key(params)}.npz"
+
+
+def _read_initial_state(path: Path):
+    try:
+        with np.load(path, allow_pickle=False) as z:
+            return z["positions"], z["radii"], z["box"], json.loads(str(z["info"]))
+    except Exception:  # written atomically: a foreign or damaged file
+        return None
+
+
+def cached_initial_state(params: ProtocolParams, cache_dir: str | Path
+                         ) -> tuple[np.ndarray, np.ndarray, np.ndarray, dict] | None:
+    """The relaxed initial state of ``params`` kept in ``cache_dir`` (see :func:`initial_state`), or None if there
+    is none, or the file is unreadable or not this state (then :func:`initial_state` recomputes it)."""
+    path = _initial_state_path(params, cache_dir)
+    if not path.exists():
+        return None
+    _, radii, side = _draw_sizes(params)
+    return _matching_state(_read_initial_state(path), params, radii, side)
+
+
+def store_initial_state(params: ProtocolParams, state, cache_dir: str | Path) -> Path:
+    """Write ``state`` (as :func:`initial_state` returns it) to ``cache_dir`` atomically, as :func:`initial_state`
+    keeps it; return the file. ValueError if it is not the initial state of ``params``."""
+    path = _initial_state_path(params, cache_dir)
+    _write_initial_state(path, _require_state(state, params, "state"))
+    return path
+
+
+def _require_state(state, params: ProtocolParams, name: str):
+    _, fresh, side = _draw_sizes(params)
+    checked = _matching_state(state, params, fresh, side)
+    if checked is None:
+        raise ValueError(f"{name} is not the initial state of these parameters (N = {params.n_grains}, "
+                         f"phi0 = {params.initial_phi}, seed = {params.seed}): other radii, box or positions")
+    return checked
+
+
+def _write_initial_state(path: Path, state) -> None:
+    x, radii, box, info = state
+    _atomic_savez(path, {"positions": x, "radii": radii, "box": box, "info": np.array(json.dumps(info))})
+
+
 def initial_state(params: ProtocolParams, cache_dir: str | Path | None = None
                   ) -> tuple[np.ndarray, np.ndarray, np.ndarray, dict]:
     """Sizes, box and the frictionlessly relaxed random initial positions of an assembly.
@@ -187,12 +256,10 @@ def initial_state(params: ProtocolParams, cache_dir: str | Path | None = None
     -------
     positions (N, 2), radii (N,), box (2,), info (dict: the relaxation's figures and the generator state)
     """
-    rng = np.random.default_rng(int(params.seed))
-    radii = 0.5 * lognormal_diameters(params.n_grains, sigma=params.size_sigma, rng=rng)
-    side = math.sqrt(math.pi * float(np.sum(radii**2)) / params.initial_phi)
-    path = Path(cache_dir) / f"{initial_state_key(params)}.npz" if cache_dir is not None else None
+    rng, radii, side = _draw_sizes(params)
+    path = _initial_state_path(params, cache_dir) if cache_dir is not None else None
     if path is not None and path.exists():
-        cached = _load_initial_state(path, params, radii, side)
+        cached = _matching_state(_read_initial_state(path), params, radii, side)
         if cached is not None:
             return cached
     if side <= 4 * radii.max():
@@ -211,23 +278,7 @@ def initial_state(params: ProtocolParams, cache_dir: str | Path | None = None
     info["box"] = [float(side), float(side)]
     info["rng_state"] = rng.bit_generator.state
     if path is not None:
-        _atomic_savez(path, {"positions": x, "radii": radii, "box": box, "info": np.array(json.dumps(info))})
-    return x, radii, box, info
-
-
-def _load_initial_state(path: Path, params: ProtocolParams, fresh: np.ndarray, side: float):
-    """A cached initial state, or None if the file is unreadable or not the one of ``params``: the radii the seed
-    gives (``fresh``, in drawing order) must be a permutation of the file's, and N, the box ``side`` and phi0 must
-    match."""
-    try:
-        with np.load(path, allow_pickle=False) as z:
-            x, radii, box = z["positions"], z["radii"], z["box"]
-            info = json.loads(str(z["info"]))
-    except Exception:  # written atomically: a foreign or damaged file; recompute
-        return None
-    if (x.shape != (params.n_grains, 2) or np.sort(radii).tobytes() != np.sort(fresh).tobytes()
-            or box.tobytes() != np.array([side, side]).tobytes() or info.get("phi0") != float(params.initial_phi)):
-        return None
+        _write_initial_state(path, (x, radii, box, info))
     return x, radii, box, info
 
 
@@ -290,7 +341,8 @@ def _converged(c: dict, params: ProtocolParams) -> bool:
 
 
 def run_protocol(params: ProtocolParams, checkpoint: str | Path | None = None, progress: bool = True,
-                 checkpoint_every: int = 100, initial_cache: str | Path | None = None) -> Packing:
+                 checkpoint_every: int = 100, initial_cache: str | Path | None = None,
+                 initial: tuple | None = None) -> Packing:
     """Make one assembly: initial state at ``initial_phi``, then compression to ``sigma_c`` until static.
 
     Parameters
@@ -306,6 +358,11 @@ def run_protocol(params: ProtocolParams, checkpoint: str | Path | None = None, p
     initial_cache : path or None
         Folder of relaxed initial states shared by runs that differ only in the compression (see
         :func:`initial_state`).
+    initial : tuple or None
+        The relaxed initial state itself, ``(positions, radii, box, info)`` as :func:`initial_state` returns it
+        for ``params`` (an ensemble relaxes each shared state once and hands it to its runs): used instead of
+        relaxing, and ignored by a run that resumes from its checkpoint. ValueError if it is not this state (the
+        radii the seed gives, the box, phi0).
 
     Returns
     -------
@@ -326,7 +383,10 @@ def run_protocol(params: ProtocolParams, checkpoint: str | Path | None = None, p
     if ckpt is not None and ckpt.exists():
         sim, meta = _load_checkpoint(ckpt, params)
     else:
-        x, radii, box, info = initial_state(params, cache_dir=initial_cache)
+        if initial is not None:
+            x, radii, box, info = _require_state(initial, params, "initial")
+        else:
+            x, radii, box, info = initial_state(params, cache_dir=initial_cache)
         sim = _make_simulation(params, x, radii, box)
         meta = {"params": params.to_dict(), "model_version": DEM_MODEL_VERSION, "initial_state": info,
                 "wall_s": 0.0, "cpu_s": 0.0, "converged": False, "convergence": None}
