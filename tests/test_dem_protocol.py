@@ -2,6 +2,8 @@
 
 import json
 import math
+import os
+import signal
 
 import numpy as np
 import pytest
@@ -196,6 +198,133 @@ def test_checkpoint_resume_is_bit_identical(tmp_path, monkeypatch):
     for k in ("positions", "radii", "box", "contacts", "forces"):
         assert np.array_equal(getattr(resumed, k), getattr(ref, k)), k
     assert resumed.metadata["cpu_s"] > 0  # summed over the interrupted part and the resumed one
+
+
+def _signalling_run(params, ckpt, monkeypatch, at_call, signals=(signal.SIGINT,)):
+    """run_protocol whose window ``at_call`` sends the process ``signals`` while it runs (after its steps)."""
+    real_run = Simulation.run
+    calls = {"n": 0}
+
+    def run(self, n):
+        calls["n"] += 1
+        out = real_run(self, n)
+        if calls["n"] == at_call:
+            for signum in signals:
+                os.kill(os.getpid(), signum)
+        return out
+
+    monkeypatch.setattr(Simulation, "run", run)
+    try:
+        return run_protocol(params, checkpoint=ckpt, progress=False, checkpoint_every=1000)
+    finally:
+        monkeypatch.setattr(Simulation, "run", real_run)
+
+
+def _checkpoint_step(ckpt):
+    with np.load(ckpt, allow_pickle=False) as z:
+        return Simulation.from_state({k: z[k] for k in z.files if k != "meta"}).step, json.loads(str(z["meta"]))
+
+
+def test_ctrl_c_stops_at_the_end_of_the_window_with_a_checkpoint_and_the_resume_is_bit_identical(tmp_path,
+                                                                                                  monkeypatch):
+    """SIGINT (twice, within one window) in the 5th window: the run saves that window's state (no periodic
+    checkpoint is due) and raises one KeyboardInterrupt; the handlers are put back; the resume is the same bits."""
+    params = _small(mu=0.1, initial_phi=0.78)
+    ref = run_protocol(params, progress=False)
+    assert ref.metadata["steps"] > 5 * params.check_every
+    ckpt = tmp_path / "run.ckpt"
+    with pytest.raises(KeyboardInterrupt, match=f"interrupted at step {5 * params.check_every:,}; checkpoint"):
+        _signalling_run(params, ckpt, monkeypatch, at_call=5, signals=(signal.SIGINT, signal.SIGINT))
+    assert signal.getsignal(signal.SIGINT) is signal.default_int_handler
+    step, meta = _checkpoint_step(ckpt)
+    assert step == 5 * params.check_every and meta["converged"] is False
+    resumed = run_protocol(params, checkpoint=ckpt, progress=False)
+    assert resumed.metadata["steps"] == ref.metadata["steps"] and not ckpt.exists()
+    for k in ("positions", "radii", "box", "contacts", "forces"):
+        assert getattr(resumed, k).tobytes() == getattr(ref, k).tobytes(), k
+    # a run without a checkpoint file stops the same way and says it kept nothing
+    with pytest.raises(KeyboardInterrupt, match="no checkpoint kept"):
+        _signalling_run(params, None, monkeypatch, at_call=2)
+
+
+def test_an_interrupt_in_the_converging_window_keeps_the_finished_run(tmp_path, monkeypatch):
+    """Interrupted in its last window, a run checkpoints its converged state; resumed, it runs no step and gives
+    the packing of the uninterrupted run."""
+    params = _small(mu=10.0)
+    ref = run_protocol(params, progress=False)
+    windows = ref.metadata["steps"] // params.check_every
+    ckpt = tmp_path / "run.ckpt"
+    with pytest.raises(KeyboardInterrupt):
+        _signalling_run(params, ckpt, monkeypatch, at_call=windows)
+    step, meta = _checkpoint_step(ckpt)
+    assert step == ref.metadata["steps"] and meta["converged"] is True
+
+    def no_steps(self, n):
+        raise AssertionError("a finished run resumed and stepped")
+
+    monkeypatch.setattr(Simulation, "run", no_steps)
+    again = run_protocol(params, checkpoint=ckpt, progress=False)
+    assert again.metadata["converged"] and again.metadata["steps"] == ref.metadata["steps"]
+    assert again.positions.tobytes() == ref.positions.tobytes() and again.forces.tobytes() == ref.forces.tobytes()
+
+
+_SIGTERM_SCRIPT = """
+import os, signal, sys
+from quadrons.dem.protocol import ProtocolParams, run_protocol
+from quadrons.dem.simulation import Simulation
+real = Simulation.run
+calls = [0]
+def run(self, n):
+    calls[0] += 1
+    out = real(self, n)
+    if calls[0] == 4:
+        os.kill(os.getpid(), signal.SIGTERM)
+    return out
+Simulation.run = run
+run_protocol(ProtocolParams(n_grains=60, mu=0.1, initial_phi=0.78, seed=3, check_every=200), checkpoint=sys.argv[1],
+             progress=False)
+print("not stopped")
+"""
+
+
+def test_sigterm_ends_the_process_after_the_window_with_its_checkpoint(tmp_path):
+    """`kill` (SIGTERM) of a process running the protocol: it saves the window's state and dies of SIGTERM, as it
+    would have at once; the resume is the uninterrupted run, bit for bit."""
+    import subprocess
+    import sys
+
+    params = _small(mu=0.1, initial_phi=0.78)
+    ckpt = tmp_path / "run.ckpt"
+    proc = subprocess.run([sys.executable, "-c", _SIGTERM_SCRIPT, str(ckpt)], capture_output=True, text=True,
+                          timeout=300)
+    assert proc.returncode == -signal.SIGTERM, proc.stderr
+    assert "not stopped" not in proc.stdout
+    step, _ = _checkpoint_step(ckpt)
+    assert step == 4 * params.check_every
+    resumed = run_protocol(params, checkpoint=ckpt, progress=False)
+    ref = run_protocol(params, progress=False)
+    assert resumed.positions.tobytes() == ref.positions.tobytes() and resumed.forces.tobytes() == ref.forces.tobytes()
+
+
+def test_interrupts_are_left_alone_outside_the_main_thread():
+    """A run in a worker thread (Dask, thread pools) cannot take signals: the handlers are not touched."""
+    import threading
+
+    from quadrons.dem._interrupts import DeferredSignals
+
+    seen = {}
+
+    def body():
+        with DeferredSignals():
+            seen["inside"] = signal.getsignal(signal.SIGINT)
+
+    t = threading.Thread(target=body)
+    t.start()
+    t.join()
+    assert seen["inside"] is signal.default_int_handler
+    with DeferredSignals() as d:  # in the main thread it records instead
+        assert signal.getsignal(signal.SIGINT) == d._record
+    assert signal.getsignal(signal.SIGINT) is signal.default_int_handler
 
 
 def test_cpu_time_is_unknown_for_a_checkpoint_that_did_not_record_it(tmp_path, monkeypatch):

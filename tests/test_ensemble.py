@@ -8,7 +8,9 @@ from __future__ import annotations
 
 import csv
 import dataclasses
+import json
 import os
+import sys
 import threading
 from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
@@ -266,6 +268,61 @@ def test_local_process_pool(fake):
     assert CALLS == []  # computed in the spawned workers, not here
     assert [p.metadata["steps"] for p in out] == [101, 102]
     assert all((fake / "packings" / f"{cache_key(s)}.npz").is_file() for s in specs)
+
+
+_ORPHAN_SCRIPT = """
+import sys
+from quadrons import ensemble
+from quadrons.dem.protocol import ProtocolParams
+specs = [ProtocolParams(n_grains=60, mu=mu, initial_phi=0.78, seed=3, check_every=37, tol_position=1e-300,
+                        max_steps=10**9) for mu in (0.1, 0.5)]  # never converge
+ensemble.run(specs, cache_dir=sys.argv[1], workers=2, progress=False)
+"""
+
+
+def _pool_workers(parent: int) -> list[int]:
+    out = []
+    for stat in Path("/proc").glob("[0-9]*/stat"):
+        try:
+            fields = stat.read_text().rsplit(")", 1)[1].split()
+            cmd = (stat.parent / "cmdline").read_bytes()
+        except OSError:
+            continue
+        if int(fields[1]) == parent and b"spawn_main" in cmd:
+            out.append(int(stat.parent.name))
+    return out
+
+
+@pytest.mark.skipif(not sys.platform.startswith("linux"), reason="PR_SET_PDEATHSIG is Linux's")
+def test_pool_workers_of_a_killed_caller_save_their_checkpoints_and_end(tmp_path):
+    """SIGKILL the process that runs an ensemble on its own pool: its workers do not run on, orphaned, to results
+    nobody receives; each saves its run's checkpoint (after the kill) and ends, and a new call resumes them."""
+    import subprocess
+    import time
+
+    cache = tmp_path / "cache"
+    parent = subprocess.Popen([sys.executable, "-c", _ORPHAN_SCRIPT, str(cache)])
+    try:
+        deadline = time.time() + 120
+        while len(list((cache / "checkpoints").glob("*.ckpt"))) < 2 or len(_pool_workers(parent.pid)) < 2:
+            assert time.time() < deadline and parent.poll() is None, "the two runs did not start"
+            time.sleep(0.2)
+        workers = _pool_workers(parent.pid)
+        time.sleep(1.0)
+    finally:
+        killed = time.time()
+        parent.kill()
+        parent.wait(timeout=30)
+    deadline = killed + 60
+    while any(Path(f"/proc/{pid}").exists() for pid in workers):
+        assert time.time() < deadline, "pool workers ran on after their caller was killed"
+        time.sleep(0.1)
+    ckpts = sorted((cache / "checkpoints").glob("*.ckpt"))
+    assert len(ckpts) == 2 and all(c.stat().st_mtime >= killed - 0.05 for c in ckpts)  # saved after it
+    for c in ckpts:
+        with np.load(c, allow_pickle=False) as z:
+            assert json.loads(str(z["meta"]))["converged"] is False
+    assert not [f for f in cache.rglob("*") if f.name.endswith(".tmp")]
 
 
 def test_pack_direct_and_cached(fake):

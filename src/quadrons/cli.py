@@ -574,6 +574,7 @@ def _cmd_info(args) -> int:
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of the ``quadrons`` console script; returns the exit status."""
     parser = build_parser()
+    args = None
     try:
         args = parser.parse_args(argv)
         if args.command == "pack":
@@ -599,8 +600,11 @@ def main(argv: Sequence[str] | None = None) -> int:
         message = (str(exc).strip() or type(exc).__name__).splitlines()[0]
         print(f"quadrons: error: {message}", file=sys.stderr)
         return EXIT_USAGE
-    except KeyboardInterrupt:
-        print("quadrons: error: interrupted", file=sys.stderr)
+    except KeyboardInterrupt as exc:
+        detail = f" ({exc})" if str(exc) else ""
+        resume = ("; finished assemblies are cached and running ones saved their checkpoints: the same command "
+                  "resumes") if getattr(args, "command", None) == "ensemble" else ""
+        print(f"quadrons: error: interrupted{detail}{resume}", file=sys.stderr)
         return 130
     except Exception as exc:  # a notebook cell that raised under `quadrons run`: one line, not a traceback
         if type(exc).__name__ != "PapermillExecutionError":

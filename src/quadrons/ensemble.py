@@ -46,6 +46,7 @@ import json
 import math
 import multiprocessing
 import os
+import sys
 import warnings
 from concurrent.futures import FIRST_COMPLETED, Executor, ProcessPoolExecutor, wait
 from pathlib import Path
@@ -246,8 +247,6 @@ def _dask_worker_threads() -> int | None:
     therefore uses ``OMP_NUM_THREADS`` threads, unless ``NUMBA_NUM_THREADS`` is set in the worker's environment,
     which then rules as everywhere. The packing is the same bits for any number of threads.
     """
-    import sys
-
     if "NUMBA_NUM_THREADS" in os.environ or "distributed" not in sys.modules:
         return None
     try:
@@ -301,10 +300,24 @@ def pack(
     return compute_packing(spec, checkpoint=checkpoint, progress=progress)
 
 
-def _init_worker(threads: int) -> None:
-    """Process-pool initializer: share the cores between workers (set before numba is imported)."""
+def _init_worker(threads: int, parent: int | None = None) -> None:
+    """Process-pool initializer: share the cores between workers (set before numba is imported); on Linux, have
+    the kernel send the worker SIGTERM when the pool's parent process ``parent`` dies, so a worker whose caller is
+    gone saves its run's checkpoint and ends (see :mod:`quadrons.dem._interrupts`) instead of running on, orphaned,
+    to a result nobody receives."""
     for var in ("NUMBA_NUM_THREADS", "OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
         os.environ[var] = str(threads)
+    if parent is not None and sys.platform.startswith("linux"):
+        import ctypes
+        import signal
+
+        PR_SET_PDEATHSIG = 1
+        try:
+            ctypes.CDLL(None, use_errno=True).prctl(PR_SET_PDEATHSIG, int(signal.SIGTERM), 0, 0, 0)
+        except (OSError, AttributeError):  # no prctl: the worker just outlives a killed parent, as elsewhere
+            return
+        if os.getppid() != parent:  # the parent died before the request was in place
+            os.kill(os.getpid(), signal.SIGTERM)
 
 
 def _load_cached(path: Path) -> Packing | None:
@@ -415,7 +428,7 @@ def run(
                         max_workers=n_workers,
                         mp_context=multiprocessing.get_context("spawn"),
                         initializer=_init_worker,
-                        initargs=(threads,),
+                        initargs=(threads, os.getpid()),
                     )
                     executor = own_pool
                 futures: dict = {}  # pending future -> ("run", cache key) or ("relax", initial-state key)

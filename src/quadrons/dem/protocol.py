@@ -61,6 +61,7 @@ from ..sizes import lognormal_diameters, parent_mean_diameter
 from .box import max_strain_rate
 from .minimize import fire_relax
 from .neighbours import spatial_order
+from ._interrupts import DeferredSignals
 from .simulation import AREAL_DENSITY, Simulation
 
 __all__ = ["DEM_MODEL_VERSION", "INITIAL_STATES", "ProtocolParams", "run_protocol", "initial_state",
@@ -350,7 +351,10 @@ def run_protocol(params: ProtocolParams, checkpoint: str | Path | None = None, p
     params : ProtocolParams
     checkpoint : path or None
         Where to keep the resumable state (written atomically every ``checkpoint_every`` windows of
-        ``params.check_every`` steps, and removed when the run ends). A run that finds it resumes from it.
+        ``params.check_every`` steps, and removed when the run ends). A run that finds it resumes from it. In a
+        process's main thread, SIGINT (Ctrl-C) and SIGTERM stop the run at the end of the current window, after
+        writing the checkpoint; then the signal acts (KeyboardInterrupt, or the previous SIGTERM handler: by
+        default the process ends). So an interrupted run loses nothing; see :mod:`quadrons.dem._interrupts`.
     progress : bool
         Show a tqdm bar (steps, with the current fluctuation figures).
     checkpoint_every : int
@@ -406,21 +410,31 @@ def run_protocol(params: ProtocolParams, checkpoint: str | Path | None = None, p
     windows = 0
     conv = meta.get("convergence")
     converged = bool(meta.get("converged"))
-    try:
-        while not converged and sim.step < params.max_steps:
-            n = min(params.check_every, params.max_steps - sim.step)
-            st = sim.run(n)
-            conv = _convergence(sim, st, params, dmean)
-            converged = _converged(conv, params)
-            windows += 1
-            bar.update(n)
-            bar.set_postfix(dx=f"{conv['position_fluctuation']:.1e}", df=f"{conv['force_fluctuation']:.1e}",
-                            ds=f"{conv['stress_error']:.1e}", refresh=False)
-            if ckpt is not None and (windows % checkpoint_every == 0) and not converged:
-                meta.update(wall_s=wall_before + time.perf_counter() - t_start, cpu_s=_cpu(), convergence=conv)
+    with DeferredSignals() as interrupts:  # Ctrl-C / SIGTERM: stop at the end of the window, checkpoint saved
+        try:
+            while not converged and sim.step < params.max_steps and not interrupts.pending:
+                n = min(params.check_every, params.max_steps - sim.step)
+                st = sim.run(n)
+                conv = _convergence(sim, st, params, dmean)
+                converged = _converged(conv, params)
+                windows += 1
+                bar.update(n)
+                bar.set_postfix(dx=f"{conv['position_fluctuation']:.1e}", df=f"{conv['force_fluctuation']:.1e}",
+                                ds=f"{conv['stress_error']:.1e}", refresh=False)
+                if ckpt is not None and (windows % checkpoint_every == 0) and not converged:
+                    meta.update(wall_s=wall_before + time.perf_counter() - t_start, cpu_s=_cpu(), convergence=conv)
+                    _save_checkpoint(ckpt, sim, meta)
+        finally:
+            bar.close()
+        if interrupts.pending:
+            # the state after the last whole window (a finished run's too: resumed, it returns at once)
+            where = "no checkpoint kept"
+            if ckpt is not None:
+                meta.update(wall_s=wall_before + time.perf_counter() - t_start, cpu_s=_cpu(), convergence=conv,
+                            converged=converged)
                 _save_checkpoint(ckpt, sim, meta)
-    finally:
-        bar.close()
+                where = f"checkpoint {ckpt}"
+            interrupts.deliver(f"run interrupted at step {sim.step:,}; {where}")
     wall = wall_before + time.perf_counter() - t_start
     pairs, forces = sim.contacts()
     carrying = np.any(forces != 0.0, axis=1)
