@@ -194,6 +194,42 @@ def test_plan_sends_relaxations_then_resumed_runs_then_runs_with_a_cached_state(
     assert list(states) == [iis] and states[iis][1].tobytes() == fake_initial_state(specs[2])[1].tobytes()
 
 
+def test_the_progress_bar_shows_the_running_runs_steps_from_their_checkpoints(fake, monkeypatch, capsys):
+    """On an executor the bar's postfix names the runs whose checkpoints are being written, with their steps
+    (furthest first); a stale checkpoint of a run not started again is not shown."""
+    monkeypatch.setattr(ensemble, "PROGRESS_POLL_S", 0.05)
+    go = threading.Event()
+    stale = spec(mu=0.3)
+    old_ckpt = ensemble.checkpoint_path(stale, fake)
+    old_ckpt.parent.mkdir(parents=True)
+
+    def write_checkpoint(path, step):
+        with open(path, "wb") as fh:
+            np.savez(fh, meta=np.array("{}"), step=np.array(step))
+
+    write_checkpoint(old_ckpt, 7)
+    os.utime(old_ckpt, (1.0, 1.0))  # written by an earlier call
+
+    def runner(params, checkpoint=None, progress=True):
+        if params != stale:
+            write_checkpoint(checkpoint, int(params.mu * 1000))
+            go.wait(timeout=30)
+        return fake_packing(params)
+
+    def release():
+        import time
+
+        time.sleep(1.0)
+        go.set()
+
+    threading.Thread(target=release).start()
+    with ThreadPoolExecutor(2) as pool:
+        run([spec(mu=0.5), spec(mu=0.25), stale], executor=pool, runner=runner, progress=True)
+    err = capsys.readouterr().err
+    assert "IIS-mu0.5-s0 500 steps, IIS-mu0.25-s0 250 steps" in err
+    assert "7 steps" not in err
+
+
 def test_checkpoint_is_passed_and_removed_after_caching(fake):
     seen = []
 

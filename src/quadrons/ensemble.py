@@ -47,6 +47,7 @@ import math
 import multiprocessing
 import os
 import sys
+import time
 import warnings
 from concurrent.futures import FIRST_COMPLETED, Executor, ProcessPoolExecutor, wait
 from pathlib import Path
@@ -366,6 +367,7 @@ def run(
     list of Packing
         In the order of ``specs``.
     """
+    started = time.time()
     specs = list(specs)
     for spec in specs:
         check_protocol_params(spec)
@@ -451,7 +453,11 @@ def run(
                         for key in missing:
                             submit(key)
                     while futures:
-                        done, _ = wait(futures, return_when=FIRST_COMPLETED)
+                        done, _ = wait(futures, timeout=PROGRESS_POLL_S if bar is not None else None,
+                                       return_when=FIRST_COMPLETED)
+                        if bar is not None:
+                            running = [unique[key] for kind, key in futures.values() if kind == "run"]
+                            bar.set_postfix_str(_running_postfix(running, root, started), refresh=True)
                         # the finished runs are kept before a failed one raises
                         for fut in sorted(done, key=lambda f: f.exception() is not None):
                             kind, key = futures.pop(fut)
@@ -475,6 +481,20 @@ def run(
         if bar is not None:
             bar.close()
     return [results[k] for k in keys]
+
+
+#: Seconds between looks at the running runs' checkpoints for the progress bar of :func:`run` on an executor.
+PROGRESS_POLL_S = 30.0
+
+
+def _running_postfix(specs: list, root: Path, since: float, shown: int = 3) -> str:
+    """``"LIS-mu0.1-s0 506,000 steps, ..."``: the runs whose checkpoint was written since ``since`` (running, on a
+    worker that shares the cache folder), furthest first, at most ``shown`` of them and how many more."""
+    live = [s for s in status(specs, root) if s.state == "checkpointed" and s.steps is not None
+            and s.updated is not None and s.updated >= since]
+    live.sort(key=lambda s: -s.steps)
+    text = ", ".join(f"{s.label} {s.steps:,} steps" for s in live[:shown])
+    return text + (f" (+{len(live) - shown} more)" if len(live) > shown else "")
 
 
 def _plan(missing: list[str], unique: dict[str, Any], ckpts: dict[str, str], initial_dir: Path):
