@@ -306,6 +306,39 @@ def test_sigterm_ends_the_process_after_the_window_with_its_checkpoint(tmp_path)
     assert resumed.positions.tobytes() == ref.positions.tobytes() and resumed.forces.tobytes() == ref.forces.tobytes()
 
 
+def test_the_threads_hook_sets_numba_threads_before_each_window_and_keeps_the_bits(monkeypatch):
+    """run_protocol(threads=...) is asked before every window and numba follows (capped at NUMBA_NUM_THREADS);
+    at N = 1,200 (two force blocks: the parallel kernels run when there are threads) the packing is the bits of a
+    run on one thread."""
+    import numba
+
+    params = _small(n_grains=1200, max_steps=1500, check_every=250)  # six windows, not converged
+    state = protocol.initial_state(params)
+    saved = numba.get_num_threads()
+    numba.set_num_threads(1)
+    try:
+        ref = run_protocol(params, progress=False, initial=state)
+        asked, used = [], []
+        real_run = Simulation.run
+
+        def run(self, n):
+            used.append(numba.get_num_threads())
+            return real_run(self, n)
+
+        def threads():
+            asked.append(1 + len(asked) % 2)
+            return asked[-1] if len(asked) != 3 else None  # None: leave the count as it is
+
+        monkeypatch.setattr(Simulation, "run", run)
+        hooked = run_protocol(params, progress=False, threads=threads, initial=state)
+    finally:
+        numba.set_num_threads(saved)
+    cap = numba.config.NUMBA_NUM_THREADS
+    assert len(asked) == 6 and used == [min(1, cap), min(2, cap), min(2, cap), min(2, cap), min(1, cap), min(2, cap)]
+    for name in ("positions", "contacts", "forces"):
+        assert getattr(hooked, name).tobytes() == getattr(ref, name).tobytes(), name
+
+
 def test_interrupts_are_left_alone_outside_the_main_thread():
     """A run in a worker thread (Dask, thread pools) cannot take signals: the handlers are not touched."""
     import threading

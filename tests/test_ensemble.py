@@ -361,6 +361,35 @@ def test_pool_workers_of_a_killed_caller_save_their_checkpoints_and_end(tmp_path
     assert not [f for f in cache.rglob("*") if f.name.endswith(".tmp")]
 
 
+def threads_seen_runner(params, checkpoint=None, progress=True):
+    """Runs in a pool worker: what pool_threads() grants it at the start and, for the long run (mu = 0.5), once
+    the short one has finished."""
+    import time
+
+    seen = [ensemble.pool_threads()]
+    if params.mu == 0.5:
+        deadline = time.time() + 60
+        while ensemble.pool_threads() == seen[0] and time.time() < deadline:
+            time.sleep(0.02)
+        seen.append(ensemble.pool_threads())
+    p = fake_packing(params)
+    return dataclasses.replace(p, metadata={**p.metadata, "threads_seen": seen})
+
+
+def test_the_last_run_of_a_pool_takes_the_cores_the_finished_ones_left(fake, monkeypatch):
+    """Four cores, two workers: each run gets 2 threads while both run, the one left gets 4; NUMBA_NUM_THREADS in
+    the caller's environment caps them."""
+    monkeypatch.setattr(os, "cpu_count", lambda: 4)
+    monkeypatch.delenv("NUMBA_NUM_THREADS", raising=False)
+    assert ensemble.pool_threads() is None  # not in a pool worker
+    out = run([spec(mu=0.1), spec(mu=0.5)], runner=threads_seen_runner, workers=2, progress=False)
+    assert out[0].metadata["threads_seen"] == [2]
+    assert out[1].metadata["threads_seen"] == [2, 4]
+    assert [ensemble._threads_per_run(4, 2, k) for k in (5, 2, 1, 0)] == [2, 2, 4, 4]
+    monkeypatch.setenv("NUMBA_NUM_THREADS", "3")
+    assert ensemble._thread_ceiling() == 3 and ensemble._threads_per_run(3, 2, 2) == 1
+
+
 def test_pack_direct_and_cached(fake):
     from quadrons import pack
 
@@ -437,6 +466,20 @@ def test_real_protocol_tiny_assembly_through_the_cache(tmp_path):
     assert 3.0 <= net.z_mean <= 4.2
     # the relaxed initial state went to the cache's initial/, keyed by what it depends on
     assert [p.name for p in (tmp_path / "initial").glob("*.npz")] == [f"{protocol.initial_state_key(s)}.npz"]
+
+
+def test_real_protocol_on_the_own_pool_gives_the_inline_packings(tmp_path):
+    """Two frictions of one initial state on a two-worker pool (one relaxation task, the state handed to both runs,
+    the threads hook at every window) against the same runs inline, one after the other: the same bits."""
+    specs = [ProtocolParams(n_grains=60, mu=mu, initial_phi=0.82, seed=2) for mu in (0.5, 10.0)]
+    inline = run(specs, cache_dir=tmp_path / "inline", progress=False, workers=1)
+    pooled = run(specs, cache_dir=tmp_path / "pool", progress=False, workers=2)
+    for a, b in zip(inline, pooled):
+        for name in ("positions", "radii", "box", "contacts", "forces"):
+            assert getattr(a, name).tobytes() == getattr(b, name).tobytes(), name
+        assert a.metadata["steps"] == b.metadata["steps"]
+    assert sorted(p.name for p in (tmp_path / "pool" / "initial").iterdir()) == \
+        [f"{protocol.initial_state_key(specs[0])}.npz"]
 
 
 # ---------------------------------------------------------------- free cells

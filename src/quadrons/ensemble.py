@@ -26,7 +26,9 @@ Executors
 go to that Dask scheduler (:func:`dask_client`); a task lost with a worker is rerun by Dask on another one. Without one, a single missing run (or any number with
 ``workers=1``) is computed inline and several go to a local :class:`~concurrent.futures.ProcessPoolExecutor`
 (spawned processes; ``os.cpu_count()`` workers unless ``workers`` says otherwise; each worker gets
-``cpu_count // workers`` numba/OpenMP threads). Workers only compute and return the packing; the calling process
+``cpu_count // workers`` numba/OpenMP threads, and when fewer tasks than workers are left, each takes a share of
+the cores left free, from its next window: :func:`pool_threads`; ``NUMBA_NUM_THREADS`` in the caller's environment
+caps a run's threads). Workers only compute and return the packing; the calling process
 writes the cache, so results land in the caller's cache wherever the runs ran. On an executor, each initial state
 missing from the cache is relaxed once, by one task, before the runs that share it (the frictions of one N, phi0
 and seed), and goes into the caller's ``initial/`` with the packings; each fresh run gets its state with the task,
@@ -67,6 +69,7 @@ __all__ = [
     "checkpoint_path",
     "compute_packing",
     "relax_initial_state",
+    "pool_threads",
     "pack",
     "run",
     "summary_table",
@@ -206,9 +209,10 @@ def compute_packing(params, checkpoint: str | os.PathLike | None = None, progres
 
     if checkpoint is not None:
         Path(checkpoint).parent.mkdir(parents=True, exist_ok=True)
+    more = {"threads": pool_threads} if _POOL_THREADS is not None else {}  # in run()'s own pool
     with _worker_threads():
         return protocol.run_protocol(params, checkpoint=checkpoint, progress=progress, initial_cache=initial_cache,
-                                     initial=initial)
+                                     initial=initial, **more)
 
 
 def relax_initial_state(params) -> tuple:
@@ -223,8 +227,11 @@ def relax_initial_state(params) -> tuple:
 
 @contextlib.contextmanager
 def _worker_threads():
-    """numba's thread count for a task on a Dask worker (:func:`_dask_worker_threads`), restored afterwards."""
+    """numba's thread count for a task on a Dask worker (:func:`_dask_worker_threads`) or in :func:`run`'s own
+    pool (:func:`pool_threads`, at the start), restored afterwards."""
     threads = _dask_worker_threads()
+    if threads is None:
+        threads = pool_threads()
     if threads is None:
         yield
         return
@@ -301,13 +308,46 @@ def pack(
     return compute_packing(spec, checkpoint=checkpoint, progress=progress)
 
 
-def _init_worker(threads: int, parent: int | None = None) -> None:
-    """Process-pool initializer: share the cores between workers (set before numba is imported); on Linux, have
-    the kernel send the worker SIGTERM when the pool's parent process ``parent`` dies, so a worker whose caller is
+#: In a worker of :func:`run`'s own process pool: the shared count of numba threads each run may use now (the
+#: caller sets it to the cores over the tasks in progress, so the last runs of an ensemble take the cores the
+#: finished ones left); None elsewhere.
+_POOL_THREADS = None
+
+
+def pool_threads() -> int | None:
+    """The numba threads :func:`run`'s own pool grants each of its runs at this moment (read in its workers by
+    :func:`compute_packing` at every window of the protocol); None outside such a pool. The packing is the same
+    bits for any number of threads."""
+    shared = _POOL_THREADS
+    return None if shared is None else max(1, int(shared.value))
+
+
+def _thread_ceiling() -> int:
+    """Most numba threads one run of the own pool may take: the cores, or ``NUMBA_NUM_THREADS`` of the caller's
+    environment where it is set (it caps every run, as on Dask workers)."""
+    cores = os.cpu_count() or 1
+    try:
+        return max(1, min(cores, int(os.environ["NUMBA_NUM_THREADS"])))
+    except (KeyError, ValueError):
+        return cores
+
+
+def _threads_per_run(ceiling: int, workers: int, tasks: int) -> int:
+    """Threads for each of ``tasks`` tasks in progress on a pool of ``workers`` (the ceiling shared out)."""
+    return max(1, ceiling // max(1, min(workers, tasks)))
+
+
+def _init_worker(threads: int, parent: int | None = None, shared=None, ceiling: int | None = None) -> None:
+    """Process-pool initializer: share the cores between workers (set before numba is imported: ``threads`` each,
+    up to ``ceiling`` later as the shared count ``shared`` grows, see :func:`pool_threads`); on Linux, have the
+    kernel send the worker SIGTERM when the pool's parent process ``parent`` dies, so a worker whose caller is
     gone saves its run's checkpoint and ends (see :mod:`quadrons.dem._interrupts`) instead of running on, orphaned,
     to a result nobody receives."""
-    for var in ("NUMBA_NUM_THREADS", "OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
+    global _POOL_THREADS
+    os.environ["NUMBA_NUM_THREADS"] = str(max(threads, ceiling or threads))
+    for var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
         os.environ[var] = str(threads)
+    _POOL_THREADS = shared
     if parent is not None and sys.platform.startswith("linux"):
         import ctypes
         import signal
@@ -424,13 +464,17 @@ def run(
                 for key in missing:
                     store(key, runner(unique[key], checkpoint=ckpts[key], progress=progress and len(missing) == 1))
             else:
+                shared = None
                 if executor is None:
-                    threads = max(1, (os.cpu_count() or 1) // n_workers)
+                    ceiling = _thread_ceiling()
+                    threads = _threads_per_run(ceiling, n_workers, n_workers)
+                    context = multiprocessing.get_context("spawn")
+                    shared = context.RawValue("i", threads)
                     own_pool = ProcessPoolExecutor(
                         max_workers=n_workers,
-                        mp_context=multiprocessing.get_context("spawn"),
+                        mp_context=context,
                         initializer=_init_worker,
-                        initargs=(threads, os.getpid()),
+                        initargs=(threads, os.getpid(), shared, ceiling),
                     )
                     executor = own_pool
                 futures: dict = {}  # pending future -> ("run", cache key) or ("relax", initial-state key)
@@ -453,6 +497,8 @@ def run(
                         for key in missing:
                             submit(key)
                     while futures:
+                        if shared is not None:  # fewer tasks than workers: each takes the cores left free
+                            shared.value = _threads_per_run(ceiling, n_workers, len(futures))
                         done, _ = wait(futures, timeout=PROGRESS_POLL_S if bar is not None else None,
                                        return_when=FIRST_COMPLETED)
                         if bar is not None:

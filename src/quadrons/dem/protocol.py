@@ -52,6 +52,7 @@ import math
 import time
 from dataclasses import asdict, dataclass, fields
 from pathlib import Path
+from typing import Callable
 
 import numpy as np
 
@@ -341,9 +342,18 @@ def _converged(c: dict, params: ProtocolParams) -> bool:
             and c["stress_error"] < params.tol_stress and c["n_contacts"] > 0)
 
 
+def _set_threads(count: int | None) -> None:
+    if count is not None:
+        import numba
+
+        want = max(1, min(int(count), numba.config.NUMBA_NUM_THREADS))
+        if want != numba.get_num_threads():
+            numba.set_num_threads(want)
+
+
 def run_protocol(params: ProtocolParams, checkpoint: str | Path | None = None, progress: bool = True,
                  checkpoint_every: int = 100, initial_cache: str | Path | None = None,
-                 initial: tuple | None = None) -> Packing:
+                 initial: tuple | None = None, threads: Callable[[], int | None] | None = None) -> Packing:
     """Make one assembly: initial state at ``initial_phi``, then compression to ``sigma_c`` until static.
 
     Parameters
@@ -367,6 +377,10 @@ def run_protocol(params: ProtocolParams, checkpoint: str | Path | None = None, p
         for ``params`` (an ensemble relaxes each shared state once and hands it to its runs): used instead of
         relaxing, and ignored by a run that resumes from its checkpoint. ValueError if it is not this state (the
         radii the seed gives, the box, phi0).
+    threads : callable or None
+        Called before each window: the numba threads for it (capped at ``NUMBA_NUM_THREADS``; None leaves the
+        count as it is). An ensemble's pool hands its last runs the cores the finished ones left. The packing is
+        the same bits for any number of threads.
 
     Returns
     -------
@@ -414,6 +428,8 @@ def run_protocol(params: ProtocolParams, checkpoint: str | Path | None = None, p
         try:
             while not converged and sim.step < params.max_steps and not interrupts.pending:
                 n = min(params.check_every, params.max_steps - sim.step)
+                if threads is not None:
+                    _set_threads(threads())
                 st = sim.run(n)
                 conv = _convergence(sim, st, params, dmean)
                 converged = _converged(conv, params)
