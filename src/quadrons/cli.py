@@ -111,7 +111,8 @@ def build_parser() -> argparse.ArgumentParser:
     e = sub.add_parser("ensemble", help="run a preset's assemblies",
                        description="Run (or reuse from the cache) a preset's assemblies; write the summary CSV. "
                                    "Resumable: Ctrl-C or SIGTERM stops the running assemblies at the end of their "
-                                   "convergence window (check_every steps) with a checkpoint; the same command resumes them.")
+                                   "convergence window (check_every steps) with a checkpoint; the same command "
+                                   "resumes them.")
     e.add_argument("--preset", required=True, help="smoke, default or paper")
     e.add_argument("--out", required=True, metavar="SUMMARY.csv", help="summary CSV to write")
     e.add_argument("--cache", default=None, metavar="DIR", help="cache folder (default: $QUADRONS_CACHE or data/cache)")

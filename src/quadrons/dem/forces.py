@@ -99,10 +99,10 @@ def _contact_law(buf, c0, c1, edx, edy, kn, kt, mu, gamma_n, dt):
     """The contact law on columns ``c0 .. c1 - 1`` of a tile's scratch array (every column a touching pair).
 
     Written without branches (selects), so that LLVM vectorises it; every select picks the value that the plain
-    branchy form computes, so the results are the same bits. Compiled twice (:func:`quadrons.dem._jit.renamed`): with ``_SLIP``
-    the Coulomb limit included; without, the limit is left out (its square root and three divisions cost a third
-    of the loop) and a sliding contact is only flagged in row ``_SL``, for the caller to redo (the variant with the
-    limit, on that one column).
+    branchy form computes, so the results are the same bits. Compiled twice (:func:`quadrons.dem._jit.renamed`):
+    with ``_SLIP`` the Coulomb limit included; without, the limit is left out (its square root and three divisions
+    cost a third of the loop) and a sliding contact is only flagged in row ``_SL``, for the caller to redo (the
+    variant with the limit, on that one column).
     """
     T = _TS
     for q in range(c0, c1):

@@ -258,12 +258,11 @@ def initial_state(params: ProtocolParams, cache_dir: str | Path | None = None
     -------
     positions (N, 2), radii (N,), box (2,), info (dict: the relaxation's figures and the generator state)
     """
-    rng, radii, side = _draw_sizes(params)
-    path = _initial_state_path(params, cache_dir) if cache_dir is not None else None
-    if path is not None and path.exists():
-        cached = _matching_state(_read_initial_state(path), params, radii, side)
+    if cache_dir is not None:
+        cached = cached_initial_state(params, cache_dir)
         if cached is not None:
             return cached
+    rng, radii, side = _draw_sizes(params)
     if side <= 4 * radii.max():
         raise ValueError(
             f"n_grains = {params.n_grains} is too small for the box: side {side:.3g} <= 4 x largest radius "
@@ -279,8 +278,8 @@ def initial_state(params: ProtocolParams, cache_dir: str | Path | None = None
     info["phi0"] = float(params.initial_phi)
     info["box"] = [float(side), float(side)]
     info["rng_state"] = rng.bit_generator.state
-    if path is not None:
-        _write_initial_state(path, (x, radii, box, info))
+    if cache_dir is not None:
+        _write_initial_state(_initial_state_path(params, cache_dir), (x, radii, box, info))
     return x, radii, box, info
 
 
@@ -424,6 +423,11 @@ def run_protocol(params: ProtocolParams, checkpoint: str | Path | None = None, p
     windows = 0
     conv = meta.get("convergence")
     converged = bool(meta.get("converged"))
+
+    def save_checkpoint(**more) -> None:
+        meta.update(wall_s=wall_before + time.perf_counter() - t_start, cpu_s=_cpu(), convergence=conv, **more)
+        _save_checkpoint(ckpt, sim, meta)
+
     with DeferredSignals() as interrupts:  # Ctrl-C / SIGTERM: stop at the end of the window, checkpoint saved
         try:
             while not converged and sim.step < params.max_steps and not interrupts.pending:
@@ -438,17 +442,14 @@ def run_protocol(params: ProtocolParams, checkpoint: str | Path | None = None, p
                 bar.set_postfix(dx=f"{conv['position_fluctuation']:.1e}", df=f"{conv['force_fluctuation']:.1e}",
                                 ds=f"{conv['stress_error']:.1e}", refresh=False)
                 if ckpt is not None and (windows % checkpoint_every == 0) and not converged:
-                    meta.update(wall_s=wall_before + time.perf_counter() - t_start, cpu_s=_cpu(), convergence=conv)
-                    _save_checkpoint(ckpt, sim, meta)
+                    save_checkpoint()
         finally:
             bar.close()
         if interrupts.pending:
             # the state after the last whole window (a finished run's too: resumed, it returns at once)
             where = "no checkpoint kept"
             if ckpt is not None:
-                meta.update(wall_s=wall_before + time.perf_counter() - t_start, cpu_s=_cpu(), convergence=conv,
-                            converged=converged)
-                _save_checkpoint(ckpt, sim, meta)
+                save_checkpoint(converged=converged)
                 where = f"checkpoint {ckpt}"
             interrupts.deliver(f"run interrupted at step {sim.step:,}; {where}")
     wall = wall_before + time.perf_counter() - t_start
