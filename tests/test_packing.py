@@ -291,10 +291,34 @@ def test_lammps_scaled_coordinates(tmp_path, lammps_state):
     assert np.abs(d).max() < 1e-12
 
 
+@pytest.mark.parametrize("tilts, ok", [((0.0, 0.0, 0.0), True), ((0.5, 0.0, 0.0), False), ((0.0, 0.0, -1e-3), False)])
+def test_lammps_triclinic_box_read_only_untilted(tmp_path, lammps_state, tilts, ok):
+    """LAMMPS writes a triclinic box as 'xy xz yz pp pp pp' with 'lo_bound hi_bound tilt' lines; with zero tilts it
+    is the orthogonal box, so the packing must equal the one read from the orthogonal header."""
+    ids, bounds, radii, x, y = lammps_state
+    rows = [(int(i), float(a), float(b), float(r)) for i, a, b, r in zip(ids, x, y, radii)]
+    ortho = tmp_path / "ortho.dump"
+    ortho.write_text(dump_frame(10, ids, ["id", "x", "y", "radius"], rows, bounds))
+    lines = dump_frame(10, ids, ["id", "x", "y", "radius"], rows, bounds, header="xy xz yz pp pp pp").splitlines()
+    for a in range(3):
+        lines[5 + a] += f" {tilts[a]!r}"
+    tri = tmp_path / "tri.dump"
+    tri.write_text("\n".join(lines) + "\n")
+    if ok:
+        p, q = load_packing(tri), load_packing(ortho)
+        np.testing.assert_array_equal(p.positions, q.positions)
+        np.testing.assert_array_equal(p.radii, q.radii)
+        np.testing.assert_array_equal(p.box, q.box)
+    else:
+        with pytest.raises(ValueError, match=r"the box is tilted \(xy, xz, yz = "):
+            load_packing(tri)
+
+
 @pytest.mark.parametrize(
     "mutate, pattern",
     [
-        (lambda t: t.replace("BOX BOUNDS pp pp pp", "BOX BOUNDS xy xz yz pp pp pp"), r"triclinic"),
+        (lambda t: t.replace("BOX BOUNDS pp pp pp", "BOX BOUNDS xy xz yz pp pp pp"), r"triclinic box needs 'lo hi tilt'"),
+        (lambda t: t.replace("BOX BOUNDS pp pp pp", "BOX BOUNDS pp xy pp"), r"unreadable box header"),
         (lambda t: t.replace("BOX BOUNDS pp pp pp", "BOX BOUNDS ff pp pp"), r"periodic in x and y"),
         (lambda t: t.replace(" radius", " mass"), r"neither a 'radius' nor a 'diameter' column"),
         (lambda t: t.replace("ATOMS id x y", "ATOMS idx x_ y_"), r"no 'id' column|no coordinate columns"),

@@ -10,8 +10,8 @@ Our ``.npz``:
     ``metadata`` a JSON string (a 0-d unicode array). ``contacts`` and ``forces`` may be absent: a file without
     ``contacts`` gets them from geometry (overlap > -tol, :func:`quadrons.network.contacts_from_geometry`).
 A 2D LAMMPS ``dump custom`` text file:
-    ``ITEM: TIMESTEP`` / ``ITEM: NUMBER OF ATOMS`` / ``ITEM: BOX BOUNDS pp pp pp`` (orthogonal, periodic in x and y)
-    / ``ITEM: ATOMS id ... x y ... radius`` (or ``diameter``; coordinates ``x y``, ``xu yu``, scaled ``xs ys`` or
+    ``ITEM: TIMESTEP`` / ``ITEM: NUMBER OF ATOMS`` / ``ITEM: BOX BOUNDS pp pp pp`` (orthogonal, periodic in x and y; a
+    triclinic box, ``xy xz yz pp pp pp``, is read if its three tilts are zero) / ``ITEM: ATOMS id ... x y ... radius`` (or ``diameter``; coordinates ``x y``, ``xu yu``, scaled ``xs ys`` or
     ``xsu ysu``). The last frame is used; positions are shifted to the box origin and wrapped; grains are ordered
     by atom id. A LAMMPS dump carries no contacts.
 
@@ -433,23 +433,36 @@ def _load_lammps_dump(path: Path) -> Packing:
     if not bounds_line.startswith("ITEM: BOX BOUNDS"):
         raise ValueError(f"{where}: expected 'ITEM: BOX BOUNDS' at line {k + 5}, got {bounds_line!r}")
     flags = bounds_line[len("ITEM: BOX BOUNDS"):].split()
-    if any(f in ("xy", "xz", "yz") for f in flags):
-        raise ValueError(f"{where}: triclinic boxes ({bounds_line.strip()!r}) are not supported; dump an orthogonal box")
+    # a triclinic box ("xy xz yz pp pp pp", each bounds line "lo_bound hi_bound tilt") is read only if untilted
+    triclinic = flags[:3] == ["xy", "xz", "yz"]
+    if triclinic:
+        flags = flags[3:]
+    elif any(f in ("xy", "xz", "yz") for f in flags):
+        raise ValueError(f"{where}: unreadable box header {bounds_line.strip()!r}")
     if len(flags) >= 2 and (flags[0] != "pp" or flags[1] != "pp"):
         raise ValueError(f"{where}: the box must be periodic in x and y ('pp pp'); got {' '.join(flags)!r}")
     lo_hi = []
-    for a in range(2):
+    tilts = []
+    for a in range(3 if triclinic else 2):
         line = need(k + 5 + a, "the box bounds")
         parts = line.split()
         try:
             lo, hi = float(parts[0]), float(parts[1])
+            if triclinic:
+                tilts.append(float(parts[2]))
         except (ValueError, IndexError):
-            raise ValueError(f"{where}: bad box bounds line {line!r}") from None
-        if len(parts) > 2:
-            raise ValueError(f"{where}: triclinic boxes (tilt factor in {line!r}) are not supported")
+            what = " (a triclinic box needs 'lo hi tilt')" if triclinic else ""
+            raise ValueError(f"{where}: bad box bounds line {line!r}{what}") from None
+        if len(parts) > (3 if triclinic else 2):
+            raise ValueError(f"{where}: bad box bounds line {line!r} (too many values)")
+        if a == 2:
+            break  # the z line of a triclinic box: only its tilt (yz) matters
         if not (math.isfinite(lo) and math.isfinite(hi)) or hi <= lo:
             raise ValueError(f"{where}: box bounds must be finite with hi > lo; got {line.strip()!r}")
         lo_hi.append((lo, hi))
+    if any(t != 0.0 for t in tilts):
+        raise ValueError(f"{where}: the box is tilted (xy, xz, yz = {', '.join(repr(t) for t in tilts)}); only "
+                         f"orthogonal periodic boxes are supported (an untilted triclinic box is read)")
     atoms_idx = k + 5 + 3
     atoms_line = need(atoms_idx, "'ITEM: ATOMS'")
     if not atoms_line.startswith("ITEM: ATOMS"):
