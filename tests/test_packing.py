@@ -314,6 +314,31 @@ def test_lammps_triclinic_box_read_only_untilted(tmp_path, lammps_state, tilts, 
             load_packing(tri)
 
 
+def test_lammps_gzip_dump(tmp_path, lammps_state):
+    """A gzip-compressed dump (LAMMPS' dump.gz) reads as the plain one; a cut-off or foreign gzip is named."""
+    import gzip
+
+    ids, bounds, radii, x, y = lammps_state
+    rows = [(int(i), float(a), float(b), float(r)) for i, a, b, r in zip(ids, x, y, radii)]
+    text = dump_frame(10, ids, ["id", "x", "y", "radius"], rows, bounds)
+    plain = tmp_path / "p.dump"
+    plain.write_text(text)
+    packed = tmp_path / "p.dump.gz"
+    packed.write_bytes(gzip.compress(text.encode()))
+    p, q = load_packing(packed), load_packing(plain)
+    np.testing.assert_array_equal(p.positions, q.positions)
+    np.testing.assert_array_equal(p.radii, q.radii)
+    np.testing.assert_array_equal(p.box, q.box)
+    cut = tmp_path / "cut.gz"
+    cut.write_bytes(packed.read_bytes()[:40])
+    with pytest.raises(ValueError, match=r"is truncated or corrupt"):
+        load_packing(cut)
+    other = tmp_path / "other.gz"
+    other.write_bytes(gzip.compress(b"hello"))
+    with pytest.raises(ValueError, match=r"does not hold a LAMMPS dump"):
+        load_packing(other)
+
+
 @pytest.mark.parametrize(
     "mutate, pattern",
     [

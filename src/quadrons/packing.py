@@ -12,7 +12,7 @@ Our ``.npz``:
 A 2D LAMMPS ``dump custom`` text file:
     ``ITEM: TIMESTEP`` / ``ITEM: NUMBER OF ATOMS`` / ``ITEM: BOX BOUNDS pp pp pp`` (orthogonal, periodic in x and y; a
     triclinic box, ``xy xz yz pp pp pp``, is read if its three tilts are zero) / ``ITEM: ATOMS id ... x y ... radius`` (or ``diameter``; coordinates ``x y``, ``xu yu``, scaled ``xs ys`` or
-    ``xsu ysu``). The last frame is used; positions are shifted to the box origin and wrapped; grains are ordered
+    ``xsu ysu``), plain or gzip-compressed. The last frame is used; positions are shifted to the box origin and wrapped; grains are ordered
     by atom id. A LAMMPS dump carries no contacts.
 
 Every problem with a file or with the arrays raises a one-line :class:`ValueError` naming it.
@@ -20,10 +20,12 @@ Every problem with a file or with the arrays raises a one-line :class:`ValueErro
 
 from __future__ import annotations
 
+import gzip
 import json
 import math
 import os
 import zipfile
+import zlib
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -311,7 +313,7 @@ class Packing:
 
     @classmethod
     def load(cls, path: str | os.PathLike) -> "Packing":
-        """Read a packing: our ``.npz`` (with or without contacts) or a 2D LAMMPS ``dump custom`` file.
+        """Read a packing: our ``.npz`` (with or without contacts) or a 2D LAMMPS ``dump custom`` file (plain or gzip).
 
         The format is recognised from the file's content, not its name.
 
@@ -335,6 +337,15 @@ class Packing:
             return _load_npz(path)
         if head.startswith(b"ITEM"):
             return _load_lammps_dump(path)
+        if head.startswith(b"\x1f\x8b"):  # gzip (LAMMPS writes dump.gz compressed): a compressed dump
+            try:
+                with gzip.open(path, "rb") as fh:
+                    text = fh.read().decode("utf-8", errors="strict")
+            except (OSError, EOFError, UnicodeDecodeError, zlib.error) as exc:
+                raise ValueError(f"gzip file {str(path)!r} is truncated or corrupt: {_one_line(exc)}") from None
+            if not text.startswith("ITEM"):
+                raise ValueError(f"gzip file {str(path)!r} does not hold a LAMMPS dump (it must start with 'ITEM:')")
+            return _load_lammps_dump(path, text)
         if not head:
             raise ValueError(f"packing file {str(path)!r} is empty")
         raise ValueError(
@@ -398,12 +409,14 @@ def _load_npz(path: Path) -> Packing:
 _LAMMPS_COORDS = (("x", "y", False), ("xu", "yu", False), ("xs", "ys", True), ("xsu", "ysu", True))
 
 
-def _load_lammps_dump(path: Path) -> Packing:
+def _load_lammps_dump(path: Path, text: str | None = None) -> Packing:
+    """A LAMMPS dump at ``path``; ``text`` is its content when the caller has read it (a gzip file)."""
     where = f"LAMMPS dump {str(path)!r}"
-    try:
-        text = path.read_text(encoding="utf-8", errors="strict")
-    except (OSError, UnicodeDecodeError) as exc:
-        raise ValueError(f"cannot read {where}: {_one_line(exc)}") from None
+    if text is None:
+        try:
+            text = path.read_text(encoding="utf-8", errors="strict")
+        except (OSError, UnicodeDecodeError) as exc:
+            raise ValueError(f"cannot read {where}: {_one_line(exc)}") from None
     lines = text.splitlines()
     starts = [k for k, line in enumerate(lines) if line.strip() == "ITEM: TIMESTEP"]
     if not starts:
