@@ -314,6 +314,25 @@ def test_lammps_triclinic_box_read_only_untilted(tmp_path, lammps_state, tilts, 
             load_packing(tri)
 
 
+@pytest.mark.parametrize("zcol, z_of, pattern", [
+    ("z", lambda k: 0.0, None),                      # a 2D run: every z is the same
+    ("z", lambda k: 0.25, None),
+    ("z", lambda k: 0.1 * k, r"the 'z' column varies \(spread .*\): this is not a 2D packing"),
+    ("zs", lambda k: 0.5 + 0.01 * (k % 2), r"the 'zs' column varies"),
+    ("z", lambda k: float("nan") if k == 3 else 0.0, r"the 'z' column has non-finite values"),
+])
+def test_lammps_dump_of_a_3d_system_is_refused(tmp_path, lammps_state, zcol, z_of, pattern):
+    ids, bounds, radii, x, y = lammps_state
+    rows = [(int(i), float(a), float(b), z_of(k), float(r)) for k, (i, a, b, r) in enumerate(zip(ids, x, y, radii))]
+    path = tmp_path / "z.dump"
+    path.write_text(dump_frame(10, ids, ["id", "x", "y", zcol, "radius"], rows, bounds))
+    if pattern is None:
+        assert load_packing(path).n_grains == len(ids)
+    else:
+        with pytest.raises(ValueError, match=pattern):
+            load_packing(path)
+
+
 def test_lammps_gzip_dump(tmp_path, lammps_state):
     """A gzip-compressed dump (LAMMPS' dump.gz) reads as the plain one; a cut-off or foreign gzip is named."""
     import gzip

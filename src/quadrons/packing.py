@@ -13,7 +13,8 @@ A 2D LAMMPS ``dump custom`` text file:
     ``ITEM: TIMESTEP`` / ``ITEM: NUMBER OF ATOMS`` / ``ITEM: BOX BOUNDS pp pp pp`` (orthogonal, periodic in x and y; a
     triclinic box, ``xy xz yz pp pp pp``, is read if its three tilts are zero) / ``ITEM: ATOMS id ... x y ... radius`` (or ``diameter``; coordinates ``x y``, ``xu yu``, scaled ``xs ys`` or
     ``xsu ysu``), plain or gzip-compressed. The last frame is used; positions are shifted to the box origin and wrapped; grains are ordered
-    by atom id. A LAMMPS dump carries no contacts.
+    by atom id. A ``z`` column (or ``zu``, ``zs``, ``zsu``) must be constant (a 2D run); a
+    LAMMPS dump carries no contacts.
 
 Every problem with a file or with the arrays raises a one-line :class:`ValueError` naming it.
 """
@@ -527,6 +528,16 @@ def _load_lammps_dump(path: Path, text: str | None = None) -> Packing:
     else:
         positions = np.column_stack([x - xlo, y - ylo])
     radii = table[:, size_col] * size_factor
+    zname = next((c for c in ("z", "zu", "zs", "zsu") if c in col), None)
+    if zname is not None:  # a 2D LAMMPS run keeps every z at one value; a spread means a 3D system
+        z = table[:, col[zname]]
+        if not np.all(np.isfinite(z)):
+            raise ValueError(f"{where}: the '{zname}' column has non-finite values (atom id "
+                             f"{int(ids[order][_first_bad(~np.isfinite(z))])})")
+        spread = float(np.max(z) - np.min(z))
+        tol = 1e-9 if zname.startswith("zs") else 1e-9 * float(max(box))  # scaled: a fraction of the z length
+        if spread > tol:
+            raise ValueError(f"{where}: the '{zname}' column varies (spread {spread!r}): this is not a 2D packing")
     metadata = {
         "source": "lammps-dump",
         "file": str(path),
