@@ -9,12 +9,12 @@ Our ``.npz``:
     ``contacts`` (M, 2) int64 with i < j, force-carrying; ``forces`` (M, 2), the force on grain i from grain j;
     ``metadata`` a JSON string (a 0-d unicode array). ``contacts`` and ``forces`` may be absent: a file without
     ``contacts`` gets them from geometry (overlap > -tol, :func:`quadrons.network.contacts_from_geometry`).
-A 2D LAMMPS ``dump custom`` text file:
-    ``ITEM: TIMESTEP`` / ``ITEM: NUMBER OF ATOMS`` / ``ITEM: BOX BOUNDS pp pp pp`` (orthogonal, periodic in x and y; a
-    triclinic box, ``xy xz yz pp pp pp``, is read if its three tilts are zero) / ``ITEM: ATOMS id ... x y ... radius`` (or ``diameter``; coordinates ``x y``, ``xu yu``, scaled ``xs ys`` or
-    ``xsu ysu``), plain or gzip-compressed. The last frame is used; positions are shifted to the box origin and wrapped; grains are ordered
-    by atom id. A ``z`` column (or ``zu``, ``zs``, ``zsu``) must be constant (a 2D run); a
-    LAMMPS dump carries no contacts.
+A 2D LAMMPS ``dump custom`` text file, plain or gzip-compressed:
+    ``ITEM: TIMESTEP`` / ``ITEM: NUMBER OF ATOMS`` / ``ITEM: BOX BOUNDS pp pp pp`` (orthogonal, periodic in x and
+    y; a triclinic box, ``xy xz yz pp pp pp``, is read if its three tilts are zero) / ``ITEM: ATOMS id ... x y ...
+    radius`` (or ``diameter``; coordinates ``x y``, ``xu yu``, scaled ``xs ys`` or ``xsu ysu``). The last frame is
+    used; positions are shifted to the box origin and wrapped; grains are ordered by atom id. A ``z`` column (or
+    ``zu``, ``zs``, ``zsu``) must be constant (a 2D run). A LAMMPS dump carries no contacts.
 
 Every problem with a file or with the arrays raises a one-line :class:`ValueError` naming it.
 """
