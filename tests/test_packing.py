@@ -333,6 +333,22 @@ def test_lammps_dump_of_a_3d_system_is_refused(tmp_path, lammps_state, zcol, z_o
             load_packing(path)
 
 
+def test_lammps_dump_with_units_and_time_items(tmp_path, lammps_state):
+    """dump_modify units yes / time yes put 'ITEM: UNITS' and 'ITEM: TIME' before each frame's TIMESTEP."""
+    ids, bounds, radii, x, y = lammps_state
+    rows = [(int(i), float(a), float(b), float(r)) for i, a, b, r in zip(ids, x, y, radii)]
+    frame = dump_frame(20, ids, ["id", "x", "y", "radius"], rows, bounds)
+    plain = tmp_path / "plain.dump"
+    plain.write_text(frame)
+    tagged = tmp_path / "tagged.dump"
+    tagged.write_text("ITEM: UNITS\nlj\nITEM: TIME\n0.5\n" + frame.replace("TIMESTEP\n20", "TIMESTEP\n10")
+                      + "ITEM: TIME\n1.0\n" + frame)
+    p, q = load_packing(tagged), load_packing(plain)
+    assert p.metadata["timestep"] == 20
+    np.testing.assert_array_equal(p.positions, q.positions)
+    np.testing.assert_array_equal(p.radii, q.radii)
+
+
 def test_lammps_gzip_dump(tmp_path, lammps_state):
     """A gzip-compressed dump (LAMMPS' dump.gz) reads as the plain one; a cut-off or foreign gzip is named."""
     import gzip
