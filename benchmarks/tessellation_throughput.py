@@ -12,7 +12,9 @@ Usage::
 
 Prints quadrons per second (the best of ``--repeat`` timed calls after one warm-up call that pays numba's
 compilation), with the contact-network step (rattlers, components) included: the time of ``tessellate(packing)``
-from a packing object to the finished tables. Not a test.
+from a packing object to the finished tables. Then, on that tessellation's quadrons, the cluster bootstrap of
+P(v) that every chapter draws (``statistics.histogram_pdf``: 60 bins, whole cells resampled, 200 resamples; best
+of ``--repeat``), reported as ``bootstrap_s``. Not a test.
 """
 
 from __future__ import annotations
@@ -56,6 +58,15 @@ def main(argv=None) -> int:
         t0 = time.perf_counter()
         t = tessellate(packing)
         best = min(best, time.perf_counter() - t0)
+    from quadrons.statistics import histogram_pdf
+
+    v = abs(t.signed_area) / t.box.prod() * t.n_quadrons  # any positive variable; the cost does not depend on it
+    histogram_pdf(v, 60, groups=t.cell, n_boot=200, seed=0)
+    boot = math.inf
+    for _ in range(args.repeat):
+        t0 = time.perf_counter()
+        histogram_pdf(v, 60, groups=t.cell, n_boot=200, seed=0)
+        boot = min(boot, time.perf_counter() - t0)
     out = {
         "n_grains": packing.n_grains,
         "replicas": k * k,
@@ -63,13 +74,15 @@ def main(argv=None) -> int:
         "n_cells": t.n_cells,
         "wall_s": best,
         "quadrons_per_s": t.n_quadrons / best,
+        "bootstrap_s": boot,
     }
     if args.json:
         print(json.dumps(out))
     else:
         print(
             f"N = {out['n_grains']} discs ({k}x{k} replicas), {out['n_quadrons']} quadrons, {out['n_cells']} cells: "
-            f"{best * 1e3:.1f} ms -> {out['quadrons_per_s'] / 1e6:.2f} M quadrons/s"
+            f"{best * 1e3:.1f} ms -> {out['quadrons_per_s'] / 1e6:.2f} M quadrons/s; bootstrap of P(v) "
+            f"(200 resamples of the cells): {boot * 1e3:.0f} ms"
         )
     return 0
 

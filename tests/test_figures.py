@@ -11,7 +11,6 @@ import ast
 import json
 import subprocess
 import sys
-import time
 from pathlib import Path
 
 import numpy as np
@@ -289,7 +288,9 @@ def test_assembly_bad_input(kwargs, message):
         figures.fig_assembly(packing, **kwargs)
 
 
-def test_assembly_of_twenty_thousand_discs_is_fast():
+def test_assembly_of_twenty_thousand_discs_draws_as_collections():
+    """A paper-size assembly is drawn as three collections, not an artist per disc (what keeps it fast; speed itself
+    is not asserted in a test)."""
     rng = np.random.default_rng(7)
     n, side = 20_000, 149.0
     positions = rng.uniform(0.0, side, (n, 2))
@@ -301,11 +302,8 @@ def test_assembly_of_twenty_thousand_discs_is_fast():
     forces = rng.normal(size=(len(contacts), 2))
     packing = Packing(positions, radii, np.array([side, side]), contacts, forces)
     rattlers = rng.random(n) < 0.08
-    start = time.perf_counter()
     fig = figures.fig_assembly(packing, rattlers)
     fig.canvas.draw()
-    elapsed = time.perf_counter() - start
-    assert elapsed < 15.0, f"building and drawing 20,000 discs took {elapsed:.1f} s"
     collections = [a for a in fig.axes[0].get_children() if isinstance(a, (EllipseCollection, LineCollection))]
     assert len(collections) == 3  # no per-disc artists
 

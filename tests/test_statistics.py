@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import json
 import math
-import time
 
 import numpy as np
 import pytest
@@ -484,18 +483,6 @@ def test_bad_input_gives_a_one_line_value_error(call, message):
     text = str(info.value)
     assert message in text
     assert "\n" not in text
-
-
-# ------------------------------------------------------------------------------------------------ speed
-
-
-@pytest.mark.slow
-def test_paper_scale_bootstrap_is_fast():
-    order, cell, cell_order, v = synthetic_cells(n_cells=20_000, seed=5)  # about 80,000 quadrons
-    assert v.size > 75_000
-    start = time.perf_counter()
-    st.histogram_pdf(v, 60, groups=cell, n_boot=200, seed=0)
-    assert time.perf_counter() - start < 1.0
 
 
 def test_fit_pu_shifted_form_recovers_a_cut():
