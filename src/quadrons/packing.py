@@ -322,7 +322,7 @@ class Packing:
         ------
         ValueError
             One line naming the problem: missing file, unknown format, truncated or corrupt file, missing key or
-            column, non-finite values, non-positive radius, box too small, triclinic or non-periodic LAMMPS box.
+            column, non-finite values, non-positive radius, box too small, tilted or non-periodic LAMMPS box, 3D dump.
         """
         path = Path(path)
         try:
