@@ -320,6 +320,61 @@ def test_analyze_keeps_previous_results_when_it_fails(tmp_path, capsys, dem_pack
     assert sorted(before) == ["cells.csv", "grains.csv", "quadrons.csv", "summary.json"]
 
 
+def test_analyze_several_packings_into_one_table(tmp_path, capsys, dem_packing):
+    """A batch: each file's four files in DIR/NAME/ (the same bytes as analysing it alone), one summary.csv row per
+    file in the order given, the DESIGN keys first; a bad file gets its error in its row and on stderr, the others
+    are still analysed, and the exit status is 2."""
+    import gzip
+    import json
+
+    a, b = tmp_path / "a.npz", tmp_path / "b.npz"
+    dem_packing.save(a)
+    bare = Packing(positions=dem_packing.positions[::-1], radii=dem_packing.radii[::-1], box=dem_packing.box)
+    bare.save(b)
+    lines = ["ITEM: TIMESTEP", "7", "ITEM: NUMBER OF ATOMS", str(dem_packing.n_grains), "ITEM: BOX BOUNDS pp pp pp",
+             f"0 {float(dem_packing.box[0])!r}", f"0 {float(dem_packing.box[1])!r}", "-0.5 0.5",
+             "ITEM: ATOMS id x y radius"]
+    lines += [f"{k + 1} {float(x)!r} {float(y)!r} {float(r)!r}"
+              for k, ((x, y), r) in enumerate(zip(dem_packing.positions, dem_packing.radii))]
+    c = tmp_path / "c.dump.gz"
+    c.write_bytes(gzip.compress(("\n".join(lines) + "\n").encode()))
+    bad = tmp_path / "bad.npz"
+    bad.write_bytes(b"PK garbage")
+    out = tmp_path / "batch"
+    argv = ["analyze", str(a), str(b), str(bad), str(c), "--out", str(out), "--no-progress"]
+    assert main(argv) == 2
+    captured = capsys.readouterr()
+    assert captured.err.count("quadrons: error:") == 1 and "bad.npz" in captured.err
+    assert "3 of 4 packings analysed" in captured.out
+    assert sorted(p.name for p in out.iterdir()) == ["a", "b", "c", "summary.csv"]
+    rows = _read_table(out / "summary.csv")
+    assert [r["name"] for r in rows] == ["a", "b", "bad", "c"]
+    assert list(rows[0])[:16] == ["file", "name", "error", "n_grains", "n_rattlers", "rattler_fraction", "z_mean",
+                                  "phi", "phi_prime", "n_cells", "e_mean", "n_quadrons", "mean_grain_area",
+                                  "v_mean", "sum_area", "box_area"]
+    assert rows[2]["error"] and rows[2]["z_mean"] == "" and not (out / "bad").exists()
+    for row, name in zip([rows[0], rows[1], rows[3]], ["a", "b", "c"]):
+        s = json.loads((out / name / "summary.json").read_text())
+        assert row["error"] == "" and int(row["n_grains"]) == s["n_grains"] and float(row["z_mean"]) == s["z_mean"]
+        assert float(row["phi"]) == s["phi"] and float(row["e_mean"]) == s["e_mean"]
+    # the batch writes what a single analysis writes (but the source path in summary.json)
+    single = tmp_path / "single"
+    assert main(["analyze", str(a), "--out", str(single)]) == 0
+    for name in ("quadrons.csv", "cells.csv", "grains.csv"):
+        assert (single / name).read_bytes() == (out / "a" / name).read_bytes()
+    # the same packing from geometry (b, reversed order) and from a gzip dump (c) gives the same numbers
+    assert rows[1]["z_mean"] == rows[3]["z_mean"] and rows[1]["n_cells"] == rows[3]["n_cells"]
+
+
+def test_analyze_batch_refuses_two_files_of_one_name(tmp_path, capsys, dem_packing):
+    (tmp_path / "x").mkdir()
+    dem_packing.save(tmp_path / "p.npz")
+    dem_packing.save(tmp_path / "x" / "p.npz")
+    out = tmp_path / "o"
+    line = error_line(capsys, ["analyze", str(tmp_path / "p.npz"), str(tmp_path / "x" / "p.npz"), "--out", str(out)])
+    assert "would both be written to" in line and not out.exists()
+
+
 # ---------------------------------------------------------------------------------------------- quadrons fcm
 def test_fcm_writes_quadrons_and_summary(tmp_path, capsys):
     import json

@@ -9,12 +9,15 @@
 ``quadrons status --preset P [--cache DIR]``
     Where each assembly of the preset stands in the cache: done, checkpointed (its step, wall time and convergence
     figures over their tolerances) or not started; reads the cache only.
-``quadrons analyze PACKING --out DIR [--tol TOL] [--from-geometry] [--max-overlap X]``
+``quadrons analyze PACKING [PACKING ...] --out DIR [--tol TOL] [--from-geometry] [--max-overlap X]``
     Tessellates a packing (our .npz, one without contacts, or a 2D LAMMPS dump) and writes ``DIR/quadrons.csv``
     (one row per quadron: grain, cell, cell_order, area, rx, ry, Rx, Ry; sorted by grain), ``DIR/cells.csv`` (one row
     per cell), ``DIR/grains.csv`` (one row per grain: index, the file's atom id, rattler flag, centroid) and
     ``DIR/summary.json`` (DESIGN.md's keys and extras). Everything is computed before anything is written, and
-    each file is written atomically: a bad packing leaves DIR untouched.
+    each file is written atomically: a bad packing leaves DIR untouched. With several packings, each one's files go
+    to ``DIR/NAME/`` (NAME: its file name without the extension) and ``DIR/summary.csv`` gets one row per file
+    (``file, name, error``, the DESIGN keys, then the extras); a file that cannot be read gets its error in that
+    row and on stderr, the others are analysed, and the exit status is 2.
 ``quadrons fcm --order E --cells K --seed S --out DIR [--vertex centre|centroid] [--angles ...] [--solved ...]``
     Generates K accepted free cells of order E (the free cell model, :mod:`quadrons.freecell`) and writes
     ``DIR/quadrons.csv`` (cell, disc, area, v) and ``DIR/summary.json`` (order, n_cells, acceptance_rate, v_mean,
@@ -148,9 +151,13 @@ def build_parser() -> argparse.ArgumentParser:
     d.add_argument("--no-progress", action="store_true", help="no progress bar")
 
     a = sub.add_parser("analyze", help="tessellate a packing: quadrons.csv, cells.csv, grains.csv, summary.json",
-                       description="Tessellate a packing (our .npz, an .npz without contacts, or a 2D LAMMPS dump "
-                                   "with id, x y and radius or diameter columns; the last frame) into quadrons.")
-    a.add_argument("packing", metavar="PACKING", help="packing file")
+                       description="Tessellate a packing (our .npz, an .npz without contacts, or a 2D LAMMPS dump, "
+                                   "plain or gzip, with id, x y and radius or diameter columns; the last frame) into "
+                                   "quadrons; or several, each into DIR/NAME/, with one summary.csv row per file.")
+    a.add_argument("packing", metavar="PACKING", nargs="+",
+                   help="packing file; with several, each one's files go to DIR/NAME/ (NAME: the file name without "
+                        "its extension) and DIR/summary.csv gets one row per file")
+    a.add_argument("--no-progress", action="store_true", help="no progress bar (several files)")
     a.add_argument("--out", required=True, metavar="DIR", help="output folder (created if missing)")
     a.add_argument("--tol", type=_finite_float, default=None,
                    help="geometric contact tolerance (length units): pairs with overlap > -TOL touch "
@@ -416,24 +423,46 @@ def analysis_files(packing, tessellation, source: str) -> dict[str, str]:
     }
 
 
-def _cmd_analyze(args) -> int:
+#: The keys of ``summary.json`` that DESIGN.md fixes, in its order: the first columns of a batch's summary.csv.
+SUMMARY_KEYS = ("n_grains", "n_rattlers", "rattler_fraction", "z_mean", "phi", "phi_prime", "n_cells", "e_mean",
+                "n_quadrons", "mean_grain_area", "v_mean", "sum_area", "box_area")
 
+
+def _analysis_name(path: str) -> str:
+    """The folder name of one packing of a batch: its file name without ``.gz`` and then one more extension."""
+    from pathlib import PurePath
+
+    name = PurePath(path).name
+    if name.endswith(".gz"):
+        name = name[:-3]
+    stem = PurePath(name).stem
+    return stem if stem and stem not in (".", "..") else name
+
+
+def _analyze_one(path: str, out, args):
+    """Tessellate one packing file and write its four files into ``out``; return the tessellation's summary."""
     from .atomic import atomic_write
     from .packing import load_packing
     from .tessellation import DEFAULT_MAX_OVERLAP, tessellate
 
-    out = _output_folder(args.out)
-    packing = load_packing(args.packing)
+    packing = load_packing(path)
     max_overlap = DEFAULT_MAX_OVERLAP if args.max_overlap is None else args.max_overlap
     if max_overlap < 0:
         max_overlap = None
     t = tessellate(packing, tol=args.tol, from_geometry=True if args.from_geometry else None, max_overlap=max_overlap)
-    files = analysis_files(packing, t, source=str(args.packing))
+    files = analysis_files(packing, t, source=str(path))
     out.mkdir(exist_ok=True)
     for name, text in files.items():
         with atomic_write(out / name, "w", encoding="utf-8", newline="") as fh:
             fh.write(text)
-    s = t.summary()
+    return t.summary()
+
+
+def _cmd_analyze(args) -> int:
+    out = _output_folder(args.out)
+    if len(args.packing) > 1:
+        return _analyze_many(args, out)
+    s = _analyze_one(args.packing[0], out, args)
     lines = [
         ("n_grains", s["n_grains"]),
         ("contacts", f"{s['n_contacts']} ({'from geometry' if s['contacts_from_geometry'] else 'from the file'})"),
@@ -455,6 +484,53 @@ def _cmd_analyze(args) -> int:
     for key, value in lines:
         print(f"{key:<17} {value}")
     return 0
+
+
+def _analyze_many(args, out) -> int:
+    """Several packings: each into ``out/NAME/``, then ``out/summary.csv`` with one row per file (a file that
+    cannot be analysed gets its row with the error and no numbers, and a line on stderr; the exit status is then 2)."""
+    import csv
+    import io
+
+    from .atomic import atomic_write
+    from .progress import progress_bar
+
+    names = [_analysis_name(p) for p in args.packing]
+    seen: dict[str, str] = {}
+    for path, name in zip(args.packing, names):
+        if name in seen:
+            raise ValueError(f"{seen[name]!r} and {path!r} would both be written to {str(out / name)!r}; "
+                             f"rename one (a batch names each output folder after its file)")
+        seen[name] = path
+    out.mkdir(exist_ok=True)
+    rows, extras, failed = [], [], 0
+    bar = progress_bar(total=len(names), desc="analyze", unit="packing", disable=args.no_progress)
+    for path, name in zip(args.packing, names):
+        try:
+            s = _analyze_one(path, out / name, args)
+        except ValueError as exc:
+            failed += 1
+            message = " ".join(str(exc).split())
+            print(f"quadrons: error: {message}", file=sys.stderr)
+            rows.append({"file": path, "name": name, "error": message})
+        else:
+            scalars = {k: v for k, v in s.items() if isinstance(v, (bool, int, float, str)) or v is None}
+            extras += [k for k in scalars if k not in SUMMARY_KEYS and k not in extras]
+            rows.append({"file": path, "name": name, "error": "", **scalars})
+        bar.update(1)
+    bar.close()
+    columns = ["file", "name", "error", *SUMMARY_KEYS, *extras]
+    buf = io.StringIO()
+    writer = csv.DictWriter(buf, fieldnames=columns, restval="", lineterminator="\n")
+    writer.writeheader()
+    for row in rows:
+        writer.writerow({k: (repr(v) if isinstance(v, float) else v) for k, v in row.items()})
+    with atomic_write(out / "summary.csv", "w", encoding="utf-8", newline="") as fh:
+        fh.write(buf.getvalue())
+    done = len(rows) - failed
+    print(f"{done} of {len(rows)} packings analysed into {out}/NAME/; one row per file in {out / 'summary.csv'}"
+          + (f"; {failed} could not be analysed (the 'error' column)" if failed else ""))
+    return 2 if failed else 0
 
 
 def _cmd_fcm(args) -> int:
