@@ -349,9 +349,9 @@ def test_analyze_several_packings_into_one_table(tmp_path, capsys, dem_packing):
     assert sorted(p.name for p in out.iterdir()) == ["a", "b", "c", "summary.csv"]
     rows = _read_table(out / "summary.csv")
     assert [r["name"] for r in rows] == ["a", "b", "bad", "c"]
-    assert list(rows[0])[:16] == ["file", "name", "error", "n_grains", "n_rattlers", "rattler_fraction", "z_mean",
-                                  "phi", "phi_prime", "n_cells", "e_mean", "n_quadrons", "mean_grain_area",
-                                  "v_mean", "sum_area", "box_area"]
+    assert list(rows[0])[:18] == ["file", "name", "frame", "timestep", "error", "n_grains", "n_rattlers",
+                                  "rattler_fraction", "z_mean", "phi", "phi_prime", "n_cells", "e_mean",
+                                  "n_quadrons", "mean_grain_area", "v_mean", "sum_area", "box_area"]
     assert rows[2]["error"] and rows[2]["z_mean"] == "" and not (out / "bad").exists()
     for row, name in zip([rows[0], rows[1], rows[3]], ["a", "b", "c"]):
         s = json.loads((out / name / "summary.json").read_text())
@@ -364,6 +364,43 @@ def test_analyze_several_packings_into_one_table(tmp_path, capsys, dem_packing):
         assert (single / name).read_bytes() == (out / "a" / name).read_bytes()
     # the same packing from geometry (b, reversed order) and from a gzip dump (c) gives the same numbers
     assert rows[1]["z_mean"] == rows[3]["z_mean"] and rows[1]["n_cells"] == rows[3]["n_cells"]
+    assert rows[3]["timestep"] == "7" and rows[3]["frame"] == "0" and rows[0]["timestep"] == ""
+
+
+def test_analyze_every_frame_of_a_trajectory(tmp_path, capsys, dem_packing):
+    """--all-frames: one folder and one summary.csv row per frame, each the same as --frame K alone; a frame cut
+    off at the end (a run still writing) gets its error row after the complete frames."""
+    import json
+
+    n = dem_packing.n_grains
+    box = dem_packing.box
+
+    def frame(ts, shift):
+        lines = ["ITEM: TIMESTEP", str(ts), "ITEM: NUMBER OF ATOMS", str(n), "ITEM: BOX BOUNDS pp pp pp",
+                 f"0 {float(box[0])!r}", f"0 {float(box[1])!r}", "-0.5 0.5", "ITEM: ATOMS id x y z radius"]
+        pos = np.mod(dem_packing.positions + shift, box)
+        lines += [f"{k + 1} {float(x)!r} {float(y)!r} 0 {float(r)!r}"
+                  for k, ((x, y), r) in enumerate(zip(pos, dem_packing.radii))]
+        return "\n".join(lines) + "\n"
+
+    traj = tmp_path / "run.lammpstrj"
+    traj.write_text(frame(0, 0.0) + frame(500, 1.25) + frame(1000, 2.5) + frame(1500, 0.0)[:300])
+    out = tmp_path / "frames"
+    assert main(["analyze", str(traj), "--all-frames", "--out", str(out), "--no-progress"]) == 2
+    captured = capsys.readouterr()
+    assert "3 of 4 packings analysed" in captured.out and "truncated" in captured.err
+    rows = _read_table(out / "summary.csv")
+    assert [r["name"] for r in rows] == ["run_t0", "run_t500", "run_t1000", "run_frame3"]
+    assert [r["timestep"] for r in rows[:3]] == ["0", "500", "1000"] and rows[3]["error"]
+    # a translated packing has the same tessellation numbers
+    assert rows[0]["z_mean"] == rows[1]["z_mean"] == rows[2]["z_mean"]
+    assert float(rows[0]["e_mean"]) == pytest.approx(float(rows[2]["e_mean"]), rel=1e-12)
+    one = tmp_path / "one"
+    assert main(["analyze", str(traj), "--frame", "1", "--out", str(one)]) == 0
+    assert (one / "cells.csv").read_bytes() == (out / "run_t500" / "cells.csv").read_bytes()
+    assert json.loads((out / "run_t500" / "summary.json").read_text())["n_cells"] == int(rows[1]["n_cells"])
+    line = error_line(capsys, ["analyze", str(traj), "--frame", "7", "--out", str(tmp_path / "none")])
+    assert "frame 7 does not exist" in line or "truncated" in line
 
 
 def test_analyze_batch_refuses_two_files_of_one_name(tmp_path, capsys, dem_packing):

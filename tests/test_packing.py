@@ -349,6 +349,61 @@ def test_lammps_dump_with_units_and_time_items(tmp_path, lammps_state):
     np.testing.assert_array_equal(p.radii, q.radii)
 
 
+def test_lammps_frames_one_by_one(tmp_path, lammps_state):
+    """Every frame of a trajectory, by index (negative from the end) and by iteration, plain and gzip; a frame the
+    file lacks and a bad middle frame are named."""
+    import gzip
+
+    from quadrons.packing import lammps_frames
+
+    ids, bounds, radii, x, y = lammps_state
+    frames, expected = [], []
+    for k in range(4):
+        shift = 0.37 * k
+        rows = [(int(i), float(a + shift), float(b), float(r)) for i, a, b, r in zip(ids, x, y, radii)]
+        head = "ITEM: TIME\n%r\n" % (0.5 * k) if k % 2 else ""
+        frames.append(head + dump_frame(1000 * k, ids, ["id", "x", "y", "radius"], rows, bounds))
+        expected.append(expected_positions(ids, bounds, x + shift, y)[0])
+    plain = tmp_path / "traj.lammpstrj"
+    plain.write_text("".join(frames))
+    packed = tmp_path / "traj.lammpstrj.gz"
+    packed.write_bytes(gzip.compress("".join(frames).encode()))
+    for path in (plain, packed):
+        got = list(lammps_frames(path))
+        assert [p.metadata["timestep"] for p in got] == [0, 1000, 2000, 3000]
+        assert [p.metadata["frame"] for p in got] == [0, 1, 2, 3]
+        for k, p in enumerate(got):
+            np.testing.assert_allclose(p.positions, expected[k], rtol=0, atol=1e-12)
+            assert load_packing(path, k).metadata["timestep"] == 1000 * k
+            assert load_packing(path, k - 4).metadata["timestep"] == 1000 * k
+        assert load_packing(path).metadata["timestep"] == 3000 and load_packing(path).metadata["frame"] == 3
+        for bad in (4, -5):
+            with pytest.raises(ValueError, match=rf"has 4 frames; frame {bad} does not exist"):
+                load_packing(path, bad)
+    with pytest.raises(ValueError, match=r"frame must be an integer"):
+        load_packing(plain, 1.5)
+    # a middle frame with a garbled atom line: the frames before it come, then its error names it
+    broken = frames[:]
+    broken[2] = broken[2].replace("ITEM: ATOMS id x y radius\n", "ITEM: ATOMS id x y radius\n1 2\n", 1)
+    plain.write_text("".join(broken))
+    it = lammps_frames(plain)
+    assert [next(it).metadata["timestep"] for _ in range(2)] == [0, 1000]
+    with pytest.raises(ValueError, match=r"atom line \d+ has 2 values|frame 2"):
+        next(it)
+    assert load_packing(plain).metadata["timestep"] == 3000  # the last frame is fine
+
+
+def test_npz_holds_one_frame(tmp_path):
+    from quadrons.packing import lammps_frames
+
+    p = Packing(positions=[[1.0, 1.0], [3.0, 3.0]], radii=[0.5, 0.5], box=[6.0, 6.0])
+    p.save(tmp_path / "p.npz")
+    assert load_packing(tmp_path / "p.npz", 0).n_grains == 2 == load_packing(tmp_path / "p.npz", -1).n_grains
+    assert [q.n_grains for q in lammps_frames(tmp_path / "p.npz")] == [2]
+    with pytest.raises(ValueError, match=r"holds one packing: frame 1 does not exist"):
+        load_packing(tmp_path / "p.npz", 1)
+
+
 def test_lammps_gzip_dump(tmp_path, lammps_state):
     """A gzip-compressed dump (LAMMPS' dump.gz) reads as the plain one; a cut-off or foreign gzip is named."""
     import gzip

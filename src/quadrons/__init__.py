@@ -2,7 +2,8 @@
 
 Public API (lazily imported, so ``import quadrons`` stays light: numpy only, no numba, scipy or matplotlib):
 
-* :class:`Packing`, :func:`load_packing` (``quadrons.packing``): a periodic disc packing and its file formats.
+* :class:`Packing`, :func:`load_packing`, :func:`lammps_frames` (``quadrons.packing``): a periodic disc packing and
+  its file formats (every frame of a LAMMPS trajectory, one at a time).
 * :func:`pack` (``quadrons.ensemble``): make one static packing with the DEM protocol.
 * :class:`ContactNetwork`, :func:`contact_network` (``quadrons.network``): force-carrying contacts, rattlers, z.
 * :func:`tessellate`, :class:`Tessellation` (``quadrons.tessellation``): cells and quadrons of any packing.
@@ -16,7 +17,7 @@ from __future__ import annotations
 import importlib
 from importlib.metadata import PackageNotFoundError, version as _version
 
-from .packing import Packing, load_packing
+from .packing import Packing, lammps_frames, load_packing
 
 try:
     __version__ = _version("quadrons")
@@ -36,7 +37,7 @@ _LAZY = {
     "SystemStructure": "quadrons.structure",
 }
 
-__all__ = ["__version__", "Packing", "load_packing", *_LAZY]
+__all__ = ["__version__", "Packing", "load_packing", "lammps_frames", *_LAZY]
 
 
 def __getattr__(name: str):

@@ -9,7 +9,7 @@
 ``quadrons status --preset P [--cache DIR]``
     Where each assembly of the preset stands in the cache: done, checkpointed (its step, wall time and convergence
     figures over their tolerances) or not started; reads the cache only.
-``quadrons analyze PACKING [PACKING ...] --out DIR [--tol TOL] [--from-geometry] [--max-overlap X]``
+``quadrons analyze PACKING [PACKING ...] --out DIR [--frame K | --all-frames] [--tol TOL] [--from-geometry] ...``
     Tessellates a packing (our .npz, one without contacts, or a 2D LAMMPS dump) and writes ``DIR/quadrons.csv``
     (one row per quadron: grain, cell, cell_order, area, rx, ry, Rx, Ry; sorted by grain), ``DIR/cells.csv`` (one row
     per cell), ``DIR/grains.csv`` (one row per grain: index, the file's atom id, rattler flag, centroid) and
@@ -17,7 +17,8 @@
     each file is written atomically: a bad packing leaves DIR untouched. With several packings, each one's files go
     to ``DIR/NAME/`` (NAME: its file name without the extension) and ``DIR/summary.csv`` gets one row per file
     (``file, name, error``, the DESIGN keys, then the extras); a file that cannot be read gets its error in that
-    row and on stderr, the others are analysed, and the exit status is 2.
+    row and on stderr, the others are analysed, and the exit status is 2. ``--frame K`` picks a frame of a LAMMPS
+    dump (default the last); ``--all-frames`` analyses every frame, each into ``DIR/NAME_tTIMESTEP/``.
 ``quadrons fcm --order E --cells K --seed S --out DIR [--vertex centre|centroid] [--angles ...] [--solved ...]``
     Generates K accepted free cells of order E (the free cell model, :mod:`quadrons.freecell`) and writes
     ``DIR/quadrons.csv`` (cell, disc, area, v) and ``DIR/summary.json`` (order, n_cells, acceptance_rate, v_mean,
@@ -158,6 +159,11 @@ def build_parser() -> argparse.ArgumentParser:
                    help="packing file; with several, each one's files go to DIR/NAME/ (NAME: the file name without "
                         "its extension) and DIR/summary.csv gets one row per file")
     a.add_argument("--no-progress", action="store_true", help="no progress bar (several files)")
+    fr = a.add_mutually_exclusive_group()
+    fr.add_argument("--frame", type=_integer, default=None, metavar="K",
+                    help="which frame of a LAMMPS dump: 0-based, negative from the end (default: the last)")
+    fr.add_argument("--all-frames", action="store_true",
+                    help="every frame of each dump, each into DIR/NAME_tTIMESTEP/, one summary.csv row per frame")
     a.add_argument("--out", required=True, metavar="DIR", help="output folder (created if missing)")
     a.add_argument("--tol", type=_finite_float, default=None,
                    help="geometric contact tolerance (length units): pairs with overlap > -TOL touch "
@@ -439,18 +445,16 @@ def _analysis_name(path: str) -> str:
     return stem if stem and stem not in (".", "..") else name
 
 
-def _analyze_one(path: str, out, args):
-    """Tessellate one packing file and write its four files into ``out``; return the tessellation's summary."""
+def _analyze_packing(packing, source: str, out, args):
+    """Tessellate ``packing`` and write its four files into ``out``; return the tessellation's summary."""
     from .atomic import atomic_write
-    from .packing import load_packing
     from .tessellation import DEFAULT_MAX_OVERLAP, tessellate
 
-    packing = load_packing(path)
     max_overlap = DEFAULT_MAX_OVERLAP if args.max_overlap is None else args.max_overlap
     if max_overlap < 0:
         max_overlap = None
     t = tessellate(packing, tol=args.tol, from_geometry=True if args.from_geometry else None, max_overlap=max_overlap)
-    files = analysis_files(packing, t, source=str(path))
+    files = analysis_files(packing, t, source=source)
     out.mkdir(exist_ok=True)
     for name, text in files.items():
         with atomic_write(out / name, "w", encoding="utf-8", newline="") as fh:
@@ -458,11 +462,52 @@ def _analyze_one(path: str, out, args):
     return t.summary()
 
 
+def _analyze_one(path: str, out, args):
+    """Read one packing file (``--frame``) and analyse it into ``out``; return (summary, packing metadata)."""
+    from .packing import load_packing
+
+    packing = load_packing(path, args.frame)
+    return _analyze_packing(packing, str(path), out, args), packing.metadata
+
+
+def _batch_items(args, names, out):
+    """(file, name, callable giving (summary, metadata) or raising ValueError) for every packing of a batch: one per
+    file, or with ``--all-frames`` one per frame (named NAME_tTIMESTEP), read one at a time."""
+    from .packing import lammps_frames
+
+    for path, name in zip(args.packing, names):
+        if not args.all_frames:
+            yield path, name, (lambda path=path, name=name: _analyze_one(path, out / name, args))
+            continue
+        frames = lammps_frames(path)
+        used: set[str] = set()
+        k = 0
+        while True:
+            try:
+                packing = next(frames)
+            except StopIteration:
+                break
+            except ValueError as exc:
+                def fail(exc=exc):
+                    raise exc
+                yield path, f"{name}_frame{k}", fail
+                break
+            ts = packing.metadata.get("timestep")
+            sub = name if ts is None else f"{name}_t{ts}"
+            if sub in used:
+                sub = f"{sub}_{k}"
+            used.add(sub)
+            source = str(path) if ts is None else f"{path} (frame {k}, timestep {ts})"
+            yield path, sub, (lambda p=packing, src=source, sub=sub:
+                              (_analyze_packing(p, src, out / sub, args), p.metadata))
+            k += 1
+
+
 def _cmd_analyze(args) -> int:
     out = _output_folder(args.out)
-    if len(args.packing) > 1:
+    if len(args.packing) > 1 or args.all_frames:
         return _analyze_many(args, out)
-    s = _analyze_one(args.packing[0], out, args)
+    s, _ = _analyze_one(args.packing[0], out, args)
     lines = [
         ("n_grains", s["n_grains"]),
         ("contacts", f"{s['n_contacts']} ({'from geometry' if s['contacts_from_geometry'] else 'from the file'})"),
@@ -504,10 +549,11 @@ def _analyze_many(args, out) -> int:
         seen[name] = path
     out.mkdir(exist_ok=True)
     rows, extras, failed = [], [], 0
-    bar = progress_bar(total=len(names), desc="analyze", unit="packing", disable=args.no_progress)
-    for path, name in zip(args.packing, names):
+    bar = progress_bar(total=None if args.all_frames else len(names), desc="analyze", unit="packing",
+                       disable=args.no_progress)
+    for path, name, analyse in _batch_items(args, names, out):
         try:
-            s = _analyze_one(path, out / name, args)
+            s, meta = analyse()
         except ValueError as exc:
             failed += 1
             message = " ".join(str(exc).split())
@@ -516,10 +562,11 @@ def _analyze_many(args, out) -> int:
         else:
             scalars = {k: v for k, v in s.items() if isinstance(v, (bool, int, float, str)) or v is None}
             extras += [k for k in scalars if k not in SUMMARY_KEYS and k not in extras]
-            rows.append({"file": path, "name": name, "error": "", **scalars})
+            where = {k: meta[k] for k in ("frame", "timestep") if k in meta}
+            rows.append({"file": path, "name": name, "error": "", **where, **scalars})
         bar.update(1)
     bar.close()
-    columns = ["file", "name", "error", *SUMMARY_KEYS, *extras]
+    columns = ["file", "name", "frame", "timestep", "error", *SUMMARY_KEYS, *extras]
     buf = io.StringIO()
     writer = csv.DictWriter(buf, fieldnames=columns, restval="", lineterminator="\n")
     writer.writeheader()
@@ -528,7 +575,7 @@ def _analyze_many(args, out) -> int:
     with atomic_write(out / "summary.csv", "w", encoding="utf-8", newline="") as fh:
         fh.write(buf.getvalue())
     done = len(rows) - failed
-    print(f"{done} of {len(rows)} packings analysed into {out}/NAME/; one row per file in {out / 'summary.csv'}"
+    print(f"{done} of {len(rows)} packings analysed into {out}/NAME/; one row each in {out / 'summary.csv'}"
           + (f"; {failed} could not be analysed (the 'error' column)" if failed else ""))
     return 2 if failed else 0
 

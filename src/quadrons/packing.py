@@ -12,15 +12,18 @@ Our ``.npz``:
 A 2D LAMMPS ``dump custom`` text file, plain or gzip-compressed:
     ``ITEM: TIMESTEP`` / ``ITEM: NUMBER OF ATOMS`` / ``ITEM: BOX BOUNDS pp pp pp`` (orthogonal, periodic in x and
     y; a triclinic box, ``xy xz yz pp pp pp``, is read if its three tilts are zero) / ``ITEM: ATOMS id ... x y ...
-    radius`` (or ``diameter``; coordinates ``x y``, ``xu yu``, scaled ``xs ys`` or ``xsu ysu``). The last frame is
-    used; positions are shifted to the box origin and wrapped; grains are ordered by atom id. A ``z`` column (or
-    ``zu``, ``zs``, ``zsu``) must be constant (a 2D run). A LAMMPS dump carries no contacts.
+    radius`` (or ``diameter``; coordinates ``x y``, ``xu yu``, scaled ``xs ys`` or ``xsu ysu``). The file is
+    streamed frame by frame: the last frame is used unless another is asked for (:meth:`Packing.load`'s
+    ``frame``; :func:`lammps_frames` yields each); positions are shifted to the box origin and wrapped; grains are
+    ordered by atom id. A ``z`` column (or ``zu``, ``zs``, ``zsu``) must be constant (a 2D run). A LAMMPS dump
+    carries no contacts.
 
 Every problem with a file or with the arrays raises a one-line :class:`ValueError` naming it.
 """
 
 from __future__ import annotations
 
+import collections
 import gzip
 import json
 import math
@@ -29,13 +32,13 @@ import zipfile
 import zlib
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import Any, Iterator
 
 import numpy as np
 
 from .atomic import atomic_write
 
-__all__ = ["Packing", "load_packing"]
+__all__ = ["Packing", "load_packing", "lammps_frames"]
 
 #: Keys a packing ``.npz`` must have.
 REQUIRED_KEYS = ("positions", "radii", "box")
@@ -313,50 +316,85 @@ class Packing:
         return path
 
     @classmethod
-    def load(cls, path: str | os.PathLike) -> "Packing":
+    def load(cls, path: str | os.PathLike, frame: int | None = None) -> "Packing":
         """Read a packing: our ``.npz`` (with or without contacts) or a 2D LAMMPS ``dump custom`` file (plain or gzip).
 
         The format is recognised from the file's content, not its name.
+
+        Parameters
+        ----------
+        path : path-like
+        frame : int, optional
+            Which frame of a LAMMPS dump: 0-based, negative counts from the end; default the last. An ``.npz``
+            holds one packing (frame 0 or -1). :func:`lammps_frames` iterates over all of them.
 
         Raises
         ------
         ValueError
             One line naming the problem: missing file, unknown format, truncated or corrupt file, missing key or
-            column, non-finite values, non-positive radius, box too small, tilted or non-periodic LAMMPS box, 3D dump.
+            column, non-finite values, non-positive radius, box too small, tilted or non-periodic LAMMPS box, 3D dump,
+            a frame the file does not have.
         """
+        if frame is not None and (isinstance(frame, bool) or not isinstance(frame, (int, np.integer))):
+            raise ValueError(f"frame must be an integer; got {frame!r}")
         path = Path(path)
-        try:
-            with open(path, "rb") as fh:
-                head = fh.read(4)
-        except FileNotFoundError:
-            raise ValueError(f"packing file {str(path)!r} does not exist") from None
-        except IsADirectoryError:
-            raise ValueError(f"packing file {str(path)!r} is a directory") from None
-        except OSError as exc:
-            raise ValueError(f"cannot read packing file {str(path)!r}: {_one_line(exc)}") from None
-        if head.startswith(b"PK"):
+        kind = _file_kind(path)
+        if kind == "npz":
+            if frame not in (None, 0, -1):
+                raise ValueError(f"packing file {str(path)!r} is an .npz, which holds one packing: frame {frame} "
+                                 f"does not exist")
             return _load_npz(path)
-        if head.startswith(b"ITEM"):
-            return _load_lammps_dump(path)
+        return _load_lammps_dump(path, frame)
+
+
+def _file_kind(path: Path) -> str:
+    """"npz" or "lammps" (plain or gzip) from the first bytes of ``path``; a one-line ValueError otherwise."""
+    try:
+        with open(path, "rb") as fh:
+            head = fh.read(4)
         if head.startswith(b"\x1f\x8b"):  # gzip (LAMMPS writes dump.gz compressed): a compressed dump
             try:
                 with gzip.open(path, "rb") as fh:
-                    text = fh.read().decode("utf-8", errors="strict")
-            except (OSError, EOFError, UnicodeDecodeError, zlib.error) as exc:
+                    inner = fh.read(4)
+            except (OSError, EOFError, zlib.error) as exc:
                 raise ValueError(f"gzip file {str(path)!r} is truncated or corrupt: {_one_line(exc)}") from None
-            if not text.startswith("ITEM"):
+            if not inner.startswith(b"ITEM"):
                 raise ValueError(f"gzip file {str(path)!r} does not hold a LAMMPS dump (it must start with 'ITEM:')")
-            return _load_lammps_dump(path, text)
-        if not head:
-            raise ValueError(f"packing file {str(path)!r} is empty")
-        raise ValueError(
-            f"packing file {str(path)!r} is neither a .npz archive nor a LAMMPS dump (it must start with 'ITEM:')"
-        )
+            return "lammps"
+    except FileNotFoundError:
+        raise ValueError(f"packing file {str(path)!r} does not exist") from None
+    except IsADirectoryError:
+        raise ValueError(f"packing file {str(path)!r} is a directory") from None
+    except OSError as exc:
+        raise ValueError(f"cannot read packing file {str(path)!r}: {_one_line(exc)}") from None
+    if head.startswith(b"PK"):
+        return "npz"
+    if head.startswith(b"ITEM"):
+        return "lammps"
+    if not head:
+        raise ValueError(f"packing file {str(path)!r} is empty")
+    raise ValueError(
+        f"packing file {str(path)!r} is neither a .npz archive nor a LAMMPS dump (it must start with 'ITEM:')"
+    )
 
 
-def load_packing(path: str | os.PathLike) -> Packing:
+def load_packing(path: str | os.PathLike, frame: int | None = None) -> Packing:
     """Read a packing file; see :meth:`Packing.load`."""
-    return Packing.load(path)
+    return Packing.load(path, frame)
+
+
+def lammps_frames(path: str | os.PathLike) -> Iterator[Packing]:
+    """Every frame of a LAMMPS dump (plain or gzip), in file order, one at a time (the file is streamed: a
+    trajectory larger than memory is fine). An ``.npz`` yields its one packing. Each packing's metadata has
+    ``timestep`` and ``frame`` (0-based). A bad frame raises its one-line ValueError when it is reached, after the
+    frames before it were yielded."""
+    path = Path(path)
+    if _file_kind(path) == "npz":
+        yield _load_npz(path)
+        return
+    where = f"LAMMPS dump {str(path)!r}"
+    for index, (first, lines) in enumerate(_lammps_chunks(path, where)):
+        yield _parse_lammps_frame(path, where, lines, first, index, f"frame {index}")
 
 
 # ---------------------------------------------------------------------- readers
@@ -410,15 +448,68 @@ def _load_npz(path: Path) -> Packing:
 _LAMMPS_COORDS = (("x", "y", False), ("xu", "yu", False), ("xs", "ys", True), ("xsu", "ysu", True))
 
 
-def _load_lammps_dump(path: Path, text: str | None = None) -> Packing:
-    """A LAMMPS dump at ``path``; ``text`` is its content when the caller has read it (a gzip file)."""
+_FRAME_ITEMS = ("ITEM: UNITS", "ITEM: TIME", "ITEM: TIMESTEP")
+
+
+def _lammps_chunks(path: Path, where: str) -> Iterator[tuple[int, list[str]]]:
+    """The frames of a dump as (index of its first line in the file, its lines), streamed. A frame begins at its
+    first header item (``ITEM: UNITS`` and ``ITEM: TIME`` of dump_modify, or ``ITEM: TIMESTEP``) once the frame
+    before has had its ``ITEM: TIMESTEP``."""
+    opener = gzip.open if _is_gzip(path) else open
+    current: list[str] = []
+    first = 0
+    has_timestep = False
+    try:
+        with opener(path, "rt", encoding="utf-8", errors="strict", newline=None) as fh:
+            for number, line in enumerate(fh):
+                line = line.rstrip("\n")
+                item = line.strip()
+                if has_timestep and item in _FRAME_ITEMS:
+                    yield first, current
+                    current, first, has_timestep = [], number, False
+                current.append(line)
+                if item == "ITEM: TIMESTEP":
+                    has_timestep = True
+    except (EOFError, zlib.error, gzip.BadGzipFile) as exc:
+        raise ValueError(f"{where} is truncated or corrupt: {_one_line(exc)}") from None
+    except (OSError, UnicodeDecodeError) as exc:
+        raise ValueError(f"cannot read {where}: {_one_line(exc)}") from None
+    if current:
+        yield first, current
+
+
+def _is_gzip(path: Path) -> bool:
+    with open(path, "rb") as fh:
+        return fh.read(2) == b"\x1f\x8b"
+
+
+def _load_lammps_dump(path: Path, frame: int | None = None) -> Packing:
+    """Frame ``frame`` (0-based, negative from the end; None: the last) of the LAMMPS dump at ``path``."""
     where = f"LAMMPS dump {str(path)!r}"
-    if text is None:
-        try:
-            text = path.read_text(encoding="utf-8", errors="strict")
-        except (OSError, UnicodeDecodeError) as exc:
-            raise ValueError(f"cannot read {where}: {_one_line(exc)}") from None
-    lines = text.splitlines()
+    chunks = _lammps_chunks(path, where)
+    if frame is not None and frame >= 0:
+        count = 0
+        for first, lines in chunks:
+            if count == frame:
+                return _parse_lammps_frame(path, where, lines, first, count, f"frame {count}")
+            count += 1
+        raise ValueError(f"{where} has {count} frames; frame {frame} does not exist")
+    keep = 1 if frame is None else -frame
+    last: collections.deque = collections.deque(maxlen=keep)
+    count = 0
+    for chunk in chunks:
+        last.append(chunk)
+        count += 1
+    if len(last) < keep:
+        raise ValueError(f"{where} has {count} frames; frame {frame} does not exist")
+    first, lines = last[0]
+    index = count - keep
+    return _parse_lammps_frame(path, where, lines, first, index, "the last frame" if keep == 1 else f"frame {index}")
+
+
+def _parse_lammps_frame(path: Path, where: str, lines: list[str], first: int, index: int, label: str) -> Packing:
+    """One frame's lines (from its first header item to the next frame's) as a Packing; ``first`` is the index of
+    its first line in the file (for messages), ``label`` how messages name it ("the last frame", "frame 3")."""
     starts = [k for k, line in enumerate(lines) if line.strip() == "ITEM: TIMESTEP"]
     if not starts:
         raise ValueError(f"{where} has no 'ITEM: TIMESTEP' line")
@@ -427,25 +518,32 @@ def _load_lammps_dump(path: Path, text: str | None = None) -> Packing:
 
     def need(idx: int, what: str) -> str:
         if idx >= end:
-            raise ValueError(f"{where} is truncated: the last frame ends before {what}")
+            raise ValueError(f"{where} is truncated: {label} ends before {what}")
         return lines[idx]
+
+    def at(idx: int) -> int:  # 1-based line number in the file
+        return first + idx + 1
 
     try:
         timestep = int(need(k + 1, "its timestep").split()[0])
     except (ValueError, IndexError):
+        if k + 1 >= end:
+            raise
         raise ValueError(f"{where}: bad timestep line {lines[k + 1]!r}") from None
     if not need(k + 2, "'ITEM: NUMBER OF ATOMS'").startswith("ITEM: NUMBER OF ATOMS"):
-        raise ValueError(f"{where}: expected 'ITEM: NUMBER OF ATOMS' at line {k + 3}, got {lines[k + 2]!r}")
+        raise ValueError(f"{where}: expected 'ITEM: NUMBER OF ATOMS' at line {at(k + 2)}, got {lines[k + 2]!r}")
     try:
         n = int(need(k + 3, "the number of atoms").split()[0])
     except (ValueError, IndexError):
+        if k + 3 >= end:
+            raise
         raise ValueError(f"{where}: bad number of atoms {lines[k + 3]!r}") from None
     if n < 1:
-        raise ValueError(f"{where}: the last frame has {n} atoms")
+        raise ValueError(f"{where}: {label} has {n} atoms")
 
     bounds_line = need(k + 4, "'ITEM: BOX BOUNDS'")
     if not bounds_line.startswith("ITEM: BOX BOUNDS"):
-        raise ValueError(f"{where}: expected 'ITEM: BOX BOUNDS' at line {k + 5}, got {bounds_line!r}")
+        raise ValueError(f"{where}: expected 'ITEM: BOX BOUNDS' at line {at(k + 4)}, got {bounds_line!r}")
     flags = bounds_line[len("ITEM: BOX BOUNDS"):].split()
     # a triclinic box ("xy xz yz pp pp pp", each bounds line "lo_bound hi_bound tilt") is read only if untilted
     triclinic = flags[:3] == ["xy", "xz", "yz"]
@@ -480,7 +578,7 @@ def _load_lammps_dump(path: Path, text: str | None = None) -> Packing:
     atoms_idx = k + 5 + 3
     atoms_line = need(atoms_idx, "'ITEM: ATOMS'")
     if not atoms_line.startswith("ITEM: ATOMS"):
-        raise ValueError(f"{where}: expected 'ITEM: ATOMS' at line {atoms_idx + 1}, got {atoms_line!r}")
+        raise ValueError(f"{where}: expected 'ITEM: ATOMS' at line {at(atoms_idx)}, got {atoms_line!r}")
     columns = atoms_line[len("ITEM: ATOMS"):].split()
     col = {name: c for c, name in enumerate(columns)}
     if "id" not in col:
@@ -497,16 +595,17 @@ def _load_lammps_dump(path: Path, text: str | None = None) -> Packing:
 
     body = lines[atoms_idx + 1: atoms_idx + 1 + n]
     if len(body) < n:
-        raise ValueError(f"{where} is truncated: the last frame lists {len(body)} of {n} atoms")
+        raise ValueError(f"{where} is truncated: {label} lists {len(body)} of {n} atoms")
     trailing = [line for line in lines[atoms_idx + 1 + n:] if line.strip()]
     if trailing:
-        raise ValueError(f"{where}: {len(trailing)} unexpected lines after the last frame's {n} atoms")
+        raise ValueError(f"{where}: {len(trailing)} unexpected lines after the {n} atoms of {label}")
     rows = [line.split() for line in body]
     ncol = len(columns)
     for r, row in enumerate(rows):
         if len(row) != ncol:
             raise ValueError(
-                f"{where}: atom line {atoms_idx + 2 + r} has {len(row)} values for {ncol} columns (truncated or garbled)"
+                f"{where}: atom line {at(atoms_idx + 1 + r)} has {len(row)} values for {ncol} columns (truncated or "
+                f"garbled)"
             )
     try:
         table = np.array(rows, dtype=np.float64)
@@ -516,7 +615,7 @@ def _load_lammps_dump(path: Path, text: str | None = None) -> Packing:
     ids = table[:, col["id"]]
     order = np.argsort(ids, kind="stable")
     if np.any(ids[order][1:] == ids[order][:-1]):
-        raise ValueError(f"{where}: atom ids repeat in the last frame")
+        raise ValueError(f"{where}: atom ids repeat in {label}")
     table = table[order]
     (xlo, xhi), (ylo, yhi) = lo_hi
     box = np.array([xhi - xlo, yhi - ylo])
@@ -542,10 +641,12 @@ def _load_lammps_dump(path: Path, text: str | None = None) -> Packing:
         "source": "lammps-dump",
         "file": str(path),
         "timestep": timestep,
+        "frame": index,
         "box_origin": [xlo, ylo],
         "atom_ids": ids[order].astype(np.int64).tolist(),
     }
     try:
         return Packing(positions=positions, radii=radii, box=box, metadata=metadata)
     except ValueError as exc:
-        raise ValueError(f"{where}: {_one_line(exc)}") from None
+        which = "" if label == "the last frame" else f" ({label})"
+        raise ValueError(f"{where}{which}: {_one_line(exc)}") from None
