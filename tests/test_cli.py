@@ -403,6 +403,31 @@ def test_analyze_every_frame_of_a_trajectory(tmp_path, capsys, dem_packing):
     assert "frame 7 does not exist" in line or "truncated" in line
 
 
+def test_analyze_warns_of_coarse_coordinates(tmp_path, capsys, dem_packing):
+    """A dump in LAMMPS' default %g format (6 digits) gets a warning (contacts come from geometry); 17 digits none."""
+    n, box = dem_packing.n_grains, dem_packing.box
+
+    def dump(fmt):
+        lines = ["ITEM: TIMESTEP", "0", "ITEM: NUMBER OF ATOMS", str(n), "ITEM: BOX BOUNDS pp pp pp",
+                 f"0 {float(box[0])!r}", f"0 {float(box[1])!r}", "-0.5 0.5", "ITEM: ATOMS id x y radius"]
+        lines += [f"{k + 1} {fmt % x} {fmt % y} {float(r)!r}"
+                  for k, ((x, y), r) in enumerate(zip(dem_packing.positions, dem_packing.radii))]
+        return "\n".join(lines) + "\n"
+
+    (tmp_path / "g.dump").write_text(dump("%g"))
+    (tmp_path / "f.dump").write_text(dump("%.17g"))
+    assert main(["analyze", str(tmp_path / "g.dump"), "--out", str(tmp_path / "g")]) == 0
+    assert "coordinates with 6 significant digits" in capsys.readouterr().out
+    assert main(["analyze", str(tmp_path / "f.dump"), "--out", str(tmp_path / "f")]) == 0
+    assert "significant digits" not in capsys.readouterr().out
+    assert main(["analyze", str(tmp_path / "g.dump"), str(tmp_path / "f.dump"), "--out", str(tmp_path / "b"),
+                 "--no-progress"]) == 0
+    err = capsys.readouterr().err
+    assert "warning: g: the file prints coordinates with 6" in err and "warning: f:" not in err
+    rows = _read_table(tmp_path / "b" / "summary.csv")
+    assert rows[0]["coordinate_digits"] == "6" and int(rows[1]["coordinate_digits"]) >= 15
+
+
 def test_analyze_batch_refuses_two_files_of_one_name(tmp_path, capsys, dem_packing):
     (tmp_path / "x").mkdir()
     dem_packing.save(tmp_path / "p.npz")

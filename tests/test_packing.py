@@ -1,10 +1,12 @@
-"""Packing: validation, wrapping, the .npz format (atomic writes, bad files) and LAMMPS dump import."""
+"""Packing: validation, wrapping, the .npz format (atomic writes, bad files), LAMMPS dump and data file import."""
 
 from __future__ import annotations
 
 import json
 import os
 import re
+import shutil
+import subprocess
 
 import numpy as np
 import pytest
@@ -221,7 +223,7 @@ def test_other_unreadable_files(tmp_path):
     with pytest.raises(ValueError, match="is empty"):
         load_packing(tmp_path / "empty.npz")
     (tmp_path / "text.txt").write_text("hello world\n")
-    with pytest.raises(ValueError, match="neither a .npz archive nor a LAMMPS dump"):
+    with pytest.raises(ValueError, match="neither a .npz archive, nor a LAMMPS dump .*, nor a LAMMPS data file"):
         load_packing(tmp_path / "text.txt")
     with pytest.raises(ValueError, match="is a directory"):
         load_packing(tmp_path)
@@ -404,6 +406,114 @@ def test_npz_holds_one_frame(tmp_path):
         load_packing(tmp_path / "p.npz", 1)
 
 
+def data_file(ids, bounds, radii, x, y, *, style="sphere", images=True, tilt=None, z=None, velocities=True):
+    """A LAMMPS data file as write_data writes it (atom style sphere: id type diameter density x y z ix iy iz)."""
+    n = len(ids)
+    lines = ["LAMMPS data file via write_data, version 29 Sep 2021, timestep = 5000", "", f"{n} atoms",
+             "2 atom types", ""]
+    lines += [f"{lo!r} {hi!r} {name}" for (lo, hi), name in zip(bounds, ("xlo xhi", "ylo yhi", "zlo zhi"))]
+    if tilt is not None:
+        lines.append(" ".join(repr(t) for t in tilt) + " xy xz yz")
+    lines += ["", f"Atoms # {style}" if style else "Atoms", ""]
+    L = [bounds[0][1] - bounds[0][0], bounds[1][1] - bounds[1][0]]
+    for k, (i, a, b, r) in enumerate(zip(ids, x, y, radii)):
+        ix, iy = (int(np.floor((a - bounds[0][0]) / L[0])), int(np.floor((b - bounds[1][0]) / L[1])))
+        a, b = a - ix * L[0], b - iy * L[1]  # write_data wraps into the box and records the image
+        zz = 0.0 if z is None else z[k]
+        row = f"{int(i)} {1 + k % 2} {2 * float(r)!r} 1.909859317102744 {float(a)!r} {float(b)!r} {zz!r}"
+        lines.append(row + (f" {ix} {iy} 0" if images else ""))
+    if velocities:
+        lines += ["", "Velocities", ""] + [f"{int(i)} 0 0 0 0 0 0" for i in ids]
+    return "\n".join(lines) + "\n"
+
+
+def test_lammps_data_file(tmp_path, lammps_state):
+    """write_data's format (shuffled ids, an offset box, wrapped positions with image flags, a Velocities section):
+    the same packing as the dump of the same state; plain or gzip, with or without image flags and style comment."""
+    import gzip
+
+    from quadrons.packing import lammps_frames
+
+    ids, bounds, radii, x, y = lammps_state
+    pos, L, order = expected_positions(ids, bounds, x, y)
+    variants = {"data.lmp": data_file(ids, bounds, radii, x, y),
+                "plain.data": data_file(ids, bounds, radii, x, y, style=None, images=False, velocities=False)}
+    for name, text in variants.items():
+        (tmp_path / name).write_text(text)
+    (tmp_path / "data.lmp.gz").write_bytes(gzip.compress(variants["data.lmp"].encode()))
+    for name in ("data.lmp", "plain.data", "data.lmp.gz"):
+        p = load_packing(tmp_path / name)
+        np.testing.assert_array_equal(p.box, L)
+        np.testing.assert_allclose(p.positions, pos, rtol=0, atol=1e-12)
+        np.testing.assert_allclose(p.radii, radii[order], rtol=1e-15)
+        assert p.metadata["source"] == "lammps-data" and p.metadata["atom_ids"] == sorted(int(i) for i in ids)
+        assert [q.n_grains for q in lammps_frames(tmp_path / name)] == [len(ids)]
+    with pytest.raises(ValueError, match=r"a LAMMPS data file, which holds one packing: frame 2"):
+        load_packing(tmp_path / "data.lmp", 2)
+
+
+@pytest.mark.parametrize("kwargs, mutate, pattern", [
+    (dict(tilt=(0.5, 0.0, 0.0)), None, r"the box is tilted \(xy xz yz = 0.5 0.0 0.0\)"),
+    (dict(style="atomic"), None, r"atom style 'atomic'; only 'sphere'"),
+    (dict(z=[0.1 * k for k in range(12)]), None, r"z varies .*not a 2D packing"),
+    (dict(), lambda t: t.replace("12 atoms", "13 atoms"), r"truncated: its Atoms section lists 12 of 13 atoms"),
+    (dict(), lambda t: t.replace("\nAtoms # sphere", "\nAtomz # sphere"), r"no 'Atoms' section"),
+    (dict(), lambda t: t.replace(" ylo yhi", " ylo_yhi"), r"no 'ylo yhi' line"),
+    (dict(images=False), lambda t: t.replace(" 1.909859317102744 ", " "), r"has 6 values; atom style sphere has 7"),
+    (dict(), lambda t: t.replace(" 1.909859317102744 ", " -0.0 ", 1).replace("2 atom types", "2 atom types"),
+     None),
+])
+def test_bad_lammps_data_files_name_the_problem(tmp_path, lammps_state, kwargs, mutate, pattern):
+    ids, bounds, radii, x, y = lammps_state
+    text = data_file(ids, bounds, radii, x, y, **kwargs)
+    path = tmp_path / "bad.data"
+    path.write_text(mutate(text) if mutate else text)
+    if pattern is None:  # the density column is not used
+        assert load_packing(path).n_grains == len(ids)
+        return
+    with pytest.raises(ValueError, match=pattern) as info:
+        load_packing(path)
+    assert "\n" not in str(info.value)
+
+
+def test_lammps_coordinate_precision_is_recorded(tmp_path, lammps_state):
+    """LAMMPS' default dump format (%g) keeps 6 significant digits: the reader records how many the file has."""
+    ids, bounds, radii, x, y = lammps_state
+    coarse = [(int(i), float("%g" % a), float("%g" % b), float(r)) for i, a, b, r in zip(ids, x, y, radii)]
+    text = dump_frame(10, ids, ["id", "x", "y", "radius"], coarse, bounds)
+    text = "\n".join(" ".join("%g" % float(v) if "." in v else v for v in line.split()) if line[:1].isdigit()
+                     and len(line.split()) == 4 else line for line in text.splitlines()) + "\n"
+    (tmp_path / "g.dump").write_text(text)
+    fine = [(int(i), float(a), float(b), float(r)) for i, a, b, r in zip(ids, x, y, radii)]
+    (tmp_path / "f.dump").write_text(dump_frame(10, ids, ["id", "x", "y", "radius"], fine, bounds))
+    assert load_packing(tmp_path / "g.dump").metadata["coordinate_digits"] <= 6
+    assert load_packing(tmp_path / "f.dump").metadata["coordinate_digits"] >= 15
+    (tmp_path / "d.data").write_text(data_file(ids, bounds, radii, x, y))
+    assert load_packing(tmp_path / "d.data").metadata["coordinate_digits"] >= 15
+
+
+@pytest.mark.skipif(shutil.which("lmp") is None, reason="LAMMPS (Debian's lammps, executable lmp) is not installed")
+def test_lammps_own_write_data_and_dump_read_back(tmp_path, lammps_state):
+    """Files written by LAMMPS itself (read_data of our data file, then write_data and write_dump with 17 digits):
+    both read back as the packing we gave it."""
+    ids, bounds, radii, x, y = lammps_state
+    (tmp_path / "in.data").write_text(data_file(ids, bounds, radii, x, y, velocities=False))
+    deck = ("dimension 2\nboundary p p p\natom_style sphere\nread_data in.data\nwrite_data out.data\n"
+            "write_dump all custom out.dump id type x y z radius modify format float %.17g\n")
+    (tmp_path / "in.deck").write_text(deck)
+    subprocess.run(["lmp", "-in", "in.deck", "-log", "none"], cwd=tmp_path, check=True, capture_output=True,
+                   timeout=120)
+    pos, L, order = expected_positions(ids, bounds, x, y)
+    for name in ("out.data", "out.dump"):
+        p = load_packing(tmp_path / name)
+        np.testing.assert_allclose(p.box, L, rtol=1e-15)
+        d = p.positions - pos
+        d -= p.box * np.round(d / p.box)
+        assert np.abs(d).max() < 1e-12, name
+        np.testing.assert_allclose(p.radii, radii[order], rtol=1e-15)
+        assert p.metadata["coordinate_digits"] >= 15
+
+
 def test_lammps_gzip_dump(tmp_path, lammps_state):
     """A gzip-compressed dump (LAMMPS' dump.gz) reads as the plain one; a cut-off or foreign gzip is named."""
     import gzip
@@ -425,7 +535,7 @@ def test_lammps_gzip_dump(tmp_path, lammps_state):
         load_packing(cut)
     other = tmp_path / "other.gz"
     other.write_bytes(gzip.compress(b"hello"))
-    with pytest.raises(ValueError, match=r"does not hold a LAMMPS dump"):
+    with pytest.raises(ValueError, match=r"holds neither a LAMMPS dump .* nor a LAMMPS data file"):
         load_packing(other)
 
 

@@ -152,8 +152,9 @@ def build_parser() -> argparse.ArgumentParser:
     d.add_argument("--no-progress", action="store_true", help="no progress bar")
 
     a = sub.add_parser("analyze", help="tessellate a packing: quadrons.csv, cells.csv, grains.csv, summary.json",
-                       description="Tessellate a packing (our .npz, an .npz without contacts, or a 2D LAMMPS dump, "
-                                   "plain or gzip, with id, x y and radius or diameter columns; the last frame) into "
+                       description="Tessellate a packing (our .npz, an .npz without contacts, a 2D LAMMPS dump "
+                                   "with id, x y and radius or diameter columns (the last frame unless --frame or "
+                                   "--all-frames), or a LAMMPS data file of atom style sphere; plain or gzip) into "
                                    "quadrons; or several, each into DIR/NAME/, with one summary.csv row per file.")
     a.add_argument("packing", metavar="PACKING", nargs="+",
                    help="packing file; with several, each one's files go to DIR/NAME/ (NAME: the file name without "
@@ -405,6 +406,8 @@ def analysis_files(packing, tessellation, source: str) -> dict[str, str]:
     c = t.cell_table()
     c["wraps"] = c["wraps"].astype(np.int64)
     summary = t.summary()
+    if "coordinate_digits" in packing.metadata:
+        summary["coordinate_digits"] = packing.metadata["coordinate_digits"]
     summary.update(
         {
             "source": source,
@@ -462,6 +465,20 @@ def _analyze_packing(packing, source: str, out, args):
     return t.summary()
 
 
+#: Fewer significant digits than this in a file's coordinates, with contacts from geometry, get a warning.
+MIN_COORDINATE_DIGITS = 10
+
+
+def _precision_warning(summary, metadata) -> str | None:
+    """A warning when the file printed its coordinates too coarsely for contacts from geometry (LAMMPS' default
+    dump format %g keeps 6 digits: in a box of 100 diameters that is 1e-4 D, far above the contact tolerance)."""
+    digits = metadata.get("coordinate_digits")
+    if digits is None or digits >= MIN_COORDINATE_DIGITS or not summary.get("contacts_from_geometry"):
+        return None
+    return (f"the file prints coordinates with {digits} significant digits: contacts from geometry are uncertain at "
+            f"that precision; write the dump with 'dump_modify ID format float %.17g'")
+
+
 def _analyze_one(path: str, out, args):
     """Read one packing file (``--frame``) and analyse it into ``out``; return (summary, packing metadata)."""
     from .packing import load_packing
@@ -507,7 +524,7 @@ def _cmd_analyze(args) -> int:
     out = _output_folder(args.out)
     if len(args.packing) > 1 or args.all_frames:
         return _analyze_many(args, out)
-    s, _ = _analyze_one(args.packing[0], out, args)
+    s, meta = _analyze_one(args.packing[0], out, args)
     lines = [
         ("n_grains", s["n_grains"]),
         ("contacts", f"{s['n_contacts']} ({'from geometry' if s['contacts_from_geometry'] else 'from the file'})"),
@@ -526,6 +543,9 @@ def _cmd_analyze(args) -> int:
         lines.insert(3, ("islands", f"{s['n_islands']} dropped ({s['n_island_grains']} grains)"))
     if s["n_wrapping_cells"]:
         lines.append(("warning", f"{s['n_wrapping_cells']} cells wind around the box: the network does not span it"))
+    coarse = _precision_warning(s, meta)
+    if coarse:
+        lines.append(("warning", coarse))
     for key, value in lines:
         print(f"{key:<17} {value}")
     return 0
@@ -562,11 +582,14 @@ def _analyze_many(args, out) -> int:
         else:
             scalars = {k: v for k, v in s.items() if isinstance(v, (bool, int, float, str)) or v is None}
             extras += [k for k in scalars if k not in SUMMARY_KEYS and k not in extras]
-            where = {k: meta[k] for k in ("frame", "timestep") if k in meta}
+            where = {k: meta[k] for k in ("frame", "timestep", "coordinate_digits") if k in meta}
+            coarse = _precision_warning(s, meta)
+            if coarse:
+                print(f"quadrons: warning: {name}: {coarse}", file=sys.stderr)
             rows.append({"file": path, "name": name, "error": "", **where, **scalars})
         bar.update(1)
     bar.close()
-    columns = ["file", "name", "frame", "timestep", "error", *SUMMARY_KEYS, *extras]
+    columns = ["file", "name", "frame", "timestep", "error", *SUMMARY_KEYS, *extras, "coordinate_digits"]
     buf = io.StringIO()
     writer = csv.DictWriter(buf, fieldnames=columns, restval="", lineterminator="\n")
     writer.writeheader()

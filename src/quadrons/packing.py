@@ -17,6 +17,10 @@ A 2D LAMMPS ``dump custom`` text file, plain or gzip-compressed:
     ``frame``; :func:`lammps_frames` yields each); positions are shifted to the box origin and wrapped; grains are
     ordered by atom id. A ``z`` column (or ``zu``, ``zs``, ``zsu``) must be constant (a 2D run). A LAMMPS dump
     carries no contacts.
+A LAMMPS data file (``write_data``; plain or gzip) of ``atom_style sphere``:
+    a title line, a header with ``N atoms`` and the ``xlo xhi`` / ``ylo yhi`` bounds (an ``xy xz yz`` line must
+    be zeros), and an ``Atoms`` section ``id type diameter density x y z [ix iy iz]`` (other sections are
+    skipped). A data file does not record the boundary conditions: the box is read as periodic in x and y.
 
 Every problem with a file or with the arrays raises a one-line :class:`ValueError` naming it.
 """
@@ -28,6 +32,7 @@ import gzip
 import json
 import math
 import os
+import re
 import zipfile
 import zlib
 from dataclasses import dataclass, field
@@ -317,7 +322,8 @@ class Packing:
 
     @classmethod
     def load(cls, path: str | os.PathLike, frame: int | None = None) -> "Packing":
-        """Read a packing: our ``.npz`` (with or without contacts) or a 2D LAMMPS ``dump custom`` file (plain or gzip).
+        """Read a packing: our ``.npz`` (with or without contacts), a 2D LAMMPS ``dump custom`` file or a LAMMPS data
+        file (plain or gzip).
 
         The format is recognised from the file's content, not its name.
 
@@ -339,11 +345,12 @@ class Packing:
             raise ValueError(f"frame must be an integer; got {frame!r}")
         path = Path(path)
         kind = _file_kind(path)
-        if kind == "npz":
+        if kind in ("npz", "lammps-data"):
             if frame not in (None, 0, -1):
-                raise ValueError(f"packing file {str(path)!r} is an .npz, which holds one packing: frame {frame} "
+                what = "an .npz" if kind == "npz" else "a LAMMPS data file"
+                raise ValueError(f"packing file {str(path)!r} is {what}, which holds one packing: frame {frame} "
                                  f"does not exist")
-            return _load_npz(path)
+            return _load_npz(path) if kind == "npz" else _load_lammps_data(path)
         return _load_lammps_dump(path, frame)
 
 
@@ -358,9 +365,12 @@ def _file_kind(path: Path) -> str:
                     inner = fh.read(4)
             except (OSError, EOFError, zlib.error) as exc:
                 raise ValueError(f"gzip file {str(path)!r} is truncated or corrupt: {_one_line(exc)}") from None
-            if not inner.startswith(b"ITEM"):
-                raise ValueError(f"gzip file {str(path)!r} does not hold a LAMMPS dump (it must start with 'ITEM:')")
-            return "lammps"
+            if inner.startswith(b"ITEM"):
+                return "lammps"
+            if _looks_like_lammps_data(path, gzip.open):
+                return "lammps-data"
+            raise ValueError(f"gzip file {str(path)!r} holds neither a LAMMPS dump (which starts with 'ITEM:') nor "
+                             f"a LAMMPS data file")
     except FileNotFoundError:
         raise ValueError(f"packing file {str(path)!r} does not exist") from None
     except IsADirectoryError:
@@ -373,9 +383,23 @@ def _file_kind(path: Path) -> str:
         return "lammps"
     if not head:
         raise ValueError(f"packing file {str(path)!r} is empty")
+    if _looks_like_lammps_data(path, open):
+        return "lammps-data"
     raise ValueError(
-        f"packing file {str(path)!r} is neither a .npz archive nor a LAMMPS dump (it must start with 'ITEM:')"
+        f"packing file {str(path)!r} is neither a .npz archive, nor a LAMMPS dump (which starts with 'ITEM:'), nor a "
+        f"LAMMPS data file (a title line, then a header with 'N atoms')"
     )
+
+
+def _looks_like_lammps_data(path: Path, opener) -> bool:
+    """Whether the start of ``path`` reads as a LAMMPS data file: after the title line, a header line 'N atoms'."""
+    try:
+        with opener(path, "rb") as fh:
+            head = fh.read(8192)
+    except (OSError, EOFError, zlib.error):
+        return False
+    lines = head.decode("utf-8", errors="replace").splitlines()[1:60]
+    return any(_DATA_ATOMS.match(line.split("#", 1)[0].strip()) for line in lines)
 
 
 def load_packing(path: str | os.PathLike, frame: int | None = None) -> Packing:
@@ -389,8 +413,9 @@ def lammps_frames(path: str | os.PathLike) -> Iterator[Packing]:
     ``timestep`` and ``frame`` (0-based). A bad frame raises its one-line ValueError when it is reached, after the
     frames before it were yielded."""
     path = Path(path)
-    if _file_kind(path) == "npz":
-        yield _load_npz(path)
+    kind = _file_kind(path)
+    if kind in ("npz", "lammps-data"):
+        yield _load_npz(path) if kind == "npz" else _load_lammps_data(path)
         return
     where = f"LAMMPS dump {str(path)!r}"
     for index, (first, lines) in enumerate(_lammps_chunks(path, where)):
@@ -442,6 +467,143 @@ def _load_npz(path: Path) -> Packing:
         )
     except ValueError as exc:
         raise ValueError(f"{where}: {_one_line(exc)}") from None
+
+
+_DATA_ATOMS = re.compile(r"^(\d+)\s+atoms$")
+_DATA_BOUNDS = {"xlo xhi": 0, "ylo yhi": 1, "zlo zhi": 2}
+
+
+def _load_lammps_data(path: Path) -> Packing:
+    """A LAMMPS data file (``write_data``, or one written for ``read_data``) of ``atom_style sphere``: the header's
+    atom count and box, the ``Atoms`` section ``id type diameter density x y z [ix iy iz]``. A data file does not
+    record the boundary conditions (the input script does): the box is read as periodic in x and y."""
+    where = f"LAMMPS data file {str(path)!r}"
+    opener = gzip.open if _is_gzip(path) else open
+    try:
+        with opener(path, "rt", encoding="utf-8", errors="strict") as fh:
+            lines = fh.read().splitlines()
+    except (EOFError, zlib.error, gzip.BadGzipFile) as exc:
+        raise ValueError(f"{where} is truncated or corrupt: {_one_line(exc)}") from None
+    except (OSError, UnicodeDecodeError) as exc:
+        raise ValueError(f"cannot read {where}: {_one_line(exc)}") from None
+
+    def content(line: str) -> str:
+        return line.split("#", 1)[0].strip()
+
+    def numeric(text: str) -> bool:
+        try:
+            float(text.split()[0])
+        except (ValueError, IndexError):
+            return False
+        return True
+
+    n = None
+    bounds: dict[int, tuple[float, float]] = {}
+    tilts = (0.0, 0.0, 0.0)
+    k = 1  # line 0 is the title
+    while k < len(lines):
+        text = content(lines[k])
+        if text and not numeric(text):
+            break  # the first section
+        if text:
+            parts = text.split()
+            key = " ".join(p for p in parts if not numeric(p))
+            vals = [p for p in parts if numeric(p)]
+            try:
+                if key == "atoms":
+                    n = int(vals[0])
+                elif key in _DATA_BOUNDS:
+                    lo, hi = float(vals[0]), float(vals[1])
+                    if not (math.isfinite(lo) and math.isfinite(hi)) or hi <= lo:
+                        raise ValueError
+                    bounds[_DATA_BOUNDS[key]] = (lo, hi)
+                elif key == "xy xz yz":
+                    tilts = tuple(float(v) for v in vals[:3])
+            except (ValueError, IndexError):
+                raise ValueError(f"{where}: bad header line {k + 1}: {lines[k].strip()!r}") from None
+        k += 1
+    if n is None:
+        raise ValueError(f"{where} has no 'N atoms' line in its header")
+    if n < 1:
+        raise ValueError(f"{where} has {n} atoms")
+    for a, name in enumerate(("xlo xhi", "ylo yhi")):
+        if a not in bounds:
+            raise ValueError(f"{where} has no '{name}' line in its header")
+    if len(tilts) != 3 or any(t != 0.0 for t in tilts):
+        raise ValueError(f"{where}: the box is tilted (xy xz yz = {' '.join(repr(t) for t in tilts)}); only "
+                         f"orthogonal periodic boxes are supported")
+
+    # sections: a title line (not a number), then its numeric lines
+    atoms_at, style = None, None
+    while k < len(lines):
+        text = content(lines[k])
+        if text and not numeric(text):
+            if text == "Atoms":
+                atoms_at = k
+                comment = lines[k].split("#", 1)[1].strip() if "#" in lines[k] else ""
+                style = comment.split()[0] if comment else None
+                break
+        k += 1
+    if atoms_at is None:
+        raise ValueError(f"{where} has no 'Atoms' section")
+    if style is not None and style != "sphere":
+        raise ValueError(f"{where}: its Atoms section is of atom style {style!r}; only 'sphere' (id type diameter "
+                         f"density x y z) carries the radii this reader needs")
+    rows: list[list[str]] = []
+    k = atoms_at + 1
+    while k < len(lines) and len(rows) < n:
+        text = content(lines[k])
+        if text:
+            if not numeric(text):
+                break
+            rows.append(text.split())
+        k += 1
+    if len(rows) < n:
+        raise ValueError(f"{where} is truncated: its Atoms section lists {len(rows)} of {n} atoms")
+    ncol = {len(r) for r in rows}
+    if ncol - {7, 10}:
+        bad = next(i for i, r in enumerate(rows) if len(r) not in (7, 10))
+        raise ValueError(f"{where}: Atoms line {bad + 1} has {len(rows[bad])} values; atom style sphere has 7 (id type "
+                         f"diameter density x y z) or 10 (with image flags)")
+    try:
+        table = np.array([r[:7] for r in rows], dtype=np.float64)
+    except ValueError as exc:
+        raise ValueError(f"{where}: non-numeric atom data ({_one_line(exc)})") from None
+    ids = table[:, 0]
+    order = np.argsort(ids, kind="stable")
+    if np.any(ids[order][1:] == ids[order][:-1]):
+        raise ValueError(f"{where}: atom ids repeat")
+    table = table[order]
+    (xlo, xhi), (ylo, yhi) = bounds[0], bounds[1]
+    z = table[:, 6]
+    if not np.all(np.isfinite(z)):
+        raise ValueError(f"{where}: non-finite z (atom id {int(ids[order][_first_bad(~np.isfinite(z))])})")
+    spread = float(np.max(z) - np.min(z))
+    if spread > 1e-9 * max(xhi - xlo, yhi - ylo):
+        raise ValueError(f"{where}: z varies (spread {spread!r}): this is not a 2D packing")
+    metadata = {
+        "source": "lammps-data",
+        "file": str(path),
+        "box_origin": [xlo, ylo],
+        "boundary": "read as periodic in x and y (a data file does not record the boundary)",
+        "coordinate_digits": _significant_digits([r[c] for r in rows[:2000] for c in (4, 5)]),
+        "atom_ids": ids[order].astype(np.int64).tolist(),
+    }
+    try:
+        return Packing(positions=np.column_stack([table[:, 4] - xlo, table[:, 5] - ylo]), radii=0.5 * table[:, 2],
+                       box=np.array([xhi - xlo, yhi - ylo]), metadata=metadata)
+    except ValueError as exc:
+        raise ValueError(f"{where}: {_one_line(exc)}") from None
+
+
+def _significant_digits(texts: list[str]) -> int:
+    """The most significant digits any of ``texts`` (numbers as printed) carries: the precision of the format that
+    wrote them (LAMMPS' default dump format ``%g`` prints 6)."""
+    best = 0
+    for t in texts:
+        mant = t.lstrip("+-").split("e")[0].split("E")[0].replace(".", "").lstrip("0")
+        best = max(best, len(mant.rstrip("0")) if "." not in t.split("e")[0].split("E")[0] else len(mant))
+    return best
 
 
 #: Coordinate columns of a LAMMPS dump, in order of preference: (x name, y name, scaled?).
@@ -642,6 +804,7 @@ def _parse_lammps_frame(path: Path, where: str, lines: list[str], first: int, in
         "file": str(path),
         "timestep": timestep,
         "frame": index,
+        "coordinate_digits": _significant_digits([row[col[c]] for row in rows[:2000] for c in (cx, cy)]),
         "box_origin": [xlo, ylo],
         "atom_ids": ids[order].astype(np.int64).tolist(),
     }
