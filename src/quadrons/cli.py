@@ -10,15 +10,16 @@
     Where each assembly of the preset stands in the cache: done, checkpointed (its step, wall time and convergence
     figures over their tolerances) or not started; reads the cache only.
 ``quadrons analyze PACKING [PACKING ...] --out DIR [--frame K | --all-frames] [--tol TOL] [--from-geometry] ...``
-    Tessellates a packing (our .npz, one without contacts, or a 2D LAMMPS dump) and writes ``DIR/quadrons.csv``
-    (one row per quadron: grain, cell, cell_order, area, rx, ry, Rx, Ry; sorted by grain), ``DIR/cells.csv`` (one row
-    per cell), ``DIR/grains.csv`` (one row per grain: index, the file's atom id, rattler flag, centroid) and
-    ``DIR/summary.json`` (DESIGN.md's keys and extras). Everything is computed before anything is written, and
-    each file is written atomically: a bad packing leaves DIR untouched. With several packings, each one's files go
-    to ``DIR/NAME/`` (NAME: its file name without the extension) and ``DIR/summary.csv`` gets one row per file
-    (``file, name, error``, the DESIGN keys, then the extras); a file that cannot be read gets its error in that
-    row and on stderr, the others are analysed, and the exit status is 2. ``--frame K`` picks a frame of a LAMMPS
-    dump (default the last); ``--all-frames`` analyses every frame, each into ``DIR/NAME_tTIMESTEP/``.
+    Tessellates a packing (our .npz, one without contacts, a 2D LAMMPS dump or data file) and writes
+    ``DIR/quadrons.csv`` (one row per quadron: grain, cell, cell_order, area, rx, ry, Rx, Ry; sorted by grain),
+    ``DIR/cells.csv`` (one row per cell), ``DIR/grains.csv`` (one row per grain: index, the file's atom id, rattler
+    flag, centroid) and ``DIR/summary.json`` (DESIGN.md's keys and extras). Everything is computed before anything
+    is written, and each file is written atomically: a bad packing leaves DIR untouched. With several packings,
+    each one's files go to ``DIR/NAME/`` (NAME: its file name without the extension) and ``DIR/summary.csv`` gets
+    one row per file (``file, name, frame, timestep, error``, the DESIGN keys, the extras, ``coordinate_digits``);
+    a file that cannot be read gets its error in that row and on stderr, the others are analysed, and the exit
+    status is 2. ``--frame K`` picks a frame of a LAMMPS dump (default the last); ``--all-frames`` analyses every
+    frame, each into ``DIR/NAME_tTIMESTEP/``.
 ``quadrons fcm --order E --cells K --seed S --out DIR [--vertex centre|centroid] [--angles ...] [--solved ...]``
     Generates K accepted free cells of order E (the free cell model, :mod:`quadrons.freecell`) and writes
     ``DIR/quadrons.csv`` (cell, disc, area, v) and ``DIR/summary.json`` (order, n_cells, acceptance_rate, v_mean,
@@ -29,8 +30,8 @@
     repository root); the next ``make book`` (or ``make html``) shows it. Lists and mappings go through YAML
     (``-y "mu_values: [0.1, 10]"``); ``-p`` passes a number or a string.
 ``quadrons info PACKING [--tol TOL]``
-    Reads a packing (our .npz, one without contacts, or a 2D LAMMPS dump) and prints N, phi, phi', z_mean and the
-    rattler counts.
+    Reads a packing (our .npz, one without contacts, a 2D LAMMPS dump or data file) and prints N, phi, phi',
+    z_mean and the rattler counts.
 
 Bad input ends with one line ``quadrons: error: ...`` on stderr and exit status 2, no traceback.
 """
