@@ -455,7 +455,7 @@ def test_lammps_data_file(tmp_path, lammps_state):
 @pytest.mark.parametrize("kwargs, mutate, pattern", [
     (dict(tilt=(0.5, 0.0, 0.0)), None, r"the box is tilted \(xy xz yz = 0.5 0.0 0.0\)"),
     (dict(style="atomic"), None, r"atom style 'atomic'; only 'sphere'"),
-    (dict(z=[0.1 * k for k in range(12)]), None, r"z varies .*not a 2D packing"),
+    (dict(z=[0.1 * k for k in range(12)]), None, r"the 'z' column varies .*not a 2D packing"),
     (dict(), lambda t: t.replace("12 atoms", "13 atoms"), r"truncated: its Atoms section lists 12 of 13 atoms"),
     (dict(), lambda t: t.replace("\nAtoms # sphere", "\nAtomz # sphere"), r"no 'Atoms' section"),
     (dict(), lambda t: t.replace(" ylo yhi", " ylo_yhi"), r"no 'ylo yhi' line"),

@@ -469,6 +469,26 @@ def _load_npz(path: Path) -> Packing:
         raise ValueError(f"{where}: {_one_line(exc)}") from None
 
 
+def _by_atom_id(table: np.ndarray, id_col: int, where: str) -> tuple[np.ndarray, np.ndarray]:
+    """The rows of ``table`` in ascending atom id, and the sorted ids; repeated ids are an error."""
+    order = np.argsort(table[:, id_col], kind="stable")
+    table = table[order]
+    ids = table[:, id_col]
+    if np.any(ids[1:] == ids[:-1]):
+        raise ValueError(f"{where}: atom ids repeat")
+    return table, ids
+
+
+def _require_2d(z: np.ndarray, name: str, tol: float, ids: np.ndarray, where: str) -> None:
+    """A 2D LAMMPS run keeps every z at one value: a spread above ``tol`` means a 3D system."""
+    if not np.all(np.isfinite(z)):
+        raise ValueError(f"{where}: the '{name}' column has non-finite values (atom id "
+                         f"{int(ids[_first_bad(~np.isfinite(z))])})")
+    spread = float(np.max(z) - np.min(z))
+    if spread > tol:
+        raise ValueError(f"{where}: the '{name}' column varies (spread {spread!r}): this is not a 2D packing")
+
+
 _DATA_ATOMS = re.compile(r"^(\d+)\s+atoms$")
 _DATA_BOUNDS = {"xlo xhi": 0, "ylo yhi": 1, "zlo zhi": 2}
 
@@ -569,25 +589,16 @@ def _load_lammps_data(path: Path) -> Packing:
         table = np.array([r[:7] for r in rows], dtype=np.float64)
     except ValueError as exc:
         raise ValueError(f"{where}: non-numeric atom data ({_one_line(exc)})") from None
-    ids = table[:, 0]
-    order = np.argsort(ids, kind="stable")
-    if np.any(ids[order][1:] == ids[order][:-1]):
-        raise ValueError(f"{where}: atom ids repeat")
-    table = table[order]
+    table, ids = _by_atom_id(table, 0, where)
     (xlo, xhi), (ylo, yhi) = bounds[0], bounds[1]
-    z = table[:, 6]
-    if not np.all(np.isfinite(z)):
-        raise ValueError(f"{where}: non-finite z (atom id {int(ids[order][_first_bad(~np.isfinite(z))])})")
-    spread = float(np.max(z) - np.min(z))
-    if spread > 1e-9 * max(xhi - xlo, yhi - ylo):
-        raise ValueError(f"{where}: z varies (spread {spread!r}): this is not a 2D packing")
+    _require_2d(table[:, 6], "z", 1e-9 * max(xhi - xlo, yhi - ylo), ids, where)
     metadata = {
         "source": "lammps-data",
         "file": str(path),
         "box_origin": [xlo, ylo],
         "boundary": "read as periodic in x and y (a data file does not record the boundary)",
         "coordinate_digits": _significant_digits([r[c] for r in rows[:2000] for c in (4, 5)]),
-        "atom_ids": ids[order].astype(np.int64).tolist(),
+        "atom_ids": ids.astype(np.int64).tolist(),
     }
     try:
         return Packing(positions=np.column_stack([table[:, 4] - xlo, table[:, 5] - ylo]), radii=0.5 * table[:, 2],
@@ -774,11 +785,7 @@ def _parse_lammps_frame(path: Path, where: str, lines: list[str], first: int, in
     except ValueError as exc:
         raise ValueError(f"{where}: non-numeric atom data ({_one_line(exc)})") from None
 
-    ids = table[:, col["id"]]
-    order = np.argsort(ids, kind="stable")
-    if np.any(ids[order][1:] == ids[order][:-1]):
-        raise ValueError(f"{where}: atom ids repeat in {label}")
-    table = table[order]
+    table, ids = _by_atom_id(table, col["id"], f"{where} ({label})")
     (xlo, xhi), (ylo, yhi) = lo_hi
     box = np.array([xhi - xlo, yhi - ylo])
     cx, cy, scaled = coord
@@ -790,15 +797,9 @@ def _parse_lammps_frame(path: Path, where: str, lines: list[str], first: int, in
         positions = np.column_stack([x - xlo, y - ylo])
     radii = table[:, size_col] * size_factor
     zname = next((c for c in ("z", "zu", "zs", "zsu") if c in col), None)
-    if zname is not None:  # a 2D LAMMPS run keeps every z at one value; a spread means a 3D system
-        z = table[:, col[zname]]
-        if not np.all(np.isfinite(z)):
-            raise ValueError(f"{where}: the '{zname}' column has non-finite values (atom id "
-                             f"{int(ids[order][_first_bad(~np.isfinite(z))])})")
-        spread = float(np.max(z) - np.min(z))
+    if zname is not None:
         tol = 1e-9 if zname.startswith("zs") else 1e-9 * float(max(box))  # scaled: a fraction of the z length
-        if spread > tol:
-            raise ValueError(f"{where}: the '{zname}' column varies (spread {spread!r}): this is not a 2D packing")
+        _require_2d(table[:, col[zname]], zname, tol, ids, where)
     metadata = {
         "source": "lammps-dump",
         "file": str(path),
@@ -806,7 +807,7 @@ def _parse_lammps_frame(path: Path, where: str, lines: list[str], first: int, in
         "frame": index,
         "coordinate_digits": _significant_digits([row[col[c]] for row in rows[:2000] for c in (cx, cy)]),
         "box_origin": [xlo, ylo],
-        "atom_ids": ids[order].astype(np.int64).tolist(),
+        "atom_ids": ids.astype(np.int64).tolist(),
     }
     try:
         return Packing(positions=positions, radii=radii, box=box, metadata=metadata)
