@@ -428,6 +428,22 @@ def test_analyze_warns_of_coarse_coordinates(tmp_path, capsys, dem_packing):
     assert rows[0]["coordinate_digits"] == "6" and int(rows[1]["coordinate_digits"]) >= 15
 
 
+def test_analyze_a_lammps_data_file_says_it_read_it_as_periodic(tmp_path, capsys, dem_packing):
+    n, box = dem_packing.n_grains, dem_packing.box
+    lines = ["LAMMPS data file via write_data", "", f"{n} atoms", "1 atom types", "",
+             f"0 {float(box[0])!r} xlo xhi", f"0 {float(box[1])!r} ylo yhi", "-0.5 0.5 zlo zhi", "", "Atoms # sphere", ""]
+    lines += [f"{k + 1} 1 {2 * float(r)!r} 1.0 {float(x)!r} {float(y)!r} 0 0 0 0"
+              for k, ((x, y), r) in enumerate(zip(dem_packing.positions, dem_packing.radii))]
+    (tmp_path / "s.data").write_text("\n".join(lines) + "\n")
+    bare = Packing(positions=dem_packing.positions, radii=dem_packing.radii, box=box)
+    bare.save(tmp_path / "bare.npz")
+    out_d, s_d, printed = _analyze(tmp_path, capsys, tmp_path / "s.data")
+    assert "read as periodic" in printed
+    out_b, s_b, _ = _analyze(tmp_path, capsys, tmp_path / "bare.npz")
+    assert (out_d / "cells.csv").read_bytes() == (out_b / "cells.csv").read_bytes()
+    assert s_d["z_mean"] == s_b["z_mean"] and s_d["n_quadrons"] == s_b["n_quadrons"]
+
+
 def test_analyze_batch_refuses_two_files_of_one_name(tmp_path, capsys, dem_packing):
     (tmp_path / "x").mkdir()
     dem_packing.save(tmp_path / "p.npz")

@@ -547,6 +547,9 @@ def _cmd_analyze(args) -> int:
     coarse = _precision_warning(s, meta)
     if coarse:
         lines.append(("warning", coarse))
+    if meta.get("source") == "lammps-data":
+        lines.append(("note", "a LAMMPS data file does not record its boundary: the box was read as periodic in x "
+                              "and y (a run with walls is not a periodic packing)"))
     for key, value in lines:
         print(f"{key:<17} {value}")
     return 0
