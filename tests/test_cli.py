@@ -431,7 +431,8 @@ def test_analyze_warns_of_coarse_coordinates(tmp_path, capsys, dem_packing):
 def test_analyze_a_lammps_data_file_says_it_read_it_as_periodic(tmp_path, capsys, dem_packing):
     n, box = dem_packing.n_grains, dem_packing.box
     lines = ["LAMMPS data file via write_data", "", f"{n} atoms", "1 atom types", "",
-             f"0 {float(box[0])!r} xlo xhi", f"0 {float(box[1])!r} ylo yhi", "-0.5 0.5 zlo zhi", "", "Atoms # sphere", ""]
+             f"0 {float(box[0])!r} xlo xhi", f"0 {float(box[1])!r} ylo yhi", "-0.5 0.5 zlo zhi", "",
+             "Atoms # sphere", ""]
     lines += [f"{k + 1} 1 {2 * float(r)!r} 1.0 {float(x)!r} {float(y)!r} 0 0 0 0"
               for k, ((x, y), r) in enumerate(zip(dem_packing.positions, dem_packing.radii))]
     (tmp_path / "s.data").write_text("\n".join(lines) + "\n")
