@@ -158,6 +158,22 @@ def test_info_reads_packings_and_reports_bad_files(tmp_path, capsys):
         np.savez(fh, positions=np.full((3, 2), np.nan), radii=np.ones(3), box=np.array([9.0, 9.0]))
     assert "positions must be finite; grain 0" in error_line(capsys, ["info", str(tmp_path / "nan.npz")])
 
+    # a two-frame LAMMPS dump: --frame picks one, the output names it
+    def frame(ts, grains):
+        lines = ["ITEM: TIMESTEP", str(ts), "ITEM: NUMBER OF ATOMS", str(grains), "ITEM: BOX BOUNDS pp pp pp",
+                 f"0 {float(lat.box[0])!r}", f"0 {float(lat.box[1])!r}", "-0.5 0.5", "ITEM: ATOMS id x y radius"]
+        lines += [f"{k + 1} {float(x)!r} {float(y)!r} {float(r)!r}"
+                  for k, ((x, y), r) in enumerate(zip(lat.positions[:grains], lat.radii[:grains]))]
+        return "\n".join(lines) + "\n"
+
+    half = lat.n_grains // 2
+    (tmp_path / "two.dump").write_text(frame(0, half) + frame(50, lat.n_grains))
+    for argv, n, which in ((["--frame", "0"], half, "0 (timestep 0)"), ([], lat.n_grains, "1 (timestep 50)")):
+        assert main(["info", str(tmp_path / "two.dump"), *argv]) == 0
+        printed = dict(line.split(None, 1) for line in capsys.readouterr().out.strip().splitlines())
+        assert int(printed["n_grains"]) == n and printed["frame"] == which
+    assert "frame 2 does not exist" in error_line(capsys, ["info", str(tmp_path / "two.dump"), "--frame", "2"])
+
 
 def test_console_script_error_has_no_traceback(tmp_path):
     env = dict(os.environ, QUADRONS_CACHE=str(tmp_path / "cache"))

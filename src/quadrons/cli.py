@@ -29,7 +29,7 @@
     Re-executes one chapter notebook with new parameters into ``book/_generated/`` (papermill, from the
     repository root); the next ``make book`` (or ``make html``) shows it. Lists and mappings go through YAML
     (``-y "mu_values: [0.1, 10]"``); ``-p`` passes a number or a string.
-``quadrons info PACKING [--tol TOL]``
+``quadrons info PACKING [--frame K] [--tol TOL]``
     Reads a packing (our .npz, one without contacts, a 2D LAMMPS dump or data file) and prints N, phi, phi',
     z_mean and the rattler counts.
 
@@ -212,9 +212,11 @@ def build_parser() -> argparse.ArgumentParser:
     v.add_argument("digest", metavar="DIR", help="digest folder (with evidence.json)")
 
     i = sub.add_parser("info", help="read a packing file and print its contact statistics",
-                       description="Read a packing (our .npz, an .npz without contacts, or a 2D LAMMPS dump) and "
-                                   "print N, phi, phi', z_mean and the rattler counts.")
+                       description="Read a packing (our .npz, an .npz without contacts, a 2D LAMMPS dump or data "
+                                   "file) and print N, phi, phi', z_mean and the rattler counts.")
     i.add_argument("packing", metavar="PACKING", help="packing file")
+    i.add_argument("--frame", type=_integer, default=None, metavar="K",
+                   help="which frame of a LAMMPS dump: 0-based, negative from the end (default: the last)")
     i.add_argument("--tol", type=_finite_float, default=None,
                    help="geometric contact tolerance (length units) for files without contacts")
     return parser
@@ -707,10 +709,12 @@ def _cmd_info(args) -> int:
     from .network import contact_network
     from .packing import load_packing
 
-    packing = load_packing(args.packing)
+    packing = load_packing(args.packing, args.frame)
     net = contact_network(packing, tol=args.tol)
     lines = [
         ("n_grains", packing.n_grains),
+        *([("frame", f"{packing.metadata['frame']} (timestep {packing.metadata['timestep']})")]
+          if "frame" in packing.metadata else []),
         ("box", " ".join(f"{x:.6g}" for x in packing.box)),
         ("contacts", f"{net.contacts.shape[0]} ({'from geometry' if net.from_geometry else 'from the file'})"),
         ("phi", f"{net.phi:.6f}"),
