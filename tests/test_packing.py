@@ -239,6 +239,13 @@ def dump_frame(timestep, ids, cols, table, bounds, header="pp pp pp"):
     return "\n".join(lines) + "\n"
 
 
+def assert_same_packing(p, q):
+    """Two reads of one packing: the same positions, radii and box, bit for bit."""
+    np.testing.assert_array_equal(p.positions, q.positions)
+    np.testing.assert_array_equal(p.radii, q.radii)
+    np.testing.assert_array_equal(p.box, q.box)
+
+
 @pytest.fixture
 def lammps_state():
     rng = np.random.default_rng(3)
@@ -308,9 +315,7 @@ def test_lammps_triclinic_box_read_only_untilted(tmp_path, lammps_state, tilts, 
     tri.write_text("\n".join(lines) + "\n")
     if ok:
         p, q = load_packing(tri), load_packing(ortho)
-        np.testing.assert_array_equal(p.positions, q.positions)
-        np.testing.assert_array_equal(p.radii, q.radii)
-        np.testing.assert_array_equal(p.box, q.box)
+        assert_same_packing(p, q)
     else:
         with pytest.raises(ValueError, match=r"the box is tilted \(xy, xz, yz = "):
             load_packing(tri)
@@ -526,9 +531,7 @@ def test_lammps_gzip_dump(tmp_path, lammps_state):
     packed = tmp_path / "p.dump.gz"
     packed.write_bytes(gzip.compress(text.encode()))
     p, q = load_packing(packed), load_packing(plain)
-    np.testing.assert_array_equal(p.positions, q.positions)
-    np.testing.assert_array_equal(p.radii, q.radii)
-    np.testing.assert_array_equal(p.box, q.box)
+    assert_same_packing(p, q)
     cut = tmp_path / "cut.gz"
     cut.write_bytes(packed.read_bytes()[:40])
     with pytest.raises(ValueError, match=r"is truncated or corrupt"):
