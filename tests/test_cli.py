@@ -286,6 +286,37 @@ def test_analyze_without_contacts_and_from_a_lammps_dump(tmp_path, capsys, dem_p
     assert s_bare["z_mean"] == pytest.approx(contact_network(dem_packing).z_mean, abs=0.02)
 
 
+def test_analyze_a_sheared_lammps_dump(tmp_path, capsys, dem_packing):
+    """A Lees-Edwards box from LAMMPS: three copies of the packing in the tilted cell spanned by (3 Lx, 0) and
+    (Lx, Ly), a sublattice of its own periodicity, written as a triclinic dump (bounding-box bounds, tilt xy = Lx):
+    the same infinite packing as its orthogonal 3 x 1 replica, so the same statistics and quadrons."""
+    lx, ly = dem_packing.box
+    n = dem_packing.n_grains
+    pos = np.vstack([dem_packing.positions + [k * lx, 0.0] for k in range(3)])
+    radii = np.tile(dem_packing.radii, 3)
+    xy = lx
+    lines = ["ITEM: TIMESTEP", "500", "ITEM: NUMBER OF ATOMS", str(3 * n), "ITEM: BOX BOUNDS xy xz yz pp pp pp",
+             f"0 {3 * lx + xy:.17g} {xy:.17g}", f"0 {ly:.17g} 0", "-0.5 0.5 0", "ITEM: ATOMS id x y z radius"]
+    lines += [f"{k + 1} {x:.17g} {y:.17g} 0 {r:.17g}" for k, ((x, y), r) in enumerate(zip(pos, radii))]
+    (tmp_path / "sheared.dump").write_text("\n".join(lines) + "\n")
+    out_t, s_t, printed = _analyze(tmp_path, capsys, tmp_path / "sheared.dump")
+    assert s_t["box_tilt"] == pytest.approx(lx, rel=1e-14)
+    assert "box tilt" in printed and "sheared" in printed
+    flat = dem_packing.replicate(3, 1)
+    Packing(positions=flat.positions, radii=flat.radii, box=flat.box).save(tmp_path / "flat.npz")
+    out_f, s_f, _ = _analyze(tmp_path, capsys, tmp_path / "flat.npz")
+    assert s_f["box_tilt"] == 0.0
+    for key in ("n_grains", "n_rattlers", "n_contacts", "n_cells", "n_quadrons", "euler_characteristic"):
+        assert s_t[key] == s_f[key], key
+    for key in ("z_mean", "phi", "phi_prime", "e_mean", "v_mean", "sum_area", "box_area", "signed_area_sum"):
+        assert s_t[key] == pytest.approx(s_f[key], rel=1e-11), key
+    assert s_t["euler_characteristic"] == 0 and s_t["n_wrapping_cells"] == 0
+    assert np.allclose(_multiset(_read_table(out_t / "quadrons.csv")), _multiset(_read_table(out_f / "quadrons.csv")),
+                       atol=1e-8)
+    assert main(["info", str(tmp_path / "sheared.dump")]) == 0
+    assert f"(tilted: xy = {lx:.6g})" in capsys.readouterr().out
+
+
 def _bad_files(tmp_path, dem_packing):
     files = {}
     with open(tmp_path / "nan.npz", "wb") as fh:

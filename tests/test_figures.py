@@ -760,6 +760,87 @@ def test_quadrons_are_the_quadrilaterals_of_the_tessellation():
     assert ax.get_xlim() == (-1.8, 2.2) and ax.get_ylim() == (-1.7, 2.3)
 
 
+def sheared(packing, gamma):
+    """The packing sheared affinely, x' = x + gamma y, into the tilted box (tilt gamma Ly); the same contacts."""
+    S = np.array([[1.0, gamma], [0.0, 1.0]])
+    return Packing(packing.positions @ S.T, packing.radii, packing.box, packing.contacts, packing.forces,
+                   tilt=gamma * packing.box[1])
+
+
+def test_assembly_in_a_tilted_box():
+    """A sheared packing is drawn in its parallelogram: the frame, the limits, every disc image that reaches into
+    the parallelogram, every contact's minimum-image segment."""
+    from matplotlib.patches import Polygon
+
+    base = random_packing(n=150, seed=3)
+    packing = sheared(base, 0.25)
+    lx, ly = packing.box
+    t = packing.tilt
+    assert t > 0
+    fig = figures.fig_assembly(packing)
+    frame = one(fig, "box", Polygon)
+    np.testing.assert_allclose(frame.get_xy()[:4], [[0, 0], [lx, 0], [lx + t, ly], [t, ly]])
+    ax = fig.axes[0]
+    assert ax.get_xlim() == (0.0, lx + t) and ax.get_ylim() == (0.0, ly)
+    centres = one(fig, "grains", EllipseCollection).get_offsets()
+    # the images each disc must have: its 3 x 3 lattice images that intersect the parallelogram (centre inside, or
+    # within r of an edge)
+    corners = np.array([[0, 0], [lx, 0], [lx + t, ly], [t, ly]])
+
+    def dist_to_edges(p):
+        best = np.full(len(p), np.inf)
+        for k in range(4):
+            a, b = corners[k], corners[(k + 1) % 4]
+            u = np.clip(((p - a) @ (b - a)) / ((b - a) @ (b - a)), 0, 1)
+            best = np.minimum(best, np.hypot(*(p - (a + u[:, None] * (b - a))).T))
+        return best
+
+    def inside(p):
+        tt = p[:, 1] / ly
+        ss = (p[:, 0] - t * tt) / lx
+        return (ss >= 0) & (ss < 1) & (tt >= 0) & (tt < 1)
+
+    drawn = {tuple(np.round(c, 9)) for c in centres}
+    needed = 0
+    for m in (-1, 0, 1):
+        for k in (-1, 0, 1):
+            img = packing.positions + m * packing.lattice[0] + k * packing.lattice[1]
+            hit = inside(img) | (dist_to_edges(img) < packing.radii)
+            needed += int(hit.sum())
+            assert all(tuple(np.round(c, 9)) in drawn for c in img[hit])
+    assert packing.n_grains < needed <= len(centres)
+    segments = one(fig, "contacts", LineCollection).get_segments()
+    c = packing.contacts
+    a = packing.positions[c[:, 0]]
+    b = a + packing.minimum_image(packing.positions[c[:, 1]] - a)
+    ends = {tuple(np.round(np.concatenate(s_), 9)) for s_ in segments}
+    assert all(tuple(np.round(np.concatenate([u, v]), 9)) in ends for u, v in zip(a, b))
+    assert len(segments) > len(c)  # images of the contacts across the edges
+
+
+def test_quadrons_in_a_tilted_box():
+    from matplotlib.collections import PolyCollection
+
+    from quadrons.tessellation import tessellate
+
+    packing = sheared(jittered_triangular_packing(), 0.3)
+    tess = tessellate(packing)
+    assert tess.euler_characteristic == 0 and np.all(tess.order == 3)
+    fig = figures.fig_quadrons(tess, packing, centre=(0.2, 0.3), width=4.0)  # across the corner
+    quads = one(fig, "quadrons", PolyCollection)
+    index = quads.quadron_index
+    polys = np.array([p.vertices[:4] for p in quads.get_paths()])
+    assert 0 < len(index) < tess.n_quadrons
+    x, y = polys[..., 0], polys[..., 1]
+    shoelace = 0.5 * np.abs(np.sum(x * np.roll(y, -1, axis=1) - np.roll(x, -1, axis=1) * y, axis=1))
+    assert np.allclose(shoelace, tess.area[index])
+    for vertex, expected in ((0, tess.grain_centroids[tess.grain[index]]),
+                             (1, tess.contact_points[tess.contact_a[index]])):
+        assert np.allclose(packing.minimum_image(polys[:, vertex] - expected), 0.0, atol=1e-9)
+    # the drawn quadrons are the images nearest the window: each reaches into it
+    assert np.all(polys.max(axis=1) > np.array([0.2, 0.3]) - 2.0) and np.all(polys.min(axis=1) < np.array([2.2, 2.3]))
+
+
 def test_quadrons_bad_input():
     from quadrons.tessellation import tessellate
 

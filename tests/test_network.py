@@ -128,6 +128,55 @@ def test_geometric_contacts_match_brute_force_across_the_boundary():
     assert np.any(np.abs(raw) > box / 2)
 
 
+def brute_force_contacts_lattice(p: Packing, tol: float) -> set[tuple[int, int]]:
+    """Every pair whose closest image over 7 x 7 lattice translations overlaps by more than -tol."""
+    d = p.positions[None, :, :] - p.positions[:, None, :]
+    best = np.full(d.shape[:2], np.inf)
+    for m in range(-3, 4):
+        for k in range(-3, 4):
+            img = d + m * p.lattice[0] + k * p.lattice[1]
+            best = np.minimum(best, np.hypot(img[..., 0], img[..., 1]))
+    i, j = np.triu_indices(p.n_grains, 1)
+    hit = p.radii[i] + p.radii[j] - best[i, j] > -tol
+    return set(zip(i[hit].tolist(), j[hit].tolist()))
+
+
+@pytest.mark.parametrize("tilt", [0.0, 2.6, -5.4, 4.9])
+def test_geometric_contacts_in_a_tilted_box_match_brute_force(tilt):
+    """A sheared (Lees-Edwards) box: the image search (not the periodic tree, which cannot tilt) against a brute
+    force over lattice images; with tilt 0 the same brute force checks the orthogonal path."""
+    rng = np.random.default_rng(12)
+    n = 150
+    radii = 0.5 * np.exp(0.2 * rng.standard_normal(n))
+    box = np.array([11.0, 9.0])
+    p = Packing(positions=rng.random((n, 2)) * box, radii=radii, box=box, tilt=tilt)
+    for tol in (1e-6, 0.05):
+        got = contacts_from_geometry(p, tol=tol)
+        assert got.dtype == np.int64 and np.all(got[:, 0] < got[:, 1])
+        assert np.array_equal(got, got[np.lexsort((got[:, 1], got[:, 0]))])
+        assert set(map(tuple, got.tolist())) == brute_force_contacts_lattice(p, tol)
+    # contacts across the slanted edges are found: some pair's raw separation is not its minimum image
+    c = contacts_from_geometry(p)
+    raw = p.positions[c[:, 1]] - p.positions[c[:, 0]]
+    assert np.any(np.abs(p.minimum_image(raw) - raw) > 1.0)
+
+
+def test_tilted_image_search_equals_the_periodic_tree_on_an_orthogonal_box():
+    from quadrons.network import _candidate_pairs_tilted
+
+    rng = np.random.default_rng(13)
+    n = 300
+    radii = 0.5 * np.exp(0.2 * rng.standard_normal(n))
+    box = np.array([14.0, 12.0])
+    p = Packing(positions=rng.random((n, 2)) * box, radii=radii, box=box)
+    cut = 2 * radii.max()
+    from scipy.spatial import cKDTree
+
+    tree = np.sort(cKDTree(p.positions, boxsize=box).query_pairs(cut, output_type="ndarray"), axis=1)
+    ours = _candidate_pairs_tilted(p, cut)
+    assert set(map(tuple, ours.tolist())) == set(map(tuple, tree.tolist()))
+
+
 def test_tolerance_decides_near_contacts():
     gap = 1e-4
     p = Packing(positions=[[1.0, 1.0], [2.0 + gap, 1.0]], radii=[0.5, 0.5], box=[6.0, 6.0])

@@ -1,10 +1,8 @@
-"""Packing: validation, wrapping, the .npz format (atomic writes, bad files), LAMMPS dump and data file import."""
+"""Packing: validation, wrapping, tilted boxes, the .npz format (atomic writes, bad files), LAMMPS files."""
 
 from __future__ import annotations
 
 import json
-import os
-import re
 import shutil
 import subprocess
 
@@ -41,6 +39,7 @@ def assert_bit_identical(a: Packing, b: Packing):
         assert x.dtype == y.dtype and x.shape == y.shape, name
         assert x.tobytes() == y.tobytes(), name
     assert a.metadata == b.metadata
+    assert a.tilt == b.tilt
 
 
 # ---------------------------------------------------------------- construction
@@ -103,6 +102,94 @@ def test_box_must_exceed_four_largest_radii_strictly():
     with pytest.raises(ValueError, match="too small"):
         Packing(positions=pos, radii=[0.5, 0.5], box=[2.0, 3.0])  # exactly 4 r_max
     Packing(positions=pos, radii=[0.5, 0.5], box=[2.0 + 1e-9, 3.0])
+
+
+# ---------------------------------------------------------------- tilted (sheared) boxes
+def fractional(p):
+    t = p.positions[:, 1] / p.box[1]
+    return np.column_stack([(p.positions[:, 0] - p.tilt * t) / p.box[0], t])
+
+
+@pytest.mark.parametrize("tilt, reduced", [(2.0, 2.0), (-4.5, -4.5), (4.5, -4.5), (7.0, -2.0), (-20.0, -2.0),
+                                           (-0.0, 0.0)])
+def test_tilt_is_reduced_to_the_same_lattice_and_positions_wrapped(tilt, reduced):
+    """(Lx, 0) and (xy + k Lx, Ly) span one lattice: the tilt is stored in [-Lx/2, Lx/2); positions anywhere are
+    moved by lattice vectors into the parallelogram; positions already inside are kept bit for bit."""
+    rng = np.random.default_rng(4)
+    box = np.array([9.0, 7.5])
+    raw = rng.uniform(-30.0, 30.0, (200, 2))
+    p = Packing(positions=raw, radii=np.full(200, 0.3), box=box, tilt=tilt)
+    assert p.tilt == reduced and str(p.tilt) == str(reduced)  # no -0.0
+    f = fractional(p)
+    assert f.min() >= -1e-15 and f.max() < 1.0 + 1e-15
+    # the move is a lattice vector
+    move = np.linalg.solve(p.lattice.T, (p.positions - raw).T).T
+    assert np.abs(move - np.round(move)).max() < 1e-9
+    q = Packing(positions=p.positions, radii=p.radii, box=box, tilt=p.tilt)
+    np.testing.assert_array_equal(q.positions, p.positions)
+
+
+@pytest.mark.parametrize("tilt, pattern", [(float("nan"), "tilt must be finite"), ("0.5", "tilt must be a number"),
+                                           (True, "tilt must be a number"), (None, "tilt must be a number")])
+def test_bad_tilt_is_named(tilt, pattern):
+    with pytest.raises(ValueError, match=pattern):
+        Packing(positions=[[1.0, 1.0], [3.0, 3.0]], radii=[0.5, 0.5], box=[6.0, 6.0], tilt=tilt)
+
+
+def test_tilted_round_trip_and_untilted_files_unchanged(tmp_path):
+    p = random_packing()
+    q = Packing(positions=p.positions, radii=p.radii, box=p.box, contacts=p.contacts, forces=p.forces, tilt=2.25)
+    q.save(tmp_path / "t.npz")
+    r = load_packing(tmp_path / "t.npz")
+    assert r.tilt == 2.25
+    assert_bit_identical(q, r)
+    with np.load(tmp_path / "t.npz") as data:
+        assert float(data["tilt"]) == 2.25
+    p.save(tmp_path / "o.npz")
+    with np.load(tmp_path / "o.npz") as data:
+        assert "tilt" not in data.files
+
+
+def test_bad_tilt_in_npz_is_named(tmp_path):
+    np.savez(tmp_path / "b.npz", positions=[[1.0, 1.0], [3.0, 3.0]], radii=[0.5, 0.5], box=[6.0, 6.0], tilt=[1.0, 2.0])
+    with pytest.raises(ValueError, match=r"'tilt' must be one number"):
+        load_packing(tmp_path / "b.npz")
+
+
+@pytest.mark.parametrize("tilt", [1.7, -3.1])
+def test_minimum_image_in_a_tilted_box_is_the_shortest_image(tilt):
+    """Against a brute-force search over 7 x 7 lattice images, for every separation under min(Lx, Ly)/2."""
+    rng = np.random.default_rng(8)
+    p = Packing(positions=rng.uniform(0, 9, (80, 2)), radii=np.full(80, 0.3), box=[9.0, 7.5], tilt=tilt)
+    d = p.positions[None, :, :] - p.positions[:, None, :]
+    best = np.full(d.shape[:2], np.inf)
+    for m in range(-3, 4):
+        for k in range(-3, 4):
+            img = d + m * p.lattice[0] + k * p.lattice[1]
+            best = np.minimum(best, np.hypot(img[..., 0], img[..., 1]))
+    mi = p.minimum_image(d)
+    short = best < p.box.min() / 2
+    assert short.sum() > 500
+    np.testing.assert_allclose(np.hypot(mi[..., 0], mi[..., 1])[short], best[short], rtol=1e-12, atol=1e-12)
+    move = np.linalg.solve(p.lattice.T, (mi - d).reshape(-1, 2).T)
+    assert np.abs(move - np.round(move)).max() < 1e-9  # a lattice translation of the raw separation
+
+
+def test_replicate_a_tilted_packing():
+    """Tiling a sheared packing nx x ny: the lattice (nx a, ny b), every contact joins the same-length image."""
+    p0 = random_packing()
+    p = Packing(positions=p0.positions, radii=p0.radii, box=p0.box, contacts=p0.contacts, forces=p0.forces, tilt=2.0)
+    big = p.replicate(2, 3)
+    np.testing.assert_array_equal(big.box, [18.0, 22.5])
+    assert big.tilt == 6.0
+    d = p.minimum_image(p.positions[p.contacts[:, 1]] - p.positions[p.contacts[:, 0]])
+    D = big.minimum_image(big.positions[big.contacts[:, 1]] - big.positions[big.contacts[:, 0]])
+    np.testing.assert_allclose(np.sort(np.hypot(*D.T)), np.sort(np.tile(np.hypot(*d.T), 6)), rtol=1e-12)
+    # grain k of copy (a, b) sits at x_k + a (Lx, 0) + b (tilt, Ly), up to a lattice vector of the replica
+    a, b = 1, 2
+    k = np.arange(p.n_grains)
+    shift = big.positions[(a * 3 + b) * p.n_grains + k] - (p.positions + a * p.lattice[0] + b * p.lattice[1])
+    np.testing.assert_allclose(big.minimum_image(shift), 0.0, atol=1e-12)
 
 
 # ---------------------------------------------------------------- npz
@@ -300,8 +387,7 @@ def test_lammps_scaled_coordinates(tmp_path, lammps_state):
     assert np.abs(d).max() < 1e-12
 
 
-@pytest.mark.parametrize("tilts, ok", [((0.0, 0.0, 0.0), True), ((0.5, 0.0, 0.0), False), ((0.0, 0.0, -1e-3), False)])
-def test_lammps_triclinic_box_read_only_untilted(tmp_path, lammps_state, tilts, ok):
+def test_lammps_untilted_triclinic_box_is_the_orthogonal_box(tmp_path, lammps_state):
     """LAMMPS writes a triclinic box as 'xy xz yz pp pp pp' with 'lo_bound hi_bound tilt' lines; with zero tilts it
     is the orthogonal box, so the packing must equal the one read from the orthogonal header."""
     ids, bounds, radii, x, y = lammps_state
@@ -310,15 +396,76 @@ def test_lammps_triclinic_box_read_only_untilted(tmp_path, lammps_state, tilts, 
     ortho.write_text(dump_frame(10, ids, ["id", "x", "y", "radius"], rows, bounds))
     lines = dump_frame(10, ids, ["id", "x", "y", "radius"], rows, bounds, header="xy xz yz pp pp pp").splitlines()
     for a in range(3):
+        lines[5 + a] += " 0.0"
+    tri = tmp_path / "tri.dump"
+    tri.write_text("\n".join(lines) + "\n")
+    p, q = load_packing(tri), load_packing(ortho)
+    assert_same_packing(p, q)
+    assert p.tilt == 0.0 and "box_tilt_xy" not in p.metadata
+
+
+def tilted_state(xy, seed=5, n=12):
+    """A sheared LAMMPS cell (xlo, xhi, ylo, yhi, tilt xy) and atoms at fractional coordinates (s, t), some outside
+    the cell; the expected packing positions (wrapped fractional coordinates times the lattice)."""
+    rng = np.random.default_rng(seed)
+    ids = rng.permutation(np.arange(1, n + 1))
+    xlo, xhi, ylo, yhi = -5.0, 7.0, 2.0, 11.0
+    lx, ly = xhi - xlo, yhi - ylo
+    s, t = rng.uniform(-0.6, 1.6, n), rng.uniform(-0.6, 1.6, n)
+    x, y = xlo + s * lx + t * xy, ylo + t * ly
+    order = np.argsort(ids)
+    sw, tw = np.mod(s, 1.0)[order], np.mod(t, 1.0)[order]
+    expected = np.column_stack([sw * lx + tw * xy, tw * ly])
+    radii = 0.3 + 0.2 * rng.random(n)
+    return ids, (xlo, xhi, ylo, yhi), s, t, x, y, radii, expected, order
+
+
+@pytest.mark.parametrize("xy", [2.5, -4.0])
+@pytest.mark.parametrize("coords", ["x y", "xs ys", "xu yu"])
+def test_lammps_tilted_dump(tmp_path, xy, coords):
+    """A sheared (triclinic, Lees-Edwards) 2D box: the bounds lines are the bounding box (xlo_bound = xlo + min(0, xy),
+    xhi_bound = xhi + max(0, xy)) and the tilts; scaled coordinates are fractional in the lattice basis."""
+    ids, (xlo, xhi, ylo, yhi), s, t, x, y, radii, expected, order = tilted_state(xy)
+    cx, cy = coords.split()
+    a, b = (s, t) if cx == "xs" else (x, y)
+    rows = [(int(i), float(u), float(v), 0.0, float(r)) for i, u, v, r in zip(ids, a, b, radii)]
+    bounds = [(xlo + min(0.0, xy), xhi + max(0.0, xy)), (ylo, yhi), (-0.5, 0.5)]
+    lines = dump_frame(7, ids, ["id", cx, cy, "z", "radius"], rows, bounds, header="xy xz yz pp pp pp").splitlines()
+    for k, tilt in enumerate((xy, 0.0, 0.0)):
+        lines[5 + k] += f" {tilt!r}"
+    path = tmp_path / "sheared.dump"
+    path.write_text("\n".join(lines) + "\n")
+    p = load_packing(path)
+    np.testing.assert_array_equal(p.box, [xhi - xlo, yhi - ylo])
+    assert p.tilt == xy and p.metadata["box_tilt_xy"] == xy
+    np.testing.assert_allclose(p.lattice, [[xhi - xlo, 0.0], [xy, yhi - ylo]])
+    d = p.minimum_image(p.positions - expected)
+    assert np.abs(d).max() < 1e-12
+    np.testing.assert_allclose(p.radii, radii[order], rtol=1e-15)
+
+
+@pytest.mark.parametrize("tilts", [(0.5, 0.3, 0.0), (0.0, 0.0, -1e-3)])
+def test_lammps_box_tilted_out_of_plane_is_refused(tmp_path, lammps_state, tilts):
+    ids, bounds, radii, x, y = lammps_state
+    rows = [(int(i), float(a), float(b), float(r)) for i, a, b, r in zip(ids, x, y, radii)]
+    lines = dump_frame(10, ids, ["id", "x", "y", "radius"], rows, bounds, header="xy xz yz pp pp pp").splitlines()
+    for a in range(3):
         lines[5 + a] += f" {tilts[a]!r}"
     tri = tmp_path / "tri.dump"
     tri.write_text("\n".join(lines) + "\n")
-    if ok:
-        p, q = load_packing(tri), load_packing(ortho)
-        assert_same_packing(p, q)
-    else:
-        with pytest.raises(ValueError, match=r"the box is tilted \(xy, xz, yz = "):
-            load_packing(tri)
+    with pytest.raises(ValueError, match=r"tilted out of the xy plane \(xy, xz, yz = .*a 2D box can only have an xy"):
+        load_packing(tri)
+
+
+def test_lammps_tilted_data_file(tmp_path):
+    ids, (xlo, xhi, ylo, yhi), s, t, x, y, radii, expected, order = tilted_state(3.0)
+    text = data_file(ids, [(xlo, xhi), (ylo, yhi), (-0.5, 0.5)], radii, x, y, tilt=(3.0, 0.0, 0.0))
+    path = tmp_path / "sheared.data"
+    path.write_text(text)
+    p = load_packing(path)
+    assert p.tilt == 3.0
+    d = p.minimum_image(p.positions - expected)
+    assert np.abs(d).max() < 1e-12
 
 
 @pytest.mark.parametrize("zcol, z_of, pattern", [
@@ -422,8 +569,11 @@ def data_file(ids, bounds, radii, x, y, *, style="sphere", images=True, tilt=Non
     lines += ["", f"Atoms # {style}" if style else "Atoms", ""]
     L = [bounds[0][1] - bounds[0][0], bounds[1][1] - bounds[1][0]]
     for k, (i, a, b, r) in enumerate(zip(ids, x, y, radii)):
-        ix, iy = (int(np.floor((a - bounds[0][0]) / L[0])), int(np.floor((b - bounds[1][0]) / L[1])))
-        a, b = a - ix * L[0], b - iy * L[1]  # write_data wraps into the box and records the image
+        xy = 0.0 if tilt is None else tilt[0]
+        iy = int(np.floor((b - bounds[1][0]) / L[1]))
+        a, b = a - iy * xy, b - iy * L[1]  # write_data wraps into the box (by lattice vectors) and records the image
+        ix = int(np.floor((a - bounds[0][0] - xy * (b - bounds[1][0]) / L[1]) / L[0]))
+        a = a - ix * L[0]
         zz = 0.0 if z is None else z[k]
         row = f"{int(i)} {1 + k % 2} {2 * float(r)!r} 1.909859317102744 {float(a)!r} {float(b)!r} {zz!r}"
         lines.append(row + (f" {ix} {iy} 0" if images else ""))
@@ -458,7 +608,7 @@ def test_lammps_data_file(tmp_path, lammps_state):
 
 
 @pytest.mark.parametrize("kwargs, mutate, pattern", [
-    (dict(tilt=(0.5, 0.0, 0.0)), None, r"the box is tilted \(xy xz yz = 0.5 0.0 0.0\)"),
+    (dict(tilt=(0.5, 0.2, 0.0)), None, r"the box is tilted out of the xy plane \(xy xz yz = 0.5 0.2 0.0\)"),
     (dict(style="atomic"), None, r"atom style 'atomic'; only 'sphere'"),
     (dict(z=[0.1 * k for k in range(12)]), None, r"the 'z' column varies .*not a 2D packing"),
     (dict(), lambda t: t.replace("12 atoms", "13 atoms"), r"truncated: its Atoms section lists 12 of 13 atoms"),
@@ -517,6 +667,28 @@ def test_lammps_own_write_data_and_dump_read_back(tmp_path, lammps_state):
         assert np.abs(d).max() < 1e-12, name
         np.testing.assert_allclose(p.radii, radii[order], rtol=1e-15)
         assert p.metadata["coordinate_digits"] >= 15
+
+
+@pytest.mark.skipif(shutil.which("lmp") is None, reason="LAMMPS (Debian's lammps, executable lmp) is not installed")
+@pytest.mark.parametrize("xy", [3.0, -2.0])
+def test_lammps_own_tilted_box_read_back(tmp_path, xy):
+    """A sheared box through LAMMPS itself: read_data of a tilted data file, then write_data and dumps in
+    unscaled and scaled coordinates; all read back as the packing we gave it, tilt included."""
+    ids, (xlo, xhi, ylo, yhi), s, t, x, y, radii, expected, order = tilted_state(xy)
+    text = data_file(ids, [(xlo, xhi), (ylo, yhi), (-0.5, 0.5)], radii, x, y, tilt=(xy, 0.0, 0.0), velocities=False)
+    (tmp_path / "in.data").write_text(text)
+    deck = ("dimension 2\nboundary p p p\natom_style sphere\nread_data in.data\nwrite_data out.data\n"
+            "write_dump all custom out.dump id type x y z radius modify format float %.17g\n"
+            "write_dump all custom scaled.dump id xs ys zs diameter modify format float %.17g\n")
+    (tmp_path / "in.deck").write_text(deck)
+    subprocess.run(["lmp", "-in", "in.deck", "-log", "none"], cwd=tmp_path, check=True, capture_output=True,
+                   timeout=120)
+    for name in ("out.data", "out.dump", "scaled.dump"):
+        p = load_packing(tmp_path / name)
+        np.testing.assert_allclose(p.box, [xhi - xlo, yhi - ylo], rtol=1e-15)
+        assert p.tilt == pytest.approx(xy, rel=1e-15), name
+        assert np.abs(p.minimum_image(p.positions - expected)).max() < 1e-12, name
+        np.testing.assert_allclose(p.radii, radii[order], rtol=1e-15)
 
 
 def test_lammps_gzip_dump(tmp_path, lammps_state):

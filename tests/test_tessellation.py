@@ -345,6 +345,59 @@ def test_periodic_replica_repeats_every_quadron():
     assert np.allclose(np.repeat(multiset(t), 6, axis=0), multiset(big), atol=1e-9)
 
 
+# ---------------------------------------------------------------------------------------------------------- tilted boxes
+@pytest.mark.parametrize("seed, gamma", [(3, 0.3), (5, -0.45), (7, 0.12), (9, 1.0)])
+def test_sheared_graph_keeps_every_quadron_area(seed, gamma):
+    """Shear a periodic graph affinely, x' = x + gamma y, into a tilted box (tilt gamma Ly, reduced): an
+    orientation-preserving linear map keeps the angular order of every grain's contacts, so the cells and their
+    orders are the same; with equal radii every contact point is a midpoint, so all vertices move affinely, r and
+    R become S r and S R, and each quadron's signed area (a cross product, det S = 1) is unchanged."""
+    built = periodic_delaunay(80, seed, 0.2)
+    assert built is not None
+    pos, c, box = built
+    p = graph_packing(pos, c, box, radius=0.05)
+    t = tessellate(p)
+    S = np.array([[1.0, gamma], [0.0, 1.0]])
+    q = Packing(positions=pos @ S.T, radii=p.radii, box=box, contacts=p.contacts, tilt=gamma * box[1])
+    sheared = q.minimum_image(q.positions[p.contacts[:, 1]] - q.positions[p.contacts[:, 0]])
+    original = p.minimum_image(pos[p.contacts[:, 1]] - pos[p.contacts[:, 0]])
+    np.testing.assert_allclose(sheared, original @ S.T, atol=1e-9)  # every contact is still its minimum image
+    ts = tessellate(q)
+    check_identities(ts, q.box_area, rel=1e-10)
+    assert ts.euler_characteristic == 0 and ts.n_wrapping_cells == 0
+    assert np.array_equal(ts.cell_order, t.cell_order) and np.array_equal(ts.cell, t.cell)
+    np.testing.assert_allclose(ts.signed_area, t.signed_area, rtol=0, atol=1e-12 * box[0] ** 2)
+    np.testing.assert_allclose(ts.r, t.r @ S.T, atol=1e-12 * box[0])
+    np.testing.assert_allclose(ts.R, t.R @ S.T, atol=1e-12 * box[0])
+    assert ts.summary()["box_tilt"] == q.tilt
+
+
+def test_tilted_supercell_is_the_orthogonal_replica(smoke_packings):
+    """The lattice spanned by (2 Lx, 0) and (Lx, Ly) is a sublattice of the packing's own: two copies of the
+    packing in that tilted box (tilt Lx, reduced to -Lx) are the same infinite packing as its 2 x 1 replica, so
+    every statistic must agree, contacts found from geometry through the tilted image search."""
+    p = smoke_packings[0]
+    lx, ly = p.box
+    tilted = Packing(positions=np.vstack([p.positions, p.positions + [lx, 0.0]]), radii=np.tile(p.radii, 2),
+                     box=[2 * lx, ly], tilt=lx)
+    assert tilted.tilt == -lx
+    flat = p.replicate(2, 1)
+    ta = tessellate(tilted, from_geometry=True, tol=0.0)
+    tb = tessellate(flat, from_geometry=True, tol=0.0)
+    assert ta.n_quadrons == tb.n_quadrons and ta.n_cells == tb.n_cells
+    assert ta.euler_characteristic == 0 and ta.n_wrapping_cells == 0
+    assert np.allclose(multiset(ta), multiset(tb), atol=1e-9)
+    sa, sb = ta.summary(), tb.summary()
+    for key in ("z_mean", "phi", "phi_prime", "e_mean", "v_mean", "rattler_fraction", "n_rattlers"):
+        assert sa[key] == pytest.approx(sb[key], rel=1e-12), key
+    assert ta.signed_area.sum() == pytest.approx(2 * lx * ly, rel=1e-12)
+    # the cell centroids are wrapped into the parallelogram
+    c = ta.cell_centroid
+    t_frac = c[:, 1] / ly
+    s_frac = (c[:, 0] - tilted.tilt * t_frac) / (2 * lx)
+    assert s_frac.min() >= -1e-12 and s_frac.max() < 1 + 1e-12 and t_frac.min() >= 0 and t_frac.max() < 1
+
+
 # ---------------------------------------------------------------------------------------------------------- DEM packings
 @pytest.fixture(scope="module")
 def smoke_packings():

@@ -542,6 +542,8 @@ def _cmd_analyze(args) -> int:
         ("area check", f"sum of signed areas {s['signed_area_sum']:.10g} vs box {s['box_area']:.10g}"),
         ("out", str(out)),
     ]
+    if s.get("box_tilt"):
+        lines.insert(1, ("box tilt", f"xy = {s['box_tilt']:.10g} (a sheared periodic box)"))
     if s["n_islands"]:
         lines.insert(3, ("islands", f"{s['n_islands']} dropped ({s['n_island_grains']} grains)"))
     if s["n_wrapping_cells"]:
@@ -715,7 +717,8 @@ def _cmd_info(args) -> int:
         ("n_grains", packing.n_grains),
         *([("frame", f"{packing.metadata['frame']} (timestep {packing.metadata['timestep']})")]
           if "frame" in packing.metadata else []),
-        ("box", " ".join(f"{x:.6g}" for x in packing.box)),
+        ("box", " ".join(f"{x:.6g}" for x in packing.box)
+         + (f" (tilted: xy = {packing.tilt:.6g})" if packing.tilt != 0.0 else "")),
         ("contacts", f"{net.contacts.shape[0]} ({'from geometry' if net.from_geometry else 'from the file'})"),
         ("phi", f"{net.phi:.6f}"),
         ("phi_prime", f"{net.phi_prime:.6f}"),

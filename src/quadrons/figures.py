@@ -54,11 +54,11 @@ from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.collections import EllipseCollection, LineCollection
 from matplotlib.figure import Figure
 from matplotlib.lines import Line2D
-from matplotlib.patches import Rectangle
+from matplotlib.patches import Polygon, Rectangle
 
 from quadrons.dem.protocol import INITIAL_STATES
 from quadrons.evidence import PAPER_MU001, PAPER_STATES  # the paper's printed values and its figures' states
-from quadrons.packing import Packing
+from quadrons.packing import Packing, minimum_image_vectors
 
 __all__ = [
     "STYLE",
@@ -341,12 +341,29 @@ def _as_array(value: Any, name: str, dtype: Any, shape_tail: tuple[int, ...]) ->
     return arr.astype(dtype, copy=False)
 
 
-def _periodic_discs(positions: np.ndarray, radii: np.ndarray, box: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+def _periodic_discs(positions: np.ndarray, radii: np.ndarray, box: np.ndarray,
+                    tilt: float = 0.0) -> tuple[np.ndarray, np.ndarray]:
     """Centres and grain indices of the discs and of every periodic image that overlaps the box.
 
     A disc at x with radius r has an image at x + s L (s in {-1, 0, 1}^2, s != 0) whenever that image reaches into
-    [0, Lx] x [0, Ly]; the originals come first, in grain order.
+    [0, Lx] x [0, Ly]; the originals come first, in grain order. In a tilted box the images are x + m a + n b
+    (a = (Lx, 0), b = (tilt, Ly)) that reach into the parallelogram (tested in its fractional coordinates).
     """
+    if tilt != 0.0:
+        lattice = np.array([[box[0], 0.0], [tilt, box[1]]])
+        t = positions[:, 1] / box[1]
+        u = (positions[:, 0] - tilt * t) / box[0]
+        mu = radii * math.hypot(tilt, box[1]) / (box[0] * box[1])  # a radius across the edges along b
+        mt = radii / box[1]
+        centres, index = [positions], [np.arange(len(radii))]
+        for m in (-1, 0, 1):
+            for k in (-1, 0, 1):
+                if m == 0 and k == 0:
+                    continue
+                inside = (u + m + mu > 0) & (u + m - mu < 1) & (t + k + mt > 0) & (t + k - mt < 1)
+                centres.append(positions[inside] + m * lattice[0] + k * lattice[1])
+                index.append(np.flatnonzero(inside))
+        return np.concatenate(centres), np.concatenate(index)
     centres = [positions]
     index = [np.arange(len(radii))]
     for sx in (-1, 0, 1):
@@ -381,19 +398,37 @@ def _clip_segments(p0: np.ndarray, p1: np.ndarray, box: np.ndarray) -> tuple[np.
     return p0 + t0[:, None] * d, p0 + t1[:, None] * d, keep
 
 
-def _contact_segments(positions: np.ndarray, box: np.ndarray, contacts: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+def _contact_segments(positions: np.ndarray, box: np.ndarray, contacts: np.ndarray,
+                      tilt: float = 0.0) -> tuple[np.ndarray, np.ndarray]:
     """Line pieces, inside the box, of the centre-to-centre segments of ``contacts`` (minimum image).
 
     Returns ``segments`` (K, 2, 2) and ``owner`` (K,), the contact each piece belongs to, sorted by contact.
     A contact inside the box gives one piece; one across an edge gives two (three if it also cuts a corner image),
-    whose lengths add up to the centre distance.
+    whose lengths add up to the centre distance. In a tilted box the pieces are not cut: each contact gives its
+    whole segment and each lattice image of it that may reach into the parallelogram (the drawing clips them).
     """
     if len(contacts) == 0:
         return np.zeros((0, 2, 2)), np.zeros(0, dtype=np.int64)
     a = positions[contacts[:, 0]]
-    d = positions[contacts[:, 1]] - a
-    d -= box * np.round(d / box)
+    d = minimum_image_vectors(positions[contacts[:, 1]] - a, box, tilt)
     b = a + d
+    if tilt != 0.0:
+        lattice = np.array([[box[0], 0.0], [tilt, box[1]]])
+        x_lo, x_hi = min(0.0, tilt), box[0] + max(0.0, tilt)
+        pieces, owners = [], []
+        m_all = np.arange(len(contacts))
+        for m in (0, -1, 1):
+            for k in (0, -1, 1):
+                shift = m * lattice[0] + k * lattice[1]
+                lo = np.minimum(a, b) + shift
+                hi = np.maximum(a, b) + shift
+                near = (hi[:, 0] > x_lo) & (lo[:, 0] < x_hi) & (hi[:, 1] > 0) & (lo[:, 1] < box[1])
+                pieces.append(np.stack([a[near] + shift, b[near] + shift], axis=1))
+                owners.append(m_all[near])
+        segments = np.concatenate(pieces)
+        owner = np.concatenate(owners)
+        order = np.argsort(owner, kind="stable")
+        return segments[order], owner[order]
     pieces, owners = [], []
     m = np.arange(len(contacts))
     for sx in (0, -1, 1):
@@ -418,8 +453,9 @@ def fig_assembly(packing: Packing, rattlers: Any = None, contacts: Any = None, f
     """Picture of one assembly: discs to scale, force-carrying contacts, rattlers (the paper's Figs. 3-5).
 
     Discs are drawn in the periodic box, with the periodic images of the discs that cross an edge, everything clipped
-    to the box. Each force-carrying contact between two non-rattlers is a segment between the two centres (minimum
-    image; a contact across an edge is drawn as its two pieces, one at each side of the box) whose width is
+    to the box (a parallelogram when the packing's box is tilted). Each force-carrying contact between two
+    non-rattlers is a segment between the two centres (minimum image; a contact across an edge is drawn as its two
+    pieces, one at each side of the box; in a tilted box as the whole segment and its images, clipped) whose width is
     proportional to the magnitude of its force: a contact carrying the mean force (mean over the drawn contacts) is
     ``force_width`` mean disc diameters wide. Rattlers (grains with at most one force-carrying contact, removed
     iteratively; :mod:`quadrons.network`) are filled orange and their contacts are not drawn.
@@ -491,35 +527,42 @@ def fig_assembly(packing: Packing, rattlers: Any = None, contacts: Any = None, f
     magnitude = np.ones(int(drawn.sum())) if forces is None else np.hypot(*forces[drawn].T)
     mean_force = magnitude.mean() if magnitude.size else 0.0
     relative = magnitude / mean_force if mean_force > 0 else np.ones_like(magnitude)
-    segments, owner = _contact_segments(positions, box, contacts[drawn])
+    tilt = float(getattr(packing, "tilt", 0.0))
+    segments, owner = _contact_segments(positions, box, contacts[drawn], tilt)
+    x_lo, x_hi = min(0.0, tilt), box[0] + max(0.0, tilt)  # the box's extent (a parallelogram when tilted)
+    width = x_hi - x_lo
 
     with style():
         if ax is None:
-            aspect = box[1] / box[0]
+            aspect = box[1] / width
             fig = _new_figure((size, size * aspect + (0.35 if title else 0.1)))
             top = 1.0 - (0.35 if title else 0.05) / (size * aspect + (0.35 if title else 0.1))
             ax = fig.add_axes((0.01, 0.01, 0.98, top - 0.01))
         else:
             fig = ax.figure
-        ax.set_xlim(0.0, box[0])
+        ax.set_xlim(x_lo, x_hi)
         ax.set_ylim(0.0, box[1])
         ax.set_aspect("equal", adjustable="box")
         ax.set_xticks([])
         ax.set_yticks([])
         for spine in ax.spines.values():
             spine.set_visible(False)
-        frame = Rectangle((0.0, 0.0), box[0], box[1], transform=ax.transData, fill=False, edgecolor="0.2",
-                          linewidth=0.8, zorder=5, gid="box")
+        if tilt == 0.0:
+            frame = Rectangle((0.0, 0.0), box[0], box[1], transform=ax.transData, fill=False, edgecolor="0.2",
+                              linewidth=0.8, zorder=5, gid="box")
+        else:
+            frame = Polygon([(0.0, 0.0), (box[0], 0.0), (box[0] + tilt, box[1]), (tilt, box[1])], closed=True,
+                            transform=ax.transData, fill=False, edgecolor="0.2", linewidth=0.8, zorder=5, gid="box")
         ax.add_patch(frame)
 
         # points per length unit, for the box as it will sit in the axes (equal aspect)
         pos = ax.get_position()
         fig_w, fig_h = fig.get_size_inches()
-        pts_per_unit = 72.0 * min(pos.width * fig_w / box[0], pos.height * fig_h / box[1])
+        pts_per_unit = 72.0 * min(pos.width * fig_w / width, pos.height * fig_h / box[1])
         mean_diameter = 2.0 * radii.mean() if n else 1.0
         edge_width = float(np.clip(0.06 * mean_diameter * pts_per_unit, 0.05, 0.6))
 
-        centres, index = _periodic_discs(positions, radii, box)
+        centres, index = _periodic_discs(positions, radii, box, tilt)
         is_rattler = rattlers[index]
         for mask, face, edge, gid, z in ((~is_rattler, _DISC_FACE, _DISC_EDGE, "grains", 2),
                                          (is_rattler, _RATTLER_FACE, _RATTLER_EDGE, "rattlers", 3)):
@@ -566,7 +609,8 @@ def fig_assemblies(panels: Sequence[Mapping[str, Any]], size: float = 4.6) -> Fi
         unknown = set(panel) - allowed
         if unknown:
             raise ValueError(f"panel {k} has unknown keys {sorted(unknown)}; allowed: {sorted(allowed)}")
-    aspect = max(float(p["packing"].box[1] / p["packing"].box[0]) for p in panels)
+    aspect = max(float(p["packing"].box[1] / (p["packing"].box[0] + abs(getattr(p["packing"], "tilt", 0.0))))
+                 for p in panels)
     with style():
         fig = _new_figure((size * len(panels), size * aspect + 0.45))
         axes = fig.subplots(1, len(panels), squeeze=False)[0]
@@ -864,9 +908,10 @@ def fig_quadrons(tessellation: Any, packing: Packing, centre: Any = None, width:
         raise ValueError(f"centre must be two finite numbers; got {centre!r}")
     half = width / 2.0
 
+    tilt = float(getattr(packing, "tilt", 0.0))
+
     def near(p: np.ndarray) -> np.ndarray:  # periodic image nearest the window centre
-        d = p - c
-        return c + d - box * np.round(d / box)
+        return c + minimum_image_vectors(p - c, box, tilt)
 
     # discs: the image nearest the centre, kept if it reaches into the window
     disc_c = near(positions)
@@ -877,8 +922,7 @@ def fig_quadrons(tessellation: Any, packing: Packing, centre: Any = None, width:
     valid = np.asarray(tessellation.valid) if hasattr(tessellation, "valid") else np.ones(len(tessellation.grain), bool)
     G = np.asarray(tessellation.grain_centroids)[tessellation.grain]
     pa = np.asarray(tessellation.contact_points)[tessellation.contact_a]
-    d = pa - G
-    pa = G + d - box * np.round(d / box)
+    pa = G + minimum_image_vectors(pa - G, box, tilt)
     pb = pa - np.asarray(tessellation.r)
     C = G + np.asarray(tessellation.R)
     shift = near(G) - G

@@ -26,7 +26,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .packing import Packing
+from .packing import Packing, minimum_image_vectors
 
 __all__ = [
     "DEFAULT_TOL_FACTOR",
@@ -46,8 +46,8 @@ __all__ = [
 DEFAULT_TOL_FACTOR = 1e-6
 
 
-def minimum_image(d: np.ndarray, box: np.ndarray) -> np.ndarray:
-    """Minimum-image separation vectors in a periodic box.
+def minimum_image(d: np.ndarray, box: np.ndarray, tilt: float = 0.0) -> np.ndarray:
+    """Minimum-image separation vectors in a periodic box (orthogonal, or tilted by ``tilt`` = xy).
 
     Parameters
     ----------
@@ -55,14 +55,16 @@ def minimum_image(d: np.ndarray, box: np.ndarray) -> np.ndarray:
         Raw separations :math:`x_j - x_i` (length units).
     box : ndarray, shape (2,)
         Periodic lengths (Lx, Ly).
+    tilt : float
+        The box's xy tilt (the lattice is spanned by (Lx, 0) and (tilt, Ly)); 0 for an orthogonal box.
 
     Returns
     -------
     ndarray, shape (..., 2)
-        :math:`d - L\\,\\mathrm{round}(d/L)`, each component in [-L/2, L/2].
+        Orthogonal box: :math:`d - L\\,\\mathrm{round}(d/L)`, each component in [-L/2, L/2]. Tilted: see
+        :func:`quadrons.packing.minimum_image_vectors` (exact for separations under min(Lx, Ly)/2).
     """
-    box = np.asarray(box, dtype=np.float64)
-    return d - box * np.round(d / box)
+    return minimum_image_vectors(d, box, tilt)
 
 
 def _default_tol(packing: Packing, tol: float | None) -> float:
@@ -75,7 +77,7 @@ def _default_tol(packing: Packing, tol: float | None) -> float:
 
 
 def contacts_from_geometry(packing: Packing, tol: float | None = None) -> np.ndarray:
-    """Touching pairs of a periodic packing, from geometry.
+    """Touching pairs of a periodic packing (orthogonal or tilted box), from geometry.
 
     Parameters
     ----------
@@ -92,26 +94,72 @@ def contacts_from_geometry(packing: Packing, tol: float | None = None) -> np.nda
 
     Notes
     -----
-    Periodic search with :class:`scipy.spatial.cKDTree` (``boxsize`` = the box), cut-off ``2 r_max + tol``,
-    then the exact overlap test on the candidates; no Python loop over grains.
+    Candidates within the cut-off ``2 r_max + tol`` from :class:`scipy.spatial.cKDTree`, then the exact overlap
+    test on them; no Python loop over grains. An orthogonal box uses the tree's periodic mode (``boxsize`` = the
+    box); a tilted one, which that mode cannot represent, a plain tree over the grains and the images of those
+    within the cut-off of the cell's edges (:func:`_candidate_pairs_tilted`).
     """
     from scipy.spatial import cKDTree
 
     tol = _default_tol(packing, tol)
     cutoff = 2.0 * float(packing.radii.max()) + max(tol, 0.0)
-    # cKDTree's periodic mode needs data in [0, L); Packing guarantees it.
-    tree = cKDTree(packing.positions, boxsize=packing.box)
-    pairs = tree.query_pairs(r=cutoff, output_type="ndarray").astype(np.int64, copy=False)
+    if packing.tilt == 0.0:
+        # cKDTree's periodic mode needs data in [0, L); Packing guarantees it.
+        tree = cKDTree(packing.positions, boxsize=packing.box)
+        pairs = tree.query_pairs(r=cutoff, output_type="ndarray").astype(np.int64, copy=False)
+    else:
+        pairs = _candidate_pairs_tilted(packing, cutoff)
     if pairs.shape[0] == 0:
         return np.zeros((0, 2), dtype=np.int64)
     pairs = np.sort(pairs, axis=1)
     i, j = pairs[:, 0], pairs[:, 1]
-    d = minimum_image(packing.positions[j] - packing.positions[i], packing.box)
+    d = packing.minimum_image(packing.positions[j] - packing.positions[i])
     dist = np.hypot(d[:, 0], d[:, 1])
     overlap = packing.radii[i] + packing.radii[j] - dist
     pairs = pairs[overlap > -tol]
     order = np.lexsort((pairs[:, 1], pairs[:, 0]))
     return np.ascontiguousarray(pairs[order])
+
+
+def _candidate_pairs_tilted(packing: Packing, cutoff: float) -> np.ndarray:
+    """Pairs (i, j), i != j, of a tilted periodic packing with a lattice image of j within ``cutoff`` of i.
+
+    The grains' fractional coordinates (s, t) in the lattice basis a = (Lx, 0), b = (tilt, Ly) lie in [0, 1)^2.
+    A grain within ``cutoff`` of the cell's edges has its images under the eight neighbouring translations
+    (m, n) in {-1, 0, 1}^2 added when the image lies within the cut-off of the cell (in fractional units
+    cutoff |b| / (Lx Ly) across the edges along b, cutoff / Ly across those along a): every pair closer than
+    the cut-off is then a pair of one grain and one grain or image of a plain :class:`scipy.spatial.cKDTree`.
+    Each pair is returned once, unsorted.
+    """
+    from scipy.spatial import cKDTree
+
+    x = packing.positions
+    lx, ly = float(packing.box[0]), float(packing.box[1])
+    tilt = packing.tilt
+    t = x[:, 1] / ly
+    s = (x[:, 0] - tilt * t) / lx
+    ms = cutoff * np.hypot(tilt, ly) / (lx * ly)
+    mt = cutoff / ly
+    images = [x]
+    owner = [np.arange(x.shape[0])]
+    lattice = packing.lattice
+    for m in (-1, 0, 1):
+        for n in (-1, 0, 1):
+            if m == 0 and n == 0:
+                continue
+            keep = np.flatnonzero((s + m > -ms) & (s + m < 1 + ms) & (t + n > -mt) & (t + n < 1 + mt))
+            if keep.size:
+                images.append(x[keep] + m * lattice[0] + n * lattice[1])
+                owner.append(keep)
+    points = np.concatenate(images)
+    owner_all = np.concatenate(owner)
+    n_real = x.shape[0]
+    pairs = cKDTree(points).query_pairs(r=cutoff, output_type="ndarray").astype(np.int64, copy=False)
+    pairs = pairs[(pairs[:, 0] < n_real) | (pairs[:, 1] < n_real)]
+    pairs = owner_all[pairs]
+    pairs = pairs[pairs[:, 0] != pairs[:, 1]]
+    pairs = np.sort(pairs, axis=1)
+    return np.unique(pairs, axis=0) if pairs.shape[0] else pairs.reshape(0, 2)
 
 
 def rattler_mask(n_grains: int, contacts: np.ndarray) -> tuple[np.ndarray, int, int]:
@@ -309,7 +357,7 @@ def contact_geometry(packing: Packing, contacts: np.ndarray) -> ContactGeometry:
     """Branch vectors, overlaps, normals and contact points (paper, Section II) of the given contacts."""
     contacts = np.asarray(contacts, dtype=np.int64).reshape(-1, 2)
     i, j = contacts[:, 0], contacts[:, 1]
-    branch = minimum_image(packing.positions[j] - packing.positions[i], packing.box)
+    branch = packing.minimum_image(packing.positions[j] - packing.positions[i])
     distance = np.hypot(branch[:, 0], branch[:, 1])
     if np.any(distance == 0):
         k = int(np.flatnonzero(distance == 0)[0])

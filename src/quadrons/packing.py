@@ -5,22 +5,25 @@ Ground floor of the package: imports nothing of ``quadrons``.
 File formats (stable; DESIGN.md "File formats")
 -----------------------------------------------
 Our ``.npz``:
-    ``positions`` (N, 2) float64 in [0, Lx) x [0, Ly); ``radii`` (N,); ``box`` (2,) = (Lx, Ly);
+    ``positions`` (N, 2) float64 in [0, Lx) x [0, Ly); ``radii`` (N,); ``box`` (2,) = (Lx, Ly); optional ``tilt``
+    (a 0-d float, the xy tilt of a sheared box: the lattice is spanned by (Lx, 0) and (tilt, Ly); written only when
+    non-zero, absent = 0; positions then lie in that parallelogram);
     ``contacts`` (M, 2) int64 with i < j, force-carrying; ``forces`` (M, 2), the force on grain i from grain j;
     ``metadata`` a JSON string (a 0-d unicode array). ``contacts`` and ``forces`` may be absent: a file without
     ``contacts`` gets them from geometry (overlap > -tol, :func:`quadrons.network.contacts_from_geometry`).
 A 2D LAMMPS ``dump custom`` text file, plain or gzip-compressed:
     ``ITEM: TIMESTEP`` / ``ITEM: NUMBER OF ATOMS`` / ``ITEM: BOX BOUNDS pp pp pp`` (orthogonal, periodic in x and
-    y; a triclinic box, ``xy xz yz pp pp pp``, is read if its three tilts are zero) / ``ITEM: ATOMS id ... x y ...
-    radius`` (or ``diameter``; coordinates ``x y``, ``xu yu``, scaled ``xs ys`` or ``xsu ysu``). The file is
+    y) or ``ITEM: BOX BOUNDS xy xz yz pp pp pp`` (triclinic: a sheared, Lees-Edwards box; its bounds lines are the
+    bounding box and the tilts, and only ``xy`` may be non-zero, as in any 2D LAMMPS run) / ``ITEM: ATOMS id ...
+    x y ... radius`` (or ``diameter``; coordinates ``x y``, ``xu yu``, scaled ``xs ys`` or ``xsu ysu``). The file is
     streamed frame by frame: the last frame is used unless another is asked for (:meth:`Packing.load`'s
     ``frame``; :func:`lammps_frames` yields each); positions are shifted to the box origin and wrapped; grains are
     ordered by atom id. A ``z`` column (or ``zu``, ``zs``, ``zsu``) must be constant (a 2D run). A LAMMPS dump
     carries no contacts.
 A LAMMPS data file (``write_data``; plain or gzip) of ``atom_style sphere``:
-    a title line, a header with ``N atoms`` and the ``xlo xhi`` / ``ylo yhi`` bounds (an ``xy xz yz`` line must
-    be zeros), and an ``Atoms`` section ``id type diameter density x y z [ix iy iz]`` (other sections are
-    skipped). A data file does not record the boundary conditions: the box is read as periodic in x and y.
+    a title line, a header with ``N atoms`` and the ``xlo xhi`` / ``ylo yhi`` bounds (an ``xy xz yz`` line may
+    give an xy tilt; xz and yz must be zero), and an ``Atoms`` section ``id type diameter density x y z
+    [ix iy iz]`` (other sections are skipped). A data file does not record the boundary conditions: the box is read as periodic in x and y.
 
 Every problem with a file or with the arrays raises a one-line :class:`ValueError` naming it.
 """
@@ -43,7 +46,7 @@ import numpy as np
 
 from .atomic import atomic_write
 
-__all__ = ["Packing", "load_packing", "lammps_frames"]
+__all__ = ["Packing", "load_packing", "lammps_frames", "canonical_tilt", "minimum_image_vectors", "wrap_into_box"]
 
 #: Keys a packing ``.npz`` must have.
 REQUIRED_KEYS = ("positions", "radii", "box")
@@ -80,18 +83,120 @@ def _json_default(obj: Any) -> Any:
     raise TypeError(f"{type(obj).__name__} is not JSON-serialisable")
 
 
+def canonical_tilt(tilt: float, lx: float) -> float:
+    """The tilt of the same lattice in [-Lx/2, Lx/2).
+
+    The periodic lattice of a box with lengths (Lx, Ly) and tilt xy is spanned by a = (Lx, 0) and b = (xy, Ly);
+    b + k a spans the same lattice for any integer k, so xy and xy + k Lx describe one periodic packing (LAMMPS
+    "flips" its box the same way). A tilt already in the range is returned unchanged, bit for bit.
+    """
+    t = float(tilt)
+    if -0.5 * lx <= t < 0.5 * lx:
+        return t + 0.0  # -0.0 -> 0.0
+    return t - lx * math.floor(t / lx + 0.5) + 0.0
+
+
+def minimum_image_vectors(d: np.ndarray, box: np.ndarray, tilt: float = 0.0) -> np.ndarray:
+    """Minimum-image separation vectors in a periodic box, orthogonal or tilted.
+
+    Parameters
+    ----------
+    d : ndarray, shape (..., 2)
+        Raw separations :math:`x_j - x_i` (length units).
+    box : ndarray, shape (2,)
+        Periodic lengths (Lx, Ly).
+    tilt : float
+        The box's tilt xy (length units; the lattice is spanned by (Lx, 0) and (xy, Ly)); 0 for an orthogonal box.
+
+    Returns
+    -------
+    ndarray, shape (..., 2)
+        For an orthogonal box :math:`d - L\\,\\mathrm{round}(d/L)`, each component in [-L/2, L/2]. For a tilted
+        one, the y component is reduced first (by multiples of (xy, Ly)), then x (by multiples of (Lx, 0)), as
+        LAMMPS does: the result is the shortest image of every separation shorter than min(Lx, Ly)/2, which
+        includes every contact of a valid :class:`Packing`.
+    """
+    box = np.asarray(box, dtype=np.float64)
+    d = np.asarray(d, dtype=np.float64)
+    if tilt == 0.0:
+        return d - box * np.round(d / box)
+    out = np.array(d, dtype=np.float64, copy=True)
+    ny = np.round(out[..., 1] / box[1])
+    out[..., 0] -= ny * tilt
+    out[..., 1] -= ny * box[1]
+    out[..., 0] -= box[0] * np.round(out[..., 0] / box[0])
+    return out
+
+
+def wrap_into_box(points: np.ndarray, box: np.ndarray, tilt: float = 0.0) -> np.ndarray:
+    """Points mapped into the periodic cell by lattice translations.
+
+    Parameters
+    ----------
+    points : ndarray, shape (..., 2)
+    box : ndarray, shape (2,)
+        Periodic lengths (Lx, Ly).
+    tilt : float
+        The box's tilt xy; 0 for an orthogonal box.
+
+    Returns
+    -------
+    ndarray, shape (..., 2)
+        Orthogonal box: each component in [0, L). Tilted: in the parallelogram :math:`\\{s\\,a + t\\,b:\\ s, t \\in
+        [0, 1)\\}`, a = (Lx, 0), b = (xy, Ly) (up to one rounding of the fractional x coordinate). Points already
+        inside are returned unchanged, bit for bit.
+    """
+    box = np.asarray(box, dtype=np.float64)
+    p = np.array(points, dtype=np.float64, copy=True)
+    if tilt == 0.0:
+        # fmod is exact, so points already inside are untouched; a tiny negative coordinate can round to exactly
+        # L, which is mapped to 0.
+        outside = (p < 0) | (p >= box)
+        if outside.any():
+            wrapped = np.mod(p, box)
+            wrapped = np.where(wrapped >= box, wrapped - box, wrapped)
+            p = np.where(outside, wrapped, p)
+        return p
+    lx, ly = float(box[0]), float(box[1])
+
+    def frac_x(x: np.ndarray, y: np.ndarray) -> np.ndarray:
+        return (x - tilt * (y / ly)) / lx
+
+    x, y = p[..., 0], p[..., 1]
+    outside = (y < 0) | (y >= ly)
+    sx = frac_x(x, y)
+    outside |= (sx < 0) | (sx >= 1)
+    if not outside.any():
+        return p
+    xo, yo = x[outside], y[outside]
+    ny = np.floor(yo / ly)
+    yo = yo - ny * ly
+    under, over = yo < 0, yo >= ly  # rounding at the edges
+    yo = np.where(under, yo + ly, np.where(over, yo - ly, yo))
+    ny = ny - under + over
+    yo = np.where(yo < 0, 0.0, yo)
+    xo = xo - ny * tilt
+    nx = np.floor(frac_x(xo, yo))
+    xo = xo - nx * lx
+    sx = frac_x(xo, yo)
+    xo = np.where(sx < 0, xo + lx, np.where(sx >= 1, xo - lx, xo))
+    x[outside], y[outside] = xo, yo
+    return p
+
+
 @dataclass(frozen=True, eq=False)
 class Packing:
-    """A doubly periodic packing of discs.
+    """A doubly periodic packing of discs, in an orthogonal or a tilted (sheared, Lees-Edwards) box.
 
     Construction validates every array and wraps the positions into the box (a position outside
-    [0, L) is mapped back by the periodicity rather than rejected). The stored arrays are private,
+    is mapped back by the periodicity rather than rejected). The stored arrays are private,
     read-only copies.
 
     Attributes
     ----------
     positions : ndarray, shape (N, 2), float64
-        Disc centres, wrapped into [0, Lx) x [0, Ly) (length units, D0 = 1).
+        Disc centres, wrapped into [0, Lx) x [0, Ly) (length units, D0 = 1); in a tilted box into the parallelogram
+        spanned by (Lx, 0) and (tilt, Ly).
     radii : ndarray, shape (N,), float64
         Disc radii (length units), all > 0.
     box : ndarray, shape (2,), float64
@@ -104,6 +209,11 @@ class Packing:
         Contact force on grain i from grain j (force units, kn = 1), aligned with ``contacts``. Requires ``contacts``.
     metadata : dict
         JSON-serialisable provenance: protocol parameters, seed, model version, convergence figures.
+    tilt : float
+        The box's tilt xy (length units; LAMMPS' ``xy``): the periodic lattice is spanned by a = (Lx, 0) and
+        b = (tilt, Ly). 0 (default) for an orthogonal box. A sheared (Lees-Edwards) periodic packing has one. Stored
+        reduced into [-Lx/2, Lx/2) (:func:`canonical_tilt`: the same lattice). Our DEM makes orthogonal boxes only;
+        the analysis (network, tessellation, statistics) takes either.
 
     Raises
     ------
@@ -118,6 +228,7 @@ class Packing:
     contacts: np.ndarray | None = None
     forces: np.ndarray | None = None
     metadata: dict[str, Any] = field(default_factory=dict)
+    tilt: float = 0.0
 
     def __post_init__(self) -> None:
         set_ = object.__setattr__
@@ -157,13 +268,16 @@ class Packing:
                 f"({4.0 * rmax!r}) for a unique minimum image"
             )
 
-        # Wrap into [0, L). fmod is exact, so positions already inside are untouched bit for bit; a tiny
-        # negative coordinate can round to exactly L, which is mapped to 0.
-        outside = (positions < 0) | (positions >= box)
-        if outside.any():
-            wrapped = np.mod(positions, box)
-            wrapped = np.where(wrapped >= box, wrapped - box, wrapped)
-            positions = np.where(outside, wrapped, positions)
+        tilt = self.tilt
+        if isinstance(tilt, (bool, np.bool_)) or not isinstance(tilt, (int, float, np.integer, np.floating)):
+            raise ValueError(f"tilt must be a number (the box's xy tilt); got {tilt!r}")
+        tilt = float(tilt)
+        if not math.isfinite(tilt):
+            raise ValueError(f"tilt must be finite; got {tilt!r}")
+        tilt = canonical_tilt(tilt, float(box[0]))
+
+        # Wrap into the box; positions already inside are untouched bit for bit.
+        positions = wrap_into_box(positions, box, tilt)
 
         contacts = self.contacts
         forces = self.forces
@@ -225,6 +339,7 @@ class Packing:
         set_(self, "contacts", contacts)
         set_(self, "forces", forces)
         set_(self, "metadata", dict(metadata))
+        set_(self, "tilt", tilt)
 
     # ------------------------------------------------------------------ properties
     @property
@@ -233,7 +348,17 @@ class Packing:
 
     @property
     def box_area(self) -> float:
+        """Lx Ly (a tilt does not change the area of the periodic cell)."""
         return float(self.box[0] * self.box[1])
+
+    @property
+    def lattice(self) -> np.ndarray:
+        """The periodic lattice's basis as rows, shape (2, 2): a = (Lx, 0), b = (tilt, Ly)."""
+        return np.array([[self.box[0], 0.0], [self.tilt, self.box[1]]])
+
+    def minimum_image(self, d: np.ndarray) -> np.ndarray:
+        """:func:`minimum_image_vectors` of separations ``d`` (shape (..., 2)) in this packing's box."""
+        return minimum_image_vectors(d, self.box, self.tilt)
 
     @property
     def phi(self) -> float:
@@ -251,7 +376,8 @@ class Packing:
     def replicate(self, nx: int, ny: int) -> "Packing":
         """The same periodic packing tiled ``nx`` x ``ny`` times (a packing of nx ny N grains in an nx Lx x ny Ly box).
 
-        Grain ``k`` of copy ``(a, b)`` is grain ``(a ny + b) N + k``, at ``x_k + (a Lx, b Ly)``. Each contact
+        Grain ``k`` of copy ``(a, b)`` is grain ``(a ny + b) N + k``, at ``x_k + a (Lx, 0) + b (tilt, Ly)``; a tilted
+        box's replica has the tilt ``ny tilt`` (reduced as always). Each contact
         (i, j) of copy (a, b) joins i to the copy of j that holds its minimum image, so the contact network (and
         every structure statistic) of the replica is the original's, repeated. Forces are repeated; metadata
         gains ``replicated_from`` = (nx, ny).
@@ -262,13 +388,14 @@ class Packing:
         nx, ny = int(nx), int(ny)
         n = self.n_grains
         shifts = np.array([(a, b) for a in range(nx) for b in range(ny)], dtype=np.float64)
-        positions = (self.positions[None, :, :] + shifts[:, None, :] * self.box).reshape(-1, 2)
+        positions = (self.positions[None, :, :] + (shifts @ self.lattice)[:, None, :]).reshape(-1, 2)
         radii = np.tile(self.radii, nx * ny)
         contacts = forces = None
         if self.contacts is not None:
             c = self.contacts
             d = self.positions[c[:, 1]] - self.positions[c[:, 0]]
-            jump = np.round(d / self.box).astype(np.int64)  # j's minimum image lies in the copy (a, b) - jump
+            # d - its minimum image = jump_x a + jump_y b: j's minimum image lies in the copy (a, b) - jump
+            jump = self._lattice_coordinates(d - self.minimum_image(d))
             blocks = []
             for a in range(nx):
                 for b in range(ny):
@@ -290,7 +417,14 @@ class Packing:
             contacts=contacts,
             forces=forces,
             metadata=meta,
+            tilt=ny * self.tilt,
         )
+
+    def _lattice_coordinates(self, v: np.ndarray) -> np.ndarray:
+        """Integer (m, n) of lattice vectors v = m a + n b, shape (..., 2) -> (..., 2) int64."""
+        n = np.round(v[..., 1] / self.box[1])
+        m = np.round((v[..., 0] - n * self.tilt) / self.box[0])
+        return np.stack([m, n], axis=-1).astype(np.int64)
 
     def save(self, path: str | os.PathLike) -> Path:
         """Write the packing ``.npz`` of DESIGN.md to ``path``, atomically.
@@ -312,6 +446,8 @@ class Packing:
             "box": self.box,
             "metadata": np.array(meta),
         }
+        if self.tilt != 0.0:  # written only for a tilted box: an orthogonal box's file is as before
+            arrays["tilt"] = np.array(self.tilt)
         if self.contacts is not None:
             arrays["contacts"] = self.contacts
         if self.forces is not None:
@@ -338,7 +474,8 @@ class Packing:
         ------
         ValueError
             One line naming the problem: missing file, unknown format, truncated or corrupt file, missing key or
-            column, non-finite values, non-positive radius, box too small, tilted or non-periodic LAMMPS box, 3D dump,
+            column, non-finite values, non-positive radius, box too small, non-periodic or out-of-plane tilted
+            LAMMPS box, 3D dump,
             a frame the file does not have.
         """
         if frame is not None and (isinstance(frame, bool) or not isinstance(frame, (int, np.integer))):
@@ -433,7 +570,8 @@ def _load_npz(path: Path) -> Packing:
                 raise ValueError(f"{where} lacks {', '.join(repr(k) for k in missing)}")
             if "forces" in keys and "contacts" not in keys:
                 raise ValueError(f"{where} has 'forces' but no 'contacts'")
-            arrays = {k: data[k] for k in ("positions", "radii", "box", "contacts", "forces", "metadata") if k in keys}
+            arrays = {k: data[k] for k in ("positions", "radii", "box", "contacts", "forces", "metadata", "tilt")
+                      if k in keys}
     except ValueError as exc:
         msg = _one_line(exc)
         if msg.startswith(where):
@@ -456,6 +594,12 @@ def _load_npz(path: Path) -> Packing:
             raise ValueError(f"{where}: 'metadata' is not valid JSON ({_one_line(exc)})") from None
         if not isinstance(metadata, dict):
             raise ValueError(f"{where}: 'metadata' must be a JSON object")
+    tilt = 0.0
+    if "tilt" in arrays:
+        raw = arrays["tilt"]
+        if raw.shape not in ((), (1,)) or raw.dtype.kind not in "fiu":
+            raise ValueError(f"{where}: 'tilt' must be one number (the box's xy tilt); got {raw.dtype} {raw.shape}")
+        tilt = float(raw.reshape(()))
     try:
         return Packing(
             positions=arrays["positions"],
@@ -464,6 +608,7 @@ def _load_npz(path: Path) -> Packing:
             contacts=arrays.get("contacts"),
             forces=arrays.get("forces"),
             metadata=metadata,
+            tilt=tilt,
         )
     except ValueError as exc:
         raise ValueError(f"{where}: {_one_line(exc)}") from None
@@ -549,9 +694,12 @@ def _load_lammps_data(path: Path) -> Packing:
     for a, name in enumerate(("xlo xhi", "ylo yhi")):
         if a not in bounds:
             raise ValueError(f"{where} has no '{name}' line in its header")
-    if len(tilts) != 3 or any(t != 0.0 for t in tilts):
-        raise ValueError(f"{where}: the box is tilted (xy xz yz = {' '.join(repr(t) for t in tilts)}); only "
-                         f"orthogonal periodic boxes are supported")
+    if len(tilts) != 3 or not all(math.isfinite(t) for t in tilts):
+        raise ValueError(f"{where}: bad 'xy xz yz' line (three finite tilts needed); got {tilts!r}")
+    if tilts[1] != 0.0 or tilts[2] != 0.0:
+        raise ValueError(f"{where}: the box is tilted out of the xy plane (xy xz yz = "
+                         f"{' '.join(repr(t) for t in tilts)}); a 2D box can only have an xy tilt")
+    xy = float(tilts[0])
 
     # sections: a title line (not a number), then its numeric lines
     atoms_at, style = None, None
@@ -600,9 +748,11 @@ def _load_lammps_data(path: Path) -> Packing:
         "coordinate_digits": _significant_digits([r[c] for r in rows[:2000] for c in (4, 5)]),
         "atom_ids": ids.astype(np.int64).tolist(),
     }
+    if xy != 0.0:
+        metadata["box_tilt_xy"] = xy
     try:
         return Packing(positions=np.column_stack([table[:, 4] - xlo, table[:, 5] - ylo]), radii=0.5 * table[:, 2],
-                       box=np.array([xhi - xlo, yhi - ylo]), metadata=metadata)
+                       box=np.array([xhi - xlo, yhi - ylo]), metadata=metadata, tilt=xy)
     except ValueError as exc:
         raise ValueError(f"{where}: {_one_line(exc)}") from None
 
@@ -718,7 +868,7 @@ def _parse_lammps_frame(path: Path, where: str, lines: list[str], first: int, in
     if not bounds_line.startswith("ITEM: BOX BOUNDS"):
         raise ValueError(f"{where}: expected 'ITEM: BOX BOUNDS' at line {at(k + 4)}, got {bounds_line!r}")
     flags = bounds_line[len("ITEM: BOX BOUNDS"):].split()
-    # a triclinic box ("xy xz yz pp pp pp", each bounds line "lo_bound hi_bound tilt") is read only if untilted
+    # a triclinic box ("xy xz yz pp pp pp", each bounds line "lo_bound hi_bound tilt")
     triclinic = flags[:3] == ["xy", "xz", "yz"]
     if triclinic:
         flags = flags[3:]
@@ -745,9 +895,18 @@ def _parse_lammps_frame(path: Path, where: str, lines: list[str], first: int, in
         if not (math.isfinite(lo) and math.isfinite(hi)) or hi <= lo:
             raise ValueError(f"{where}: box bounds must be finite with hi > lo; got {line.strip()!r}")
         lo_hi.append((lo, hi))
-    if any(t != 0.0 for t in tilts):
-        raise ValueError(f"{where}: the box is tilted (xy, xz, yz = {', '.join(repr(t) for t in tilts)}); only "
-                         f"orthogonal periodic boxes are supported (an untilted triclinic box is read)")
+    xy = 0.0
+    if triclinic:
+        xy, xz, yz = tilts
+        if xz != 0.0 or yz != 0.0 or not math.isfinite(xy):
+            raise ValueError(f"{where}: the box is tilted out of the xy plane (xy, xz, yz = "
+                             f"{', '.join(repr(t) for t in tilts)}); a 2D box can only have an xy tilt")
+        # a triclinic dump gives the bounding box of the tilted cell (LAMMPS "Triclinic (non-orthogonal)
+        # simulation boxes"): xlo = xlo_bound - min(0, xy), xhi = xhi_bound - max(0, xy)
+        (blo, bhi) = lo_hi[0]
+        lo_hi[0] = (blo - min(0.0, xy), bhi - max(0.0, xy))
+        if not lo_hi[0][1] > lo_hi[0][0]:
+            raise ValueError(f"{where}: box bounds {blo!r} {bhi!r} leave no room for the tilt xy = {xy!r}")
     atoms_idx = k + 5 + 3
     atoms_line = need(atoms_idx, "'ITEM: ATOMS'")
     if not atoms_line.startswith("ITEM: ATOMS"):
@@ -791,8 +950,8 @@ def _parse_lammps_frame(path: Path, where: str, lines: list[str], first: int, in
     cx, cy, scaled = coord
     x = table[:, col[cx]]
     y = table[:, col[cy]]
-    if scaled:
-        positions = np.column_stack([x * box[0], y * box[1]])
+    if scaled:  # x = xlo + xs Lx + ys xy, y = ylo + ys Ly
+        positions = np.column_stack([x * box[0] + y * xy, y * box[1]])
     else:
         positions = np.column_stack([x - xlo, y - ylo])
     radii = table[:, size_col] * size_factor
@@ -809,8 +968,10 @@ def _parse_lammps_frame(path: Path, where: str, lines: list[str], first: int, in
         "box_origin": [xlo, ylo],
         "atom_ids": ids.astype(np.int64).tolist(),
     }
+    if xy != 0.0:
+        metadata["box_tilt_xy"] = xy
     try:
-        return Packing(positions=positions, radii=radii, box=box, metadata=metadata)
+        return Packing(positions=positions, radii=radii, box=box, metadata=metadata, tilt=xy)
     except ValueError as exc:
         which = "" if label == "the last frame" else f" ({label})"
         raise ValueError(f"{where}{which}: {_one_line(exc)}") from None

@@ -1,4 +1,4 @@
-"""The quadron tessellation of a periodic disc packing (the paper's Section II, Fig. 1).
+"""The quadron tessellation of a periodic disc packing, orthogonal or tilted box (the paper's Section II, Fig. 1).
 
 Analysis side: works on any :class:`~quadrons.packing.Packing` and knows nothing of the DEM.
 
@@ -35,6 +35,11 @@ A face whose boundary walk adds up to a non-zero lattice vector (it winds around
 span the box in some direction) has no well-defined centroid; such cells are flagged (``wraps``), kept in the
 tables, and excluded from :attr:`Tessellation.valid`. A spanning network of a jammed packing has none.
 
+A tilted (sheared, Lees-Edwards) box, ``Packing.tilt`` = xy, changes nothing of the construction: the torus is
+the plane modulo the lattice spanned by (Lx, 0) and (xy, Ly); branch vectors are minimum images in that lattice,
+a face's walk closes on a lattice vector m (Lx, 0) + n (xy, Ly), the signed areas sum to Lx Ly, and points are
+wrapped into the parallelogram.
+
 Cell shape (beyond the paper; the "cell shape analysis" it defers): each cell's region is the polygon of its
 quadrons, whose vertices alternate contact points and grain centroids around the cell. Its area second-moment
 tensor about its area centroid, :math:`J = \\int (x - \\bar x)\\otimes(x - \\bar x)\\,dA`, defines the ellipse of the
@@ -54,7 +59,7 @@ import numba as nb
 import numpy as np
 
 from .network import ContactNetwork, contact_geometry, contact_network, grain_centroids
-from .packing import Packing
+from .packing import Packing, wrap_into_box
 
 __all__ = ["Tessellation", "tessellate", "EPSILON", "DEFAULT_MAX_OVERLAP"]
 
@@ -150,7 +155,8 @@ def _next_half_edge(by_src, start, src, dst):  # pragma: no cover - compiled
 
 
 @nb.njit(cache=True)
-def _quadron_geometry(face, order, offset, ptr, nxt, src, dst, x, box, arm_src, arm_dst, c_off):  # pragma: no cover
+def _quadron_geometry(face, order, offset, ptr, nxt, src, dst, x, box, tilt, arm_src, arm_dst,
+                      c_off):  # pragma: no cover
     """Per-quadron r, R, signed area and per-cell centroid, area, distinct grains, winding, second moments.
 
     Cell f's quadrons are ``order[ptr[f]:ptr[f+1]]``; quadron h (half-edge u -> g) has the contact points
@@ -180,8 +186,9 @@ def _quadron_geometry(face, order, offset, ptr, nxt, src, dst, x, box, arm_src, 
         bx = x[src[h0], 0]
         by = x[src[h0], 1]
         last = order[hi - 1]
-        wx = np.rint(offset[last, 0] / box[0])
+        # the walk's total displacement is the lattice vector wx (Lx, 0) + wy (tilt, Ly)
         wy = np.rint(offset[last, 1] / box[1])
+        wx = np.rint((offset[last, 0] - wy * tilt) / box[0])
         wraps[f] = wx != 0.0 or wy != 0.0
         cx = 0.0
         cy = 0.0
@@ -284,6 +291,8 @@ class Tessellation:
         Contacts, rattlers and coordination of the whole packing (:func:`quadrons.network.contact_network`).
     box : ndarray, shape (2,)
         Periodic lengths (Lx, Ly).
+    tilt : float
+        The box's xy tilt (0 for an orthogonal box; see :class:`~quadrons.packing.Packing`).
     in_network : ndarray, shape (N,), bool
         Grains that are vertices of the tessellated network (non-rattlers of the largest component).
     n_islands : int
@@ -326,13 +335,16 @@ class Tessellation:
     cell_distinct_grains : ndarray, shape (F,), int64
         Distinct grains around the cell (< order when a grain is visited twice).
     wraps : ndarray, shape (F,), bool
-        The boundary walk winds around the torus (no centroid; excluded from ``valid``).
+        The boundary walk winds around the torus (its displacement is a non-zero lattice vector; no centroid;
+        excluded from ``valid``).
     second_moment : ndarray, shape (F, 2, 2)
         Area second-moment tensor J of the cell polygon about its area centroid (length^4).
     aspect_ratio : ndarray, shape (F,)
         :math:`\\sqrt{\\lambda_{max}/\\lambda_{min}}` of J (nan for a wrapping or degenerate cell).
     mean_grain_area : float
         Mean disc area over all N grains (the normalisation of v, DESIGN.md ``summary.json``).
+    radii : ndarray, shape (N,)
+        The packing's radii.
     """
 
     network: ContactNetwork
@@ -363,6 +375,7 @@ class Tessellation:
     aspect_ratio: np.ndarray
     mean_grain_area: float
     radii: np.ndarray
+    tilt: float = 0.0
 
     # ------------------------------------------------------------------ counts
     @property
@@ -470,7 +483,7 @@ class Tessellation:
 
         DESIGN keys: n_grains, n_rattlers, rattler_fraction, z_mean (over non-rattlers, islands included),
         phi, phi_prime (exact), n_cells, e_mean, n_quadrons, mean_grain_area, v_mean, sum_area (Σ |V_q|),
-        box_area. Extras: the single-pass rattler count, islands, the Euler characteristic, z̄ and ē of the
+        box_area. Extras: the box's xy tilt (``box_tilt``, 0 for an orthogonal box), the single-pass rattler count, islands, the Euler characteristic, z̄ and ē of the
         tessellated network with Euler's ē = 2z̄/(z̄-2), the approximate φ′ = (1-η_r)φ, the signed area sum,
         the non-rattler mean grain area, v̄ normalised by it (``v_mean_nonrattler``), and the two forms of
         eq. (mod_phi): ``inv_phi_prime_z`` = 1/(φ′z̄), which equals ``v_mean_nonrattler`` exactly, and
@@ -496,6 +509,7 @@ class Tessellation:
             "sum_area": float(area.sum()),
             "box_area": self.box_area,
             # extras
+            "box_tilt": self.tilt,
             "n_rattlers_single_pass": net.n_rattlers_single_pass,
             "n_contacts": int(net.contacts.shape[0]),
             "contacts_from_geometry": net.from_geometry,
@@ -622,6 +636,7 @@ def tessellate(
     x = packing.positions
     rad = packing.radii
     box = packing.box
+    tilt = packing.tilt
 
     m = contacts.shape[0]
     n_he = 2 * m
@@ -653,14 +668,14 @@ def tessellate(
     if nf < 0:  # pragma: no cover - next_he is a permutation by construction
         raise RuntimeError("internal error: the face map is not a permutation")
     (r, R, signed, cell_c, cell_area, distinct, wraps, second, aspect) = _quadron_geometry(
-        face, order_he, offset, ptr, next_he, src, dst, x, box, arm_src, arm_dst, c_off
+        face, order_he, offset, ptr, next_he, src, dst, x, box, tilt, arm_src, arm_dst, c_off
     )
     order_cells = np.diff(ptr)
 
     e_q = order_cells[face]
     out_arrays = dict(
-        contact_points=np.mod(geom.points, box),
-        grain_centroids=np.where(in_net[:, None], np.mod(centroids, box), x),
+        contact_points=wrap_into_box(geom.points, box, tilt),
+        grain_centroids=np.where(in_net[:, None], wrap_into_box(centroids, box, tilt), x),
         grain=dst,
         cell=face,
         cell_order=e_q.astype(np.int64),
@@ -672,7 +687,7 @@ def tessellate(
         order=order_cells.astype(np.int64),
         cell_ptr=ptr.astype(np.int64),
         cell_quadrons=order_he,
-        cell_centroid=np.mod(cell_c, box),
+        cell_centroid=wrap_into_box(cell_c, box, tilt),
         cell_area=cell_area,
         cell_distinct_grains=distinct,
         wraps=wraps,
@@ -684,6 +699,7 @@ def tessellate(
     return Tessellation(
         network=network,
         box=box,
+        tilt=tilt,
         in_network=in_net,
         n_islands=n_islands,
         n_island_grains=n_island_grains,
