@@ -1,6 +1,8 @@
 """The quadron tessellation: exact identities on lattices, constructed awkward cases, random graphs and DEM packings."""
 
 import math
+import shutil
+import subprocess
 
 import numpy as np
 import pytest
@@ -396,6 +398,51 @@ def test_tilted_supercell_is_the_orthogonal_replica(smoke_packings):
     t_frac = c[:, 1] / ly
     s_frac = (c[:, 0] - tilted.tilt * t_frac) / (2 * lx)
     assert s_frac.min() >= -1e-12 and s_frac.max() < 1 + 1e-12 and t_frac.min() >= 0 and t_frac.max() < 1
+
+
+@pytest.mark.skipif(shutil.which("lmp") is None, reason="LAMMPS (Debian's lammps, executable lmp) is not installed")
+def test_packing_sheared_by_lammps(tmp_path, smoke_packings):
+    """Another code's sheared packing: LAMMPS shears a DEM packing (fix deform xy, Lees-Edwards remap of the
+    velocities) past a box flip; its triclinic dump is tessellated with the exact identities of the torus."""
+    p = smoke_packings[1].replicate(2, 2)
+    lx, ly = p.box
+    lines = ["quadrons sheared test", "", f"{p.n_grains} atoms", "1 atom types", "", f"0 {float(lx)!r} xlo xhi",
+             f"0 {float(ly)!r} ylo yhi", "-0.5 0.5 zlo zhi", "", "Atoms # sphere", ""]
+    lines += [f"{k + 1} 1 {2 * float(r)!r} {6 / (math.pi * 2 * float(r))!r} {float(x)!r} {float(y)!r} 0.0"
+              for k, ((x, y), r) in enumerate(zip(p.positions, p.radii))]
+    (tmp_path / "in.data").write_text("\n".join(lines) + "\n")
+    deck = """units lj
+dimension 2
+boundary p p p
+atom_style sphere
+comm_modify vel yes
+read_data in.data
+change_box all triclinic
+pair_style gran/hooke/history 1.0 0.25 0.5 0.0 0.5 1
+pair_coeff * *
+neighbor 0.3 bin
+neigh_modify delay 0 every 1 check yes
+fix 1 all nve/sphere disc
+fix 2 all enforce2d
+fix 3 all deform 1 xy erate 0.005 remap v
+timestep 0.02
+run 8000
+write_dump all custom out.dump id x y z radius modify format float %.17g
+"""
+    (tmp_path / "in.deck").write_text(deck)
+    subprocess.run(["lmp", "-in", "in.deck", "-log", "none"], cwd=tmp_path, check=True, capture_output=True,
+                   timeout=300)
+    q = Packing.load(tmp_path / "out.dump")
+    bounds = (tmp_path / "out.dump").read_text().splitlines()[5].split()
+    xy = float(bounds[2])
+    assert q.tilt == pytest.approx(xy, rel=1e-14) and abs(xy) > 0.05 * lx  # sheared by 0.8, flipped once
+    assert abs(0.8 * ly - xy) > 0.5 * lx
+    t = tessellate(q)
+    check_identities(t, q.box_area, rel=1e-10)
+    assert t.euler_characteristic == 0 and t.n_wrapping_cells == 0
+    s = t.summary()
+    assert s["e_mean"] == pytest.approx(s["e_mean_euler"], rel=1e-12)
+    assert s["box_tilt"] == q.tilt
 
 
 # ---------------------------------------------------------------------------------------------------------- DEM packings
