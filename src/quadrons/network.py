@@ -117,7 +117,8 @@ def contacts_from_geometry(packing: Packing, tol: float | None = None) -> np.nda
     dist = np.hypot(d[:, 0], d[:, 1])
     overlap = packing.radii[i] + packing.radii[j] - dist
     pairs = pairs[overlap > -tol]
-    order = np.lexsort((pairs[:, 1], pairs[:, 0]))
+    # lexicographic order through one int64 key (pairs are unique and j < N): the order np.lexsort gives, faster
+    order = np.argsort(pairs[:, 0] * np.int64(packing.n_grains) + pairs[:, 1], kind="stable")
     return np.ascontiguousarray(pairs[order])
 
 
@@ -159,7 +160,14 @@ def _candidate_pairs_tilted(packing: Packing, cutoff: float) -> np.ndarray:
     pairs = owner_all[pairs]
     pairs = pairs[pairs[:, 0] != pairs[:, 1]]
     pairs = np.sort(pairs, axis=1)
-    return np.unique(pairs, axis=0) if pairs.shape[0] else pairs.reshape(0, 2)
+    # a pair across an edge is found twice (grain i with j's image, i's image with grain j): keep one. Sorting one
+    # int64 key is much faster than np.unique(axis=0)
+    key = pairs[:, 0] * np.int64(n_real) + pairs[:, 1]
+    order = np.argsort(key, kind="stable")
+    key = key[order]
+    first = np.ones(key.shape[0], dtype=bool)
+    first[1:] = key[1:] != key[:-1]
+    return pairs[order[first]]
 
 
 def rattler_mask(n_grains: int, contacts: np.ndarray) -> tuple[np.ndarray, int, int]:
