@@ -720,6 +720,8 @@ def test_lammps_gzip_dump(tmp_path, lammps_state):
         (lambda t: t.replace("BOX BOUNDS pp pp pp", "BOX BOUNDS xy xz yz pp pp pp"),
          r"triclinic box needs 'lo hi tilt'"),
         (lambda t: t.replace("BOX BOUNDS pp pp pp", "BOX BOUNDS pp xy pp"), r"unreadable box header"),
+        (lambda t: t.replace("BOX BOUNDS pp pp pp", "BOX BOUNDS abc origin pp pp pp"),
+         r"a general triclinic box \('abc origin', dump_modify triclinic/general yes\) is not read"),
         (lambda t: t.replace("BOX BOUNDS pp pp pp", "BOX BOUNDS ff pp pp"), r"periodic in x and y"),
         (lambda t: t.replace(" radius", " mass"), r"neither a 'radius' nor a 'diameter' column"),
         (lambda t: t.replace("ATOMS id x y", "ATOMS idx x_ y_"), r"no 'id' column|no coordinate columns"),

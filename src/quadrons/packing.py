@@ -870,6 +870,9 @@ def _parse_lammps_frame(path: Path, where: str, lines: list[str], first: int, in
     flags = bounds_line[len("ITEM: BOX BOUNDS"):].split()
     # a triclinic box ("xy xz yz pp pp pp", each bounds line "lo_bound hi_bound tilt")
     triclinic = flags[:3] == ["xy", "xz", "yz"]
+    if flags[:2] == ["abc", "origin"]:
+        raise ValueError(f"{where}: a general triclinic box ('abc origin', dump_modify triclinic/general yes) is not "
+                         f"read; write the dump without triclinic/general (LAMMPS' restricted form, 'xy xz yz')")
     if triclinic:
         flags = flags[3:]
     elif any(f in ("xy", "xz", "yz") for f in flags):
