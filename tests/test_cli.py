@@ -317,6 +317,40 @@ def test_analyze_a_sheared_lammps_dump(tmp_path, capsys, dem_packing):
     assert f"(tilted: xy = {lx:.6g})" in capsys.readouterr().out
 
 
+def test_analyze_a_bounded_packing(tmp_path, capsys, dem_packing):
+    """A field of view (grains of a window of the replicated packing; the file says 'periodic': no, no) and the same
+    grains given as a doubly periodic file with --boundary ff: the same bounded analysis; the outer face dropped,
+    boundary cells flagged in cells.csv, the interior statistics printed."""
+    big = dem_packing.replicate(3, 3)
+    lo, hi = 0.2 * big.box, 0.8 * big.box
+    inside = np.all((big.positions > lo) & (big.positions < hi), axis=1)
+    w = Packing(positions=big.positions[inside] - lo, radii=big.radii[inside], box=hi - lo, periodic=(False, False))
+    w.save(tmp_path / "view.npz")
+    out, s, printed = _analyze(tmp_path, capsys, tmp_path / "view.npz")
+    assert s["box_periodic"] == "ff" and s["n_outer_faces"] == 1
+    assert s["euler_characteristic"] == s["euler_expected"] == 1
+    assert 0 < s["n_interior_cells"] < s["n_cells"] and s["n_boundary_cells"] + s["n_interior_cells"] == s["n_cells"]
+    assert s["box_area"] == pytest.approx(float(np.prod(hi - lo)))
+    for word in ("boundary", "ff (p periodic, f bounded): 1 outer face(s) dropped", "interior", "Euler"):
+        assert word in printed
+    cells = _read_table(out / "cells.csv")
+    assert list(cells[0])[-1] == "boundary"
+    assert sum(int(c["boundary"]) for c in cells) == s["n_boundary_cells"]
+    orders = np.array([int(c["order"]) for c in cells if c["boundary"] == "0"])
+    assert orders.mean() == pytest.approx(s["e_mean_interior"], rel=1e-12)
+    # the same grains in a file that says nothing of the boundary, with --boundary ff
+    Packing(positions=w.positions, radii=w.radii, box=w.box + 10.0).save(tmp_path / "plain.npz")
+    assert main(["analyze", str(tmp_path / "plain.npz"), "--out", str(tmp_path / "o2"), "--boundary", "ff"]) == 0
+    capsys.readouterr()
+    import json
+
+    s2 = json.loads((tmp_path / "o2" / "summary.json").read_text())
+    for key in ("n_cells", "n_quadrons", "n_interior_cells", "e_mean_interior", "v_mean_interior", "z_mean"):
+        assert s2[key] == s[key], key
+    assert main(["info", str(tmp_path / "plain.npz"), "--boundary", "pf"]) == 0
+    assert "(bounded: pf, p periodic, f bounded)" in capsys.readouterr().out
+
+
 def _bad_files(tmp_path, dem_packing):
     files = {}
     with open(tmp_path / "nan.npz", "wb") as fh:

@@ -818,6 +818,27 @@ def test_assembly_in_a_tilted_box():
     assert len(segments) > len(c)  # images of the contacts across the edges
 
 
+@pytest.mark.parametrize("periodic", [(False, False), (True, False)])
+def test_assembly_in_a_bounded_box(periodic):
+    """Along a bounded axis there are no periodic images: of discs or of contacts."""
+    base = random_packing(n=150, seed=3)
+    keep = base.contacts
+    d = base.positions[keep[:, 1]] - base.positions[keep[:, 0]]
+    direct = np.all([np.abs(d[:, a]) < base.box[a] / 2 for a in (0, 1) if not periodic[a]], axis=0)
+    packing = Packing(base.positions, base.radii, base.box, keep[direct], base.forces[direct], periodic=periodic)
+    fig = figures.fig_assembly(packing)
+    centres = one(fig, "grains", EllipseCollection).get_offsets()
+    x, y = packing.positions.T
+    r = packing.radii
+    lx, ly = packing.box
+    nx = 1 + ((x - r < 0).astype(int) + (x + r > lx) if periodic[0] else np.zeros(len(r), int))
+    ny = 1 + ((y - r < 0).astype(int) + (y + r > ly) if periodic[1] else np.zeros(len(r), int))
+    assert len(centres) == int(np.sum(nx * ny)) < expected_disc_count(packing, np.ones(len(r), bool))
+    segments = one(fig, "contacts", LineCollection).get_segments()
+    lengths = np.array([np.hypot(*(s_[1] - s_[0])) for s_ in segments])
+    assert lengths.max() < 0.5 * min(lx, ly)  # no segment drawn across the box
+
+
 def test_quadrons_in_a_tilted_box():
     from matplotlib.collections import PolyCollection
 

@@ -161,6 +161,27 @@ def test_geometric_contacts_in_a_tilted_box_match_brute_force(tilt):
     assert np.any(np.abs(p.minimum_image(raw) - raw) > 1.0)
 
 
+@pytest.mark.parametrize("periodic", [(False, False), (True, False), (False, True)])
+def test_geometric_contacts_in_a_bounded_box_match_brute_force(periodic):
+    """No contact closes through a bounded axis (walls, an experiment's field of view)."""
+    rng = np.random.default_rng(14)
+    n = 200
+    radii = 0.5 * np.exp(0.2 * rng.standard_normal(n))
+    box = np.array([12.0, 10.0])
+    p = Packing(positions=rng.random((n, 2)) * box, radii=radii, box=box, periodic=periodic)
+    got = contacts_from_geometry(p, tol=1e-6)
+    d = p.positions[None, :, :] - p.positions[:, None, :]
+    for a in (0, 1):
+        if periodic[a]:
+            d[..., a] -= box[a] * np.round(d[..., a] / box[a])
+    dist = np.hypot(d[..., 0], d[..., 1])
+    i, j = np.triu_indices(n, 1)
+    hit = radii[i] + radii[j] - dist[i, j] > -1e-6
+    assert set(map(tuple, got.tolist())) == set(zip(i[hit].tolist(), j[hit].tolist()))
+    # the doubly periodic packing has more (those across the edges)
+    assert len(contacts_from_geometry(Packing(positions=p.positions, radii=radii, box=box), tol=1e-6)) > len(got)
+
+
 def test_tilted_image_search_equals_the_periodic_tree_on_an_orthogonal_box():
     from quadrons.network import _candidate_pairs_tilted
 

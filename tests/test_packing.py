@@ -192,6 +192,65 @@ def test_replicate_a_tilted_packing():
     np.testing.assert_allclose(big.minimum_image(shift), 0.0, atol=1e-12)
 
 
+# ---------------------------------------------------------------- bounded boxes (walls, experiments)
+@pytest.mark.parametrize("periodic", [(False, False), (True, False), (False, True)])
+def test_bounded_axes_are_not_wrapped_and_round_trip(tmp_path, periodic):
+    p0 = random_packing()
+    p = Packing(positions=p0.positions, radii=p0.radii, box=p0.box, contacts=p0.contacts, periodic=periodic)
+    assert p.periodic == periodic and not p.doubly_periodic
+    p.save(tmp_path / "b.npz")
+    q = load_packing(tmp_path / "b.npz")
+    assert q.periodic == periodic
+    assert_bit_identical(p, q)
+    # no minimum image along a bounded axis
+    d = np.array([[0.8 * p.box[0], 0.8 * p.box[1]]])
+    mi = p.minimum_image(d)
+    for a in (0, 1):
+        assert mi[0, a] == (d[0, a] if not periodic[a] else d[0, a] - p.box[a])
+
+
+def test_bounded_axis_needs_positions_inside_and_no_tilt():
+    pos = [[1.0, 1.0], [3.0, 6.5]]
+    with pytest.raises(ValueError, match=r"grain 1 at y = 6.5 lies outside \[0, 6.0\], the box along the "
+                                         r"non-periodic y axis"):
+        Packing(positions=pos, radii=[0.5, 0.5], box=[6.0, 6.0], periodic=(True, False))
+    Packing(positions=pos, radii=[0.5, 0.5], box=[6.0, 6.0], periodic=(False, True))  # y is periodic: wrapped
+    with pytest.raises(ValueError, match=r"a tilted box \(tilt 1.0\) must be periodic in x and y"):
+        Packing(positions=[[1.0, 1.0]], radii=[0.5], box=[6.0, 6.0], tilt=1.0, periodic=(True, False))
+    with pytest.raises(ValueError, match=r"periodic must be two booleans"):
+        Packing(positions=[[1.0, 1.0]], radii=[0.5], box=[6.0, 6.0], periodic=(1, 1))
+    # a bounded axis may be shorter than 4 radii (a narrow channel); a periodic one may not
+    Packing(positions=[[1.0, 0.5]], radii=[0.5], box=[6.0, 1.0], periodic=(True, False))
+    with pytest.raises(ValueError, match=r"too small"):
+        Packing(positions=[[1.0, 0.5]], radii=[0.5], box=[6.0, 1.0])
+    with pytest.raises(ValueError, match=r"only a doubly periodic packing can be replicated"):
+        Packing(positions=[[1.0, 0.5]], radii=[0.5], box=[6.0, 1.0], periodic=(True, False)).replicate(2, 2)
+
+
+def test_bad_periodic_in_npz_is_named(tmp_path):
+    np.savez(tmp_path / "b.npz", positions=[[1.0, 1.0]], radii=[0.5], box=[6.0, 6.0], periodic=[1, 0])
+    with pytest.raises(ValueError, match=r"'periodic' must be two booleans"):
+        load_packing(tmp_path / "b.npz")
+
+
+@pytest.mark.parametrize("flags, periodic", [("ff ff pp", (False, False)), ("pp fm pp", (True, False)),
+                                             ("ss pp ff", (False, True))])
+def test_lammps_bounded_dump(tmp_path, flags, periodic):
+    """A LAMMPS box with walls ('f') or shrink-wrapped ('s', 'm') is read as bounded along that axis."""
+    rng = np.random.default_rng(2)
+    n = 12
+    ids = rng.permutation(np.arange(1, n + 1))
+    bounds = [(-5.0, 7.0), (2.0, 11.0), (-0.5, 0.5)]
+    x, y = rng.uniform(-4.0, 6.0, n), rng.uniform(3.0, 10.0, n)
+    rows = [(int(i), float(a), float(b), 0.4) for i, a, b in zip(ids, x, y)]
+    path = tmp_path / "walls.dump"
+    path.write_text(dump_frame(3, ids, ["id", "x", "y", "radius"], rows, bounds, header=flags))
+    p = load_packing(path)
+    assert p.periodic == periodic and p.metadata["boundary"] == " ".join(flags.split()[:2])
+    order = np.argsort(ids)
+    np.testing.assert_allclose(p.positions, np.column_stack([x + 5.0, y - 2.0])[order], atol=1e-12)
+
+
 # ---------------------------------------------------------------- npz
 def test_round_trip_is_bit_identical(tmp_path):
     p = random_packing()
@@ -722,7 +781,8 @@ def test_lammps_gzip_dump(tmp_path, lammps_state):
         (lambda t: t.replace("BOX BOUNDS pp pp pp", "BOX BOUNDS pp xy pp"), r"unreadable box header"),
         (lambda t: t.replace("BOX BOUNDS pp pp pp", "BOX BOUNDS abc origin pp pp pp"),
          r"a general triclinic box \('abc origin', dump_modify triclinic/general yes\) is not read"),
-        (lambda t: t.replace("BOX BOUNDS pp pp pp", "BOX BOUNDS ff pp pp"), r"periodic in x and y"),
+        (lambda t: t.replace("BOX BOUNDS pp pp pp", "BOX BOUNDS qq pp pp"), r"unknown boundary 'qq'"),
+        (lambda t: t.replace("BOX BOUNDS pp pp pp", "BOX BOUNDS pf pp pp"), r"unknown boundary 'pf'"),
         (lambda t: t.replace(" radius", " mass"), r"neither a 'radius' nor a 'diameter' column"),
         (lambda t: t.replace("ATOMS id x y", "ATOMS idx x_ y_"), r"no 'id' column|no coordinate columns"),
         (lambda t: t.replace("ATOMS id x y", "ATOMS id a b"), r"no coordinate columns"),

@@ -445,6 +445,99 @@ write_dump all custom out.dump id x y z radius modify format float %.17g
     assert s["box_tilt"] == q.tilt
 
 
+# ---------------------------------------------------------------------------------------------------------- bounded boxes
+def cells_by_grains(t, grain_ids):
+    """{sorted grain ids of the cell: cell index} (the ids mapped through ``grain_ids``)."""
+    out = {}
+    for f in range(t.n_cells):
+        q = t.cell_quadrons[t.cell_ptr[f]:t.cell_ptr[f + 1]]
+        out.setdefault(tuple(sorted(grain_ids[t.grain[q]].tolist())), []).append(f)
+    return out
+
+
+def window(p, lo, hi, periodic):
+    """The grains of ``p`` with centres in the window [lo, hi] (per bounded axis), their contacts among
+    themselves, as a packing bounded along the axes where ``periodic`` is False (an experiment's field of view)."""
+    lo, hi = np.asarray(lo, float), np.asarray(hi, float)
+    inside = np.ones(p.n_grains, bool)
+    for a in (0, 1):
+        if not periodic[a]:
+            inside &= (p.positions[:, a] > lo[a]) & (p.positions[:, a] < hi[a])
+    idx = np.flatnonzero(inside)
+    new = -np.ones(p.n_grains, np.int64)
+    new[idx] = np.arange(idx.size)
+    c = p.contacts[inside[p.contacts[:, 0]] & inside[p.contacts[:, 1]]]
+    shift = np.where(periodic, 0.0, lo)
+    box = np.where(periodic, p.box, hi - lo)
+    return Packing(positions=p.positions[idx] - shift, radii=p.radii[idx], box=box, contacts=np.sort(new[c], axis=1),
+                   periodic=tuple(periodic)), idx
+
+
+@pytest.mark.parametrize("periodic, n_outer", [((False, False), 1), ((True, False), 2), ((False, True), 2)])
+def test_field_of_view_keeps_the_bulk_cells(smoke_packings, periodic, n_outer):
+    """Cut a window out of a periodic DEM packing (an experiment sees a field of view; a shear cell has walls):
+    its outer face(s) are dropped, V - E + F = 2 - (outer faces), and every cell away from the edges (no grain on
+    an outer face) is a cell of the periodic packing: the same grains, order and area, bit for bit up to
+    round-off."""
+    p = smoke_packings[0].replicate(3, 3)
+    t = tessellate(p)
+    w, idx = window(p, 0.2 * p.box, 0.8 * p.box, periodic)
+    tw = tessellate(w)
+    assert tw.n_outer_faces == n_outer
+    assert tw.euler_characteristic == tw.euler_expected == 2 - n_outer
+    assert tw.n_wrapping_cells == 0
+    assert 0 < tw.boundary.sum() < tw.n_cells
+    periodic_cells = cells_by_grains(t, np.arange(p.n_grains))
+    n_interior = 0
+    for key, fs in cells_by_grains(tw, idx).items():
+        for f in fs:
+            if tw.boundary[f]:
+                continue
+            n_interior += 1
+            g = periodic_cells[key][0]
+            assert tw.order[f] == t.order[g]
+            assert tw.cell_area[f] == pytest.approx(t.cell_area[g], rel=1e-11)
+    s = tw.summary()
+    assert n_interior == s["n_interior_cells"] > 0.4 * tw.n_cells
+    assert s["box_periodic"] == "".join("p" if f else "f" for f in periodic)
+    # the quadron tables hold the kept cells only, consistently
+    assert tw.n_quadrons == tw.order.sum() == len(tw.grain)
+    assert np.array_equal(np.sort(tw.cell_quadrons), np.arange(tw.n_quadrons))
+    assert np.array_equal(tw.cell_order, tw.order[tw.cell])
+    assert np.allclose(np.bincount(tw.cell, weights=tw.signed_area, minlength=tw.n_cells), tw.cell_area)
+    assert np.all(tw.signed_area[tw.valid] > 0) and not tw.valid[tw.boundary[tw.cell]].any()
+    # the signed areas no longer add up to the box: the region inside the outer boundary is smaller
+    assert 0 < tw.signed_area.sum() < w.box_area
+
+
+def test_open_square_patch():
+    """A bounded n x n square grid: (n-1)^2 cells of order 4, V - E + F = 1; the cells away from the rim are unit
+    squares (their grains' centroids are their centres), the rim ring's are not."""
+    n = 7
+    pos, c, box = square_grid(n, n)
+    inner = (pos[c[:, 0]] - pos[c[:, 1]])
+    keep = np.all(np.abs(inner) <= 1.0 + 1e-12, axis=1)  # drop the periodic wrap-around bonds
+    p = Packing(positions=pos + 0.5, radii=np.full(n * n, 0.5), box=box, contacts=np.sort(c[keep], axis=1),
+                periodic=(False, False))
+    t = tessellate(p)
+    assert t.n_cells == (n - 1) ** 2 and np.all(t.order == 4)
+    assert t.euler_characteristic == 1 == t.euler_expected and t.n_outer_faces == 1
+    assert t.boundary.sum() == (n - 1) ** 2 - (n - 3) ** 2
+    np.testing.assert_allclose(t.cell_area[~t.boundary], 1.0, rtol=1e-12)
+    assert not np.allclose(t.cell_area[t.boundary], 1.0)
+
+
+def test_crossing_contacts_on_a_plane_are_refused():
+    """Two contacts that cross (not a packing of touching discs): the faces of the rotation system are not those
+    of a plane graph (V - E + F = -1, not 1)."""
+    pos = np.array([[1.0, 1.0], [3.0, 1.0], [3.0, 3.0], [1.0, 3.0]])
+    c = np.array([[0, 1], [1, 2], [2, 3], [0, 3], [0, 2], [1, 3]])
+    p = Packing(positions=pos, radii=np.full(4, 0.4), box=[4.0, 4.0], contacts=c, periodic=(False, False))
+    with pytest.raises(ValueError, match=r"V - E \+ F = -1 over the cells, where a network of non-crossing contacts "
+                                         r"with 1 outer face\(s\) has 1: contacts cross"):
+        tessellate(p, max_overlap=None)
+
+
 # ---------------------------------------------------------------------------------------------------------- DEM packings
 @pytest.fixture(scope="module")
 def smoke_packings():

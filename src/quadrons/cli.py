@@ -174,6 +174,10 @@ def build_parser() -> argparse.ArgumentParser:
                    help="derive contacts from geometry even if the file lists them")
     a.add_argument("--max-overlap", type=_finite_float, default=None, metavar="X",
                    help="largest accepted overlap / (r_i + r_j) (default 0.1); a negative value disables the check")
+    a.add_argument("--boundary", choices=BOUNDARIES, default=None,
+                   help="periodicity of x and y, overriding the file's: p periodic, f bounded (walls, an "
+                        "experiment's field of view); e.g. ff for a packing in a container (default: as the file "
+                        "says; a LAMMPS data file or an .npz without 'periodic': pp)")
 
     f = sub.add_parser("fcm", help="the free cell model: quadrons of random closed cells of one order",
                        description="Generate accepted free cells of order E (paper, Section V) and write their "
@@ -219,6 +223,8 @@ def build_parser() -> argparse.ArgumentParser:
                    help="which frame of a LAMMPS dump: 0-based, negative from the end (default: the last)")
     i.add_argument("--tol", type=_finite_float, default=None,
                    help="geometric contact tolerance (length units) for files without contacts")
+    i.add_argument("--boundary", choices=BOUNDARIES, default=None,
+                   help="periodicity of x and y, overriding the file's (p periodic, f bounded)")
     return parser
 
 
@@ -408,6 +414,7 @@ def analysis_files(packing, tessellation, source: str) -> dict[str, str]:
     }
     c = t.cell_table()
     c["wraps"] = c["wraps"].astype(np.int64)
+    c["boundary"] = c["boundary"].astype(np.int64)
     summary = t.summary()
     if "coordinate_digits" in packing.metadata:
         summary["coordinate_digits"] = packing.metadata["coordinate_digits"]
@@ -418,7 +425,11 @@ def analysis_files(packing, tessellation, source: str) -> dict[str, str]:
             "conventions": {
                 "r": "p_a - p_b: anticlockwise around the grain (clockwise around the cell)",
                 "R": "cell centroid - grain centroid",
-                "area": "|V_q| = |R x r| / 2; the signed areas sum to box_area",
+                "area": "|V_q| = |R x r| / 2; the signed areas sum to box_area (for a bounded packing to the area "
+                "inside the network's outer boundary)",
+                "boundary": "box_periodic: p periodic, f bounded, per axis; a bounded packing's outer face is not a "
+                "cell, and cells with a grain on it are flagged (cells.csv boundary) and left out of the *_interior "
+                "statistics",
                 "v": "V_q / mean_grain_area (mean disc area over all grains)",
                 "cell_order": "grain visits around the cell (a grain met twice counts twice)",
                 "islands": "components other than the largest are dropped and counted",
@@ -430,7 +441,7 @@ def analysis_files(packing, tessellation, source: str) -> dict[str, str]:
     return {
         "quadrons.csv": table(q, {"grain", "cell", "cell_order"}),
         "grains.csv": table(g, {"grain", "file_id", "rattler", "in_network", "contacts"}),
-        "cells.csv": table(c, {"cell", "order", "distinct_grains", "wraps"}),
+        "cells.csv": table(c, {"cell", "order", "distinct_grains", "wraps", "boundary"}),
         "summary.json": json.dumps(_json_safe(summary), indent=2, sort_keys=False, allow_nan=False) + "\n",
     }
 
@@ -482,11 +493,32 @@ def _precision_warning(summary, metadata) -> str | None:
             f"that precision; write the dump with 'dump_modify ID format float %.17g'")
 
 
+#: ``--boundary`` values: the periodicity of x and y, p periodic, f bounded.
+BOUNDARIES = ("pp", "pf", "fp", "ff")
+
+
+def _with_boundary(packing, boundary: str | None):
+    """The packing with the periodic axes of ``--boundary`` (None: as read)."""
+    if boundary is None:
+        return packing
+    import dataclasses
+
+    periodic = (boundary[0] == "p", boundary[1] == "p")
+    if periodic == packing.periodic:
+        return packing
+    meta = dict(packing.metadata)
+    meta["boundary"] = f"{boundary} (given with --boundary)"
+    try:
+        return dataclasses.replace(packing, periodic=periodic, metadata=meta)
+    except ValueError as exc:
+        raise ValueError(f"--boundary {boundary}: {exc}") from None
+
+
 def _analyze_one(path: str, out, args):
     """Read one packing file (``--frame``) and analyse it into ``out``; return (summary, packing metadata)."""
     from .packing import load_packing
 
-    packing = load_packing(path, args.frame)
+    packing = _with_boundary(load_packing(path, args.frame), args.boundary)
     return _analyze_packing(packing, str(path), out, args), packing.metadata
 
 
@@ -504,7 +536,7 @@ def _batch_items(args, names, out):
         k = 0
         while True:
             try:
-                packing = next(frames)
+                packing = _with_boundary(next(frames), args.boundary)
             except StopIteration:
                 break
             except ValueError as exc:
@@ -544,6 +576,17 @@ def _cmd_analyze(args) -> int:
     ]
     if s.get("box_tilt"):
         lines.insert(1, ("box tilt", f"xy = {s['box_tilt']:.10g} (a sheared periodic box)"))
+    if s.get("box_periodic", "pp") != "pp":
+        k = next(i for i, (key, _) in enumerate(lines) if key == "e_mean")
+        lines[k] = ("e_mean", f"{s['e_mean']:.6f} (over all {s['n_cells']} cells)")
+        k = next(i for i, (key, _) in enumerate(lines) if key == "area check")
+        lines[k] = ("area", f"sum of signed areas {s['signed_area_sum']:.10g}: the area inside the network's outer "
+                            f"boundary (the box: {s['box_area']:.10g})")
+        lines.insert(1, ("boundary", f"{s['box_periodic']} (p periodic, f bounded): {s['n_outer_faces']} outer "
+                                     f"face(s) dropped, {s['n_boundary_cells']} cells along them"))
+        lines.insert(k + 1, ("Euler", f"V - E + F = {s['euler_characteristic']} (expected {s['euler_expected']})"))
+        lines.insert(k + 2, ("interior", f"{s['n_interior_cells']} cells away from the edges: e_mean "
+                                         f"{s['e_mean_interior']:.6f}, v_mean {s['v_mean_interior']:.6f}"))
     if s["n_islands"]:
         lines.insert(3, ("islands", f"{s['n_islands']} dropped ({s['n_island_grains']} grains)"))
     if s["n_wrapping_cells"]:
@@ -551,9 +594,9 @@ def _cmd_analyze(args) -> int:
     coarse = _precision_warning(s, meta)
     if coarse:
         lines.append(("warning", coarse))
-    if meta.get("source") == "lammps-data":
+    if meta.get("source") == "lammps-data" and args.boundary is None:
         lines.append(("note", "a LAMMPS data file does not record its boundary: the box was read as periodic in x "
-                              "and y (a run with walls is not a periodic packing)"))
+                              "and y (a run with walls is not a periodic packing: give --boundary ff, pf or fp)"))
     for key, value in lines:
         print(f"{key:<17} {value}")
     return 0
@@ -711,14 +754,16 @@ def _cmd_info(args) -> int:
     from .network import contact_network
     from .packing import load_packing
 
-    packing = load_packing(args.packing, args.frame)
+    packing = _with_boundary(load_packing(args.packing, args.frame), args.boundary)
     net = contact_network(packing, tol=args.tol)
     lines = [
         ("n_grains", packing.n_grains),
         *([("frame", f"{packing.metadata['frame']} (timestep {packing.metadata['timestep']})")]
           if "frame" in packing.metadata else []),
         ("box", " ".join(f"{x:.6g}" for x in packing.box)
-         + (f" (tilted: xy = {packing.tilt:.6g})" if packing.tilt != 0.0 else "")),
+         + (f" (tilted: xy = {packing.tilt:.6g})" if packing.tilt != 0.0 else "")
+         + ("" if packing.doubly_periodic else
+            f" (bounded: {''.join('p' if f else 'f' for f in packing.periodic)}, p periodic, f bounded)")),
         ("contacts", f"{net.contacts.shape[0]} ({'from geometry' if net.from_geometry else 'from the file'})"),
         ("phi", f"{net.phi:.6f}"),
         ("phi_prime", f"{net.phi_prime:.6f}"),

@@ -341,13 +341,14 @@ def _as_array(value: Any, name: str, dtype: Any, shape_tail: tuple[int, ...]) ->
     return arr.astype(dtype, copy=False)
 
 
-def _periodic_discs(positions: np.ndarray, radii: np.ndarray, box: np.ndarray,
-                    tilt: float = 0.0) -> tuple[np.ndarray, np.ndarray]:
+def _periodic_discs(positions: np.ndarray, radii: np.ndarray, box: np.ndarray, tilt: float = 0.0,
+                    periodic: tuple[bool, bool] = (True, True)) -> tuple[np.ndarray, np.ndarray]:
     """Centres and grain indices of the discs and of every periodic image that overlaps the box.
 
     A disc at x with radius r has an image at x + s L (s in {-1, 0, 1}^2, s != 0) whenever that image reaches into
     [0, Lx] x [0, Ly]; the originals come first, in grain order. In a tilted box the images are x + m a + n b
-    (a = (Lx, 0), b = (tilt, Ly)) that reach into the parallelogram (tested in its fractional coordinates).
+    (a = (Lx, 0), b = (tilt, Ly)) that reach into the parallelogram (tested in its fractional coordinates). A bounded
+    axis has no images.
     """
     if tilt != 0.0:
         lattice = np.array([[box[0], 0.0], [tilt, box[1]]])
@@ -368,7 +369,7 @@ def _periodic_discs(positions: np.ndarray, radii: np.ndarray, box: np.ndarray,
     index = [np.arange(len(radii))]
     for sx in (-1, 0, 1):
         for sy in (-1, 0, 1):
-            if sx == 0 and sy == 0:
+            if (sx == 0 and sy == 0) or (sx and not periodic[0]) or (sy and not periodic[1]):
                 continue
             shifted = positions + np.array([sx * box[0], sy * box[1]])
             inside = ((shifted[:, 0] + radii > 0) & (shifted[:, 0] - radii < box[0])
@@ -398,8 +399,8 @@ def _clip_segments(p0: np.ndarray, p1: np.ndarray, box: np.ndarray) -> tuple[np.
     return p0 + t0[:, None] * d, p0 + t1[:, None] * d, keep
 
 
-def _contact_segments(positions: np.ndarray, box: np.ndarray, contacts: np.ndarray,
-                      tilt: float = 0.0) -> tuple[np.ndarray, np.ndarray]:
+def _contact_segments(positions: np.ndarray, box: np.ndarray, contacts: np.ndarray, tilt: float = 0.0,
+                      periodic: tuple[bool, bool] = (True, True)) -> tuple[np.ndarray, np.ndarray]:
     """Line pieces, inside the box, of the centre-to-centre segments of ``contacts`` (minimum image).
 
     Returns ``segments`` (K, 2, 2) and ``owner`` (K,), the contact each piece belongs to, sorted by contact.
@@ -410,7 +411,7 @@ def _contact_segments(positions: np.ndarray, box: np.ndarray, contacts: np.ndarr
     if len(contacts) == 0:
         return np.zeros((0, 2, 2)), np.zeros(0, dtype=np.int64)
     a = positions[contacts[:, 0]]
-    d = minimum_image_vectors(positions[contacts[:, 1]] - a, box, tilt)
+    d = minimum_image_vectors(positions[contacts[:, 1]] - a, box, tilt, periodic)
     b = a + d
     if tilt != 0.0:
         lattice = np.array([[box[0], 0.0], [tilt, box[1]]])
@@ -433,6 +434,8 @@ def _contact_segments(positions: np.ndarray, box: np.ndarray, contacts: np.ndarr
     m = np.arange(len(contacts))
     for sx in (0, -1, 1):
         for sy in (0, -1, 1):
+            if (sx and not periodic[0]) or (sy and not periodic[1]):
+                continue
             shift = np.array([sx * box[0], sy * box[1]])
             lo = np.minimum(a, b) + shift
             hi = np.maximum(a, b) + shift
@@ -528,7 +531,8 @@ def fig_assembly(packing: Packing, rattlers: Any = None, contacts: Any = None, f
     mean_force = magnitude.mean() if magnitude.size else 0.0
     relative = magnitude / mean_force if mean_force > 0 else np.ones_like(magnitude)
     tilt = float(getattr(packing, "tilt", 0.0))
-    segments, owner = _contact_segments(positions, box, contacts[drawn], tilt)
+    periodic = tuple(getattr(packing, "periodic", (True, True)))
+    segments, owner = _contact_segments(positions, box, contacts[drawn], tilt, periodic)
     x_lo, x_hi = min(0.0, tilt), box[0] + max(0.0, tilt)  # the box's extent (a parallelogram when tilted)
     width = x_hi - x_lo
 
@@ -562,7 +566,7 @@ def fig_assembly(packing: Packing, rattlers: Any = None, contacts: Any = None, f
         mean_diameter = 2.0 * radii.mean() if n else 1.0
         edge_width = float(np.clip(0.06 * mean_diameter * pts_per_unit, 0.05, 0.6))
 
-        centres, index = _periodic_discs(positions, radii, box, tilt)
+        centres, index = _periodic_discs(positions, radii, box, tilt, periodic)
         is_rattler = rattlers[index]
         for mask, face, edge, gid, z in ((~is_rattler, _DISC_FACE, _DISC_EDGE, "grains", 2),
                                          (is_rattler, _RATTLER_FACE, _RATTLER_EDGE, "rattlers", 3)):
@@ -909,9 +913,10 @@ def fig_quadrons(tessellation: Any, packing: Packing, centre: Any = None, width:
     half = width / 2.0
 
     tilt = float(getattr(packing, "tilt", 0.0))
+    periodic = tuple(getattr(packing, "periodic", (True, True)))
 
     def near(p: np.ndarray) -> np.ndarray:  # periodic image nearest the window centre
-        return c + minimum_image_vectors(p - c, box, tilt)
+        return c + minimum_image_vectors(p - c, box, tilt, periodic)
 
     # discs: the image nearest the centre, kept if it reaches into the window
     disc_c = near(positions)
@@ -922,7 +927,7 @@ def fig_quadrons(tessellation: Any, packing: Packing, centre: Any = None, width:
     valid = np.asarray(tessellation.valid) if hasattr(tessellation, "valid") else np.ones(len(tessellation.grain), bool)
     G = np.asarray(tessellation.grain_centroids)[tessellation.grain]
     pa = np.asarray(tessellation.contact_points)[tessellation.contact_a]
-    pa = G + minimum_image_vectors(pa - G, box, tilt)
+    pa = G + minimum_image_vectors(pa - G, box, tilt, periodic)
     pb = pa - np.asarray(tessellation.r)
     C = G + np.asarray(tessellation.R)
     shift = near(G) - G

@@ -96,7 +96,8 @@ def contacts_from_geometry(packing: Packing, tol: float | None = None) -> np.nda
     -----
     Candidates within the cut-off ``2 r_max + tol`` from :class:`scipy.spatial.cKDTree`, then the exact overlap
     test on them; no Python loop over grains. An orthogonal box uses the tree's periodic mode (``boxsize`` = the
-    box); a tilted one, which that mode cannot represent, a plain tree over the grains and the images of those
+    box; along a bounded axis a period too long for any pair to close through it); a tilted one, which that mode
+    cannot represent, a plain tree over the grains and the images of those
     within the cut-off of the cell's edges (:func:`_candidate_pairs_tilted`).
     """
     from scipy.spatial import cKDTree
@@ -104,8 +105,10 @@ def contacts_from_geometry(packing: Packing, tol: float | None = None) -> np.nda
     tol = _default_tol(packing, tol)
     cutoff = 2.0 * float(packing.radii.max()) + max(tol, 0.0)
     if packing.tilt == 0.0:
-        # cKDTree's periodic mode needs data in [0, L); Packing guarantees it.
-        tree = cKDTree(packing.positions, boxsize=packing.box)
+        # cKDTree's periodic mode needs data in [0, L); Packing guarantees it. Along a bounded axis (positions in
+        # [0, L]) the period is made 2 (L + cutoff): no pair is then closer through it than directly.
+        box = np.array([packing.box[a] if packing.periodic[a] else 2.0 * (packing.box[a] + cutoff) for a in (0, 1)])
+        tree = cKDTree(packing.positions, boxsize=box)
         pairs = tree.query_pairs(r=cutoff, output_type="ndarray").astype(np.int64, copy=False)
     else:
         pairs = _candidate_pairs_tilted(packing, cutoff)

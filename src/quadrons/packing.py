@@ -1,4 +1,4 @@
-"""The :class:`Packing`: a periodic assembly of discs, ours or another code's.
+"""The :class:`Packing`: an assembly of discs in a periodic (or partly bounded) box, ours or another code's.
 
 Ground floor of the package: imports nothing of ``quadrons``.
 
@@ -7,7 +7,8 @@ File formats (stable; DESIGN.md "File formats")
 Our ``.npz``:
     ``positions`` (N, 2) float64 in [0, Lx) x [0, Ly); ``radii`` (N,); ``box`` (2,) = (Lx, Ly); optional ``tilt``
     (a 0-d float, the xy tilt of a sheared box: the lattice is spanned by (Lx, 0) and (tilt, Ly); written only when
-    non-zero, absent = 0; positions then lie in that parallelogram);
+    non-zero, absent = 0; positions then lie in that parallelogram); optional ``periodic`` (2,) bool, the periodic
+    axes (written only for a bounded box, absent = both periodic; positions along a bounded axis lie in [0, L]);
     ``contacts`` (M, 2) int64 with i < j, force-carrying; ``forces`` (M, 2), the force on grain i from grain j;
     ``metadata`` a JSON string (a 0-d unicode array). ``contacts`` and ``forces`` may be absent: a file without
     ``contacts`` gets them from geometry (overlap > -tol, :func:`quadrons.network.contacts_from_geometry`).
@@ -17,13 +18,16 @@ A 2D LAMMPS ``dump custom`` text file, plain or gzip-compressed:
     bounding box and the tilts, and only ``xy`` may be non-zero, as in any 2D LAMMPS run) / ``ITEM: ATOMS id ...
     x y ... radius`` (or ``diameter``; coordinates ``x y``, ``xu yu``, scaled ``xs ys`` or ``xsu ysu``). The file is
     streamed frame by frame: the last frame is used unless another is asked for (:meth:`Packing.load`'s
-    ``frame``; :func:`lammps_frames` yields each); positions are shifted to the box origin and wrapped; grains are
+    ``frame``; :func:`lammps_frames` yields each); a non-periodic axis (``ff``, ``fs``, ``sm``, ...: walls or a
+    shrink-wrapped box) is read as bounded (:attr:`Packing.periodic`); positions are shifted to the box origin and
+    wrapped along the periodic axes; grains are
     ordered by atom id. A ``z`` column (or ``zu``, ``zs``, ``zsu``) must be constant (a 2D run). A LAMMPS dump
     carries no contacts.
 A LAMMPS data file (``write_data``; plain or gzip) of ``atom_style sphere``:
     a title line, a header with ``N atoms`` and the ``xlo xhi`` / ``ylo yhi`` bounds (an ``xy xz yz`` line may
     give an xy tilt; xz and yz must be zero), and an ``Atoms`` section ``id type diameter density x y z
-    [ix iy iz]`` (other sections are skipped). A data file does not record the boundary conditions: the box is read as periodic in x and y.
+    [ix iy iz]`` (other sections are skipped). A data file does not record the boundary conditions: the box is
+    read as periodic in x and y (``quadrons analyze --boundary`` says otherwise).
 
 Every problem with a file or with the arrays raises a one-line :class:`ValueError` naming it.
 """
@@ -96,7 +100,8 @@ def canonical_tilt(tilt: float, lx: float) -> float:
     return t - lx * math.floor(t / lx + 0.5) + 0.0
 
 
-def minimum_image_vectors(d: np.ndarray, box: np.ndarray, tilt: float = 0.0) -> np.ndarray:
+def minimum_image_vectors(d: np.ndarray, box: np.ndarray, tilt: float = 0.0,
+                          periodic: tuple[bool, bool] = (True, True)) -> np.ndarray:
     """Minimum-image separation vectors in a periodic box, orthogonal or tilted.
 
     Parameters
@@ -107,6 +112,8 @@ def minimum_image_vectors(d: np.ndarray, box: np.ndarray, tilt: float = 0.0) -> 
         Periodic lengths (Lx, Ly).
     tilt : float
         The box's tilt xy (length units; the lattice is spanned by (Lx, 0) and (xy, Ly)); 0 for an orthogonal box.
+    periodic : (bool, bool)
+        Which axes are periodic; a separation along a non-periodic (bounded) axis is left as it is.
 
     Returns
     -------
@@ -118,6 +125,12 @@ def minimum_image_vectors(d: np.ndarray, box: np.ndarray, tilt: float = 0.0) -> 
     """
     box = np.asarray(box, dtype=np.float64)
     d = np.asarray(d, dtype=np.float64)
+    if not (periodic[0] and periodic[1]):
+        out = np.array(d, dtype=np.float64, copy=True)
+        for a in (0, 1):
+            if periodic[a]:
+                out[..., a] -= box[a] * np.round(out[..., a] / box[a])
+        return out
     if tilt == 0.0:
         return d - box * np.round(d / box)
     out = np.array(d, dtype=np.float64, copy=True)
@@ -128,7 +141,8 @@ def minimum_image_vectors(d: np.ndarray, box: np.ndarray, tilt: float = 0.0) -> 
     return out
 
 
-def wrap_into_box(points: np.ndarray, box: np.ndarray, tilt: float = 0.0) -> np.ndarray:
+def wrap_into_box(points: np.ndarray, box: np.ndarray, tilt: float = 0.0,
+                  periodic: tuple[bool, bool] = (True, True)) -> np.ndarray:
     """Points mapped into the periodic cell by lattice translations.
 
     Parameters
@@ -138,20 +152,22 @@ def wrap_into_box(points: np.ndarray, box: np.ndarray, tilt: float = 0.0) -> np.
         Periodic lengths (Lx, Ly).
     tilt : float
         The box's tilt xy; 0 for an orthogonal box.
+    periodic : (bool, bool)
+        Which axes are periodic; coordinates along a non-periodic axis are left as they are.
 
     Returns
     -------
     ndarray, shape (..., 2)
-        Orthogonal box: each component in [0, L). Tilted: in the parallelogram :math:`\\{s\\,a + t\\,b:\\ s, t \\in
-        [0, 1)\\}`, a = (Lx, 0), b = (xy, Ly) (up to one rounding of the fractional x coordinate). Points already
-        inside are returned unchanged, bit for bit.
+        Orthogonal box: each periodic component in [0, L). Tilted: in the parallelogram
+        :math:`\\{s\\,a + t\\,b:\\ s, t \\in [0, 1)\\}`, a = (Lx, 0), b = (xy, Ly) (up to one rounding of the
+        fractional x coordinate). Points already inside are returned unchanged, bit for bit.
     """
     box = np.asarray(box, dtype=np.float64)
     p = np.array(points, dtype=np.float64, copy=True)
     if tilt == 0.0:
         # fmod is exact, so points already inside are untouched; a tiny negative coordinate can round to exactly
         # L, which is mapped to 0.
-        outside = (p < 0) | (p >= box)
+        outside = ((p < 0) | (p >= box)) & np.asarray(periodic, dtype=bool)
         if outside.any():
             wrapped = np.mod(p, box)
             wrapped = np.where(wrapped >= box, wrapped - box, wrapped)
@@ -186,7 +202,8 @@ def wrap_into_box(points: np.ndarray, box: np.ndarray, tilt: float = 0.0) -> np.
 
 @dataclass(frozen=True, eq=False)
 class Packing:
-    """A doubly periodic packing of discs, in an orthogonal or a tilted (sheared, Lees-Edwards) box.
+    """A packing of discs in a doubly periodic box (orthogonal or tilted: sheared, Lees-Edwards), or in a box
+    bounded along one or both axes (walls, an experiment's field of view; :attr:`periodic`).
 
     Construction validates every array and wraps the positions into the box (a position outside
     is mapped back by the periodicity rather than rejected). The stored arrays are private,
@@ -214,6 +231,11 @@ class Packing:
         b = (tilt, Ly). 0 (default) for an orthogonal box. A sheared (Lees-Edwards) periodic packing has one. Stored
         reduced into [-Lx/2, Lx/2) (:func:`canonical_tilt`: the same lattice). Our DEM makes orthogonal boxes only;
         the analysis (network, tessellation, statistics) takes either.
+    periodic : (bool, bool)
+        Which axes are periodic; (True, True) by default. A non-periodic (bounded) axis is a container wall or the
+        edge of an experiment's field of view: positions along it must lie in [0, L] and are not wrapped, no
+        contact crosses it, and :func:`quadrons.tessellate` drops the outer face(s) of the network and flags the
+        cells along them. A tilted box must be periodic in both.
 
     Raises
     ------
@@ -229,6 +251,7 @@ class Packing:
     forces: np.ndarray | None = None
     metadata: dict[str, Any] = field(default_factory=dict)
     tilt: float = 0.0
+    periodic: tuple[bool, bool] = (True, True)
 
     def __post_init__(self) -> None:
         set_ = object.__setattr__
@@ -261,12 +284,27 @@ class Packing:
             raise ValueError(f"box must have shape (2,) = (Lx, Ly); got {box.shape}")
         if not np.all(np.isfinite(box)) or np.any(box <= 0):
             raise ValueError(f"box lengths must be positive and finite; got {box.tolist()}")
+        periodic = self.periodic
+        try:
+            flags = tuple(periodic)
+        except TypeError:
+            flags = ()
+        if len(flags) != 2 or not all(isinstance(f, (bool, np.bool_)) for f in flags):
+            raise ValueError(f"periodic must be two booleans (x, y); got {periodic!r}")
+        periodic = (bool(flags[0]), bool(flags[1]))
         rmax = float(radii.max())
-        if box.min() <= 4.0 * rmax:
+        if any(box[a] <= 4.0 * rmax for a in (0, 1) if periodic[a]):
             raise ValueError(
-                f"box {box.tolist()} is too small: each length must exceed 4 x the largest radius "
+                f"box {box.tolist()} is too small: each periodic length must exceed 4 x the largest radius "
                 f"({4.0 * rmax!r}) for a unique minimum image"
             )
+        for a, name in ((0, "x"), (1, "y")):
+            if not periodic[a]:
+                bad = (positions[:, a] < 0) | (positions[:, a] > box[a])
+                if bad.any():
+                    i = _first_bad(bad)
+                    raise ValueError(f"grain {i} at {name} = {float(positions[i, a])!r} lies outside [0, "
+                                     f"{float(box[a])!r}], the box along the non-periodic {name} axis")
 
         tilt = self.tilt
         if isinstance(tilt, (bool, np.bool_)) or not isinstance(tilt, (int, float, np.integer, np.floating)):
@@ -274,10 +312,12 @@ class Packing:
         tilt = float(tilt)
         if not math.isfinite(tilt):
             raise ValueError(f"tilt must be finite; got {tilt!r}")
+        if tilt != 0.0 and not all(periodic):
+            raise ValueError(f"a tilted box (tilt {tilt!r}) must be periodic in x and y; got periodic = {periodic}")
         tilt = canonical_tilt(tilt, float(box[0]))
 
         # Wrap into the box; positions already inside are untouched bit for bit.
-        positions = wrap_into_box(positions, box, tilt)
+        positions = wrap_into_box(positions, box, tilt, periodic)
 
         contacts = self.contacts
         forces = self.forces
@@ -340,6 +380,7 @@ class Packing:
         set_(self, "forces", forces)
         set_(self, "metadata", dict(metadata))
         set_(self, "tilt", tilt)
+        set_(self, "periodic", periodic)
 
     # ------------------------------------------------------------------ properties
     @property
@@ -356,9 +397,14 @@ class Packing:
         """The periodic lattice's basis as rows, shape (2, 2): a = (Lx, 0), b = (tilt, Ly)."""
         return np.array([[self.box[0], 0.0], [self.tilt, self.box[1]]])
 
+    @property
+    def doubly_periodic(self) -> bool:
+        """Periodic in x and y (a torus), the case of the paper and of our DEM."""
+        return self.periodic == (True, True)
+
     def minimum_image(self, d: np.ndarray) -> np.ndarray:
         """:func:`minimum_image_vectors` of separations ``d`` (shape (..., 2)) in this packing's box."""
-        return minimum_image_vectors(d, self.box, self.tilt)
+        return minimum_image_vectors(d, self.box, self.tilt, self.periodic)
 
     @property
     def phi(self) -> float:
@@ -385,6 +431,9 @@ class Packing:
         for name, k in (("nx", nx), ("ny", ny)):
             if isinstance(k, bool) or int(k) != k or k < 1:
                 raise ValueError(f"{name} must be a positive integer; got {k!r}")
+        if not self.doubly_periodic:
+            raise ValueError(f"only a doubly periodic packing can be replicated; this one has periodic = "
+                             f"{self.periodic}")
         nx, ny = int(nx), int(ny)
         n = self.n_grains
         shifts = np.array([(a, b) for a in range(nx) for b in range(ny)], dtype=np.float64)
@@ -448,6 +497,8 @@ class Packing:
         }
         if self.tilt != 0.0:  # written only for a tilted box: an orthogonal box's file is as before
             arrays["tilt"] = np.array(self.tilt)
+        if not self.doubly_periodic:  # written only for a bounded box
+            arrays["periodic"] = np.array(self.periodic, dtype=bool)
         if self.contacts is not None:
             arrays["contacts"] = self.contacts
         if self.forces is not None:
@@ -570,8 +621,8 @@ def _load_npz(path: Path) -> Packing:
                 raise ValueError(f"{where} lacks {', '.join(repr(k) for k in missing)}")
             if "forces" in keys and "contacts" not in keys:
                 raise ValueError(f"{where} has 'forces' but no 'contacts'")
-            arrays = {k: data[k] for k in ("positions", "radii", "box", "contacts", "forces", "metadata", "tilt")
-                      if k in keys}
+            arrays = {k: data[k] for k in ("positions", "radii", "box", "contacts", "forces", "metadata", "tilt",
+                                           "periodic") if k in keys}
     except ValueError as exc:
         msg = _one_line(exc)
         if msg.startswith(where):
@@ -600,6 +651,12 @@ def _load_npz(path: Path) -> Packing:
         if raw.shape not in ((), (1,)) or raw.dtype.kind not in "fiu":
             raise ValueError(f"{where}: 'tilt' must be one number (the box's xy tilt); got {raw.dtype} {raw.shape}")
         tilt = float(raw.reshape(()))
+    periodic = (True, True)
+    if "periodic" in arrays:
+        raw = arrays["periodic"]
+        if raw.shape != (2,) or raw.dtype.kind != "b":
+            raise ValueError(f"{where}: 'periodic' must be two booleans (x, y); got {raw.dtype} {raw.shape}")
+        periodic = (bool(raw[0]), bool(raw[1]))
     try:
         return Packing(
             positions=arrays["positions"],
@@ -609,6 +666,7 @@ def _load_npz(path: Path) -> Packing:
             forces=arrays.get("forces"),
             metadata=metadata,
             tilt=tilt,
+            periodic=periodic,
         )
     except ValueError as exc:
         raise ValueError(f"{where}: {_one_line(exc)}") from None
@@ -877,8 +935,12 @@ def _parse_lammps_frame(path: Path, where: str, lines: list[str], first: int, in
         flags = flags[3:]
     elif any(f in ("xy", "xz", "yz") for f in flags):
         raise ValueError(f"{where}: unreadable box header {bounds_line.strip()!r}")
-    if len(flags) >= 2 and (flags[0] != "pp" or flags[1] != "pp"):
-        raise ValueError(f"{where}: the box must be periodic in x and y ('pp pp'); got {' '.join(flags)!r}")
+    known = {a + b for a in "fsm" for b in "fsm"} | {"pp"}
+    for f in flags[:2]:
+        if f not in known:
+            raise ValueError(f"{where}: unknown boundary {f!r} in {bounds_line.strip()!r} (LAMMPS writes pp, or two of "
+                             f"f s m, per axis)")
+    periodic = tuple(f == "pp" for f in flags[:2]) if len(flags) >= 2 else (True, True)
     lo_hi = []
     tilts = []
     for a in range(3 if triclinic else 2):
@@ -973,8 +1035,10 @@ def _parse_lammps_frame(path: Path, where: str, lines: list[str], first: int, in
     }
     if xy != 0.0:
         metadata["box_tilt_xy"] = xy
+    if periodic != (True, True):
+        metadata["boundary"] = " ".join(flags[:2])
     try:
-        return Packing(positions=positions, radii=radii, box=box, metadata=metadata, tilt=xy)
+        return Packing(positions=positions, radii=radii, box=box, metadata=metadata, tilt=xy, periodic=periodic)
     except ValueError as exc:
         which = "" if label == "the last frame" else f" ({label})"
         raise ValueError(f"{where}{which}: {_one_line(exc)}") from None

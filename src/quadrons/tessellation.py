@@ -35,6 +35,16 @@ A face whose boundary walk adds up to a non-zero lattice vector (it winds around
 span the box in some direction) has no well-defined centroid; such cells are flagged (``wraps``), kept in the
 tables, and excluded from :attr:`Tessellation.valid`. A spanning network of a jammed packing has none.
 
+A bounded packing (``Packing.periodic`` not (True, True): walls, an experiment's field of view) lives on a plane
+(both axes bounded) or a cylinder (one). Its network has an **outer face**, the one whose walk runs clockwise
+(negative signed area) or, on a cylinder, the two that wind around the periodic axis (the edges of a band that
+spans it): they are not cells and are dropped with their half-edges, so V - E + F = 2 - (outer faces) over the
+cells, 1 on a plane and 0 for a band (checked: contacts that cross each other give another value and are
+refused). A cell with a grain on an outer face is a **boundary cell** (``boundary``; left out of ``valid``): its
+grains miss their contacts with the wall or with the grains beyond the field of view. Every other cell is the
+cell the same grains make in the bulk (tested on windows cut out of periodic packings). The signed areas then sum
+to the area inside the outer boundary, not to the box's.
+
 A tilted (sheared, Lees-Edwards) box, ``Packing.tilt`` = xy, changes nothing of the construction: the torus is
 the plane modulo the lattice spanned by (Lx, 0) and (xy, Ly); branch vectors are minimum images in that lattice,
 a face's walk closes on a lattice vector m (Lx, 0) + n (xy, Ly), the signed areas sum to Lx Ly, and points are
@@ -282,8 +292,9 @@ def _quadron_geometry(face, order, offset, ptr, nxt, src, dst, x, box, tilt, arm
 class Tessellation:
     """The quadron tessellation of a packing: per-quadron and per-cell tables.
 
-    Quadrons are indexed by half-edge: ``q`` in ``0 .. n_quadrons - 1``; quadron ``2k`` belongs to the second grain
-    of ``contacts[k]`` and quadron ``2k + 1`` to the first. Cells are indexed ``0 .. n_cells - 1``.
+    Quadrons are indexed by half-edge: ``q`` in ``0 .. n_quadrons - 1``; on a torus quadron ``2k`` belongs to the
+    second grain of ``contacts[k]`` and quadron ``2k + 1`` to the first (a bounded packing's outer faces and their
+    half-edges are dropped, and the rest keep that order). Cells are indexed ``0 .. n_cells - 1``.
 
     Attributes
     ----------
@@ -345,6 +356,13 @@ class Tessellation:
         Mean disc area over all N grains (the normalisation of v, DESIGN.md ``summary.json``).
     radii : ndarray, shape (N,)
         The packing's radii.
+    boundary : ndarray, shape (F,), bool
+        Cells with a grain on an outer face of a bounded packing (excluded from ``valid``); none on a torus.
+    n_outer_faces : int
+        Outer faces of a bounded packing, dropped: not cells, and their quadrons are not quadrons (1 on a plane, 2
+        on a cylinder whose network spans the periodic axis, 0 on a torus).
+    periodic : (bool, bool)
+        The packing's periodic axes.
     """
 
     network: ContactNetwork
@@ -375,6 +393,9 @@ class Tessellation:
     aspect_ratio: np.ndarray
     mean_grain_area: float
     radii: np.ndarray
+    boundary: np.ndarray
+    n_outer_faces: int
+    periodic: tuple[bool, bool]
     tilt: float = 0.0
 
     # ------------------------------------------------------------------ counts
@@ -398,8 +419,15 @@ class Tessellation:
 
     @property
     def euler_characteristic(self) -> int:
-        """V - E + F: 0 on the torus when the network is connected and every cell is a disc."""
+        """V - E + F over the cells (outer faces not counted): 0 on the torus when the network is connected and
+        every cell is a disc; :attr:`euler_expected` in general."""
         return self.n_vertices - self.n_edges + self.n_cells
+
+    @property
+    def euler_expected(self) -> int:
+        """V - E + F of a connected network whose cells are discs: 0 on a torus; 2 - (outer faces) with a bounded
+        axis (1 on a plane, 0 for a band that spans a cylinder's periodic axis)."""
+        return 0 if self.n_outer_faces == 0 else 2 - self.n_outer_faces
 
     @property
     def box_area(self) -> float:
@@ -427,8 +455,9 @@ class Tessellation:
 
     @property
     def valid(self) -> np.ndarray:
-        """Quadrons of non-wrapping cells (all of them for a spanning network), shape (Q,) bool."""
-        return ~self.wraps[self.cell]
+        """Quadrons of non-wrapping, non-boundary cells (all of them for a spanning network on a torus), shape (Q,)
+        bool."""
+        return ~(self.wraps | self.boundary)[self.cell]
 
     @property
     def v(self) -> np.ndarray:
@@ -466,7 +495,8 @@ class Tessellation:
         }
 
     def cell_table(self) -> dict[str, np.ndarray]:
-        """One row per cell: order, centroid, signed area, distinct grains, wraps, aspect ratio."""
+        """One row per cell: order, centroid, signed area, distinct grains, wraps, aspect ratio, boundary (a cell
+        along a bounded packing's outer face)."""
         return {
             "cell": np.arange(self.n_cells),
             "order": self.order,
@@ -476,6 +506,7 @@ class Tessellation:
             "distinct_grains": self.cell_distinct_grains,
             "wraps": self.wraps,
             "aspect_ratio": self.aspect_ratio,
+            "boundary": self.boundary,
         }
 
     def summary(self) -> dict[str, Any]:
@@ -483,8 +514,14 @@ class Tessellation:
 
         DESIGN keys: n_grains, n_rattlers, rattler_fraction, z_mean (over non-rattlers, islands included),
         phi, phi_prime (exact), n_cells, e_mean, n_quadrons, mean_grain_area, v_mean, sum_area (Σ |V_q|),
-        box_area. Extras: the box's xy tilt (``box_tilt``, 0 for an orthogonal box), the single-pass rattler count, islands, the Euler characteristic, z̄ and ē of the
-        tessellated network with Euler's ē = 2z̄/(z̄-2), the approximate φ′ = (1-η_r)φ, the signed area sum,
+        box_area. For a bounded packing the cells are the faces of the network but its outer face(s), and its
+        box is the container (phi = disc area / Lx Ly; the signed areas then sum to the area inside the network's
+        outer boundary, not to the box's). Extras: the box's xy tilt (``box_tilt``, 0 for an orthogonal box), its
+        periodic axes (``box_periodic``: "pp", "pf", "fp" or "ff", p periodic, f bounded), the outer faces dropped,
+        the boundary cells, ``euler_expected``, for a bounded packing ``n_interior_cells``, ``e_mean_interior``
+        and ``v_mean_interior`` (over the cells away from the edges), the single-pass rattler count, islands, the
+        Euler characteristic, z̄ and ē of the tessellated network with Euler's ē = 2z̄/(z̄-2) (exact on a torus
+        only), the approximate φ′ = (1-η_r)φ, the signed area sum,
         the non-rattler mean grain area, v̄ normalised by it (``v_mean_nonrattler``), and the two forms of
         eq. (mod_phi): ``inv_phi_prime_z`` = 1/(φ′z̄), which equals ``v_mean_nonrattler`` exactly, and
         ``inv_eta_phi_z`` = 1/((1-η_r)φz̄), which equals ``v_mean`` exactly.
@@ -510,6 +547,10 @@ class Tessellation:
             "box_area": self.box_area,
             # extras
             "box_tilt": self.tilt,
+            "box_periodic": "".join("p" if f else "f" for f in self.periodic),
+            "n_outer_faces": self.n_outer_faces,
+            "n_boundary_cells": int(self.boundary.sum()),
+            "euler_expected": self.euler_expected,
             "n_rattlers_single_pass": net.n_rattlers_single_pass,
             "n_contacts": int(net.contacts.shape[0]),
             "contacts_from_geometry": net.from_geometry,
@@ -536,6 +577,12 @@ class Tessellation:
             "n_valid_quadrons": int(valid.sum()),
             "aspect_ratio_mean": float(np.nanmean(self.aspect_ratio[~self.wraps])) if (~self.wraps).any() else float("nan"),
         }
+        if self.n_outer_faces:  # a bounded packing: the statistics of the cells away from its edges
+            interior = ~(self.wraps | self.boundary)
+            out["n_interior_cells"] = int(interior.sum())
+            out["e_mean_interior"] = float(self.order[interior].mean()) if interior.any() else float("nan")
+            out["v_mean_interior"] = (float(area[valid].mean() / self.mean_grain_area) if valid.any()
+                                      else float("nan"))
         return out
 
 
@@ -671,26 +718,53 @@ def tessellate(
         face, order_he, offset, ptr, next_he, src, dst, x, box, tilt, arm_src, arm_dst, c_off
     )
     order_cells = np.diff(ptr)
+    periodic = packing.periodic
+    outer, boundary = _outer_faces(packing, face, dst, cell_area, wraps, n)
+    if outer.any():
+        euler = int(in_net.sum()) - m + int((~outer).sum())
+        if euler != 2 - int(outer.sum()):
+            raise ValueError(
+                f"V - E + F = {euler} over the cells, where a network of non-crossing contacts with "
+                f"{int(outer.sum())} outer face(s) has {2 - int(outer.sum())}: contacts cross each other; not a "
+                f"packing of touching discs"
+            )
+    contact_a = np.arange(n_he) // 2
+    contact_b = next_he // 2
+    cell_quadrons = order_he
+    if outer.any():  # drop the outer face(s) and their half-edges; renumber cells and quadrons
+        keep_face = ~outer
+        keep_he = keep_face[face]
+        new_face = np.cumsum(keep_face) - 1
+        new_q = np.cumsum(keep_he) - 1
+        cell_quadrons = new_q[order_he[keep_he[order_he]]]
+        order_cells = order_cells[keep_face]
+        ptr = np.concatenate(([0], np.cumsum(order_cells)))
+        face = new_face[face[keep_he]]
+        dst, contact_a, contact_b = dst[keep_he], contact_a[keep_he], contact_b[keep_he]
+        r, R, signed = r[keep_he], R[keep_he], signed[keep_he]
+        cell_c, cell_area, distinct, wraps = cell_c[keep_face], cell_area[keep_face], distinct[keep_face], wraps[keep_face]
+        second, aspect, boundary = second[keep_face], aspect[keep_face], boundary[keep_face]
 
     e_q = order_cells[face]
     out_arrays = dict(
-        contact_points=wrap_into_box(geom.points, box, tilt),
-        grain_centroids=np.where(in_net[:, None], wrap_into_box(centroids, box, tilt), x),
+        contact_points=wrap_into_box(geom.points, box, tilt, periodic),
+        grain_centroids=np.where(in_net[:, None], wrap_into_box(centroids, box, tilt, periodic), x),
         grain=dst,
         cell=face,
         cell_order=e_q.astype(np.int64),
-        contact_a=np.arange(n_he) // 2,
-        contact_b=next_he // 2,
+        contact_a=contact_a,
+        contact_b=contact_b,
         r=r,
         R=R,
         signed_area=signed,
         order=order_cells.astype(np.int64),
         cell_ptr=ptr.astype(np.int64),
-        cell_quadrons=order_he,
-        cell_centroid=wrap_into_box(cell_c, box, tilt),
+        cell_quadrons=cell_quadrons,
+        cell_centroid=wrap_into_box(cell_c, box, tilt, periodic),
         cell_area=cell_area,
         cell_distinct_grains=distinct,
         wraps=wraps,
+        boundary=boundary,
         second_moment=second,
         aspect_ratio=aspect,
     )
@@ -707,6 +781,34 @@ def tessellate(
         contact_index=contact_index,
         mean_grain_area=float(np.pi * np.mean(rad**2)),
         radii=rad,
+        n_outer_faces=int(outer.sum()),
+        periodic=periodic,
         **out_arrays,
     )
+
+
+def _outer_faces(packing: Packing, face: np.ndarray, dst: np.ndarray, cell_area: np.ndarray, wraps: np.ndarray,
+                 n: int) -> tuple[np.ndarray, np.ndarray]:
+    """The outer face(s) of a packing with a bounded axis, and the cells along them (per face, bool).
+
+    On a plane (both axes bounded) the network's outer face is the one face whose boundary walk runs clockwise:
+    negative signed area. With one periodic axis (a cylinder) the faces that wind around it (the two ends of a
+    band that spans it) are outer too. A doubly periodic packing has none. A cell is a boundary cell if one of its
+    grains lies on an outer face: its grains' contacts with what lies beyond (a wall, grains outside the field of
+    view) are missing, so its shape is not the bulk's.
+    """
+    nf = cell_area.shape[0]
+    if packing.doubly_periodic:
+        return np.zeros(nf, dtype=bool), np.zeros(nf, dtype=bool)
+    outer = (cell_area < 0) | wraps
+    if not (packing.periodic[0] or packing.periodic[1]) and int(outer.sum()) != 1:
+        raise ValueError(
+            f"the network has {int(outer.sum())} faces of negative area on the plane (one expected, its outer "
+            f"face): contacts cross each other; not a packing of touching discs"
+        )
+    on_outer = np.zeros(n, dtype=bool)
+    on_outer[dst[outer[face]]] = True
+    hit = on_outer[dst] & ~outer[face]
+    boundary = np.bincount(face[hit], minlength=nf) > 0
+    return outer, boundary
 
