@@ -499,6 +499,14 @@ def test_field_of_view_keeps_the_bulk_cells(smoke_packings, periodic, n_outer):
             assert tw.cell_area[f] == pytest.approx(t.cell_area[g], rel=1e-11)
     s = tw.summary()
     assert n_interior == s["n_interior_cells"] > 0.4 * tw.n_cells
+    # a grain off the outer face keeps all its contacts: its degree is the bulk's
+    deg_w = np.bincount(tw.contacts.ravel(), minlength=w.n_grains)
+    deg_p = np.bincount(t.contacts.ravel(), minlength=p.n_grains)
+    inner = tw.in_network & ~tw.edge_grains
+    assert inner.sum() == s["n_interior_grains"] > 0
+    np.testing.assert_array_equal(deg_w[inner], deg_p[idx[inner]])
+    assert s["z_mean_interior"] == pytest.approx(deg_p[idx[inner]].mean(), rel=1e-15)
+    assert tw.edge_grains.any() and not (tw.edge_grains & ~tw.in_network).any()
     assert s["box_periodic"] == "".join("p" if f else "f" for f in periodic)
     # the quadron tables hold the kept cells only, consistently
     assert tw.n_quadrons == tw.order.sum() == len(tw.grain)
@@ -536,6 +544,49 @@ def test_crossing_contacts_on_a_plane_are_refused():
     with pytest.raises(ValueError, match=r"V - E \+ F = -1 over the cells, where a network of non-crossing contacts "
                                          r"with 1 outer face\(s\) has 1: contacts cross"):
         tessellate(p, max_overlap=None)
+
+
+@pytest.mark.skipif(shutil.which("lmp") is None, reason="LAMMPS (Debian's lammps, executable lmp) is not installed")
+def test_packing_between_lammps_walls(tmp_path, smoke_packings):
+    """Another code's bounded packing: a field of view of a DEM packing relaxed by LAMMPS between granular walls
+    (boundary f f p, fix wall/gran at the four sides); its dump is read as bounded and tessellated with the plane's
+    identities (one outer face, V - E + F = 1)."""
+    p = smoke_packings[1].replicate(3, 3)
+    w, _ = window(p, 0.1 * p.box, 0.9 * p.box, (False, False))
+    lx, ly = w.box
+    lines = ["quadrons walls test", "", f"{w.n_grains} atoms", "1 atom types", "", f"0 {float(lx)!r} xlo xhi",
+             f"0 {float(ly)!r} ylo yhi", "-0.5 0.5 zlo zhi", "", "Atoms # sphere", ""]
+    lines += [f"{k + 1} 1 {2 * float(r)!r} {6 / (math.pi * 2 * float(r))!r} {float(x)!r} {float(y)!r} 0.0"
+              for k, ((x, y), r) in enumerate(zip(w.positions, w.radii))]
+    (tmp_path / "in.data").write_text("\n".join(lines) + "\n")
+    deck = f"""units lj
+dimension 2
+boundary f f p
+atom_style sphere
+comm_modify vel yes
+read_data in.data
+pair_style gran/hooke/history 1.0 0.25 0.5 0.0 0.5 1
+pair_coeff * *
+neighbor 0.3 bin
+fix 1 all nve/sphere disc
+fix 2 all enforce2d
+fix 3 all wall/gran hooke/history 1.0 0.25 0.5 0.0 0.5 1 xplane 0.0 {float(lx)!r}
+fix 4 all wall/gran hooke/history 1.0 0.25 0.5 0.0 0.5 1 yplane 0.0 {float(ly)!r}
+fix 5 all viscous 0.05
+timestep 0.02
+run 3000
+write_dump all custom out.dump id x y z radius modify format float %.17g
+"""
+    (tmp_path / "in.deck").write_text(deck)
+    subprocess.run(["lmp", "-in", "in.deck", "-log", "none"], cwd=tmp_path, check=True, capture_output=True,
+                   timeout=300)
+    q = Packing.load(tmp_path / "out.dump")
+    assert q.periodic == (False, False) and q.n_grains == w.n_grains
+    t = tessellate(q)
+    assert t.n_outer_faces == 1 and t.euler_characteristic == 1 == t.euler_expected
+    s = t.summary()
+    assert 0 < s["n_interior_cells"] < s["n_cells"] and s["box_periodic"] == "ff"
+    assert np.all(t.signed_area[t.valid] > 0) and t.n_wrapping_cells == 0
 
 
 # ---------------------------------------------------------------------------------------------------------- DEM packings

@@ -586,7 +586,9 @@ def _cmd_analyze(args) -> int:
                                      f"face(s) dropped, {s['n_boundary_cells']} cells along them"))
         lines.insert(k + 1, ("Euler", f"V - E + F = {s['euler_characteristic']} (expected {s['euler_expected']})"))
         lines.insert(k + 2, ("interior", f"{s['n_interior_cells']} cells away from the edges: e_mean "
-                                         f"{s['e_mean_interior']:.6f}, v_mean {s['v_mean_interior']:.6f}"))
+                                         f"{s['e_mean_interior']:.6f}, v_mean {s['v_mean_interior']:.6f}; "
+                                         f"{s['n_interior_grains']} grains off the edges: z_mean "
+                                         f"{s['z_mean_interior']:.6f}"))
     if s["n_islands"]:
         lines.insert(3, ("islands", f"{s['n_islands']} dropped ({s['n_island_grains']} grains)"))
     if s["n_wrapping_cells"]:

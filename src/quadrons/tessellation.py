@@ -361,6 +361,9 @@ class Tessellation:
     n_outer_faces : int
         Outer faces of a bounded packing, dropped: not cells, and their quadrons are not quadrons (1 on a plane, 2
         on a cylinder whose network spans the periodic axis, 0 on a torus).
+    edge_grains : ndarray, shape (N,), bool
+        Grains on an outer face of a bounded packing (their contacts with the wall, or with grains beyond the field
+        of view, are missing); none on a torus.
     periodic : (bool, bool)
         The packing's periodic axes.
     """
@@ -395,6 +398,7 @@ class Tessellation:
     radii: np.ndarray
     boundary: np.ndarray
     n_outer_faces: int
+    edge_grains: np.ndarray
     periodic: tuple[bool, bool]
     tilt: float = 0.0
 
@@ -519,7 +523,8 @@ class Tessellation:
         outer boundary, not to the box's). Extras: the box's xy tilt (``box_tilt``, 0 for an orthogonal box), its
         periodic axes (``box_periodic``: "pp", "pf", "fp" or "ff", p periodic, f bounded), the outer faces dropped,
         the boundary cells, ``euler_expected``, for a bounded packing ``n_interior_cells``, ``e_mean_interior``
-        and ``v_mean_interior`` (over the cells away from the edges), the single-pass rattler count, islands, the
+        and ``v_mean_interior`` (over the cells away from the edges) and ``z_mean_interior`` (the mean contact
+        number of the network grains not on an outer face, ``n_interior_grains``), the single-pass rattler count, islands, the
         Euler characteristic, z̄ and ē of the tessellated network with Euler's ē = 2z̄/(z̄-2) (exact on a torus
         only), the approximate φ′ = (1-η_r)φ, the signed area sum,
         the non-rattler mean grain area, v̄ normalised by it (``v_mean_nonrattler``), and the two forms of
@@ -580,6 +585,10 @@ class Tessellation:
         if self.n_outer_faces:  # a bounded packing: the statistics of the cells away from its edges
             interior = ~(self.wraps | self.boundary)
             out["n_interior_cells"] = int(interior.sum())
+            inner = self.in_network & ~self.edge_grains
+            degree = np.bincount(self.contacts.ravel(), minlength=self.in_network.shape[0])
+            out["n_interior_grains"] = int(inner.sum())
+            out["z_mean_interior"] = float(degree[inner].mean()) if inner.any() else float("nan")
             out["e_mean_interior"] = float(self.order[interior].mean()) if interior.any() else float("nan")
             out["v_mean_interior"] = (float(area[valid].mean() / self.mean_grain_area) if valid.any()
                                       else float("nan"))
@@ -719,7 +728,7 @@ def tessellate(
     )
     order_cells = np.diff(ptr)
     periodic = packing.periodic
-    outer, boundary = _outer_faces(packing, face, dst, cell_area, wraps, n)
+    outer, boundary, edge_grains = _outer_faces(packing, face, dst, cell_area, wraps, n)
     if outer.any():
         euler = int(in_net.sum()) - m + int((~outer).sum())
         if euler != 2 - int(outer.sum()):
@@ -782,6 +791,7 @@ def tessellate(
         mean_grain_area=float(np.pi * np.mean(rad**2)),
         radii=rad,
         n_outer_faces=int(outer.sum()),
+        edge_grains=edge_grains,
         periodic=periodic,
         **out_arrays,
     )
@@ -789,7 +799,8 @@ def tessellate(
 
 def _outer_faces(packing: Packing, face: np.ndarray, dst: np.ndarray, cell_area: np.ndarray, wraps: np.ndarray,
                  n: int) -> tuple[np.ndarray, np.ndarray]:
-    """The outer face(s) of a packing with a bounded axis, and the cells along them (per face, bool).
+    """The outer face(s) of a packing with a bounded axis, the cells along them (per face, bool) and the grains on
+    them (per grain, bool).
 
     On a plane (both axes bounded) the network's outer face is the one face whose boundary walk runs clockwise:
     negative signed area. With one periodic axis (a cylinder) the faces that wind around it (the two ends of a
@@ -799,7 +810,7 @@ def _outer_faces(packing: Packing, face: np.ndarray, dst: np.ndarray, cell_area:
     """
     nf = cell_area.shape[0]
     if packing.doubly_periodic:
-        return np.zeros(nf, dtype=bool), np.zeros(nf, dtype=bool)
+        return np.zeros(nf, dtype=bool), np.zeros(nf, dtype=bool), np.zeros(n, dtype=bool)
     outer = (cell_area < 0) | wraps
     if not (packing.periodic[0] or packing.periodic[1]) and int(outer.sum()) != 1:
         raise ValueError(
@@ -810,5 +821,5 @@ def _outer_faces(packing: Packing, face: np.ndarray, dst: np.ndarray, cell_area:
     on_outer[dst[outer[face]]] = True
     hit = on_outer[dst] & ~outer[face]
     boundary = np.bincount(face[hit], minlength=nf) > 0
-    return outer, boundary
+    return outer, boundary, on_outer
 
