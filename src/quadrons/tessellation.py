@@ -1,4 +1,4 @@
-"""The quadron tessellation of a periodic disc packing, orthogonal or tilted box (the paper's Section II, Fig. 1).
+"""The quadron tessellation of a disc packing: periodic, sheared or bounded box (the paper's Section II, Fig. 1).
 
 Analysis side: works on any :class:`~quadrons.packing.Packing` and knows nothing of the DEM.
 
@@ -301,7 +301,7 @@ class Tessellation:
     network : ContactNetwork
         Contacts, rattlers and coordination of the whole packing (:func:`quadrons.network.contact_network`).
     box : ndarray, shape (2,)
-        Periodic lengths (Lx, Ly).
+        Box lengths (Lx, Ly): the periods, or along a bounded axis its extent.
     tilt : float
         The box's xy tilt (0 for an orthogonal box; see :class:`~quadrons.packing.Packing`).
     in_network : ndarray, shape (N,), bool
@@ -524,8 +524,8 @@ class Tessellation:
         periodic axes (``box_periodic``: "pp", "pf", "fp" or "ff", p periodic, f bounded), the outer faces dropped,
         the boundary cells, ``euler_expected``, for a bounded packing ``n_interior_cells``, ``e_mean_interior``
         and ``v_mean_interior`` (over the cells away from the edges) and ``z_mean_interior`` (the mean contact
-        number of the network grains not on an outer face, ``n_interior_grains``), the single-pass rattler count, islands, the
-        Euler characteristic, z̄ and ē of the tessellated network with Euler's ē = 2z̄/(z̄-2) (exact on a torus
+        number of the network grains not on an outer face, ``n_interior_grains``), the single-pass rattler count,
+        islands, the Euler characteristic, z̄ and ē of the tessellated network with Euler's ē = 2z̄/(z̄-2) (exact on a torus
         only), the approximate φ′ = (1-η_r)φ, the signed area sum,
         the non-rattler mean grain area, v̄ normalised by it (``v_mean_nonrattler``), and the two forms of
         eq. (mod_phi): ``inv_phi_prime_z`` = 1/(φ′z̄), which equals ``v_mean_nonrattler`` exactly, and
@@ -619,12 +619,12 @@ def tessellate(
     max_overlap: float | None = DEFAULT_MAX_OVERLAP,
     grain_vertex: str = "centroid",
 ) -> Tessellation:
-    """Build the quadron tessellation of a periodic packing.
+    """Build the quadron tessellation of a packing (periodic, sheared or bounded box).
 
     Parameters
     ----------
     packing : Packing
-        Any periodic packing: ours (with its force-carrying contact list) or another code's.
+        Any packing: ours (with its force-carrying contact list) or another code's; periodic, sheared or bounded.
     tol : float, optional
         Geometric contact tolerance (length units) when contacts come from geometry: a pair touches if its
         overlap exceeds -tol. Default :data:`quadrons.network.DEFAULT_TOL_FACTOR` x the mean diameter.
