@@ -15,6 +15,8 @@ from quadrons.network import (
 )
 from quadrons.packing import Packing
 
+from test_packing import shortest_image_distances
+
 
 def triangular_lattice(nx=8, ny=6, d=1.0, shift=(0.3, 0.1)):
     """Touching equal discs (diameter d) on a triangular lattice filling a periodic box (ny even)."""
@@ -129,13 +131,9 @@ def test_geometric_contacts_match_brute_force_across_the_boundary():
 
 
 def brute_force_contacts_lattice(p: Packing, tol: float) -> set[tuple[int, int]]:
-    """Every pair whose closest image over 7 x 7 lattice translations overlaps by more than -tol."""
-    d = p.positions[None, :, :] - p.positions[:, None, :]
-    best = np.full(d.shape[:2], np.inf)
-    for m in range(-3, 4):
-        for k in range(-3, 4):
-            img = d + m * p.lattice[0] + k * p.lattice[1]
-            best = np.minimum(best, np.hypot(img[..., 0], img[..., 1]))
+    """Every pair whose closest image over 7 x 7 lattice translations (along the periodic axes) overlaps by more
+    than -tol."""
+    best = shortest_image_distances(p)
     i, j = np.triu_indices(p.n_grains, 1)
     hit = p.radii[i] + p.radii[j] - best[i, j] > -tol
     return set(zip(i[hit].tolist(), j[hit].tolist()))
@@ -170,14 +168,7 @@ def test_geometric_contacts_in_a_bounded_box_match_brute_force(periodic):
     box = np.array([12.0, 10.0])
     p = Packing(positions=rng.random((n, 2)) * box, radii=radii, box=box, periodic=periodic)
     got = contacts_from_geometry(p, tol=1e-6)
-    d = p.positions[None, :, :] - p.positions[:, None, :]
-    for a in (0, 1):
-        if periodic[a]:
-            d[..., a] -= box[a] * np.round(d[..., a] / box[a])
-    dist = np.hypot(d[..., 0], d[..., 1])
-    i, j = np.triu_indices(n, 1)
-    hit = radii[i] + radii[j] - dist[i, j] > -1e-6
-    assert set(map(tuple, got.tolist())) == set(zip(i[hit].tolist(), j[hit].tolist()))
+    assert set(map(tuple, got.tolist())) == brute_force_contacts_lattice(p, 1e-6)
     # the doubly periodic packing has more (those across the edges)
     assert len(contacts_from_geometry(Packing(positions=p.positions, radii=radii, box=box), tol=1e-6)) > len(got)
 

@@ -156,17 +156,24 @@ def test_bad_tilt_in_npz_is_named(tmp_path):
         load_packing(tmp_path / "b.npz")
 
 
+def shortest_image_distances(p: Packing, reach: int = 3) -> np.ndarray:
+    """Brute force: |x_j - x_i + m a + n b| minimised over |m|, |n| <= reach along the periodic axes, shape (N, N)."""
+    d = p.positions[None, :, :] - p.positions[:, None, :]
+    best = np.full(d.shape[:2], np.inf)
+    for m in range(-reach, reach + 1) if p.periodic[0] else (0,):
+        for k in range(-reach, reach + 1) if p.periodic[1] else (0,):
+            img = d + m * p.lattice[0] + k * p.lattice[1]
+            best = np.minimum(best, np.hypot(img[..., 0], img[..., 1]))
+    return best
+
+
 @pytest.mark.parametrize("tilt", [1.7, -3.1])
 def test_minimum_image_in_a_tilted_box_is_the_shortest_image(tilt):
     """Against a brute-force search over 7 x 7 lattice images, for every separation under min(Lx, Ly)/2."""
     rng = np.random.default_rng(8)
     p = Packing(positions=rng.uniform(0, 9, (80, 2)), radii=np.full(80, 0.3), box=[9.0, 7.5], tilt=tilt)
     d = p.positions[None, :, :] - p.positions[:, None, :]
-    best = np.full(d.shape[:2], np.inf)
-    for m in range(-3, 4):
-        for k in range(-3, 4):
-            img = d + m * p.lattice[0] + k * p.lattice[1]
-            best = np.minimum(best, np.hypot(img[..., 0], img[..., 1]))
+    best = shortest_image_distances(p)
     mi = p.minimum_image(d)
     short = best < p.box.min() / 2
     assert short.sum() > 500

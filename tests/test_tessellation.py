@@ -400,39 +400,46 @@ def test_tilted_supercell_is_the_orthogonal_replica(smoke_packings):
     assert s_frac.min() >= -1e-12 and s_frac.max() < 1 + 1e-12 and t_frac.min() >= 0 and t_frac.max() < 1
 
 
-@pytest.mark.skipif(shutil.which("lmp") is None, reason="LAMMPS (Debian's lammps, executable lmp) is not installed")
-def test_packing_sheared_by_lammps(tmp_path, smoke_packings):
-    """Another code's sheared packing: LAMMPS shears a DEM packing (fix deform xy, Lees-Edwards remap of the
-    velocities) past a box flip; its triclinic dump is tessellated with the exact identities of the torus."""
-    p = smoke_packings[1].replicate(2, 2)
+def run_lammps(tmp_path, p, boundary, commands):
+    """Run LAMMPS on packing ``p`` (a data file of atom style sphere, box [0, Lx] x [0, Ly]; Hookean granular
+    contacts, NVE of discs) with ``commands`` after the set-up, and read back its final dump (17 digits)."""
     lx, ly = p.box
-    lines = ["quadrons sheared test", "", f"{p.n_grains} atoms", "1 atom types", "", f"0 {float(lx)!r} xlo xhi",
+    lines = ["quadrons test", "", f"{p.n_grains} atoms", "1 atom types", "", f"0 {float(lx)!r} xlo xhi",
              f"0 {float(ly)!r} ylo yhi", "-0.5 0.5 zlo zhi", "", "Atoms # sphere", ""]
     lines += [f"{k + 1} 1 {2 * float(r)!r} {6 / (math.pi * 2 * float(r))!r} {float(x)!r} {float(y)!r} 0.0"
               for k, ((x, y), r) in enumerate(zip(p.positions, p.radii))]
     (tmp_path / "in.data").write_text("\n".join(lines) + "\n")
-    deck = """units lj
+    deck = f"""units lj
 dimension 2
-boundary p p p
+boundary {boundary}
 atom_style sphere
 comm_modify vel yes
 read_data in.data
-change_box all triclinic
 pair_style gran/hooke/history 1.0 0.25 0.5 0.0 0.5 1
 pair_coeff * *
 neighbor 0.3 bin
 neigh_modify delay 0 every 1 check yes
 fix 1 all nve/sphere disc
 fix 2 all enforce2d
-fix 3 all deform 1 xy erate 0.005 remap v
 timestep 0.02
-run 8000
+{commands}
 write_dump all custom out.dump id x y z radius modify format float %.17g
 """
     (tmp_path / "in.deck").write_text(deck)
     subprocess.run(["lmp", "-in", "in.deck", "-log", "none"], cwd=tmp_path, check=True, capture_output=True,
                    timeout=300)
-    q = Packing.load(tmp_path / "out.dump")
+    return Packing.load(tmp_path / "out.dump")
+
+
+@pytest.mark.skipif(shutil.which("lmp") is None, reason="LAMMPS (Debian's lammps, executable lmp) is not installed")
+def test_packing_sheared_by_lammps(tmp_path, smoke_packings):
+    """Another code's sheared packing: LAMMPS shears a DEM packing (fix deform xy, Lees-Edwards remap of the
+    velocities) past a box flip; its triclinic dump is tessellated with the exact identities of the torus."""
+    p = smoke_packings[1].replicate(2, 2)
+    lx, ly = p.box
+    q = run_lammps(tmp_path, p, "p p p", """change_box all triclinic
+fix 3 all deform 1 xy erate 0.005 remap v
+run 8000""")
     bounds = (tmp_path / "out.dump").read_text().splitlines()[5].split()
     xy = float(bounds[2])
     assert q.tilt == pytest.approx(xy, rel=1e-14) and abs(xy) > 0.05 * lx  # sheared by 0.8, flipped once
@@ -554,33 +561,10 @@ def test_packing_between_lammps_walls(tmp_path, smoke_packings):
     p = smoke_packings[1].replicate(3, 3)
     w, _ = window(p, 0.1 * p.box, 0.9 * p.box, (False, False))
     lx, ly = w.box
-    lines = ["quadrons walls test", "", f"{w.n_grains} atoms", "1 atom types", "", f"0 {float(lx)!r} xlo xhi",
-             f"0 {float(ly)!r} ylo yhi", "-0.5 0.5 zlo zhi", "", "Atoms # sphere", ""]
-    lines += [f"{k + 1} 1 {2 * float(r)!r} {6 / (math.pi * 2 * float(r))!r} {float(x)!r} {float(y)!r} 0.0"
-              for k, ((x, y), r) in enumerate(zip(w.positions, w.radii))]
-    (tmp_path / "in.data").write_text("\n".join(lines) + "\n")
-    deck = f"""units lj
-dimension 2
-boundary f f p
-atom_style sphere
-comm_modify vel yes
-read_data in.data
-pair_style gran/hooke/history 1.0 0.25 0.5 0.0 0.5 1
-pair_coeff * *
-neighbor 0.3 bin
-fix 1 all nve/sphere disc
-fix 2 all enforce2d
-fix 3 all wall/gran hooke/history 1.0 0.25 0.5 0.0 0.5 1 xplane 0.0 {float(lx)!r}
+    q = run_lammps(tmp_path, w, "f f p", f"""fix 3 all wall/gran hooke/history 1.0 0.25 0.5 0.0 0.5 1 xplane 0.0 {float(lx)!r}
 fix 4 all wall/gran hooke/history 1.0 0.25 0.5 0.0 0.5 1 yplane 0.0 {float(ly)!r}
 fix 5 all viscous 0.05
-timestep 0.02
-run 3000
-write_dump all custom out.dump id x y z radius modify format float %.17g
-"""
-    (tmp_path / "in.deck").write_text(deck)
-    subprocess.run(["lmp", "-in", "in.deck", "-log", "none"], cwd=tmp_path, check=True, capture_output=True,
-                   timeout=300)
-    q = Packing.load(tmp_path / "out.dump")
+run 3000""")
     assert q.periodic == (False, False) and q.n_grains == w.n_grains
     t = tessellate(q)
     assert t.n_outer_faces == 1 and t.euler_characteristic == 1 == t.euler_expected

@@ -58,7 +58,7 @@ from matplotlib.patches import Polygon, Rectangle
 
 from quadrons.dem.protocol import INITIAL_STATES
 from quadrons.evidence import PAPER_MU001, PAPER_STATES  # the paper's printed values and its figures' states
-from quadrons.packing import Packing, minimum_image_vectors
+from quadrons.packing import Packing, lattice_images, minimum_image_vectors
 
 __all__ = [
     "STYLE",
@@ -351,20 +351,7 @@ def _periodic_discs(positions: np.ndarray, radii: np.ndarray, box: np.ndarray, t
     axis has no images.
     """
     if tilt != 0.0:
-        lattice = np.array([[box[0], 0.0], [tilt, box[1]]])
-        t = positions[:, 1] / box[1]
-        u = (positions[:, 0] - tilt * t) / box[0]
-        mu = radii * math.hypot(tilt, box[1]) / (box[0] * box[1])  # a radius across the edges along b
-        mt = radii / box[1]
-        centres, index = [positions], [np.arange(len(radii))]
-        for m in (-1, 0, 1):
-            for k in (-1, 0, 1):
-                if m == 0 and k == 0:
-                    continue
-                inside = (u + m + mu > 0) & (u + m - mu < 1) & (t + k + mt > 0) & (t + k - mt < 1)
-                centres.append(positions[inside] + m * lattice[0] + k * lattice[1])
-                index.append(np.flatnonzero(inside))
-        return np.concatenate(centres), np.concatenate(index)
+        return lattice_images(positions, box, tilt, radii)
     centres = [positions]
     index = [np.arange(len(radii))]
     for sx in (-1, 0, 1):

@@ -26,7 +26,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .packing import Packing, minimum_image_vectors
+from .packing import Packing, lattice_images, minimum_image_vectors
 
 __all__ = [
     "DEFAULT_TOL_FACTOR",
@@ -46,25 +46,9 @@ __all__ = [
 DEFAULT_TOL_FACTOR = 1e-6
 
 
-def minimum_image(d: np.ndarray, box: np.ndarray, tilt: float = 0.0) -> np.ndarray:
-    """Minimum-image separation vectors in a periodic box (orthogonal, or tilted by ``tilt`` = xy).
-
-    Parameters
-    ----------
-    d : ndarray, shape (..., 2)
-        Raw separations :math:`x_j - x_i` (length units).
-    box : ndarray, shape (2,)
-        Periodic lengths (Lx, Ly).
-    tilt : float
-        The box's xy tilt (the lattice is spanned by (Lx, 0) and (tilt, Ly)); 0 for an orthogonal box.
-
-    Returns
-    -------
-    ndarray, shape (..., 2)
-        Orthogonal box: :math:`d - L\\,\\mathrm{round}(d/L)`, each component in [-L/2, L/2]. Tilted: see
-        :func:`quadrons.packing.minimum_image_vectors` (exact for separations under min(Lx, Ly)/2).
-    """
-    return minimum_image_vectors(d, box, tilt)
+#: Minimum-image separations, orthogonal, tilted or bounded box: :func:`quadrons.packing.minimum_image_vectors`
+#: (kept here under its older name).
+minimum_image = minimum_image_vectors
 
 
 def _default_tol(packing: Packing, tol: float | None) -> float:
@@ -128,35 +112,15 @@ def contacts_from_geometry(packing: Packing, tol: float | None = None) -> np.nda
 def _candidate_pairs_tilted(packing: Packing, cutoff: float) -> np.ndarray:
     """Pairs (i, j), i != j, of a tilted periodic packing with a lattice image of j within ``cutoff`` of i.
 
-    The grains' fractional coordinates (s, t) in the lattice basis a = (Lx, 0), b = (tilt, Ly) lie in [0, 1)^2.
-    A grain within ``cutoff`` of the cell's edges has its images under the eight neighbouring translations
-    (m, n) in {-1, 0, 1}^2 added when the image lies within the cut-off of the cell (in fractional units
-    cutoff |b| / (Lx Ly) across the edges along b, cutoff / Ly across those along a): every pair closer than
-    the cut-off is then a pair of one grain and one grain or image of a plain :class:`scipy.spatial.cKDTree`.
+    The grains and their images within ``cutoff`` of the cell (:func:`quadrons.packing.lattice_images`): every
+    pair closer than the cut-off is then a pair of one grain and one grain or image of a plain
+    :class:`scipy.spatial.cKDTree`.
     Each pair is returned once, unsorted.
     """
     from scipy.spatial import cKDTree
 
     x = packing.positions
-    lx, ly = float(packing.box[0]), float(packing.box[1])
-    tilt = packing.tilt
-    t = x[:, 1] / ly
-    s = (x[:, 0] - tilt * t) / lx
-    ms = cutoff * np.hypot(tilt, ly) / (lx * ly)
-    mt = cutoff / ly
-    images = [x]
-    owner = [np.arange(x.shape[0])]
-    lattice = packing.lattice
-    for m in (-1, 0, 1):
-        for n in (-1, 0, 1):
-            if m == 0 and n == 0:
-                continue
-            keep = np.flatnonzero((s + m > -ms) & (s + m < 1 + ms) & (t + n > -mt) & (t + n < 1 + mt))
-            if keep.size:
-                images.append(x[keep] + m * lattice[0] + n * lattice[1])
-                owner.append(keep)
-    points = np.concatenate(images)
-    owner_all = np.concatenate(owner)
+    points, owner_all = lattice_images(x, packing.box, packing.tilt, cutoff)
     n_real = x.shape[0]
     pairs = cKDTree(points).query_pairs(r=cutoff, output_type="ndarray").astype(np.int64, copy=False)
     pairs = pairs[(pairs[:, 0] < n_real) | (pairs[:, 1] < n_real)]

@@ -50,7 +50,8 @@ import numpy as np
 
 from .atomic import atomic_write
 
-__all__ = ["Packing", "load_packing", "lammps_frames", "canonical_tilt", "minimum_image_vectors", "wrap_into_box"]
+__all__ = ["Packing", "load_packing", "lammps_frames", "canonical_tilt", "minimum_image_vectors", "wrap_into_box",
+           "lattice_images"]
 
 #: Keys a packing ``.npz`` must have.
 REQUIRED_KEYS = ("positions", "radii", "box")
@@ -198,6 +199,45 @@ def wrap_into_box(points: np.ndarray, box: np.ndarray, tilt: float = 0.0,
     xo = np.where(sx < 0, xo + lx, np.where(sx >= 1, xo - lx, xo))
     x[outside], y[outside] = xo, yo
     return p
+
+
+def lattice_images(points: np.ndarray, box: np.ndarray, tilt: float,
+                   margin: float | np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The points of a periodic cell and their images that lie within ``margin`` of it.
+
+    Parameters
+    ----------
+    points : ndarray, shape (N, 2)
+        Points in the cell (wrapped).
+    box, tilt
+        The cell: a = (Lx, 0), b = (tilt, Ly).
+    margin : float or ndarray, shape (N,)
+        Distance from the cell within which an image is kept (one for all points or one per point).
+
+    Returns
+    -------
+    images : ndarray, shape (K, 2)
+        The N points first, then their images x + m a + n b, (m, n) in {-1, 0, 1}^2 without (0, 0), in that
+        loop order, kept where the image's fractional coordinates (s, t) are within the margin of [0, 1]^2 (in
+        fractional units margin |b| / (Lx Ly) across the edges along b, margin / Ly across those along a).
+    owner : ndarray, shape (K,), int
+        The point each row is an image of.
+    """
+    lx, ly = float(box[0]), float(box[1])
+    t = points[:, 1] / ly
+    s = (points[:, 0] - tilt * t) / lx
+    ms = margin * np.hypot(tilt, ly) / (lx * ly)
+    mt = margin / ly
+    lattice = np.array([[lx, 0.0], [tilt, ly]])
+    images, owner = [points], [np.arange(points.shape[0])]
+    for m in (-1, 0, 1):
+        for n in (-1, 0, 1):
+            if m == 0 and n == 0:
+                continue
+            keep = np.flatnonzero((s + m > -ms) & (s + m < 1 + ms) & (t + n > -mt) & (t + n < 1 + mt))
+            images.append(points[keep] + m * lattice[0] + n * lattice[1])
+            owner.append(keep)
+    return np.concatenate(images), np.concatenate(owner)
 
 
 @dataclass(frozen=True, eq=False)
