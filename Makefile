@@ -1,6 +1,7 @@
 # quadrons: the three commands of the project.
 #
 #   make test               the fast test suite (pytest -m "not slow"), book build at the smoke preset included
+#   make test-portable      the DEM, tessellation, free cell and golden tests with numba compiling for a generic x86-64
 #   make test-all           every test, slow ones too
 #   make book [PRESET=P]    execute the stale notebooks/*.ipynb with papermill at preset P (default: default)
 #                           into book/_generated/, then build the HTML (_build/html/) and, with TeX, the PDF
@@ -35,7 +36,7 @@ MATHJAX_PARTS := tex-mml-chtml.js input output/chtml a11y ui sre adaptors
 
 BENCH_ARGS ?=
 
-.PHONY: help venv mathjax test test-all book html pdf bench clean clean-venv
+.PHONY: help venv mathjax test test-portable test-all book html pdf bench clean clean-venv
 
 # Reproducible builds: every timestamp the build writes (Sphinx, pdfTeX) is the last commit's time.
 SOURCE_DATE_EPOCH ?= $(shell git log -1 --format=%ct 2>/dev/null || echo 0)
@@ -43,7 +44,7 @@ export SOURCE_DATE_EPOCH
 export FORCE_SOURCE_DATE := 1
 
 help:
-	@sed -n '3,8p' Makefile | sed 's/^# \{0,1\}//'
+	@sed -n '3,9p' Makefile | sed 's/^# \{0,1\}//'
 
 venv: $(VENV_STAMP)
 
@@ -74,6 +75,15 @@ $(MATHJAX_STAMP):
 
 test: $(VENV_STAMP) $(MATHJAX_STAMP)
 	$(PY) -m pytest -m "not slow"
+
+# The same numerics compiled for a generic x86-64 (no AVX, no FMA): the bits differ from the host's, the tests must
+# not (their bounds come from the methods; tests/test_golden.py's from the growth of a 1-ulp difference). numba
+# keys its on-disk cache by CPU name and features, so these kernels sit beside the host's and neither is served
+# to the other (tests/test_dem_kernel_cache.py).
+PORTABLE_TESTS := $(sort $(wildcard tests/test_dem_*.py)) tests/test_tessellation.py tests/test_network.py \
+                  tests/test_freecell.py tests/test_golden.py
+test-portable: $(VENV_STAMP)
+	NUMBA_CPU_NAME=generic $(PY) -m pytest -m "not slow" $(PORTABLE_TESTS)
 
 test-all: $(VENV_STAMP) $(MATHJAX_STAMP)
 	$(PY) -m pytest

@@ -48,6 +48,12 @@ def _analytic(v0, gamma_n, m_eff, kn=1.0):
 
 @pytest.mark.parametrize("gamma_n", [0.0, 0.5, 1.5])
 def test_head_on_collision_matches_linear_spring_dashpot(gamma_n):
+    """Bounds from the discretisation: the contact time is counted in whole steps, so it is off by at most a step
+    at entry and one at exit, 2 dt / t_c = 1.8e-3 (hence rel 2e-3); the restitution by the force jumps the
+    half-step kicks straddle at entry and exit (the dashpot's gamma_n m_eff v0, then the kink at separation),
+    O(gamma_n dt) = 3e-3 x 1/4 at the largest gamma_n, plus Verlet's O((w dt)^2) = 8e-6 (measured 3e-7, 1.1e-4,
+    7.3e-4 for gamma_n = 0, 0.5, 1.5; contact times within 2.5e-4, 1.6e-4, 7.4e-4). Two discs, no chaos: the
+    bits differ between CPUs by round-off only."""
     v0 = 1e-3
     dt = 2e-3
     m, _ = disc_masses(np.array([0.5]))

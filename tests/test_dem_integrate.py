@@ -1,4 +1,24 @@
-"""Conservation laws of the integrator: energy without damping, momentum always."""
+"""Conservation laws of the integrator: energy without damping, momentum always.
+
+The bounds come from the method, not from a number one machine printed (the bits of a chaotic trajectory differ
+between CPUs; a bound set just above one machine's drift failed on the next). What they rely on:
+
+* With the contact network fixed, the harmonic contact law is a smooth Hamiltonian: quadratic in the overlaps and
+  the tangential springs, plus a geometric (prestress) term of relative size f / (kn d), about the overlap, 1e-2 or
+  less here. Velocity Verlet is a second-order symplectic method: it keeps a shadow Hamiltonian H~ = H + O(dt^2),
+  so the energy error stays bounded and oscillates, with an amplitude proportional to dt^2 (it does not drift).
+  For one harmonic mode of frequency w it keeps H~ = p^2/2 + (1 - (w dt)^2/4) w^2 q^2/2 exactly, so the energy
+  stays within (w dt)^2/4 / (1 - (w dt)^2/4) of the mode's energy of its start; the linear dynamics is a sum of
+  such modes, all with w <= w_max (:func:`_verlet_energy_bound`).
+* Contacts forming or breaking make the law only C1 (the force is continuous, its derivative jumps at contact):
+  each such event adds an energy error of the order of kn (v dt)^2, with v ~ 1e-3 here some 1e-9 of the energy,
+  far below the bounds. Over a long run the trajectory is chaotic, so the error's exact value differs between
+  CPUs: the long run is checked against the bound alone; the order (error ratio at dt, dt/2, dt/4) is measured over
+  a run short enough (25 sqrt(m_min/kn), a few contact periods) that few contacts form or break and the smooth,
+  second-order part dominates.
+* Momentum: every pair force is added to one grain and subtracted from the other, so the total force vanishes up
+  to rounding; :func:`_momentum_bound` is the worst case of that rounding, accumulated linearly over the steps.
+"""
 
 import numpy as np
 import pytest
@@ -6,6 +26,14 @@ import pytest
 from quadrons.dem.minimize import fire_relax
 from quadrons.dem.simulation import Simulation, disc_masses
 from quadrons.sizes import lognormal_diameters
+
+EPS = np.finfo(np.float64).eps
+
+#: Accepted band of err(dt) / err(dt/2) for a second-order method: 4 in the limit; the band excludes order 1 (2)
+#: and order 3 (8), i.e. it measures the order as log2(ratio) in [1.58, 2.32]. The slack covers the sampling of
+#: the maximum (every 10 steps) and the few contact events of the run. Measured: 3.78-4.23 (4 seeds, dense
+#: frictionless, both halvings); 3.95 on the sticking crystal.
+ORDER_RATIO_BAND = (3.0, 5.0)
 
 
 @pytest.fixture(scope="module")
@@ -21,27 +49,86 @@ def dense_state():
     return x * 0.995, r, box2, rng
 
 
+def _max_coordination(sim) -> int:
+    pairs, _ = sim.contacts()
+    return int(np.bincount(pairs.ravel(), minlength=sim.n).max()) if pairs.size else 0
+
+
+def _verlet_energy_bound(sim, z_max: int, kt: float = 0.0) -> float:
+    """Largest relative change of the energy of one mode that velocity Verlet makes on the linearised dynamics,
+    (w_max dt)^2/4 / (1 - (w_max dt)^2/4) (module docstring), with the highest frequency bounded by the Rayleigh
+    quotient of the mass-weighted stiffness: each contact c adds kn (h_n . u)^2 + kt (h_t . u)^2, with
+    |h_n|^2 = 1/m_i + 1/m_j <= 2/m_min and, for the tangential spring at contact arms a <= r on discs of inertia
+    m r^2/2, |h_t|^2 = 1/m_i + 1/m_j + a_i^2/I_i + a_j^2/I_j <= 6/m_min; a grain is in at most z_max contacts, so
+    w_max^2 <= 2 z_max (kn + 3 kt) / m_min (kn = 1; kt only where friction holds the springs)."""
+    w2_dt2 = 2.0 * z_max * (1.0 + 3.0 * kt) / sim.m.min() * sim.dt**2
+    q = w2_dt2 / 4.0
+    assert q < 0.5, "time step too large for the bound"
+    return q / (1.0 - q)
+
+
+def _momentum_bound(sim, steps: int) -> float:
+    """Worst-case rounding of the total momentum over ``steps`` steps: per step the two half kicks add
+    dt sum_i f_i, whose exact value is zero and whose rounding is at most eps x z_max x sum over contacts of
+    2 |f_c| (each grain's sum of at most z_max terms), plus the rounding of each m_i v_i (eps |m_i v_i|, twice)."""
+    pairs, forces = sim.contacts()
+    z_max = max(_max_coordination(sim), 1)
+    per_step = (sim.dt * EPS * z_max * 2.0 * np.abs(forces).sum()
+                + 2.0 * EPS * np.abs(sim.m[:, None] * sim.v).sum())
+    return 2.0 * steps * per_step  # x2: the forces and velocities of the run up to twice those of this state
+
+
 def _energy_run(sim, chunks, steps):
+    """(E0, max_t |E(t) - E0| / E0 over ``chunks`` samples ``steps`` steps apart, largest coordination seen)."""
     e0 = sim.kinetic_energy() + sim.elastic_energy()
     energies = []
+    z_max = _max_coordination(sim)
     for _ in range(chunks):
         sim.run(steps)
         energies.append(sim.kinetic_energy() + sim.elastic_energy())
-    return e0, np.max(np.abs(np.array(energies) - e0)) / e0
+        z_max = max(z_max, _max_coordination(sim))
+    return e0, np.max(np.abs(np.array(energies) - e0)) / e0, z_max
+
+
+def _frictionless(dense_state, seed, refine=1):
+    x, r, box, _ = dense_state
+    rng = np.random.default_rng(seed)
+    sim = Simulation(x, r, box, mu=0.0, gamma_n=0.0, velocities=rng.normal(0, 1e-3, (r.size, 2)),
+                     spins=rng.normal(0, 1e-3, r.size))
+    sim.set(dt=0.05 * np.sqrt(sim.m.min()) / refine)
+    return sim
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_energy_error_is_second_order_in_dt(dense_state, seed):
+    """gamma_n = 0, no drag, no FIRE, mu = 0: the largest energy error over the same physical time (500 steps at
+    dt = 0.05 sqrt(m_min/kn), sampled every 10 of them) at dt, dt/2 and dt/4 falls by about 4 per halving
+    (:data:`ORDER_RATIO_BAND`): velocity Verlet is second order. Three seeds of the velocities; the run is short
+    enough that bits that differ between CPUs do not move the maxima: velocities moved by 1 ulp give positions
+    within 1.8e-15 after the run (dt and dt/4) and the same maxima to all digits."""
+    errors = []
+    for refine in (1, 2, 4):
+        sim = _frictionless(dense_state, seed, refine)
+        e0, err, z_max = _energy_run(sim, 50, 10 * refine)
+        assert err < _verlet_energy_bound(sim, z_max)
+        errors.append(err)
+    ratios = [errors[0] / errors[1], errors[1] / errors[2]]
+    for ratio in ratios:
+        assert ORDER_RATIO_BAND[0] < ratio < ORDER_RATIO_BAND[1], (errors, ratios)
 
 
 def test_energy_is_conserved_without_damping_frictionless(dense_state):
-    """gamma_n = 0, no drag, no FIRE, mu = 0: a Hamiltonian system (harmonic overlaps are C1 at contact), and
-    velocity Verlet keeps the energy to O(dt^2): bound 1e-4 relative over 20,000 steps at dt = 0.05 sqrt(m_min/kn),
-    with contacts forming and breaking."""
-    x, r, box, rng = dense_state
-    v = rng.normal(0, 1e-3, (r.size, 2))
-    sim = Simulation(x, r, box, mu=0.0, gamma_n=0.0, velocities=v, spins=rng.normal(0, 1e-3, r.size))
-    sim.set(dt=0.05 * np.sqrt(sim.m.min()))
-    p0 = sim.momentum()
-    e0, drift = _energy_run(sim, 20, 1000)
-    assert drift < 1e-4
-    assert np.abs(sim.momentum() - p0).max() < 1e-14
+    """The same Hamiltonian system over 20,000 steps at dt = 0.05 sqrt(m_min/kn), with contacts forming and
+    breaking: the largest energy error (sampled every 1,000 steps) stays below the bound of the method
+    (:func:`_verlet_energy_bound`, relative to the whole energy E0, which bounds the energy of the modes since the
+    elastic energy is >= 0): 7.6e-3, some 35 times the errors measured (1.1e-4 to 2.2e-4 for five velocity
+    draws on an Intel Xeon; 1.38e-4 on an AMD EPYC for the draw of an earlier version of this test, which failed
+    there against a bound of 1e-4 fitted to the Xeon). Momentum is conserved to rounding (:func:`_momentum_bound`)."""
+    sim = _frictionless(dense_state, seed=7)
+    p0, p_bound = sim.momentum(), _momentum_bound(sim, 20_000)
+    e0, drift, z_max = _energy_run(sim, 20, 1000)
+    assert drift < _verlet_energy_bound(sim, z_max)
+    assert np.abs(sim.momentum() - p0).max() < max(p_bound, _momentum_bound(sim, 20_000))
     assert sim.elastic_energy() > 0.1 * e0  # the test really exercised the contacts
 
 
@@ -57,21 +144,31 @@ def _compressed_triangular_lattice(nx=8, ny=8, spacing=0.99):
 def test_energy_is_conserved_with_sticking_friction():
     """Friction that never slips (mu huge) on a contact network that does not change (a compressed triangular
     crystal, velocities and spins perturbed): the tangential springs store the work of the tangential forces and
-    torques. Bound 1e-4 relative over 5,000 steps (the rotation of the spring into the tangent plane is the only
-    non-conservative step, second order in the contact rotation)."""
+    torques. The crystal starts at its exact force balance with unloaded springs, so the energy of the modes is the
+    initial kinetic energy K0 and the error is bounded by :func:`_verlet_energy_bound` (normal and tangential
+    springs, z = 6) times K0 / E0, over 5,000 steps (measured: about 1/6 of the bound; the rotation of the spring
+    into the tangent plane is the only non-conservative step, second order in the contact rotation). The network
+    never changes and the trajectory is not chaotic, so the error at dt/2 is 1/4 of it (:data:`ORDER_RATIO_BAND`;
+    measured 3.95)."""
     x, r, box = _compressed_triangular_lattice()
-    rng = np.random.default_rng(11)
-    sim = Simulation(x, r, box, mu=1e6, gamma_n=0.0, velocities=rng.normal(0, 1e-4, (r.size, 2)),
-                     spins=rng.normal(0, 1e-3, r.size))
-    assert sim.contacts()[0].shape[0] == 3 * r.size
-    sim.set(dt=0.05 * np.sqrt(sim.m.min()))
-    c0 = sim.contacts()[0].tolist()
-    p0 = sim.momentum()
-    e0, drift = _energy_run(sim, 10, 500)
-    assert sim.contacts()[0].tolist() == c0  # no contact formed or broke
-    assert np.sum(sim.hist[:, :2] ** 2) > 0  # the tangential springs were loaded
-    assert drift < 1e-4
-    assert np.abs(sim.momentum() - p0).max() < 1e-14
+    drifts = []
+    for refine in (1, 2):
+        rng = np.random.default_rng(11)
+        sim = Simulation(x, r, box, mu=1e6, gamma_n=0.0, velocities=rng.normal(0, 1e-4, (r.size, 2)),
+                         spins=rng.normal(0, 1e-3, r.size))
+        assert sim.contacts()[0].shape[0] == 3 * r.size
+        sim.set(dt=0.05 * np.sqrt(sim.m.min()) / refine)
+        c0 = sim.contacts()[0].tolist()
+        p0, p_bound = sim.momentum(), _momentum_bound(sim, 5000 * refine)
+        k0 = sim.kinetic_energy()
+        e0, drift, z_max = _energy_run(sim, 10, 500 * refine)
+        assert sim.contacts()[0].tolist() == c0  # no contact formed or broke
+        assert z_max == 6
+        assert np.sum(sim.hist[:, :2] ** 2) > 0  # the tangential springs were loaded
+        assert drift < _verlet_energy_bound(sim, z_max, kt=0.25) * k0 / e0
+        assert np.abs(sim.momentum() - p0).max() < max(p_bound, _momentum_bound(sim, 5000 * refine))
+        drifts.append(drift)
+    assert ORDER_RATIO_BAND[0] < drifts[0] / drifts[1] < ORDER_RATIO_BAND[1], drifts
 
 
 def test_dashpot_dissipates_and_momentum_still_conserved(dense_state):
@@ -79,13 +176,13 @@ def test_dashpot_dissipates_and_momentum_still_conserved(dense_state):
     v = rng.normal(0, 1e-3, (r.size, 2))
     v -= v.mean(axis=0)
     sim = Simulation(x, r, box, mu=0.5, gamma_n=0.5, velocities=v)
-    p0 = sim.momentum()
+    p0, p_bound = sim.momentum(), _momentum_bound(sim, 5000)  # the start's forces and velocities: the largest
     e = [sim.kinetic_energy() + sim.elastic_energy()]
     for _ in range(10):
         sim.run(500)
         e.append(sim.kinetic_energy() + sim.elastic_energy())
     assert np.all(np.diff(e) < 0)
-    assert np.abs(sim.momentum() - p0).max() < 1e-14
+    assert np.abs(sim.momentum() - p0).max() < max(p_bound, _momentum_bound(sim, 5000))
 
 
 def test_same_start_same_trajectory_bit_for_bit(dense_state):
