@@ -128,7 +128,8 @@ def test_quadrons_run_passes_yaml_parameters(tmp_path, capsys):
     bad = _make_root(tmp_path / "b", raise_in_cell=True)
     code = main(["run", "ch", "--root", str(bad), "--preset", "smoke"])
     err = capsys.readouterr().err.strip().splitlines()
-    assert code == 1 and err[-1].startswith("quadrons: error: a cell of the notebook raised RuntimeError: boom")
+    assert code == 2 and err[-1].startswith("quadrons: error: notebooks/ch.ipynb: cell [")
+    assert "raised RuntimeError: boom in the cell; the previous executed copy is unchanged" in err[-1]
     assert not any("Traceback" in line for line in err)
 
 
@@ -143,6 +144,58 @@ def test_quadrons_run_bad_input(tmp_path, capsys):
         assert main(argv) == 2
         err = capsys.readouterr().err.strip().splitlines()
         assert len(err) == 1 and pattern in err[0], (argv, err)
+
+
+def test_quadrons_run_executes_the_given_file_not_the_chapter_of_its_name(tmp_path, capsys):
+    """`quadrons run /some/dir/NAME.ipynb` runs that file (into --out, default beside it), not notebooks/NAME.ipynb;
+    the chapter's own path, absolute or relative, is still the chapter (into book/_generated/, with its stamp)."""
+    root = _make_root(tmp_path)
+    elsewhere = tmp_path / "elsewhere"
+    other = _make_root(elsewhere)
+    nb = nbformat.read(str(other / "notebooks" / "ch.ipynb"), 4)
+    nb.cells[1].source = nb.cells[1].source.replace("'out.json'", "'other.json'")
+    mine = elsewhere / "ch.ipynb"
+    nbformat.write(nb, str(mine))
+    cwd = os.getcwd()
+    assert main(["run", str(mine), "--root", str(root), "--preset", "smoke", "-p", "mu_values", "7"]) == 0
+    os.chdir(cwd)
+    assert json.loads((root / "other.json").read_text()) == {"preset": "smoke", "mu_values": 7}  # cwd: the root
+    assert not (root / "out.json").exists() and not (root / "book/_generated/ch.ipynb").exists()
+    assert (elsewhere / "ch.executed.ipynb").is_file() and "not a chapter" in capsys.readouterr().out
+    assert main(["run", str(mine), "--root", str(root), "--preset", "smoke", "--out", str(tmp_path / "x.ipynb")]) == 0
+    os.chdir(cwd)
+    assert (tmp_path / "x.ipynb").is_file()
+    assert main(["run", str(root / "notebooks" / "ch.ipynb"), "--root", str(root), "--preset", "smoke"]) == 0
+    os.chdir(cwd)
+    assert (root / "out.json").is_file() and (root / "book/_generated/ch.stamp.json").is_file()
+    capsys.readouterr()
+    for argv, pattern in [
+        (["run", str(tmp_path / "no" / "ch.ipynb"), "--root", str(root)], "no notebook"),
+        (["run", str(mine), "--root", str(root), "--out", str(mine)], "is the notebook itself"),
+        (["run", "ch", "--root", str(root), "--out", str(tmp_path / "y.ipynb")], "--out is for a notebook that is not"),
+    ]:
+        assert main(argv) == 2
+        err = capsys.readouterr().err.strip().splitlines()
+        assert len(err) == 1 and pattern in err[0], (argv, err)
+
+
+def test_a_failing_cell_exits_2_with_one_line_naming_the_notebook(tmp_path, capsys):
+    """A cell that raises (as a bad parameter makes a chapter do) is bad input: exit 2 and one line with the
+    notebook, the cell and its error, from `quadrons run` (a chapter or another file) and `python -m quadrons.book`."""
+    bad = _make_root(tmp_path / "b", raise_in_cell=True)
+    cwd = os.getcwd()
+    code = main(["run", str(bad / "notebooks" / "ch.ipynb"), "--root", str(tmp_path), "--preset", "smoke"])
+    os.chdir(cwd)
+    err = capsys.readouterr().err.strip().splitlines()
+    assert code == 2 and [line for line in err if "error" in line] == err[-1:], err  # above it: the progress bar
+    assert err[-1].startswith(f"quadrons: error: {bad / 'notebooks' / 'ch.ipynb'}: cell [")
+    assert "raised RuntimeError: boom in the cell" in err[-1]
+    assert book.main(["--root", str(bad), "--preset", "smoke"]) == 2
+    os.chdir(cwd)
+    err = capsys.readouterr().err.strip().splitlines()
+    assert [line for line in err if "error" in line] == err[-1:], err
+    assert err[-1].startswith("quadrons.book: error: notebooks/ch.ipynb: cell [")
+    assert "RuntimeError: boom in the cell" in err[-1]
 
 
 def test_figures_are_deterministic_and_the_manifest_checks_them(tmp_path, monkeypatch):

@@ -26,7 +26,7 @@ from typing import Any, Sequence
 from .atomic import atomic_write
 from .provenance import GENERATED_DIR, canonical_json, notebook_fingerprint
 
-__all__ = ["chapters", "is_stale", "execute", "execute_stale", "main"]
+__all__ = ["chapters", "is_stale", "execute", "execute_file", "execute_stale", "cell_error", "main"]
 
 NOTEBOOK_DIR = Path("notebooks")
 
@@ -102,30 +102,60 @@ def execute(name: str, parameters: dict[str, Any], root: str | os.PathLike = "."
     ValueError
         No such notebook, or a parameter papermill cannot pass.
     papermill.PapermillExecutionError
-        A cell raised (the previous executed copy is left untouched).
+        A cell raised (the previous executed copy is left untouched); its ``notebook`` attribute names the
+        notebook, and :func:`cell_error` makes the one line to show.
     """
-    import papermill
-
     root = Path(root).resolve()
     src, out, stamp = _paths(name, root)
     canonical_json(parameters)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    partial = out.with_name(f".{name}.partial.ipynb")
     fingerprint = notebook_fingerprint(src, root)
     depends = _dependency_digest(name, root)
+    execute_file(src, out, parameters, root, progress=progress, shown=f"{NOTEBOOK_DIR / name}.ipynb")
+    with atomic_write(stamp, "w", encoding="utf-8") as fh:
+        fh.write(json.dumps({"fingerprint": fingerprint, "parameters": parameters, "depends": depends}, indent=2,
+                            sort_keys=True) + "\n")
+    return out
+
+
+def execute_file(src: str | os.PathLike, out: str | os.PathLike, parameters: dict[str, Any],
+                 root: str | os.PathLike = ".", progress: bool = True, shown: str | None = None) -> Path:
+    """Execute the notebook file ``src`` with ``parameters`` into ``out`` (papermill, working folder ``root``).
+
+    papermill writes a hidden partial file beside ``out``, renamed onto ``out`` only on success (then with the
+    umask's permissions, as papermill opens it like any new file): a failed run leaves ``out`` as it was. No stamp
+    (:func:`execute` adds it for a chapter).
+
+    Raises
+    ------
+    papermill.PapermillExecutionError
+        A cell raised; ``notebook`` (attribute) is ``shown`` or ``src``.
+    """
+    import papermill
+
+    src, out = Path(src), Path(out)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    partial = out.with_name(f".{out.stem}.partial.ipynb")
     try:
         papermill.execute_notebook(
             str(src), str(partial), parameters=dict(parameters), kernel_name="python3", cwd=str(root),
             progress_bar=progress,
         )
         os.replace(partial, out)
+    except papermill.PapermillExecutionError as exc:
+        exc.notebook = shown or str(src)
+        raise
     finally:
         if partial.exists():
             partial.unlink()
-    with atomic_write(stamp, "w", encoding="utf-8") as fh:
-        fh.write(json.dumps({"fingerprint": fingerprint, "parameters": parameters, "depends": depends}, indent=2,
-                            sort_keys=True) + "\n")
     return out
+
+
+def cell_error(exc) -> str:
+    """The one line for a :class:`papermill.PapermillExecutionError`: the notebook, the cell, its error."""
+    evalue = next((line.strip() for line in str(exc.evalue or "").splitlines() if line.strip()), "")
+    where = getattr(exc, "notebook", None) or "the notebook"
+    return (f"{where}: cell [{exc.exec_count}] raised {exc.ename}" + (f": {evalue}" if evalue else "")
+            + "; the previous executed copy is unchanged")
 
 
 def execute_stale(preset: str, root: str | os.PathLike = ".", names: Sequence[str] | None = None,
@@ -153,10 +183,15 @@ def main(argv: Sequence[str] | None = None) -> int:
     ap.add_argument("--root", default=".")
     ap.add_argument("names", nargs="*")
     args = ap.parse_args(argv)
+    from papermill import PapermillExecutionError
+
     try:
         execute_stale(args.preset, args.root, args.names or None, force=args.force)
     except ValueError as exc:
         print(f"quadrons.book: error: {exc}", file=sys.stderr)
+        return 2
+    except PapermillExecutionError as exc:  # a cell raised (a bad parameter, ...): one line, exit 2
+        print(f"quadrons.book: error: {cell_error(exc)}", file=sys.stderr)
         return 2
     return 0
 
