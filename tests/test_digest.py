@@ -188,3 +188,43 @@ def test_cli_digest(smoke, tmp_path, capsys):
     (tmp_path / "file").write_text("x")
     assert main(["digest", "--preset", "smoke", "--out", str(tmp_path / "file")]) == 2
     assert "not a folder" in capsys.readouterr().err
+
+
+def test_a_damaged_cached_packing_is_named_or_listed_as_missing(smoke, tmp_path, capsys):
+    """A truncated packing in the cache: the digest's one-line error names its assembly and file; ``--partial``
+    lists it among the missing (provenance.json and stdout) and digests the rest, as the intact cache would; the
+    digest moves nothing (the next ensemble does)."""
+    import shutil
+
+    specs, _, _, digests = smoke
+    cache = tmp_path / "cache"
+    (cache / "packings").mkdir(parents=True)
+    for s in specs:
+        shutil.copy(ensemble.cached_packing_path(s), ensemble.cached_packing_path(s, cache))
+    bad = ensemble.cached_packing_path(specs[1], cache)
+    bad.write_bytes(bad.read_bytes()[: bad.stat().st_size // 2])
+    damaged = bad.read_bytes()
+    label = digest._label(specs[1])
+    where = rf"{label} \(packings/{bad.name}: truncated or corrupt"
+    with pytest.raises(ValueError, match=rf"^1 cached packing\(s\) damaged: {where}"):
+        digest.digest_ensemble(specs, cache_dir=cache, n_boot=0, with_evidence=False)
+    part = digest.digest_ensemble(specs, cache_dir=cache, allow_missing=True, n_boot=0, with_evidence=False)
+    assert part.provenance["missing"] == [label] and list(part.provenance["damaged"]) == [label]
+    assert [a.key for a in part] == [digests[0].key, digests[2].key]
+    for got, want in zip(part, (digests[0], digests[2])):
+        assert got.order_counts == want.order_counts and got.summary["steps"] == want.summary["steps"]
+    assert bad.read_bytes() == damaged
+    # the command line: one line naming it; --partial lists it as missing
+    out = tmp_path / "d"
+    args = ["digest", "--preset", "smoke", "--cache", str(cache), "--out", str(out), "--n-boot", "0",
+            "--no-evidence", "--no-progress"]
+    assert main(args) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and err[0].startswith("quadrons: error: 12 packing(s) not in the cache")
+    assert f"1 cached packing(s) damaged: {label} (packings/{bad.name}: truncated or corrupt" in err[0]
+    assert main(args + ["--partial"]) == 0
+    stdout = capsys.readouterr().out
+    assert f"1 damaged in the cache, listed as missing: {label} (packings/{bad.name}: truncated" in stdout
+    prov = json.loads((out / "provenance.json").read_text())
+    assert label in prov["missing"] and len(prov["missing"]) == 13 and list(prov["damaged"]) == [label]
+    assert len(digest.load(out)) == 2

@@ -230,7 +230,8 @@ class EnsembleDigest:
     provenance : dict
         ``format``, ``quadrons_version``, ``git_commit``, ``dem_model_version``, ``preset``, ``n_boot``, ``seed``,
         ``v_edges``/``u_edges`` (first, last, bins), ``max_order``, ``assemblies`` (keys present), ``missing``
-        (keys of the preset not digested yet), ``total_wall_s`` (sum of the DEM wall times), ``evidence`` (the
+        (keys of the preset not digested yet, damaged ones included), ``damaged`` (``{key: "file: reason"}``
+        for the cached packings that could not be used), ``total_wall_s`` (sum of the DEM wall times), ``evidence`` (the
         chapters with evidence), ``fcm_cells`` and ``fcm_seed`` (the free cells behind chapters 05-06' evidence).
     evidence : dict
         ``{chapter: {name: value}}`` (:func:`quadrons.evidence.evidence` and
@@ -442,7 +443,11 @@ def digest_ensemble(specs: Sequence[Any], cache_dir: str | Path | None = None, p
         Bootstrap of the errors (see :func:`digest_assembly`).
     allow_missing : bool
         Digest what is there and list the rest under ``provenance["missing"]``; else a missing packing is an
-        error that names it.
+        error that names it. A cached packing that cannot be used (unreadable, or not the run its key names:
+        :func:`quadrons.ensemble.check_cached_packing`, checked for every assembly before any is digested) counts
+        as missing, with its file and reason under ``provenance["damaged"]``; without ``allow_missing`` it is an
+        error (one line) that names the assembly, the file and what is wrong. The digest never moves or rewrites
+        a cache file (``quadrons ensemble`` does).
     progress : bool
         A tqdm bar over the assemblies.
     with_evidence : bool
@@ -462,17 +467,24 @@ def digest_ensemble(specs: Sequence[Any], cache_dir: str | Path | None = None, p
     EnsembleDigest
     """
     from . import __version__
-    from .ensemble import cache_key, cached_packing_path
+    from .ensemble import DamagedEntry, cache_key, cached_packing_path, check_cached_packing
     from .dem.protocol import DEM_MODEL_VERSION
-    from .packing import Packing
     from .progress import progress_bar
     from .evidence import tessellate_runs
     from .structure import structure_of
 
-    present, missing = [], []
+    root = _cache_root(cache_dir)
+    present, missing, damaged = [], [], {}
     for spec in specs:
         path = cached_packing_path(spec, cache_dir)
-        (present if path.is_file() else missing).append((spec, path))
+        if not path.is_file():
+            missing.append((spec, path))
+            continue
+        try:  # read it now: a damaged entry is named before hours of tessellation, not in the middle of them
+            present.append((spec, path, check_cached_packing(path, spec)))
+        except DamagedEntry as exc:
+            damaged[_label(spec)] = f"{_shown(path, root)}: {exc}"
+            missing.append((spec, path))
     if with_evidence and int(n_boot) < 20:
         raise ValueError(f"n_boot = {n_boot}: the evidence needs n_boot >= 20 (its fits and collapse metrics, and "
                          "the null samples of chapter 06's equal-volume checks; or digest without evidence: "
@@ -483,15 +495,20 @@ def digest_ensemble(specs: Sequence[Any], cache_dir: str | Path | None = None, p
         fcm_cells = get_preset(preset).fcm_cells if preset is not None else 200_000
     if int(fcm_cells) < 2:
         raise ValueError(f"fcm_cells = {fcm_cells}: the free cell model needs at least 2 cells per order")
-    names = [_assembly_key(_state(s.initial_phi), float(s.mu), int(s.seed)) for s, _ in missing]
-    if missing and not allow_missing:
-        raise ValueError(f"{len(missing)} packing(s) not in the cache: {', '.join(names)} "
-                         f"(run `quadrons ensemble` first, or digest what there is: allow_missing=True, `quadrons digest --partial`)")
+    names = [_label(s) for s, _ in missing]
+    absent = [n for n in names if n not in damaged]
+    if (absent or damaged) and not allow_missing:
+        parts = [f"{len(absent)} packing(s) not in the cache: {', '.join(absent)}"] if absent else []
+        if damaged:
+            parts.append(f"{len(damaged)} cached packing(s) damaged: "
+                         + "; ".join(f"{k} ({v})" for k, v in damaged.items()))
+        raise ValueError("; ".join(parts) + " (run `quadrons ensemble` first: it recomputes what is missing and moves "
+                         "damaged files aside; or digest what there is: allow_missing=True, `quadrons digest --partial`)")
     if not present:
-        raise ValueError("none of the packings is in the cache: nothing to digest")
+        raise ValueError("none of the packings is in the cache: nothing to digest"
+                         + (f" ({len(damaged)} damaged: {', '.join(damaged)})" if damaged else ""))
     assemblies, runs = [], []
-    for spec, path in progress_bar(iterable=present, disable=not progress, desc="digest", unit="assembly"):
-        packing = Packing.load(path)
+    for spec, path, packing in progress_bar(iterable=present, disable=not progress, desc="digest", unit="assembly"):
         meta = dict(packing.metadata)
         meta["cache_key"] = cache_key(spec)
         if with_evidence:
@@ -515,7 +532,7 @@ def digest_ensemble(specs: Sequence[Any], cache_dir: str | Path | None = None, p
         "v_edges": [float(V_EDGES[0]), float(V_EDGES[-1]), int(V_EDGES.size - 1)],
         "u_edges": [float(U_EDGES[0]), float(U_EDGES[-1]), int(U_EDGES.size - 1)], "max_order": MAX_ORDER,
         "conditional_edges": "50 bins on [0, 0.15 e]",
-        "assemblies": [a.key for a in assemblies], "missing": names,
+        "assemblies": [a.key for a in assemblies], "missing": names, "damaged": damaged,
         "total_wall_s": float(sum(w for w in walls if isinstance(w, (int, float)))),
         "evidence": sorted(evidence),
         "fcm_cells": int(fcm_cells) if with_evidence else None, "fcm_seed": int(fcm_seed) if with_evidence else None,
@@ -527,3 +544,22 @@ def _state(initial_phi: float) -> str:
     from .structure import _state_name
 
     return _state_name(initial_phi)
+
+
+def _label(params: Any) -> str:
+    """``"LIS-mu0.1-s0"``: the assembly key of a run's parameters."""
+    return _assembly_key(_state(params.initial_phi), float(params.mu), int(params.seed))
+
+
+def _cache_root(cache_dir: str | Path | None) -> Path:
+    from .ensemble import _cache_dir
+
+    return _cache_dir(cache_dir)
+
+
+def _shown(path: Path, root: Path) -> str:
+    """``path`` relative to the cache folder ``root`` where it lies in it (``packings/<key>.npz``), else whole."""
+    try:
+        return Path(path).relative_to(root).as_posix()
+    except ValueError:
+        return str(path)
