@@ -1,0 +1,707 @@
+"""Hard (non-overlapping) polydisperse discs grown to a packing fraction phi0 by Monte Carlo with growth: the
+initial states "on the verge of jamming".
+
+**Method** (:func:`grow_hard_discs`). The radii ``s r_i`` share one scale factor ``s``; the box is fixed, so
+``phi = s^2 phi0`` and the state reaches phi0 exactly when ``s = 1`` (the radii are then the given ones, bit for bit).
+
+1. *Start.* Uniform random centres (one seeded stream) at ``phi_start`` (0.4 by default, or phi0 if lower); the
+   overlaps are removed by the local projection of step 3.
+2. *Dynamics.* One sweep is N single-disc hard-disc Metropolis trials (a disc drawn at random, a displacement
+   uniform in a square of half-side ``delta``, rejected if it makes any overlap); ``delta`` is adapted after each
+   sweep towards an acceptance of 0.3.
+3. *Growth.* After each sweep the scale grows by the factor ``1 + g`` (capped at 1), ``g = rate`` unless the
+   last steps failed (below). The pairs that now overlap (those whose relative gap was below ``g``) are resolved
+   locally: a queue holds the discs that may
+   overlap; a popped disc is pushed apart from each disc it overlaps, along the line of centres, to a relative gap
+   ``g / 2`` (the smaller disc moving more, in inverse proportion to area), and every disc that moved goes back
+   into the queue. The cost is proportional to the number of overlapping pairs, hence to N: **the growth step does
+   not depend on the smallest gap in the system** (a step limited by that gap shrinks like 1/N and makes the whole
+   growth cost ~N^2). If the projection does not converge within ``max_pops_per_disc`` pops per disc in the queue
+   (the discs are locally jammed at this scale) the growth step is undone and retried after the next sweep,
+   optionally with ``g`` halved (down to ``min_step x rate``; each success raises it by 1.5 again, up to ``rate``;
+   by default ``min_step = 1``, a fixed rate, which measured better); after ``max_failures`` consecutive
+   failures, or ``max_sweeps`` sweeps, phi0 is declared unreachable (ValueError).
+4. *Finish.* At ``s = 1`` and no overlap, ``final_sweeps`` more sweeps are run.
+
+Why this method: Lubachevsky-Stillinger event-driven growth is the classic but needs an event calendar; isobaric
+box moves are limited by the smallest gap like the global growth step. Growth by a set factor with local
+projection is N-independent per sweep, simple to make exact (no overlap by construction) and serial, so the result
+is the same bits whatever the thread count. The growth rate is the knob that sets how far the dense state lies from
+its own frictionless jamming density (see :func:`jamming_density` and ``benchmarks/initial_states.py``).
+
+**No overlap.** Internally a pair overlaps when ``d < (r_i + r_j)(1 + GAP_TOL)`` (``GAP_TOL`` = 1e-10, relative),
+so every accepted state keeps a relative gap of at least ``GAP_TOL`` (round-off of the minimum image at box sides
+up to 1e3 D0 is ~1e-13 relative). A state is *checked* (:func:`count_overlaps`) with the stated tolerance
+``OVERLAP_EPS`` = 1e-12: a pair overlaps if ``d < (r_i + r_j)(1 - OVERLAP_EPS)``.
+
+**Random numbers.** SplitMix64 (Steele, Lea & Flood, OOPSLA 2014), seeded by one 64-bit draw from the caller's
+``numpy.random.Generator``: serial, so the same seed gives the same bits on any thread count.
+
+**Pressure** (:func:`contact_pressure`). The reduced pressure of hard discs, ``Z = P A / (N kT)``, from the contact
+value of the pair distribution, generalised to polydisperse discs through a virtual compression (Eppenga & Frenkel,
+Mol. Phys. 52, 1303 (1984)): scaling all radii by ``1 + xi`` makes ``n(xi)`` pairs overlap, and
+``Z = 1 + lim_{xi -> 0} <n(xi)> / (2 N xi)`` (for monodisperse discs this is ``1 + 2 phi g(sigma+)``). The pair
+gaps ``x_ij = d_ij / (r_i + r_j) - 1`` are histogrammed on ``[0, x_max)``, and ``ln`` of the density
+``dn / (2 N dx)`` is fitted by a weighted quadratic in x and extrapolated to x = 0.
+
+Validation (``tests/test_dem_hard_discs.py``): monodisperse equilibrium Monte Carlo at phi = 0.3, 0.5, 0.65 against
+Henderson's equation of state ``Z = (1 + phi^2/8) / (1 - phi)^2`` (D. Henderson, Mol. Phys. 30, 971 (1975)). Its
+own error is taken as its difference from Liu's fluid equation of state, ``Z_H - (phi^4/18 - 4 phi^4/21)/(1-phi)^2``
+fitted to accurate simulation data (H. Liu, arXiv:2010.10624, 2020): 0.13 % at 0.3, 0.8 % at 0.5, 2.3 % at 0.65.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+
+import numpy as np
+from numba import njit
+
+from .minimize import fire_relax
+
+__all__ = ["GAP_TOL", "OVERLAP_EPS", "grow_hard_discs", "equilibrium_pressure", "contact_pressure",
+           "count_overlaps", "min_gap", "jamming_density", "henderson_z", "liu_z"]
+
+#: Internal relative contact tolerance: a pair overlaps when d < (r_i + r_j)(1 + GAP_TOL); kept gap >= GAP_TOL.
+GAP_TOL = 1e-10
+#: Stated tolerance of the overlap check: a pair overlaps when d < (r_i + r_j)(1 - OVERLAP_EPS).
+OVERLAP_EPS = 1e-12
+#: Largest gap window of the pressure estimate (relative); the cell side covers pairs up to this gap.
+_XMAX_CAP = 0.1
+_TWO53 = 1.0 / 9007199254740992.0
+
+
+# ----------------------------------------------------------------------------- random numbers (SplitMix64)
+@njit(cache=True, inline="always")
+def _next_u64(state):
+    z = state[0] + np.uint64(0x9E3779B97F4A7C15)
+    state[0] = z
+    z = (z ^ (z >> np.uint64(30))) * np.uint64(0xBF58476D1CE4E5B9)
+    z = (z ^ (z >> np.uint64(27))) * np.uint64(0x94D049BB133111EB)
+    return z ^ (z >> np.uint64(31))
+
+
+@njit(cache=True, inline="always")
+def _uniform(state):
+    """Uniform in [0, 1), 53 bits."""
+    return float(_next_u64(state) >> np.uint64(11)) * _TWO53
+
+
+# ----------------------------------------------------------------------------- cells
+@njit(cache=True, inline="always")
+def _wrap(a, length):
+    a = a - length * math.floor(a / length)
+    if a >= length:
+        a -= length
+    return a
+
+
+@njit(cache=True, inline="always")
+def _mi(d, length):
+    return d - length * math.floor(d / length + 0.5)
+
+
+@njit(cache=True, inline="always")
+def _cell(px, py, lx, ly, ncx, ncy):
+    cx = int(px / lx * ncx)
+    cy = int(py / ly * ncy)
+    if cx >= ncx:
+        cx = ncx - 1
+    if cy >= ncy:
+        cy = ncy - 1
+    return cy * ncx + cx
+
+
+@njit(cache=True)
+def _build_cells(x, box, ncx, ncy, members, count, cell_of, slot_of):
+    """Fill the cell table; False if a cell overflows its capacity."""
+    count[:] = 0
+    cap = members.shape[1]
+    for i in range(x.shape[0]):
+        c = _cell(x[i, 0], x[i, 1], box[0], box[1], ncx, ncy)
+        if count[c] >= cap:
+            return False
+        members[c, count[c]] = i
+        cell_of[i] = c
+        slot_of[i] = count[c]
+        count[c] += 1
+    return True
+
+
+@njit(cache=True)
+def _move_cell(i, c_new, members, count, cell_of, slot_of):
+    """Move disc i to cell c_new; False on overflow."""
+    c_old = cell_of[i]
+    if c_old == c_new:
+        return True
+    if count[c_new] >= members.shape[1]:
+        return False
+    k = slot_of[i]
+    last = members[c_old, count[c_old] - 1]
+    members[c_old, k] = last
+    slot_of[last] = k
+    count[c_old] -= 1
+    members[c_new, count[c_new]] = i
+    slot_of[i] = count[c_new]
+    cell_of[i] = c_new
+    count[c_new] += 1
+    return True
+
+
+@njit(cache=True)
+def _overlaps(i, px, py, x, r, s, box, ncx, ncy, members, count):
+    """Whether disc i placed at (px, py) overlaps any other disc (relative tolerance GAP_TOL)."""
+    lx = box[0]
+    ly = box[1]
+    tol2 = (1.0 + GAP_TOL) * (1.0 + GAP_TOL)
+    c = _cell(px, py, lx, ly, ncx, ncy)
+    cx = c % ncx
+    cy = c // ncx
+    for oy in range(-1, 2):
+        yy = (cy + oy) % ncy
+        for ox in range(-1, 2):
+            cc = yy * ncx + (cx + ox) % ncx
+            for k in range(count[cc]):
+                j = members[cc, k]
+                if j == i:
+                    continue
+                dx = _mi(px - x[j, 0], lx)
+                dy = _mi(py - x[j, 1], ly)
+                sig = s * (r[i] + r[j])
+                if dx * dx + dy * dy < sig * sig * tol2:
+                    return True
+    return False
+
+
+# ----------------------------------------------------------------------------- Monte Carlo and growth kernels
+@njit(cache=True)
+def _mc_sweeps(x, r, s, box, ncx, ncy, members, count, cell_of, slot_of, state, delta, nsweeps, adapt):
+    """``nsweeps`` sweeps of N hard-disc trials; returns (accepted, delta, ok). ``adapt``: tune delta per sweep."""
+    n = x.shape[0]
+    lx = box[0]
+    ly = box[1]
+    dmax = 0.25 * min(lx / ncx, ly / ncy)
+    accepted = 0
+    for _ in range(nsweeps):
+        acc_sweep = 0
+        for _t in range(n):
+            i = int(_uniform(state) * n)
+            if i >= n:
+                i = n - 1
+            px = _wrap(x[i, 0] + delta * (2.0 * _uniform(state) - 1.0), lx)
+            py = _wrap(x[i, 1] + delta * (2.0 * _uniform(state) - 1.0), ly)
+            if not _overlaps(i, px, py, x, r, s, box, ncx, ncy, members, count):
+                c_new = _cell(px, py, lx, ly, ncx, ncy)
+                if not _move_cell(i, c_new, members, count, cell_of, slot_of):
+                    return accepted, delta, False
+                x[i, 0] = px
+                x[i, 1] = py
+                acc_sweep += 1
+        accepted += acc_sweep
+        if adapt:
+            if acc_sweep > 0.3 * n:
+                delta = min(delta * 1.05, dmax)
+            else:
+                delta = max(delta * 0.95, 1e-12)
+    return accepted, delta, True
+
+
+@njit(cache=True)
+def _push_disc(i, x, r, s, box, ncx, ncy, members, count, cell_of, slot_of, state, target, queue, inq, qstate):
+    """Push disc i apart from every disc it overlaps (Gauss-Seidel); enqueue the discs moved. Returns
+    (moved, ok)."""
+    lx = box[0]
+    ly = box[1]
+    n = x.shape[0]
+    tol2 = (1.0 + GAP_TOL) * (1.0 + GAP_TOL)
+    c = cell_of[i]
+    cx = c % ncx
+    cy = c // ncx
+    moved = False
+    for oy in range(-1, 2):
+        yy = (cy + oy) % ncy
+        for ox in range(-1, 2):
+            cc = yy * ncx + (cx + ox) % ncx
+            k = 0
+            while k < count[cc]:
+                j = members[cc, k]
+                k += 1
+                if j == i:
+                    continue
+                dx = _mi(x[i, 0] - x[j, 0], lx)
+                dy = _mi(x[i, 1] - x[j, 1], ly)
+                sig = s * (r[i] + r[j])
+                d2 = dx * dx + dy * dy
+                if d2 >= sig * sig * tol2:
+                    continue
+                d = math.sqrt(d2)
+                if d > 0.0:
+                    ux = dx / d
+                    uy = dy / d
+                else:
+                    a = 2.0 * math.pi * _uniform(state)
+                    ux = math.cos(a)
+                    uy = math.sin(a)
+                move = sig * (1.0 + target) - d
+                ai = r[i] * r[i]
+                aj = r[j] * r[j]
+                wi = aj / (ai + aj)
+                wj = ai / (ai + aj)
+                x[i, 0] = _wrap(x[i, 0] + wi * move * ux, lx)
+                x[i, 1] = _wrap(x[i, 1] + wi * move * uy, ly)
+                x[j, 0] = _wrap(x[j, 0] - wj * move * ux, lx)
+                x[j, 1] = _wrap(x[j, 1] - wj * move * uy, ly)
+                moved = True
+                if not _move_cell(j, _cell(x[j, 0], x[j, 1], lx, ly, ncx, ncy), members, count, cell_of, slot_of):
+                    return moved, False
+                if not inq[j]:
+                    inq[j] = True
+                    queue[qstate[1]] = j
+                    qstate[1] = (qstate[1] + 1) % n
+                    qstate[2] += 1
+    if moved:
+        if not _move_cell(i, _cell(x[i, 0], x[i, 1], lx, ly, ncx, ncy), members, count, cell_of, slot_of):
+            return moved, False
+        if not inq[i]:
+            inq[i] = True
+            queue[qstate[1]] = i
+            qstate[1] = (qstate[1] + 1) % n
+            qstate[2] += 1
+    return moved, True
+
+
+@njit(cache=True)
+def _resolve(x, r, s, box, ncx, ncy, members, count, cell_of, slot_of, state, target, max_pops_per_disc):
+    """Remove every overlap at scale s by local projection. Returns (status, pops): 0 done, 1 not converged,
+    2 cell overflow."""
+    n = x.shape[0]
+    queue = np.empty(n, dtype=np.int64)
+    inq = np.zeros(n, dtype=np.bool_)
+    qstate = np.zeros(3, dtype=np.int64)  # head, tail, size
+    for i in range(n):
+        if _overlaps(i, x[i, 0], x[i, 1], x, r, s, box, ncx, ncy, members, count):
+            inq[i] = True
+            queue[qstate[1]] = i
+            qstate[1] = (qstate[1] + 1) % n
+            qstate[2] += 1
+    budget = max_pops_per_disc * max(qstate[2], 1)
+    pops = 0
+    while qstate[2] > 0:
+        if pops >= budget:
+            return 1, pops
+        i = queue[qstate[0]]
+        qstate[0] = (qstate[0] + 1) % n
+        qstate[2] -= 1
+        inq[i] = False
+        pops += 1
+        moved, ok = _push_disc(i, x, r, s, box, ncx, ncy, members, count, cell_of, slot_of, state, target, queue,
+                               inq, qstate)
+        if not ok:
+            return 2, pops
+    return 0, pops
+
+
+@njit(cache=True)
+def _grow(x, r, box, s, rate, ncx, ncy, members, count, cell_of, slot_of, state, delta, max_sweeps,
+          max_failures, max_pops_per_disc, min_step):
+    """Sweeps with growth up to s = 1 (step ``rate``, halved after a failed step down to ``min_step x rate``,
+    raised by 1.5 after a success up to rate). Returns (status, s, sweeps, accepted, delta, pops, failures_total,
+    g_min):
+    status 0 reached, 1 too many consecutive failures, 2 sweep budget spent, 3 cell overflow."""
+    n = x.shape[0]
+    backup = np.empty_like(x)
+    sweeps = 0
+    accepted = 0
+    pops = 0
+    failures = 0
+    failures_total = 0
+    g = rate
+    g_min = rate
+    while s < 1.0:
+        if sweeps >= max_sweeps:
+            return 2, s, sweeps, accepted, delta, pops, failures_total, g_min
+        a, delta, ok = _mc_sweeps(x, r, s, box, ncx, ncy, members, count, cell_of, slot_of, state, delta, 1, True)
+        accepted += a
+        sweeps += 1
+        if not ok:
+            return 3, s, sweeps, accepted, delta, pops, failures_total, g_min
+        s_new = min(s * (1.0 + g), 1.0)
+        backup[:, :] = x
+        status, p = _resolve(x, r, s_new, box, ncx, ncy, members, count, cell_of, slot_of, state, 0.5 * g,
+                             max_pops_per_disc)
+        pops += p
+        if status == 0:
+            s = s_new
+            failures = 0
+            g = min(rate, 1.5 * g)
+        else:
+            g = max(0.5 * g, min_step * rate)
+            g_min = min(g_min, g)
+            x[:, :] = backup
+            if not _build_cells(x, box, ncx, ncy, members, count, cell_of, slot_of):
+                return 3, s, sweeps, accepted, delta, pops, failures_total, g_min
+            failures += 1
+            failures_total += 1
+            if failures >= max_failures:
+                return 1, s, sweeps, accepted, delta, pops, failures_total, g_min
+    return 0, s, sweeps, accepted, delta, pops, failures_total, g_min
+
+
+@njit(cache=True)
+def _gap_scan(x, r, s, box, ncx, ncy, members, count, xmax, nbins, eps):
+    """Histogram of relative gaps d/(r_i+r_j) - 1 in [0, xmax) (each pair once), smallest absolute and relative
+    gap, and the number of pairs with d < (r_i + r_j)(1 - eps)."""
+    lx = box[0]
+    ly = box[1]
+    hist = np.zeros(nbins, dtype=np.int64)
+    w = xmax / nbins
+    gmin = np.inf
+    xmin = np.inf
+    nover = 0
+    for i in range(x.shape[0]):
+        c = _cell(x[i, 0], x[i, 1], lx, ly, ncx, ncy)
+        cx = c % ncx
+        cy = c // ncx
+        for oy in range(-1, 2):
+            yy = (cy + oy) % ncy
+            for ox in range(-1, 2):
+                cc = yy * ncx + (cx + ox) % ncx
+                for k in range(count[cc]):
+                    j = members[cc, k]
+                    if j <= i:
+                        continue
+                    dx = _mi(x[i, 0] - x[j, 0], lx)
+                    dy = _mi(x[i, 1] - x[j, 1], ly)
+                    sig = s * (r[i] + r[j])
+                    d = math.sqrt(dx * dx + dy * dy)
+                    g = d - sig
+                    if g < gmin:
+                        gmin = g
+                    xr = d / sig - 1.0
+                    if xr < xmin:
+                        xmin = xr
+                    if d < sig * (1.0 - eps):
+                        nover += 1
+                    if 0.0 <= xr < xmax:
+                        b = int(xr / w)
+                        if b < nbins:
+                            hist[b] += 1
+    return hist, gmin, xmin, nover
+
+
+# ----------------------------------------------------------------------------- Python side
+class _Cells:
+    """Cell table of a fixed box, with cells at least ``2 r_max (1 + _XMAX_CAP)`` wide and a capacity bound that
+    holds for any non-overlapping state."""
+
+    def __init__(self, x, radii, box):
+        rmax = float(radii.max())
+        rmin = float(radii.min())
+        side = 2.0 * rmax * (1.0 + _XMAX_CAP)
+        self.ncx = int(box[0] // side)
+        self.ncy = int(box[1] // side)
+        if self.ncx < 3 or self.ncy < 3:
+            raise ValueError(f"box {box[0]:.4g} x {box[1]:.4g} is too small for these discs: it must be at least "
+                             f"3 x {side:.4g} (2.2 x the largest radius per cell) on each side; use more discs")
+        a = max(box[0] / self.ncx, box[1] / self.ncy)
+        cap = int(math.ceil((a + 2 * rmin) ** 2 / (math.pi * rmin**2))) + 4
+        self.cap = max(cap, 8)
+        n = x.shape[0]
+        self.members = np.empty((self.ncx * self.ncy, self.cap), dtype=np.int64)
+        self.count = np.zeros(self.ncx * self.ncy, dtype=np.int64)
+        self.cell_of = np.empty(n, dtype=np.int64)
+        self.slot_of = np.empty(n, dtype=np.int64)
+        if not _build_cells(x, box, self.ncx, self.ncy, self.members, self.count, self.cell_of, self.slot_of):
+            raise ValueError("too many disc centres in one cell: the start state is far too dense")
+
+    def args(self):
+        return self.ncx, self.ncy, self.members, self.count, self.cell_of, self.slot_of
+
+
+def _as_state(positions, radii, box):
+    x = np.array(positions, dtype=np.float64, copy=True)
+    r = np.ascontiguousarray(radii, dtype=np.float64)
+    b = np.ascontiguousarray(box, dtype=np.float64)
+    n = r.shape[0]
+    if r.ndim != 1 or n < 2 or not np.all(np.isfinite(r)) or np.any(r <= 0):
+        raise ValueError("radii must be a 1-D array of at least 2 positive finite values")
+    if b.shape != (2,) or not np.all(np.isfinite(b)) or np.any(b <= 0):
+        raise ValueError(f"box must be two positive finite lengths (Lx, Ly); got {box!r}")
+    if x.shape != (n, 2) or not np.all(np.isfinite(x)):
+        raise ValueError(f"positions must be a finite ({n}, 2) array")
+    for a in range(2):
+        x[:, a] -= b[a] * np.floor(x[:, a] / b[a])
+        x[x[:, a] >= b[a], a] -= b[a]
+    return x, r, b
+
+
+def _seed_state(rng) -> np.ndarray:
+    if not isinstance(rng, np.random.Generator):
+        rng = np.random.default_rng(rng)
+    return np.array([rng.integers(0, 2**64 - 1, dtype=np.uint64, endpoint=True)], dtype=np.uint64)
+
+
+def henderson_z(phi: float) -> float:
+    """Henderson's equation of state of hard discs, Z = (1 + phi^2/8) / (1 - phi)^2 (Mol. Phys. 30, 971, 1975)."""
+    return (1.0 + phi**2 / 8.0) / (1.0 - phi) ** 2
+
+
+def liu_z(phi: float) -> float:
+    """Liu's fluid equation of state of hard discs, (1 + phi^2/8 + phi^4/18 - 4 phi^4/21) / (1 - phi)^2
+    (H. Liu, arXiv:2010.10624, Eq. 1), a refit of Henderson's form to accurate simulation data."""
+    return (1.0 + phi**2 / 8.0 + phi**4 / 18.0 - 4.0 * phi**4 / 21.0) / (1.0 - phi) ** 2
+
+
+def _fit_contact(hist: np.ndarray, xmax: float, n: int) -> float:
+    """Z from a gap histogram (see the module docstring); NaN if fewer than 3 filled bins."""
+    nb = hist.shape[0]
+    w = xmax / nb
+    xc = (np.arange(nb) + 0.5) * w
+    ok = hist > 0
+    if ok.sum() < 3:
+        return float("nan")
+    dens = hist[ok] / (2.0 * n * w)
+    coef = np.polyfit(xc[ok], np.log(dens), 2, w=np.sqrt(hist[ok]))
+    return 1.0 + float(np.exp(coef[-1]))
+
+
+def contact_pressure(positions, radii, box, *, nbins: int = 20) -> float:
+    """Reduced pressure Z = P A / (N kT) of one hard-disc configuration from the contact value of the pair
+    distribution (virtual compression; see the module docstring). Two passes: a window x_max = 0.05, then
+    x_max = min(0.1, 1 / (2 Z)) from the first estimate. Dimensionless; a single configuration is noisy."""
+    x, r, b = _as_state(positions, radii, box)
+    cells = _Cells(x, r, b)
+    z = float("nan")
+    xmax = 0.05
+    for _ in range(2):
+        hist = _gap_scan(x, r, 1.0, b, cells.ncx, cells.ncy, cells.members, cells.count, xmax, nbins,
+                         OVERLAP_EPS)[0]
+        z = _fit_contact(hist, xmax, r.shape[0])
+        if not math.isfinite(z):
+            break
+        xmax = min(_XMAX_CAP, 0.5 / z)
+    return z
+
+
+def count_overlaps(positions, radii, box, eps: float = OVERLAP_EPS) -> int:
+    """Number of pairs with d_ij < (r_i + r_j)(1 - eps) (minimum image; eps relative, OVERLAP_EPS by default,
+    in [0, 0.1])."""
+    if not 0.0 <= eps <= _XMAX_CAP:
+        raise ValueError(f"eps must be in [0, {_XMAX_CAP}]; got {eps!r}")
+    x, r, b = _as_state(positions, radii, box)
+    cells = _Cells(x, r, b)
+    return int(_gap_scan(x, r, 1.0, b, cells.ncx, cells.ncy, cells.members, cells.count, 0.05, 1, float(eps))[3])
+
+
+def min_gap(positions, radii, box) -> tuple[float, float]:
+    """Smallest gap d_ij - (r_i + r_j) over all pairs (length units: D0 = 1) and smallest relative gap
+    d_ij / (r_i + r_j) - 1 (negative: an overlap). Pairs beyond the cell stencil (gaps > 0.2 r_max) are not
+    seen; inf if no pair is that close."""
+    x, r, b = _as_state(positions, radii, box)
+    cells = _Cells(x, r, b)
+    _, g, xr, _ = _gap_scan(x, r, 1.0, b, cells.ncx, cells.ncy, cells.members, cells.count, 0.05, 1, OVERLAP_EPS)
+    return float(g), float(xr)
+
+
+def grow_hard_discs(radii, box, phi0: float, rng, *, rate: float = 1e-4, phi_start: float = 0.4,
+                    final_sweeps: int = 10, max_sweeps: int | None = None, max_failures: int = 200,
+                    max_pops_per_disc: int = 20, min_step: float = 1.0) -> tuple[np.ndarray, np.ndarray, dict]:
+    """Grow hard polydisperse discs from a random state to packing fraction ``phi0`` (see the module docstring).
+
+    Parameters
+    ----------
+    radii : ndarray (N,)
+        The final radii (length units, D0 = 1), e.g. ``lognormal_diameters(...) / 2``; returned unchanged.
+    box : ndarray (2,)
+        Periodic lengths (Lx, Ly), with ``pi sum(r^2) / (Lx Ly) == phi0`` to 1e-12 relative (as
+        ``protocol._draw_sizes`` makes the box side from phi0).
+    phi0 : float
+        Target packing fraction, in (0, 0.9069).
+    rng : numpy.random.Generator or int
+        The stream the centres and the Monte Carlo seed are drawn from (a seed for ``default_rng`` if an int).
+    rate : float
+        Relative growth of the radii per sweep (phi grows by ``(1 + rate)^2`` per sweep): the knob that sets how
+        close to its own jamming density the final state lies (slower growth: denser-jamming states).
+    phi_start : float
+        Packing fraction of the random start (its overlaps removed); phi0 if that is lower.
+    final_sweeps : int
+        Sweeps at phi0 after the growth.
+    max_sweeps : int or None
+        Sweep budget of the growth; default ``10 x`` the sweeps of an unhindered growth plus 1000.
+    max_failures, max_pops_per_disc : int
+        Give up (ValueError) after this many consecutive failed growth steps; a growth step fails when its local
+        projection needs more than ``max_pops_per_disc`` pops per overlapping disc.
+    min_step : float
+        After a failed growth step the next is halved, down to ``min_step x rate`` (1: a fixed rate, the default;
+        measured at N = 2000 from 0.4, halving down to rate / 1000 stalled earlier: at phi 0.757 instead of 0.808
+        for rate 1e-3, 0.812 instead of 0.816 for 1e-4).
+
+    Returns
+    -------
+    positions : ndarray (N, 2)
+        In [0, Lx) x [0, Ly); no pair closer than ``(r_i + r_j)(1 + GAP_TOL)``.
+    radii : ndarray (N,)
+        A copy of ``radii``.
+    info : dict
+        ``method``, ``rate``, ``phi_start``, ``phi0``, ``sweeps`` (growth + final), ``growth_sweeps``,
+        ``acceptance`` (accepted / attempted trials), ``delta`` (final step, D0), ``projection_pops``,
+        ``failed_growth_steps``, ``min_gap`` (D0), ``min_gap_relative``, ``overlaps`` (pairs with
+        d < (r_i + r_j)(1 - OVERLAP_EPS): 0), ``overlap_eps``, ``pressure_z`` (contact-value estimate on the final
+        state), ``wall_s``.
+
+    Raises
+    ------
+    ValueError
+        Bad input, or phi0 not reached within the budget (no state is returned).
+    """
+    t0 = time.perf_counter()
+    phi0 = float(phi0)
+    if not (0.0 < phi0 < math.pi / (2 * math.sqrt(3))):
+        raise ValueError(f"phi0 must be in (0, 0.9069) (hexagonal close packing); got {phi0!r}")
+    rate = float(rate)
+    if not (0.0 < rate <= 0.1):
+        raise ValueError(f"growth rate must be in (0, 0.1] per sweep; got {rate!r}")
+    if not (0.0 < float(min_step) <= 1.0):
+        raise ValueError(f"min_step must be in (0, 1]; got {min_step!r}")
+    phi_start = float(phi_start)
+    if not (0.0 < phi_start < 0.9):
+        raise ValueError(f"phi_start must be in (0, 0.9); got {phi_start!r}")
+    r = np.ascontiguousarray(radii, dtype=np.float64)
+    b = np.ascontiguousarray(box, dtype=np.float64)
+    _as_state(np.zeros((r.shape[0], 2)), r, b)
+    n = r.shape[0]
+    phi_box = math.pi * float(np.sum(r**2)) / float(b[0] * b[1])
+    if abs(phi_box / phi0 - 1.0) > 1e-12:
+        raise ValueError(f"the box and radii give phi = {phi_box!r}, not phi0 = {phi0!r}: make the box from phi0")
+    if not isinstance(rng, np.random.Generator):
+        rng = np.random.default_rng(rng)
+    x = np.column_stack([rng.uniform(0.0, b[0], n), rng.uniform(0.0, b[1], n)])
+    _as_state(x, r, b)
+    state = _seed_state(rng)
+    cells = _Cells(x, r, b)
+    s = math.sqrt(min(phi_start, phi0) / phi0)
+    status, pops0 = _resolve(x, r, s, b, *cells.args(), state, 0.05, 10_000)
+    if status != 0:
+        raise ValueError(f"could not remove the overlaps of the random start at phi_start = {phi_start}")
+    sweeps_ideal = math.log(1.0 / s) / math.log1p(rate)
+    if max_sweeps is None:
+        max_sweeps = int(10 * sweeps_ideal) + 1000
+    delta = 0.1 * float(np.median(r))
+    status, s_end, sweeps, accepted, delta, pops, failures, g_min = _grow(
+        x, r, b, s, rate, *cells.args(), state, delta, int(max_sweeps), int(max_failures), int(max_pops_per_disc),
+        float(min_step))
+    if status != 0:
+        why = {1: f"{max_failures} consecutive growth steps could not remove their overlaps (the discs jam)",
+               2: f"the sweep budget ({max_sweeps}) is spent", 3: "a cell overflowed"}[status]
+        raise ValueError(f"hard discs could not be grown to phi0 = {phi0} at rate {rate}: stopped at phi = "
+                         f"{phi0 * s_end**2:.5f} after {sweeps} sweeps; {why}. Use a lower phi0 or a slower rate")
+    acc2, delta, ok = _mc_sweeps(x, r, 1.0, b, *cells.args(), state, delta, int(final_sweeps), True)
+    if not ok:
+        raise ValueError("a cell overflowed in the final sweeps")
+    _, gmin, xmin, nover = _gap_scan(x, r, 1.0, b, cells.ncx, cells.ncy, cells.members, cells.count, 0.05, 1,
+                                     OVERLAP_EPS)
+    if nover != 0 or not xmin > 0:
+        raise RuntimeError(f"internal error: the grown state has {nover} overlaps (min relative gap {xmin})")
+    total_sweeps = sweeps + int(final_sweeps)
+    info = {"method": "mc-growth-local-projection", "rate": rate, "phi_start": min(phi_start, phi0),
+            "phi0": phi0, "n_grains": n, "sweeps": total_sweeps, "growth_sweeps": int(sweeps),
+            "acceptance": (accepted + acc2) / max(1, n * total_sweeps), "delta": float(delta),
+            "projection_pops": int(pops + pops0), "failed_growth_steps": int(failures),
+            "smallest_growth_step": float(g_min),
+            "min_gap": float(gmin), "min_gap_relative": float(xmin), "overlaps": int(nover),
+            "overlap_eps": OVERLAP_EPS, "pressure_z": contact_pressure(x, r, b),
+            "wall_s": time.perf_counter() - t0}
+    return x, r.copy(), info
+
+
+def equilibrium_pressure(positions, radii, box, rng, *, sweeps: int = 4000, equilibration: int = 1000,
+                         blocks: int = 20, nbins: int = 20) -> dict:
+    """Reduced pressure of hard discs at fixed phi by equilibrium Monte Carlo (NVT), with a block-average error.
+
+    ``equilibration`` sweeps with the step adapted to acceptance 0.3, then ``sweeps`` sweeps at a fixed step (so
+    detailed balance holds), a gap histogram every sweep, ``blocks`` block histograms; Z of each block by
+    :func:`contact_pressure`'s fit (window ``min(0.1, 1/(2 Z))`` from a pilot estimate at the end of the
+    equilibration). Returns ``z`` (mean of the blocks), ``z_err`` (their standard error), ``z_blocks``,
+    ``acceptance``, ``xmax``, ``positions`` (the final state).
+    """
+    x, r, b = _as_state(positions, radii, box)
+    if count_overlaps(x, r, b) != 0:
+        raise ValueError("the start state has overlaps")
+    if blocks < 2 or sweeps < blocks:
+        raise ValueError("need at least 2 blocks and one sweep per block")
+    state = _seed_state(rng)
+    cells = _Cells(x, r, b)
+    delta = 0.1 * float(np.median(r))
+    _, delta, ok = _mc_sweeps(x, r, 1.0, b, *cells.args(), state, delta, int(equilibration), True)
+    z_pilot = contact_pressure(x, r, b)
+    xmax = min(_XMAX_CAP, 0.5 / z_pilot) if math.isfinite(z_pilot) else _XMAX_CAP
+    per = sweeps // blocks
+    zs = []
+    acc = 0
+    for _ in range(blocks):
+        h = np.zeros(nbins, dtype=np.int64)
+        for _ in range(per):
+            a, delta, ok = _mc_sweeps(x, r, 1.0, b, *cells.args(), state, delta, 1, False)
+            acc += a
+            h += _gap_scan(x, r, 1.0, b, cells.ncx, cells.ncy, cells.members, cells.count, xmax, nbins, OVERLAP_EPS)[0]
+        zs.append(_fit_contact(h, xmax, r.shape[0] * per))
+    zs = np.array(zs)
+    return {"z": float(zs.mean()), "z_err": float(zs.std(ddof=1) / math.sqrt(blocks)), "z_blocks": zs,
+            "acceptance": acc / (r.shape[0] * per * blocks), "xmax": xmax, "delta": float(delta), "positions": x}
+
+
+def jamming_density(positions, radii, box, *, dphi: float = 1e-3, tol: float = 2e-5, energy_tol: float = 1e-12,
+                    max_iter: int = 200_000, overlap_tol: float = 1e-9) -> tuple[float, dict]:
+    """Frictionless jamming density of a state: compress it with soft harmonic discs until it jams.
+
+    Repeated affine compressions (all radii scaled by ``sqrt(phi'/phi)``, the box fixed, so phi rises by
+    ``dphi``), each followed by FIRE minimisation of the harmonic overlap energy (kn = 1, :func:`quadrons.dem.
+    minimize.fire_relax`) from the last unjammed minimum; the state is jammed when the minimised energy per grain
+    exceeds ``energy_tol`` (kn D0^2). The first jammed step is then bracketed by bisection to ``tol`` in phi.
+
+    Returns
+    -------
+    phi_j : float
+        Midpoint of the final bracket (unjammed below, jammed above).
+    info : dict
+        ``phi_lo``, ``phi_hi``, ``relaxations``, ``fire_iterations``, ``energy_hi`` (per grain at phi_hi),
+        ``wall_s``.
+    """
+    t0 = time.perf_counter()
+    x, r, b = _as_state(positions, radii, box)
+    n = r.shape[0]
+    area = float(b[0] * b[1])
+    phi_base = math.pi * float(np.sum(r**2)) / area
+    iters = 0
+    relax = 0
+
+    def relaxed(x_from, phi):
+        nonlocal iters, relax
+        rr = r * math.sqrt(phi / phi_base)
+        xo, inf = fire_relax(x_from, rr, b, overlap_tol=overlap_tol, force_tol=1e-9, max_iter=max_iter)
+        iters += inf["iterations"]
+        relax += 1
+        return xo, inf["energy"] / n
+
+    x_lo, e = relaxed(x, phi_base)
+    if e > energy_tol:
+        raise ValueError(f"the state is already jammed at phi = {phi_base:.5f} (energy per grain {e:.3g})")
+    lo = phi_base
+    while True:
+        hi = lo + dphi
+        if hi >= 0.9069:
+            raise ValueError("no jamming below hexagonal close packing")
+        x_hi, e_hi = relaxed(x_lo, hi)
+        if e_hi > energy_tol:
+            break
+        lo, x_lo = hi, x_hi
+    while hi - lo > tol:
+        mid = 0.5 * (lo + hi)
+        x_mid, e_mid = relaxed(x_lo, mid)
+        if e_mid > energy_tol:
+            hi, e_hi = mid, e_mid
+        else:
+            lo, x_lo = mid, x_mid
+    return 0.5 * (lo + hi), {"phi_lo": lo, "phi_hi": hi, "relaxations": relax, "fire_iterations": iters,
+                             "energy_hi": e_hi, "wall_s": time.perf_counter() - t0}

@@ -1,0 +1,163 @@
+"""Hard-disc growth: the equilibrium pressure matches the hard-disc equation of state, no overlap ever, same seed
+same bits, unreachable phi0 is one clear error, and the jamming density is bracketed."""
+
+import json
+import math
+import os
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+from hypothesis import given, settings, strategies as st
+
+from quadrons.dem import hard_discs as hd
+from quadrons.sizes import lognormal_diameters
+
+
+def _draw(n, phi0, seed, sigma=0.2):
+    """As ``protocol._draw_sizes``: the generator after the radii, the radii, a square box from phi0."""
+    rng = np.random.default_rng(seed)
+    radii = 0.5 * lognormal_diameters(n, sigma=sigma, rng=rng)
+    side = math.sqrt(math.pi * float(np.sum(radii**2)) / phi0)
+    return rng, radii, np.array([side, side])
+
+
+def _brute_min_relative_gap(x, r, box):
+    """min over all pairs of d_ij / (r_i + r_j) - 1, by the O(N^2) minimum image (independent of the cells)."""
+    d = x[:, None, :] - x[None, :, :]
+    d -= box * np.floor(d / box + 0.5)
+    dist = np.hypot(d[..., 0], d[..., 1])
+    rel = dist / (r[:, None] + r[None, :]) - 1.0
+    np.fill_diagonal(rel, np.inf)
+    return float(rel.min())
+
+
+@pytest.mark.parametrize("phi", [0.3, 0.5, 0.65])
+def test_equilibrium_pressure_matches_henderson(phi):
+    """Monodisperse hard discs (N = 400) at fixed phi: Z from the contact value agrees with Henderson's equation
+    of state within 3 block-average errors plus Henderson's own error (its distance to Liu's refit of accurate
+    simulation data), and with Liu's within 3 errors plus 0.3 % (Liu's fit and the O(1/N) finite-size shift)."""
+    n = 400
+    r = np.full(n, 0.5)
+    side = math.sqrt(math.pi * 0.25 * n / phi)
+    box = np.array([side, side])
+    x, r, _ = hd.grow_hard_discs(r, box, phi, 7, rate=1e-3)
+    res = hd.equilibrium_pressure(x, r, box, 8, sweeps=4000, equilibration=500, blocks=20)
+    z, err = res["z"], res["z_err"]
+    assert 0 < err < 0.02 * z  # the estimate is informative
+    z_h, z_l = hd.henderson_z(phi), hd.liu_z(phi)
+    assert abs(z - z_h) < 3 * err + abs(z_h - z_l)
+    assert abs(z - z_l) < 3 * err + 3e-3 * z_l
+    assert hd.count_overlaps(res["positions"], r, box) == 0
+
+
+@settings(max_examples=8, deadline=None)
+@given(seed=st.integers(0, 2**32 - 1), phi0=st.floats(0.3, 0.78), n=st.integers(60, 160))
+def test_grown_state_never_overlaps(seed, phi0, n):
+    """Any seed, phi0 and N: the state has no pair closer than (r_i + r_j)(1 - OVERLAP_EPS) (an O(N^2) check),
+    in fact keeps a positive gap, the radii are returned unchanged and the box gives phi0 exactly."""
+    rng, radii, box = _draw(n, phi0, seed)
+    x, r, info = hd.grow_hard_discs(radii, box, phi0, rng, rate=1e-3)
+    assert r.tobytes() == radii.tobytes()
+    assert math.pi * np.sum(r**2) / (box[0] * box[1]) == pytest.approx(phi0, rel=1e-12)
+    assert x.shape == (n, 2) and np.all((x >= 0) & (x < box))
+    gap = _brute_min_relative_gap(x, r, box)
+    assert gap > -hd.OVERLAP_EPS
+    assert gap >= 0.5 * hd.GAP_TOL  # kept open, not merely rounded to contact
+    assert info["overlaps"] == 0 and info["min_gap"] > 0
+    assert info["min_gap_relative"] == pytest.approx(gap, rel=1e-6, abs=1e-15)
+    assert 0 < info["acceptance"] < 1 and info["sweeps"] > 0 and info["pressure_z"] > 1
+
+
+def test_count_overlaps_and_min_gap_agree_with_brute_force():
+    """The cell-list scan sees every close pair: random (overlapping) centres against the O(N^2) check."""
+    rng = np.random.default_rng(3)
+    n = 300
+    r = 0.5 * lognormal_diameters(n, rng=rng)
+    box = np.array([20.0, 17.0])
+    x = rng.uniform(0, 1, (n, 2)) * box
+    d = x[:, None, :] - x[None, :, :]
+    d -= box * np.floor(d / box + 0.5)
+    dist = np.hypot(d[..., 0], d[..., 1])
+    sig = r[:, None] + r[None, :]
+    iu = np.triu_indices(n, 1)
+    assert hd.count_overlaps(x, r, box) == int(np.sum(dist[iu] < sig[iu] * (1 - hd.OVERLAP_EPS)))
+    assert hd.count_overlaps(x, r, box, eps=0.05) == int(np.sum(dist[iu] < sig[iu] * 0.95))
+    g, rel = hd.min_gap(x, r, box)
+    assert g == pytest.approx(float(np.min(dist[iu] - sig[iu])), rel=1e-12)
+    assert rel == pytest.approx(float(np.min(dist[iu] / sig[iu] - 1)), rel=1e-12)
+
+
+def test_same_seed_same_bits():
+    rng, radii, box = _draw(150, 0.75, 11)
+    a = hd.grow_hard_discs(radii, box, 0.75, rng, rate=1e-3)
+    rng, radii, box = _draw(150, 0.75, 11)
+    b = hd.grow_hard_discs(radii, box, 0.75, rng, rate=1e-3)
+    assert a[0].tobytes() == b[0].tobytes()
+    strip = lambda info: {k: v for k, v in info.items() if k != "wall_s"}  # noqa: E731
+    assert strip(a[2]) == strip(b[2])
+    rng, radii, box = _draw(150, 0.75, 12)
+    c = hd.grow_hard_discs(radii, box, 0.75, rng, rate=1e-3)
+    assert c[0].tobytes() != a[0].tobytes()
+
+
+_CHILD = """
+import hashlib, json, math, numpy as np
+from quadrons.dem import hard_discs as hd
+from quadrons.sizes import lognormal_diameters
+rng = np.random.default_rng(5)
+r = 0.5 * lognormal_diameters(1200, rng=rng)
+side = math.sqrt(math.pi * float(np.sum(r**2)) / 0.7)
+x, _, info = hd.grow_hard_discs(r, np.array([side, side]), 0.7, rng, rate=2e-3)
+print(json.dumps([hashlib.sha256(x.tobytes()).hexdigest(), info['sweeps']]))
+"""
+
+
+@pytest.mark.slow
+def test_result_independent_of_thread_count():
+    """The generator is serial: the same bits with NUMBA_NUM_THREADS = 1 and 2 (N above one force block)."""
+    out = []
+    for threads in ("1", "2"):
+        env = {**os.environ, "NUMBA_NUM_THREADS": threads}
+        p = subprocess.run([sys.executable, "-c", _CHILD], env=env, capture_output=True, text=True, check=True)
+        out.append(json.loads(p.stdout.strip().splitlines()[-1]))
+    assert out[0] == out[1]
+
+
+def test_unreachable_phi0_is_one_clear_error():
+    """phi0 = 0.89 (beyond jamming for sigma = 0.2 discs, below hexagonal packing) cannot be reached."""
+    rng, radii, box = _draw(100, 0.89, 2)
+    with pytest.raises(ValueError, match="could not be grown to phi0 = 0.89"):
+        hd.grow_hard_discs(radii, box, 0.89, rng, rate=1e-3, max_failures=20)
+
+
+@pytest.mark.parametrize("kwargs, match", [
+    ({"phi0": 0.95}, "phi0 must be in"),
+    ({"phi0": 0.7}, "not phi0 = 0.7"),
+    ({"rate": 0.0}, "growth rate"),
+])
+def test_bad_input(kwargs, match):
+    rng, radii, box = _draw(100, 0.6, 2)
+    args = {"phi0": 0.6, "rate": 1e-3, **kwargs}
+    with pytest.raises(ValueError, match=match):
+        hd.grow_hard_discs(radii, box, args["phi0"], rng, rate=args["rate"])
+
+
+def test_box_too_small_is_one_clear_error():
+    rng, radii, box = _draw(8, 0.5, 2)
+    with pytest.raises(ValueError, match="too small"):
+        hd.grow_hard_discs(radii, box, 0.5, rng)
+
+
+def test_jamming_density_is_bracketed():
+    """A grown state at 0.75 jams frictionlessly above 0.75 and in the range known for 2D polydisperse discs;
+    the bracket is unjammed below (zero energy) and jammed above (energy per grain > threshold)."""
+    rng, radii, box = _draw(120, 0.75, 4)
+    x, r, _ = hd.grow_hard_discs(radii, box, 0.75, rng, rate=1e-3)
+    phi_j, info = hd.jamming_density(x, r, box, dphi=0.01, tol=1e-3)
+    assert info["phi_lo"] < phi_j < info["phi_hi"] and info["phi_hi"] - info["phi_lo"] <= 1e-3
+    assert 0.80 < phi_j < 0.88
+    assert info["energy_hi"] > 1e-12
+    with pytest.raises(ValueError, match="already jammed"):
+        hd.jamming_density(x, r * math.sqrt(0.9 / 0.75), box)
