@@ -2,8 +2,12 @@
 
 from __future__ import annotations
 
+import contextlib
 import csv
+import errno
 import os
+import shutil
+import stat
 import subprocess
 import sys
 
@@ -283,7 +287,21 @@ def test_analyze_without_contacts_and_from_a_lammps_dump(tmp_path, capsys, dem_p
     assert s_bare["n_contacts"] >= dem_packing.contacts.shape[0]
     from quadrons.network import contact_network
 
-    assert s_bare["z_mean"] == pytest.approx(contact_network(dem_packing).z_mean, abs=0.02)
+    # the geometric network adds the force-free pairs closer than the tolerance: each adds 2 / n_live to z directly
+    # and may turn its two grains from rattlers into network grains (a factor 3, generously, for that). How many
+    # there are depends on the packing's bits (this one has one pair, at 9.2e-7 D, and z differs by 0.011; a
+    # packing made on another CPU may have none or several), so they are counted here, not fitted
+    from quadrons.network import DEFAULT_TOL_FACTOR
+
+    x, r, box = dem_packing.positions, dem_packing.radii, dem_packing.box
+    i, j = np.triu_indices(r.size, k=1)
+    d = x[j] - x[i]
+    d -= box * np.round(d / box)
+    gap = np.hypot(d[:, 0], d[:, 1]) - r[i] - r[j]
+    n_near = int(np.sum((gap >= 0) & (gap < DEFAULT_TOL_FACTOR * 2 * r.mean())))
+    net = contact_network(dem_packing)
+    n_live = dem_packing.n_grains - net.n_rattlers
+    assert s_bare["z_mean"] == pytest.approx(net.z_mean, rel=1e-12, abs=6.0 * n_near / n_live)
 
 
 def test_analyze_a_sheared_lammps_dump(tmp_path, capsys, dem_packing):
@@ -581,3 +599,227 @@ def test_fcm_bad_arguments_write_nothing(tmp_path, capsys, args, pattern):
     line = error_line(capsys, ["fcm", *args, "--out", str(out), "--no-progress"])
     assert pattern in line
     assert not out.exists()
+
+
+# ---------------------------------------------------------------------------------------------- writes and --out
+def _refuse_writes_in(monkeypatch, folder, err=errno.EACCES):
+    """Make file creation in ``folder`` fail as on a read-only folder. Tests run as root, which ignores permission
+    bits (a chmod 0500 folder stays writable to it), so the probe's and atomic_write's mkstemp is refused there."""
+    import tempfile
+
+    real = tempfile.mkstemp
+
+    def mkstemp(*args, dir=None, **kwargs):
+        if dir is not None and os.path.abspath(dir) == os.path.abspath(folder):
+            raise OSError(err, os.strerror(err))
+        return real(*args, dir=dir, **kwargs)
+
+    monkeypatch.setattr(tempfile, "mkstemp", mkstemp)
+
+
+def _no_space_on_fsync(monkeypatch):
+    import quadrons.atomic as atomic
+
+    def full(fd):
+        raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC))
+
+    monkeypatch.setattr(atomic.os, "fsync", full)
+
+
+def test_pack_checks_out_is_writable_before_the_simulation(fake, tmp_path, capsys, monkeypatch):
+    ro = tmp_path / "ro"
+    ro.mkdir()
+    _refuse_writes_in(monkeypatch, ro)
+    for extra in ([], ["--no-cache"]):
+        line = error_line(capsys, pack_args(ro / "p.npz") + extra)
+        assert line == f"quadrons: error: cannot write {ro / 'p.npz'}: Permission denied"
+    assert CALLS == []  # no simulation ran
+    # a read-only cache (the packing not there yet) is refused before the simulation too, naming the cache file
+    cache = tmp_path / "rocache"
+    cache.mkdir()
+    _refuse_writes_in(monkeypatch, cache)
+    line = error_line(capsys, pack_args(tmp_path / "p.npz") + ["--cache", str(cache)])
+    assert line.startswith(f"quadrons: error: cannot write {cache}{os.sep}packings{os.sep}") and "Permission" in line
+    assert CALLS == [] and not (tmp_path / "p.npz").exists()
+    # a path under a regular file (ENOTDIR), and --out naming a folder
+    (tmp_path / "afile").write_text("")
+    assert "does not exist" in error_line(capsys, pack_args(tmp_path / "afile" / "p.npz"))
+    assert "is a folder" in error_line(capsys, pack_args(tmp_path))
+    assert CALLS == []
+
+
+@pytest.mark.skipif(os.name != "posix" or os.geteuid() == 0, reason="root ignores permission bits")
+def test_pack_into_a_read_only_folder_by_its_permission_bits(fake, tmp_path, capsys):
+    ro = tmp_path / "ro"
+    ro.mkdir()
+    ro.chmod(0o500)
+    try:
+        line = error_line(capsys, pack_args(ro / "p.npz") + ["--no-cache"])
+    finally:
+        ro.chmod(0o700)
+    assert line == f"quadrons: error: cannot write {ro / 'p.npz'}: Permission denied" and CALLS == []
+
+
+def test_pack_on_a_full_disk_names_out_not_the_temporary_file(fake, tmp_path, capsys, monkeypatch):
+    out = tmp_path / "p.npz"
+    _no_space_on_fsync(monkeypatch)
+    line = error_line(capsys, pack_args(out) + ["--no-cache"])
+    assert line == f"quadrons: error: cannot write {out}: No space left on device"
+    assert sorted(os.listdir(tmp_path)) == []  # neither the file nor a temporary one
+    line = error_line(capsys, pack_args(out))  # the cache file fails first: it is named
+    assert line.startswith(f"quadrons: error: cannot write {fake}{os.sep}packings{os.sep}") and ".tmp" not in line
+
+
+def test_fcm_and_analyze_check_out_before_computing(tmp_path, capsys, monkeypatch, dem_packing):
+    import quadrons.freecell as freecell
+
+    def never(*args, **kwargs):
+        raise AssertionError("computed before checking --out")
+
+    monkeypatch.setattr(freecell, "free_cells", never)
+    f = tmp_path / "p.npz"
+    dem_packing.save(f)
+    ro = tmp_path / "ro"
+    ro.mkdir()
+    _refuse_writes_in(monkeypatch, ro)
+    line = error_line(capsys, ["fcm", "--order", "5", "--cells", "10", "--out", str(ro / "fcm"), "--no-progress"])
+    assert line == f"quadrons: error: cannot write {ro / 'fcm'}: Permission denied"
+    import quadrons.tessellation as tessellation
+
+    monkeypatch.setattr(tessellation, "tessellate", never)
+    for packings in ([f], [f, f.with_name("q.npz")]):
+        line = error_line(capsys, ["analyze", *map(str, packings), "--out", str(ro / "res"), "--no-progress"])
+        assert line == f"quadrons: error: cannot write {ro / 'res'}: Permission denied"
+    assert sorted(os.listdir(ro)) == []
+
+
+def test_ensemble_checks_out_and_the_cache_before_running(tmp_path, capsys, monkeypatch):
+    import quadrons.ensemble as ensemble
+
+    def never(*args, **kwargs):
+        raise AssertionError("ran before checking --out")
+
+    monkeypatch.setattr(ensemble, "run", never)
+    ro = tmp_path / "ro"
+    ro.mkdir()
+    _refuse_writes_in(monkeypatch, ro)
+    line = error_line(capsys, ["ensemble", "--preset", "smoke", "--out", str(ro / "s.csv"), "--no-progress",
+                               "--cache", str(tmp_path / "cache")])
+    assert line == f"quadrons: error: cannot write {ro / 's.csv'}: Permission denied"
+    line = error_line(capsys, ["ensemble", "--preset", "smoke", "--out", str(tmp_path / "s.csv"), "--no-progress",
+                               "--cache", str(ro / "cache")])
+    assert line == f"quadrons: error: cannot write {ro / 'cache' / 'packings'}: Permission denied"
+
+
+def test_digest_checks_out_before_reading_the_cache(tmp_path, capsys, monkeypatch):
+    import quadrons.digest as digest
+
+    def never(*args, **kwargs):
+        raise AssertionError("digested before checking --out")
+
+    monkeypatch.setattr(digest, "digest_ensemble", never)
+    ro = tmp_path / "ro"
+    ro.mkdir()
+    _refuse_writes_in(monkeypatch, ro)
+    line = error_line(capsys, ["digest", "--preset", "smoke", "--out", str(ro / "d" / "e"), "--no-progress"])
+    assert line == f"quadrons: error: cannot write {ro / 'd' / 'e'}: Permission denied"
+
+
+def test_analyze_a_failing_write_leaves_the_folder_exactly_as_before(tmp_path, capsys, monkeypatch, dem_packing):
+    """ENOSPC on the third of the four files (single) or in the middle of a batch: DIR as it was, byte for byte, no
+    temporary sibling left, and the error names the file under DIR (not the temporary folder)."""
+    import quadrons.atomic as atomic
+
+    f, g = tmp_path / "p.npz", tmp_path / "q.npz"
+    dem_packing.save(f)
+    Packing(positions=dem_packing.positions, radii=dem_packing.radii, box=dem_packing.box).save(g)
+    for argv in (["analyze", str(f)], ["analyze", str(f), str(g), "--no-progress"]):
+        out = tmp_path / "res"
+        assert main([*argv, "--out", str(out)]) == 0
+        before = {p.relative_to(out).as_posix(): p.read_bytes() for p in out.rglob("*") if p.is_file()}
+        real = atomic.atomic_write
+        calls = []
+
+        @contextlib.contextmanager
+        def failing(path, *args, **kwargs):
+            calls.append(path)
+            with real(path, *args, **kwargs) as fh:
+                if len(calls) == 3:  # as fh.write raises on a full disk
+                    raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC))
+                yield fh
+
+        monkeypatch.setattr(atomic, "atomic_write", failing)
+        line = error_line(capsys, [*argv, "--out", str(out)])
+        monkeypatch.setattr(atomic, "atomic_write", real)
+        rel = os.path.relpath(calls[2], calls[0].parent.parent if len(argv) > 2 else calls[0].parent)
+        assert line == f"quadrons: error: cannot write {out / rel}: No space left on device", line
+        after = {p.relative_to(out).as_posix(): p.read_bytes() for p in out.rglob("*") if p.is_file()}
+        assert after == before
+        assert sorted(p.name for p in tmp_path.iterdir()) == ["p.npz", "q.npz", "res"]
+        shutil.rmtree(out)
+
+
+def test_analyze_replaces_its_folder_as_a_whole_and_keeps_foreign_files(tmp_path, capsys, dem_packing):
+    import json
+
+    f = tmp_path / "p.npz"
+    dem_packing.save(f)
+    out = tmp_path / "res"
+    assert main(["analyze", str(f), "--out", str(out)]) == 0
+    (out / ".cells.csv.abc123.tmp").write_text("a leftover temporary file of an older writer")
+    assert main(["analyze", str(f), "--out", str(out)]) == 0  # an earlier result is replaced
+    assert sorted(p.name for p in out.iterdir()) == ["cells.csv", "grains.csv", "quadrons.csv", "summary.json"]
+    assert json.loads((out / "summary.json").read_text())["n_grains"] == dem_packing.n_grains
+    assert stat.S_IMODE(out.stat().st_mode) == 0o777 & ~_umask()  # not mkdtemp's 0700
+    assert stat.S_IMODE((out / "cells.csv").stat().st_mode) == 0o666 & ~_umask()  # not mkstemp's 0600
+    # the user's own files in DIR (notes, the packing itself, a folder) stay, the same inodes (hard links)
+    (out / "notes.txt").write_text("mine")
+    (out / "mine").mkdir()
+    (out / "mine" / "a.txt").write_text("deep")
+    inside = out / "p.npz"
+    dem_packing.save(inside)
+    inode = inside.stat().st_ino
+    assert main(["analyze", str(inside), "--out", str(out)]) == 0
+    assert sorted(p.name for p in out.iterdir()) == ["cells.csv", "grains.csv", "mine", "notes.txt", "p.npz",
+                                                     "quadrons.csv", "summary.json"]
+    assert (out / "notes.txt").read_text() == "mine" and (out / "mine" / "a.txt").read_text() == "deep"
+    assert inside.stat().st_ino == inode
+    cwd = os.getcwd()
+    os.chdir(out)
+    try:
+        assert "is the current folder" in error_line(capsys, ["analyze", str(f), "--out", "."])
+    finally:
+        os.chdir(cwd)
+
+
+def _umask() -> int:
+    from quadrons.atomic import current_umask
+
+    return current_umask()
+
+
+@pytest.mark.parametrize("value", ["-1", "1", "1.5", "-0.01"])
+def test_analyze_refuses_a_max_overlap_outside_0_1(tmp_path, capsys, dem_packing, value):
+    f = tmp_path / "p.npz"
+    dem_packing.save(f)
+    line = error_line(capsys, ["analyze", str(f), "--out", str(tmp_path / "o"), "--max-overlap", value])
+    assert "--max-overlap must be in [0, 1)" in line and not (tmp_path / "o").exists()
+
+
+def test_analyze_refuses_random_discs(tmp_path, capsys):
+    """Random discs (not a packing): overlapping everywhere they are refused, by default at the worst pair; with a
+    --max-overlap that lets them through, because their contact edges cross and the cells do not tile the box
+    (V - E + F != 0 on the torus); too dilute, for want of a force-carrying network. Never exit 0."""
+    rng = np.random.default_rng(3)
+    n = 1500
+    for name, side in (("dense", 30.0), ("dilute", 300.0)):
+        np.savez(tmp_path / f"{name}.npz", positions=rng.uniform(0, side, (n, 2)), radii=rng.uniform(0.4, 0.6, n),
+                 box=np.array([side, side]))
+    dense = str(tmp_path / "dense.npz")
+    line = error_line(capsys, ["analyze", dense, "--out", str(tmp_path / "a")])
+    assert "overlap by" in line and "more than 10%" in line and "grains " in line
+    line = error_line(capsys, ["analyze", dense, "--out", str(tmp_path / "b"), "--max-overlap", "0.999"])
+    assert "the contacts cross each other" in line and "V - E + F" in line and "most overlapping pair, grains" in line
+    line = error_line(capsys, ["analyze", str(tmp_path / "dilute.npz"), "--out", str(tmp_path / "c")])
+    assert "no force-carrying network" in line or "no contacts" in line
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["dense.npz", "dilute.npz"]

@@ -62,8 +62,11 @@ def test_final_state_coordination_and_packing_fraction(smoke_lis, mu, z_range, p
 def test_final_state_is_static(smoke_lis, mu):
     p = smoke_lis[mu]
     fres, tres, fn, ft, delta, net = _static_residuals(p)
-    assert fres < 1e-4
-    assert tres < 1e-4
+    # Not a bound of the method: the convergence criteria bound per-step changes (displacements, contact forces), not
+    # the net forces, which depend on the packing's bits (another CPU makes another packing). Measured 1.5e-5 to
+    # 1.9e-5 (mu = 10; 2e-7 at mu = 0.01); 1e-3 is generous and still static (a moving state has residuals of O(1))
+    assert fres < 1e-3
+    assert tres < 1e-3
     assert np.all(fn > 0)
     assert np.all(ft <= mu * fn * (1 + 1e-9))  # every contact inside its friction cone
     # the target stress sets the overlaps: mean overlap ~ sigma_c / kn in units of D (here 1e-5)
@@ -129,7 +132,9 @@ def test_initial_state_cache_is_shared_across_mu_and_gives_the_same_packing(tmp_
     assert len(list(cache.glob("*.npz"))) == 2 and len(relaxations) == 3
     path = cache / f"{protocol.initial_state_key(_small())}.npz"
     path.write_bytes(b"not an npz")
-    again = run_protocol(_small(mu=0.5), progress=False, initial_cache=cache)
+    with pytest.warns(RuntimeWarning, match=r"ignoring cached initial state initial/.*: not an .npz archive"):
+        again = run_protocol(_small(mu=0.5), progress=False, initial_cache=cache)
+    assert len(list(cache.glob("*.npz.bad-*"))) == 1  # moved aside, and the fresh state stored in its place
     assert len(relaxations) == 4 and again.positions.tobytes() == a.positions.tobytes()
 
 
@@ -165,7 +170,9 @@ def test_a_given_initial_state_gives_the_same_packing_and_a_foreign_one_is_refus
     with pytest.raises(ValueError, match="state is not the initial state"):
         protocol.store_initial_state(params, other, tmp_path)
     path.write_bytes(b"damaged")
-    assert protocol.cached_initial_state(params, tmp_path) is None
+    with pytest.warns(RuntimeWarning, match="not an .npz archive"):
+        assert protocol.cached_initial_state(params, tmp_path) is None
+    assert not path.exists()  # moved aside: not read again
 
 
 def _interrupted_run(params, ckpt, monkeypatch, at_call):
@@ -377,7 +384,9 @@ def test_cpu_time_is_unknown_for_a_checkpoint_that_did_not_record_it(tmp_path, m
     assert resumed.metadata["cpu_s"] is None and resumed.metadata["wall_s"] > 0
 
 
-def test_checkpoint_of_other_parameters_is_refused(tmp_path, monkeypatch):
+def test_checkpoint_of_other_parameters_is_moved_aside_and_the_run_starts_afresh(tmp_path, monkeypatch):
+    """A checkpoint of another run (mu = 0.5) where the mu = 0.2 run keeps its own: never resumed from; renamed
+    ``run.ckpt.bad-<time>`` with one warning saying what differs, and the run ends bit-identical to a clean one."""
     ckpt = tmp_path / "run.ckpt"
     real_run = Simulation.run
 
@@ -388,8 +397,18 @@ def test_checkpoint_of_other_parameters_is_refused(tmp_path, monkeypatch):
     with pytest.raises(KeyboardInterrupt):
         run_protocol(_small(), checkpoint=ckpt, progress=False)
     monkeypatch.setattr(Simulation, "run", real_run)
-    with pytest.raises(protocol.ProtocolError, match="other parameters"):
-        run_protocol(_small(mu=0.2), checkpoint=ckpt, progress=False)
+    foreign = ckpt.read_bytes()
+    with pytest.raises(protocol.ProtocolError, match=r"belongs to other parameters \(mu=0.5, not mu=0.2\)"):
+        protocol._load_checkpoint(ckpt, _small(mu=0.2))
+    with pytest.warns(RuntimeWarning, match=r"ignoring checkpoint .*run.ckpt: it belongs to other parameters "
+                                            r"\(mu=0.5, not mu=0.2\); moved aside to run.ckpt.bad-"):
+        got = run_protocol(_small(mu=0.2), checkpoint=ckpt, progress=False)
+    ref = run_protocol(_small(mu=0.2), progress=False)
+    for k in ("positions", "radii", "box", "contacts", "forces"):
+        assert getattr(got, k).tobytes() == getattr(ref, k).tobytes(), k
+    assert got.metadata["steps"] == ref.metadata["steps"] and not ckpt.exists()
+    (aside,) = tmp_path.glob("run.ckpt.bad-*")
+    assert aside.read_bytes() == foreign  # kept as it was, for inspection
 
 
 def test_metadata_records_convergence_steps_and_wall_time():

@@ -58,7 +58,8 @@ INITIAL: dict = {}  # the initial state each fake run was handed, by params
 RELAXED: list = []  # the params of each fake relaxation
 
 
-def fake_run_protocol(params, checkpoint=None, progress=True, initial_cache=None, initial=None):
+def fake_run_protocol(params, checkpoint=None, progress=True, initial_cache=None, initial=None, **_):
+    # **_: run()'s stop hook and keep_checkpoint, which a fake that returns at once has no use for
     with _LOCK:
         CALLS.append((params, checkpoint, progress))
         INITIAL[params] = initial
@@ -203,16 +204,19 @@ def test_the_progress_bar_shows_the_running_runs_steps_from_their_checkpoints(fa
     old_ckpt = ensemble.checkpoint_path(stale, fake)
     old_ckpt.parent.mkdir(parents=True)
 
-    def write_checkpoint(path, step):
-        with open(path, "wb") as fh:
-            np.savez(fh, meta=np.array("{}"), step=np.array(step))
+    def write_checkpoint(path, params, step):  # a real checkpoint (status reads it whole and checks its run)
+        x, radii, box, _ = fake_initial_state(params)
+        sim = protocol._make_simulation(params, x, radii, box)
+        sim.step = step
+        protocol._save_checkpoint(Path(path), sim, {"params": params.to_dict(),
+                                                    "model_version": protocol.DEM_MODEL_VERSION})
 
-    write_checkpoint(old_ckpt, 7)
+    write_checkpoint(old_ckpt, stale, 7)
     os.utime(old_ckpt, (1.0, 1.0))  # written by an earlier call
 
     def runner(params, checkpoint=None, progress=True):
         if params != stale:
-            write_checkpoint(checkpoint, int(params.mu * 1000))
+            write_checkpoint(checkpoint, params, int(params.mu * 1000))
             go.wait(timeout=30)
         return fake_packing(params)
 

@@ -5,35 +5,46 @@
     format) and prints N, phi, z_mean, rattler fraction, steps and the run's wall time.
 ``quadrons ensemble --preset P --out SUMMARY.csv [--cache DIR] [--workers K] [--scheduler tcp://host:8786]``
     Runs (or reuses from the cache) the preset's assemblies and writes the summary CSV. With ``--scheduler`` (or
-    ``QUADRONS_SCHEDULER``) the runs go to a Dask distributed cluster.
+    ``QUADRONS_SCHEDULER``) the runs go to a Dask distributed cluster. Interrupted (SIGINT, SIGTERM), it stops the
+    running assemblies at their next window with their checkpoints, starts no other, caches every one that
+    finishes and says in one line what was saved (exit status 130 or 143; see :mod:`quadrons.ensemble`); a failed
+    assembly is named in one line, after the others have finished (exit status 1).
 ``quadrons status --preset P [--cache DIR]``
     Where each assembly of the preset stands in the cache: done, checkpointed (its step, wall time and convergence
-    figures over their tolerances) or not started; reads the cache only.
+    figures over their tolerances), not started, or damaged (a packing or checkpoint that cannot be used: unreadable,
+    or another run's; with the reason); reads the cache only, after checking what it reports.
 ``quadrons analyze PACKING [PACKING ...] --out DIR [--frame K | --all-frames] [--tol TOL] [--from-geometry] ...``
     Tessellates a packing (our .npz, one without contacts, a 2D LAMMPS dump or data file) and writes
     ``DIR/quadrons.csv`` (one row per quadron: grain, cell, cell_order, area, rx, ry, Rx, Ry; sorted by grain),
     ``DIR/cells.csv`` (one row per cell), ``DIR/grains.csv`` (one row per grain: index, the file's atom id, rattler
-    flag, centroid) and ``DIR/summary.json`` (DESIGN.md's keys and extras). Everything is computed before anything
-    is written, and each file is written atomically: a bad packing leaves DIR untouched. With several packings,
-    each one's files go to ``DIR/NAME/`` (NAME: its file name without the extension) and ``DIR/summary.csv`` gets
-    one row per file (``file, name, frame, timestep, error``, the DESIGN keys, the extras, ``coordinate_digits``);
+    flag, centroid) and ``DIR/summary.json`` (DESIGN.md's keys and extras). DIR is written as a whole
+    (:func:`quadrons.atomic.atomic_folder`: a temporary sibling, then swapped in; an earlier result in it is
+    replaced, anything else in it is kept): a bad packing, a full disk or an interruption leaves DIR exactly as it was.
+    Discs whose contact edges cross (the cells do not tile the box) are refused, naming the worst pair. With several
+    packings, each one's files go to ``DIR/NAME/`` (NAME: its file name without the extension) and
+    ``DIR/summary.csv`` gets one row per file (``file, name, frame, timestep, error``, the DESIGN keys, the extras,
+    ``coordinate_digits``);
     a file that cannot be read gets its error in that row and on stderr, the others are analysed, and the exit
     status is 2. ``--frame K`` picks a frame of a LAMMPS dump (default the last); ``--all-frames`` analyses every
-    frame, each into ``DIR/NAME_tTIMESTEP/``.
+    frame, each into ``DIR/NAME_tTIMESTEP/``. A batch's unit of writing is the whole DIR too.
 ``quadrons fcm --order E --cells K --seed S --out DIR [--vertex centre|centroid] [--angles ...] [--solved ...]``
     Generates K accepted free cells of order E (the free cell model, :mod:`quadrons.freecell`) and writes
     ``DIR/quadrons.csv`` (cell, disc, area, v) and ``DIR/summary.json`` (order, n_cells, acceptance_rate, v_mean,
     v_rpc, gamma, the Newton failures and the parameters); v is normalised by the parent distribution's mean
-    grain area.
-``quadrons run NOTEBOOK [--preset P] [-y YAML] [-f FILE.yaml] [-p NAME VALUE]``
+    grain area. DIR is written as a whole, as for ``analyze``.
+``quadrons run NOTEBOOK [--preset P] [-y YAML] [-f FILE.yaml] [-p NAME VALUE] [--out FILE.ipynb]``
     Re-executes one chapter notebook with new parameters into ``book/_generated/`` (papermill, from the
     repository root); the next ``make book`` (or ``make html``) shows it. Lists and mappings go through YAML
-    (``-y "mu_values: [0.1, 10]"``); ``-p`` passes a number or a string.
+    (``-y "mu_values: [0.1, 10]"``); ``-p`` passes a number or a string. A notebook file that is not a chapter is
+    run as given into ``--out`` (default ``NAME.executed.ipynb`` beside it). A cell that raises is bad input: one
+    line naming the notebook, the cell and its error, exit status 2.
 ``quadrons info PACKING [--frame K] [--tol TOL]``
     Reads a packing (our .npz, one without contacts, a 2D LAMMPS dump or data file) and prints N, phi, phi',
     z_mean and the rattler counts.
 
-Bad input ends with one line ``quadrons: error: ...`` on stderr and exit status 2, no traceback.
+Bad input ends with one line ``quadrons: error: ...`` on stderr and exit status 2, no traceback. ``--out`` is
+checked writable (a temporary file made and removed there) before any simulation; a write error names the user's
+path, ``quadrons: error: cannot write PATH: reason`` (:mod:`quadrons.atomic`), never a temporary file.
 """
 
 from __future__ import annotations
@@ -116,8 +127,10 @@ def build_parser() -> argparse.ArgumentParser:
     e = sub.add_parser("ensemble", help="run a preset's assemblies",
                        description="Run (or reuse from the cache) a preset's assemblies; write the summary CSV. "
                                    "Resumable: Ctrl-C or SIGTERM stops the running assemblies at the end of their "
-                                   "convergence window (check_every steps) with a checkpoint; the same command "
-                                   "resumes them.")
+                                   "convergence window (check_every steps) with a checkpoint, starts no new one, "
+                                   "keeps every one that finishes and prints one line saying what was saved (exit "
+                                   "status 130 or 143); a second one stops at once. The same command resumes them. "
+                                   "A failed run is named in one line (exit status 1) after the others finish.")
     e.add_argument("--preset", required=True, help="smoke, default or paper")
     e.add_argument("--out", required=True, metavar="SUMMARY.csv", help="summary CSV to write")
     e.add_argument("--cache", default=None, metavar="DIR", help="cache folder (default: $QUADRONS_CACHE or data/cache)")
@@ -173,7 +186,8 @@ def build_parser() -> argparse.ArgumentParser:
     a.add_argument("--from-geometry", action="store_true",
                    help="derive contacts from geometry even if the file lists them")
     a.add_argument("--max-overlap", type=_finite_float, default=None, metavar="X",
-                   help="largest accepted overlap / (r_i + r_j) (default 0.1); a negative value disables the check")
+                   help="largest accepted overlap / (r_i + r_j), in [0, 1) (default 0.1): a larger one in the file is "
+                        "refused, naming the worst pair (the discs are not a packing of touching discs)")
     a.add_argument("--boundary", choices=BOUNDARIES, default=None,
                    help="periodicity of x and y, overriding the file's: p periodic, f bounded (walls, an "
                         "experiment's field of view); e.g. ff for a packing in a container (default: as the file "
@@ -199,7 +213,9 @@ def build_parser() -> argparse.ArgumentParser:
     r = sub.add_parser("run", help="re-execute one chapter notebook with new parameters into book/_generated/",
                        description="Re-execute one chapter notebook (papermill, from the repository root) with new "
                                    "parameters into book/_generated/; the next `make book` shows it.")
-    r.add_argument("notebook", metavar="NOTEBOOK", help="notebooks/NAME.ipynb or NAME (e.g. 02_phi_prime)")
+    r.add_argument("notebook", metavar="NOTEBOOK",
+                   help="notebooks/NAME.ipynb or NAME (e.g. 02_phi_prime): a chapter, executed into "
+                        "book/_generated/; or the path of any other notebook, executed into --out")
     r.add_argument("--preset", default=None, help="smoke, default or paper (default: the notebook's own, default)")
     r.add_argument("-y", "--yaml", action="append", default=[], metavar="YAML",
                    help='parameters as inline YAML, e.g. -y "mu_values: [0.1, 10]" (repeatable)')
@@ -208,6 +224,9 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument("-p", "--parameter", nargs=2, action="append", default=[], metavar=("NAME", "VALUE"),
                    help="one parameter; VALUE is read as a number if it is one, else as a string")
     r.add_argument("--root", default=".", help="repository root (default: the current folder)")
+    r.add_argument("--out", default=None, metavar="FILE.ipynb",
+                   help="where the executed copy of a notebook that is not a chapter goes (default: beside it, "
+                        "NAME.executed.ipynb); a chapter always goes to book/_generated/")
 
     v = sub.add_parser("verdicts", help="judge the paper's claims on a digest's evidence",
                        description="Apply the rules of quadrons.verdicts to the evidence.json of a digest (made by "
@@ -238,6 +257,12 @@ def _cmd_pack(args) -> int:
     out_dir = os.path.dirname(os.path.abspath(args.out))
     if not os.path.isdir(out_dir):
         raise ValueError(f"output folder {out_dir!r} does not exist")
+    if os.path.isdir(args.out):
+        raise ValueError(f"--out {args.out!r} is a folder; give the packing file to write (FILE.npz)")
+    _check_writable(out_dir, args.out)  # before the simulation, not after it
+    if not args.no_cache and not packing_path(params, args.cache).is_file():
+        cached = packing_path(params, args.cache)
+        _check_writable(_nearest_existing(cached.parent), cached)
     progress = not args.no_progress
     if args.no_cache:
         packing = compute_packing(params, progress=progress)
@@ -265,7 +290,7 @@ def _cmd_pack(args) -> int:
 
 
 def _cmd_ensemble(args) -> int:
-    from .ensemble import run, write_summary_csv
+    from .ensemble import EnsembleError, EnsembleInterrupted, run, write_summary_csv
     from .presets import get_preset
 
     preset = get_preset(args.preset)
@@ -274,19 +299,33 @@ def _cmd_ensemble(args) -> int:
     out_dir = os.path.dirname(os.path.abspath(args.out))
     if not os.path.isdir(out_dir):
         raise ValueError(f"output folder {out_dir!r} does not exist")
+    _check_writable(out_dir, args.out)  # before hours of DEM, not after
+    from pathlib import Path
+
+    from .ensemble import default_cache_dir
+
+    cache_packings = (Path(args.cache).expanduser() if args.cache else default_cache_dir()) / "packings"
+    _check_writable(_nearest_existing(cache_packings), cache_packings)
     specs = _grid_specs(preset, args)
     address = args.scheduler or os.environ.get("QUADRONS_SCHEDULER") or None
     progress = not args.no_progress
-    if address:
-        from .ensemble import dask_client
+    try:
+        if address:
+            from .ensemble import dask_client
 
-        client = dask_client(address)
-        try:
-            packings = run(specs, executor=client.get_executor(), cache_dir=args.cache, progress=progress)
-        finally:
-            client.close()
-    else:
-        packings = run(specs, cache_dir=args.cache, progress=progress, workers=args.workers)
+            client = dask_client(address)
+            try:
+                packings = run(specs, executor=client.get_executor(), cache_dir=args.cache, progress=progress)
+            finally:
+                client.close()
+        else:
+            packings = run(specs, cache_dir=args.cache, progress=progress, workers=args.workers)
+    except EnsembleInterrupted as exc:  # one line: what was saved; 128 + the signal (130 SIGINT, 143 SIGTERM)
+        print(f"quadrons: {exc}", file=sys.stderr)
+        return 128 + exc.signum
+    except EnsembleError as exc:  # failed runs named in one line; the others went on and are cached
+        print(f"quadrons: error: {exc}", file=sys.stderr)
+        return 1
     write_summary_csv(packings, args.out)
     print(f"{len(packings)} assemblies of preset {preset.name!r}; summary written to {args.out}")
     return 0
@@ -315,6 +354,9 @@ def _cmd_status(args) -> int:
     print(f"{'assembly':<16} {'N':>6} {'state':<13} {'steps':>11} {'wall':>8} {'dx/tol':>8} {'df/tol':>8} "
           f"{'ds/tol':>8}  updated")
     for r in rows:
+        if r.state == "damaged":  # what is wrong, in place of the figures it does not have
+            print(f"{r.label:<16} {r.params.n_grains:>6} damaged ({r.problem})")
+            continue
         q = r.ratios()
         figs = " ".join(f"{q[k]:8.2g}" if k in q else f"{'-':>8}"
                         for k in ("position_fluctuation", "force_fluctuation", "stress_error"))
@@ -322,10 +364,13 @@ def _cmd_status(args) -> int:
         steps = f"{r.steps:,}" if isinstance(r.steps, int) else "-"
         ago = _duration(now - r.updated) + " ago" if r.updated is not None else "-"
         print(f"{r.label:<16} {r.params.n_grains:>6} {state:<13} {steps:>11} {_duration(r.wall_s):>8} {figs}  {ago}")
-    n = {k: sum(r.state == k for r in rows) for k in ("done", "checkpointed", "not started")}
+    n = {k: sum(r.state == k for r in rows) for k in ("done", "checkpointed", "not started", "damaged")}
     wall = sum(r.wall_s for r in rows if isinstance(r.wall_s, (int, float)))
-    print(f"{n['done']} done, {n['checkpointed']} checkpointed, {n['not started']} not started, of {len(rows)} "
+    bad = f", {n['damaged']} damaged" if n["damaged"] else ""
+    print(f"{n['done']} done, {n['checkpointed']} checkpointed, {n['not started']} not started{bad}, of {len(rows)} "
           f"assemblies of preset {preset.name!r} (DEM wall time so far {_duration(wall)})")
+    if n["damaged"]:
+        print("the next `quadrons ensemble` moves each damaged file aside (<name>.bad-<time>) and recomputes its run")
     return 0
 
 
@@ -338,13 +383,17 @@ def _cmd_digest(args) -> int:
         raise ValueError(f"--n-boot must be >= 0; got {args.n_boot}")
     if os.path.exists(args.out) and not os.path.isdir(args.out):
         raise ValueError(f"--out {args.out!r} exists and is not a folder")
+    _check_writable(_nearest_existing(args.out), args.out)  # before ten minutes of tessellation
     d = digest_ensemble(preset.specs(), cache_dir=args.cache, preset=preset.name, n_boot=args.n_boot,
                         allow_missing=args.partial, progress=not args.no_progress,
                         with_evidence=not args.no_evidence, fcm_cells=args.fcm_cells)
     d.save(args.out)
-    missing = d.provenance["missing"]
+    damaged = d.provenance.get("damaged") or {}
+    absent = [k for k in d.provenance["missing"] if k not in damaged]
     print(f"{len(d)} assemblies of preset {preset.name!r} digested into {args.out}"
-          + (f"; {len(missing)} not in the cache yet: {', '.join(missing)}" if missing else ""))
+          + (f"; {len(absent)} not in the cache yet: {', '.join(absent)}" if absent else "")
+          + (f"; {len(damaged)} damaged in the cache, listed as missing: "
+             + "; ".join(f"{k} ({v})" for k, v in damaged.items()) if damaged else ""))
     return 0
 
 
@@ -365,8 +414,56 @@ def _json_safe(value):
     return value
 
 
-def _output_folder(path: str):
-    """``--out DIR`` as a Path: an existing folder, or a new one whose parent exists (created later, at writing)."""
+def _check_writable(folder, shown) -> None:
+    """Check, before any computation, that files can be made in ``folder``: create and remove a temporary file there.
+
+    Raises OSError ``cannot write SHOWN: reason`` (``SHOWN``: the user's path, ``--out`` or the cache file). A
+    probe, not a permission-bit test: it sees read-only file systems, ACLs and root alike (root ignores the bits).
+    It cannot foresee a disk that fills up during the run; that write error names ``SHOWN`` too.
+    """
+    import tempfile
+
+    from .atomic import write_error
+
+    try:
+        fd, probe = tempfile.mkstemp(dir=folder, prefix=".quadrons-write-check.", suffix=".tmp")
+    except OSError as exc:
+        raise write_error(exc, shown) from None
+    os.close(fd)
+    os.unlink(probe)
+
+
+def _nearest_existing(path):
+    """``path`` or its nearest ancestor that exists (where a folder to be created would be made)."""
+    from pathlib import Path
+
+    path = Path(os.path.abspath(path))
+    while not path.exists() and path != path.parent:
+        path = path.parent
+    return path
+
+
+#: The files one analysis writes into its folder.
+ANALYSIS_FILES = ("quadrons.csv", "cells.csv", "grains.csv", "summary.json")
+#: The files ``quadrons fcm`` writes into its folder.
+FCM_FILES = ("quadrons.csv", "summary.json")
+
+
+def _output_folder(path: str, files: Sequence[str] = ANALYSIS_FILES, batches: bool = True):
+    """``--out DIR`` as a Path: an existing folder, or a new one whose parent exists; checked before any computation.
+
+    DIR is written as a whole (:func:`quadrons.atomic.atomic_folder`: built in a temporary sibling, then swapped
+    in), so an existing DIR's earlier results (``files``; with ``batches``, also a batch's ``summary.csv`` and
+    subfolders holding ``files``) and our hidden temporary files are replaced; anything else in it (the user's own
+    files, the packing itself) is carried over into the new folder unchanged (hard links). The parent must be
+    writable (the temporary sibling and the swap are made there).
+
+    Returns
+    -------
+    out : Path
+    keep : list of str
+        The entries of an existing DIR that are not this command's results, for ``atomic_folder(out, keep)``.
+    """
     from pathlib import Path
 
     out = Path(path)
@@ -374,7 +471,24 @@ def _output_folder(path: str):
         raise ValueError(f"--out {str(out)!r} exists and is not a folder")
     if not out.exists() and not out.parent.is_dir():
         raise ValueError(f"the parent of --out {str(out)!r} does not exist")
-    return out
+    if out.is_dir():
+        if out.resolve() == Path.cwd().resolve() or out.resolve() == out.resolve().parent:
+            raise ValueError(f"--out {str(out)!r} is the current folder (or /): the output folder is replaced as a "
+                             f"whole; name a folder of its own")
+
+        def ours(entry, names, sub: bool) -> bool:
+            if entry.name.startswith(".") and entry.name.endswith(".tmp"):
+                return True
+            if entry.is_file() and not entry.is_symlink():
+                return entry.name in names or (sub and entry.name == "summary.csv")
+            return sub and entry.is_dir() and not entry.is_symlink() and all(ours(e, names, False)
+                                                                                for e in entry.iterdir())
+
+        keep = sorted(e.name for e in out.iterdir() if not ours(e, files, batches))
+    else:
+        keep = []
+    _check_writable(out.resolve().parent if out.is_symlink() else (out.parent if str(out.parent) else "."), path)
+    return out, keep
 
 
 def analysis_files(packing, tessellation, source: str) -> dict[str, str]:
@@ -467,16 +581,48 @@ def _analyze_packing(packing, source: str, out, args):
     from .atomic import atomic_write
     from .tessellation import DEFAULT_MAX_OVERLAP, tessellate
 
-    max_overlap = DEFAULT_MAX_OVERLAP if args.max_overlap is None else args.max_overlap
-    if max_overlap < 0:
-        max_overlap = None
+    max_overlap = DEFAULT_MAX_OVERLAP if args.max_overlap is None else args.max_overlap  # checked: in [0, 1)
     t = tessellate(packing, tol=args.tol, from_geometry=True if args.from_geometry else None, max_overlap=max_overlap)
+    _check_tiling(packing, t)
     files = analysis_files(packing, t, source=source)
     out.mkdir(exist_ok=True)
     for name, text in files.items():
         with atomic_write(out / name, "w", encoding="utf-8", newline="") as fh:
             fh.write(text)
     return t.summary()
+
+
+#: Relative tolerance of the signed-area sum against the box area: each quadron's area is computed to a few ulps of
+#: its own size, and the areas of a tiling are positive and sum to the box, so the rounding of the sum is at most
+#: about Q x 1e-16 of the box area (1e-11 for 100,000 quadrons); 1e-9 leaves a factor 100 and still sees one
+#: misplaced quadron of any real size.
+TILING_RTOL = 1e-9
+
+
+def _check_tiling(packing, t) -> None:
+    """Refuse a tessellation that is not a tiling of the periodic box (contact edges that cross: the discs overlap
+    too much to be a packing, e.g. random discs with a large ``--max-overlap``): V - E + F must be 0 and the signed
+    areas must sum to the box area when no cell winds around the box (a winding cell, a network that does not span
+    the box, gets the warning instead). The error names the most overlapping tessellated pair."""
+    import numpy as np
+
+    from .network import contact_geometry
+
+    if packing.periodic != (True, True) or t.n_wrapping_cells or not t.n_cells:
+        return  # a bounded packing's Euler characteristic is checked by tessellate itself
+    area_sum = float(t.signed_area.sum())
+    euler_ok = t.euler_characteristic == t.euler_expected
+    if euler_ok and abs(area_sum - t.box_area) <= TILING_RTOL * t.box_area:
+        return
+    geom = contact_geometry(packing, t.contacts)
+    rel = geom.overlap / (packing.radii[t.contacts[:, 0]] + packing.radii[t.contacts[:, 1]])
+    k = int(np.argmax(rel))
+    a, b = (int(g) for g in t.contacts[k])
+    raise ValueError(
+        f"the contacts cross each other, so the cells do not tile the box (V - E + F = {t.euler_characteristic}, not "
+        f"{t.euler_expected}; signed areas sum to {area_sum:.6g}, not the box area {t.box_area:.6g}): not a packing "
+        f"of touching discs; the most overlapping pair, grains {a} and {b}, overlaps by {100 * rel[k]:.3g}% of their "
+        f"radii sum")
 
 
 #: Fewer significant digits than this in a file's coordinates, with contacts from geometry, get a warning.
@@ -556,10 +702,17 @@ def _batch_items(args, names, out):
 
 
 def _cmd_analyze(args) -> int:
-    out = _output_folder(args.out)
+    from .atomic import atomic_folder
+
+    if args.max_overlap is not None and not 0 <= args.max_overlap < 1:
+        raise ValueError(f"--max-overlap must be in [0, 1) (the largest accepted overlap / (r_i + r_j); default "
+                         f"0.1); got {args.max_overlap:g}: a larger overlap means the discs are not a packing of "
+                         f"touching discs, and its tessellation would be meaningless")
+    out, keep = _output_folder(args.out)
     if len(args.packing) > 1 or args.all_frames:
-        return _analyze_many(args, out)
-    s, meta = _analyze_one(args.packing[0], out, args)
+        return _analyze_many(args, out, keep)
+    with atomic_folder(out, keep) as tmp:  # DIR as a whole: all four new files, or DIR as it was
+        s, meta = _analyze_one(args.packing[0], tmp, args)
     lines = [
         ("n_grains", s["n_grains"]),
         ("contacts", f"{s['n_contacts']} ({'from geometry' if s['contacts_from_geometry'] else 'from the file'})"),
@@ -604,13 +757,13 @@ def _cmd_analyze(args) -> int:
     return 0
 
 
-def _analyze_many(args, out) -> int:
+def _analyze_many(args, out, keep=()) -> int:
     """Several packings: each into ``out/NAME/``, then ``out/summary.csv`` with one row per file (a file that
     cannot be analysed gets its row with the error and no numbers, and a line on stderr; the exit status is then 2)."""
     import csv
     import io
 
-    from .atomic import atomic_write
+    from .atomic import atomic_folder, atomic_write
     from .progress import progress_bar
 
     names = [_analysis_name(p) for p in args.packing]
@@ -620,36 +773,37 @@ def _analyze_many(args, out) -> int:
             raise ValueError(f"{seen[name]!r} and {path!r} would both be written to {str(out / name)!r}; "
                              f"rename one (a batch names each output folder after its file)")
         seen[name] = path
-    out.mkdir(exist_ok=True)
-    rows, extras, failed = [], [], 0
-    bar = progress_bar(total=None if args.all_frames else len(names), desc="analyze", unit="packing",
-                       disable=args.no_progress)
-    for path, name, analyse in _batch_items(args, names, out):
-        try:
-            s, meta = analyse()
-        except ValueError as exc:
-            failed += 1
-            message = " ".join(str(exc).split())
-            print(f"quadrons: error: {message}", file=sys.stderr)
-            rows.append({"file": path, "name": name, "error": message})
-        else:
-            scalars = {k: v for k, v in s.items() if isinstance(v, (bool, int, float, str)) or v is None}
-            extras += [k for k in scalars if k not in SUMMARY_KEYS and k not in extras]
-            where = {k: meta[k] for k in ("frame", "timestep", "coordinate_digits") if k in meta}
-            coarse = _precision_warning(s, meta)
-            if coarse:
-                print(f"quadrons: warning: {name}: {coarse}", file=sys.stderr)
-            rows.append({"file": path, "name": name, "error": "", **where, **scalars})
-        bar.update(1)
-    bar.close()
-    columns = ["file", "name", "frame", "timestep", "error", *SUMMARY_KEYS, *extras, "coordinate_digits"]
-    buf = io.StringIO()
-    writer = csv.DictWriter(buf, fieldnames=columns, restval="", lineterminator="\n")
-    writer.writeheader()
-    for row in rows:
-        writer.writerow({k: (repr(v) if isinstance(v, float) else v) for k, v in row.items()})
-    with atomic_write(out / "summary.csv", "w", encoding="utf-8", newline="") as fh:
-        fh.write(buf.getvalue())
+    # DIR as a whole (quadrons.atomic.atomic_folder): every NAME/ and summary.csv new, or DIR as it was
+    with atomic_folder(out, keep) as tmp:
+        rows, extras, failed = [], [], 0
+        bar = progress_bar(total=None if args.all_frames else len(names), desc="analyze", unit="packing",
+                           disable=args.no_progress)
+        for path, name, analyse in _batch_items(args, names, tmp):
+            try:
+                s, meta = analyse()
+            except ValueError as exc:
+                failed += 1
+                message = " ".join(str(exc).split())
+                print(f"quadrons: error: {message}", file=sys.stderr)
+                rows.append({"file": path, "name": name, "error": message})
+            else:
+                scalars = {k: v for k, v in s.items() if isinstance(v, (bool, int, float, str)) or v is None}
+                extras += [k for k in scalars if k not in SUMMARY_KEYS and k not in extras]
+                where = {k: meta[k] for k in ("frame", "timestep", "coordinate_digits") if k in meta}
+                coarse = _precision_warning(s, meta)
+                if coarse:
+                    print(f"quadrons: warning: {name}: {coarse}", file=sys.stderr)
+                rows.append({"file": path, "name": name, "error": "", **where, **scalars})
+            bar.update(1)
+        bar.close()
+        columns = ["file", "name", "frame", "timestep", "error", *SUMMARY_KEYS, *extras, "coordinate_digits"]
+        buf = io.StringIO()
+        writer = csv.DictWriter(buf, fieldnames=columns, restval="", lineterminator="\n")
+        writer.writeheader()
+        for row in rows:
+            writer.writerow({k: (repr(v) if isinstance(v, float) else v) for k, v in row.items()})
+        with atomic_write(tmp / "summary.csv", "w", encoding="utf-8", newline="") as fh:
+            fh.write(buf.getvalue())
     done = len(rows) - failed
     print(f"{done} of {len(rows)} packings analysed into {out}/NAME/; one row each in {out / 'summary.csv'}"
           + (f"; {failed} could not be analysed (the 'error' column)" if failed else ""))
@@ -663,10 +817,10 @@ def _cmd_fcm(args) -> int:
     import numpy as np
 
     from . import __version__
-    from .atomic import atomic_write
+    from .atomic import atomic_folder, atomic_write
     from .freecell import free_cells
 
-    out = _output_folder(args.out)
+    out, keep = _output_folder(args.out, FCM_FILES, batches=False)
     fc = free_cells(args.order, args.cells, seed=args.seed, sigma=args.sigma, angles=args.angles,
                     solved=args.solved, vertex=args.vertex, progress=not args.no_progress)
     n, e = fc.radii.shape
@@ -676,11 +830,11 @@ def _cmd_fcm(args) -> int:
     table = np.column_stack([np.repeat(np.arange(n), e), np.tile(np.arange(e), n), area.ravel(), fc.v])
     np.savetxt(buf, table, fmt="%d,%d,%.17g,%.17g")
     summary = _json_safe({**fc.summary(), "quadrons_version": __version__})
-    out.mkdir(exist_ok=True)
-    with atomic_write(out / "quadrons.csv", "w", encoding="utf-8", newline="") as fh:
-        fh.write(buf.getvalue())
-    with atomic_write(out / "summary.json", "w", encoding="utf-8") as fh:
-        fh.write(json.dumps(summary, indent=2, allow_nan=False) + "\n")
+    with atomic_folder(out, keep) as tmp:  # DIR as a whole: both new files, or DIR as it was
+        with atomic_write(tmp / "quadrons.csv", "w", encoding="utf-8", newline="") as fh:
+            fh.write(buf.getvalue())
+        with atomic_write(tmp / "summary.json", "w", encoding="utf-8") as fh:
+            fh.write(json.dumps(summary, indent=2, allow_nan=False) + "\n")
     for key in ("order", "n_cells", "n_attempts", "acceptance_rate", "n_no_root", "n_newton_failures", "v_mean",
                 "v_rpc", "gamma"):
         value = summary[key]
@@ -694,10 +848,13 @@ def _cmd_run(args) -> int:
 
     import yaml
 
-    from .book import execute
+    from .book import NOTEBOOK_DIR, execute, execute_file
     from .presets import preset_names
 
-    name = Path(args.notebook).name.removesuffix(".ipynb")
+    src, name = _run_target(args.notebook, Path(args.root))
+    if src is None and args.out is not None:
+        raise ValueError(f"--out is for a notebook that is not a chapter; chapter {name} is executed into "
+                         f"book/_generated/{name}.ipynb")
     params: dict = {}
     for path in args.parameters_file:
         try:
@@ -728,10 +885,54 @@ def _cmd_run(args) -> int:
     params.setdefault("preset", "default")
     if params["preset"] not in preset_names():
         raise ValueError(f"unknown preset {params['preset']!r}; choose one of {', '.join(preset_names())}")
-    out = execute(name, params, root=args.root)
-    print(f"executed notebooks/{name}.ipynb with {params} -> {out}")
-    print("the next `make book` (or `make html`) shows it")
+    if src is None:
+        out = execute(name, params, root=args.root)
+        print(f"executed {NOTEBOOK_DIR / name}.ipynb with {params} -> {out}")
+        print("the next `make book` (or `make html`) shows it")
+        return 0
+    out = Path(args.out) if args.out is not None else src.with_name(f"{name}.executed.ipynb")
+    if out.suffix != ".ipynb":
+        raise ValueError(f"--out {str(out)!r} must name a notebook file (.ipynb)")
+    if out.resolve() == src.resolve():
+        raise ValueError(f"--out {str(out)!r} is the notebook itself; name another file")
+    if not out.parent.is_dir():
+        raise ValueError(f"the folder of {str(out)!r} does not exist")
+    _check_writable(out.parent, out)
+    execute_file(src, out, params, root=Path(args.root).resolve(), shown=str(args.notebook))
+    print(f"executed {args.notebook} with {params} -> {out}")
+    print(f"not a chapter of the book ({NOTEBOOK_DIR}/): `make book` does not show it")
     return 0
+
+
+def _run_target(notebook: str, root):
+    """What ``quadrons run NOTEBOOK`` executes: ``(None, NAME)`` for the chapter ``ROOT/notebooks/NAME.ipynb``, or
+    ``(path, NAME)`` for any other notebook file.
+
+    NOTEBOOK is a chapter's name (``02_phi_prime``), or a path: an absolute one, or a relative one read from the
+    current folder, else from ROOT (``notebooks/NAME.ipynb`` with ``--root``). A path that is that chapter's own
+    file is the chapter; any other file is run as given (never the chapter of the same name).
+    """
+    from pathlib import Path
+
+    from .book import NOTEBOOK_DIR
+
+    given = Path(notebook)
+    name = given.name.removesuffix(".ipynb")
+    is_path = given.suffix == ".ipynb" or len(given.parts) > 1
+    if not is_path:
+        return None, name
+    candidates = [given] if given.is_absolute() else [given, root / given]
+    found = next((c for c in candidates if c.is_file()), None)
+    if found is None:
+        if given.exists():
+            raise ValueError(f"{notebook!r} is not a notebook file")
+        if len(given.parts) == 1 and not given.is_absolute():
+            return None, name  # NAME.ipynb alone: the chapter of that name (as before)
+        raise ValueError(f"no notebook {notebook!r}")
+    chapter = root / NOTEBOOK_DIR / f"{name}.ipynb"
+    if chapter.is_file() and chapter.resolve() == found.resolve():
+        return None, name
+    return found, name
 
 
 def _cmd_verdicts(args) -> int:
@@ -778,8 +979,30 @@ def _cmd_info(args) -> int:
     return 0
 
 
+def _show_warning(message, category, filename, lineno, file=None, line=None) -> None:
+    """``warnings.showwarning`` of the command line: one line ``quadrons: warning: ...`` on stderr, without the
+    source file, line and code that Python's default shows (a user cannot act on those)."""
+    text = " ".join(str(message).split()) or category.__name__
+    try:
+        print(f"quadrons: warning: {text}", file=sys.stderr if file is None else file)
+    except (OSError, ValueError):  # stderr closed: nowhere to warn
+        pass
+
+
 def main(argv: Sequence[str] | None = None) -> int:
-    """Entry point of the ``quadrons`` console script; returns the exit status."""
+    """Entry point of the ``quadrons`` console script; returns the exit status. Warnings (a damaged cache entry
+    moved aside, ...) are shown as one line each, ``quadrons: warning: ...`` (:func:`_show_warning`)."""
+    import warnings
+
+    shown = warnings.showwarning
+    warnings.showwarning = _show_warning
+    try:
+        return _main(argv)
+    finally:
+        warnings.showwarning = shown
+
+
+def _main(argv: Sequence[str] | None = None) -> int:
     parser = build_parser()
     args = None
     try:
@@ -804,21 +1027,25 @@ def main(argv: Sequence[str] | None = None) -> int:
             return _cmd_verdicts(args)
         raise _UsageError(f"unknown command {args.command!r}")
     except (_UsageError, ValueError, OSError) as exc:
+        if isinstance(exc, OSError) and getattr(exc, "destination", None) and exc.strerror:
+            exc = ValueError(exc.strerror)  # a write error: "cannot write PATH: reason", the user's path
         message = (str(exc).strip() or type(exc).__name__).splitlines()[0]
         print(f"quadrons: error: {message}", file=sys.stderr)
         return EXIT_USAGE
     except KeyboardInterrupt as exc:
         detail = f" ({exc})" if str(exc) else ""
-        resume = ("; finished assemblies are cached and running ones saved their checkpoints: the same command "
-                  "resumes") if getattr(args, "command", None) == "ensemble" else ""
+        # (an ensemble's runs report their own interrupt: this one came before or after them)
+        resume = "; finished assemblies are cached: the same command resumes" \
+            if getattr(args, "command", None) == "ensemble" else ""
         print(f"quadrons: error: interrupted{detail}{resume}", file=sys.stderr)
-        return 130
-    except Exception as exc:  # a notebook cell that raised under `quadrons run`: one line, not a traceback
+        return 128 + (getattr(exc, "signum", None) or 2)  # 130 for SIGINT; 143 for a run() stopped by SIGTERM
+    except Exception as exc:  # a notebook cell that raised (`quadrons run` names the notebook): one line, exit 2
         if type(exc).__name__ != "PapermillExecutionError":
             raise
-        print(f"quadrons: error: a cell of the notebook raised {exc.ename}: {str(exc.evalue).splitlines()[0] if exc.evalue else ''}"
-              f" (cell {exc.exec_count}); the previous executed copy is unchanged", file=sys.stderr)
-        return 1
+        from .book import cell_error
+
+        print(f"quadrons: error: {cell_error(exc)}", file=sys.stderr)
+        return EXIT_USAGE
 
 
 if __name__ == "__main__":  # pragma: no cover

@@ -14,6 +14,12 @@ spaces) of ``{"model_version": ..., "params": params.to_dict()}``, with every fi
     <cache>/fcm/<key>.npz            an ensemble of free cells, radii and angles (:func:`cached_free_cells`; key: the
                                      SHA-256 of the canonical free-cell parameters + ``FCM_MODEL_VERSION``)
 
+A cached entry is used only if it is the run its key names: a packing is read whole and its ``metadata`` must
+hold the parameters and model version that give its key (:func:`check_cached_packing`; one without metadata is
+refused), a checkpoint and an initial state likewise. A damaged entry (truncated, random bytes, filed under
+another key) is renamed ``<name>.bad-<UTC time>`` beside itself (:mod:`quadrons.quarantine`), with a one-line
+RuntimeWarning naming it and what is wrong, and recomputed; :func:`status` reports it as ``"damaged"``.
+
 The cache folder is, in order: the ``cache_dir`` argument; the ``QUADRONS_CACHE`` environment variable;
 ``data/cache`` in the source checkout when the package is imported from one (``<repo>/src/quadrons`` next to
 ``<repo>/pyproject.toml``, the editable install of this project), so notebooks executed from any folder share it;
@@ -34,6 +40,25 @@ missing from the cache is relaxed once, by one task, before the runs that share 
 and seed), and goes into the caller's ``initial/`` with the packings; each fresh run gets its state with the task,
 runs that left a checkpoint resume first (:func:`_plan`). A resumed run reads its checkpoint where it runs: to
 resume on a cluster, the workers must see the caller's cache folder (a shared file system).
+
+Interrupts
+----------
+An interrupt loses nothing (:func:`run`). The first SIGINT or SIGTERM of the calling process (Ctrl-C in its
+terminal, which also signals the workers, or ``kill`` of the caller alone) is only noted: the own pool's workers
+ignore SIGINT and stop through a shared flag that each run reads before every window of ``check_every`` steps
+(:func:`quadrons.dem.protocol.run_protocol`'s ``stop``), saving its checkpoint; no new run or relaxation starts
+(the pool is handed no more tasks than it has workers, and a task that finds the flag set returns at once); every
+run or relaxation that completes meanwhile is cached; then :func:`run` raises :class:`EnsembleInterrupted` (a
+KeyboardInterrupt) whose one-line message says what was saved, and the pool is shut down cleanly. A second signal
+ends the workers at once (SIGTERM: each running run still saves its checkpoint at the end of its window; a
+relaxation in progress is lost). Inline runs stop the same way. If the caller dies, even by SIGKILL, its pool's
+workers get SIGTERM (Linux) and save their checkpoints. A run's checkpoint is removed only once its packing is in
+the cache: a run that ends while nobody waits for it leaves its final state there, and the next call takes the
+packing from it without stepping (Dask workers that do not share the caller's cache folder keep these final
+checkpoints in their own copy of it). On a given executor (Dask), whose running tasks cannot be stopped from here,
+the pending tasks are cancelled, the finished ones kept, and :func:`run` stops waiting at once. A run that fails
+does not stop the others: they go on to the end and are cached, then :class:`EnsembleError` names the failed
+assemblies in one line.
 """
 
 from __future__ import annotations
@@ -48,15 +73,18 @@ import json
 import math
 import multiprocessing
 import os
+import signal
 import sys
 import time
 import warnings
 from concurrent.futures import FIRST_COMPLETED, Executor, ProcessPoolExecutor, wait
+from concurrent.futures.process import BrokenProcessPool
 from pathlib import Path
 from typing import Any, Callable, Iterable, Sequence
 
 from .atomic import atomic_write
 from .packing import Packing
+from .dem._interrupts import RunInterrupted, StopRequests
 
 __all__ = [
     "SUMMARY_COLUMNS",
@@ -79,6 +107,10 @@ __all__ = [
     "fcm_path",
     "cached_free_cells",
     "RunStatus",
+    "EnsembleInterrupted",
+    "EnsembleError",
+    "DamagedEntry",
+    "check_cached_packing",
     "status",
 ]
 
@@ -198,21 +230,67 @@ def checkpoint_path(params, cache_dir: str | os.PathLike | None = None) -> Path:
 
 # ---------------------------------------------------------------------- running
 def compute_packing(params, checkpoint: str | os.PathLike | None = None, progress: bool = False,
-                    initial_cache: str | os.PathLike | None = None, initial: tuple | None = None) -> Packing:
+                    initial_cache: str | os.PathLike | None = None, initial: tuple | None = None, *,
+                    keep_checkpoint: bool = False, stop: Callable[[], object] | None = None) -> Packing:
     """Run the protocol for one assembly (top-level, so it pickles to process pools and Dask workers).
 
     ``quadrons.dem.protocol.run_protocol`` is looked up at call time. ``initial_cache``: a folder of relaxed
     initial states, shared by the runs that differ only in friction; ``initial``: the relaxed initial state itself
     (:func:`run` hands each fresh run the state it relaxed once, see :func:`relax_initial_state`).
+    ``keep_checkpoint``: leave the finished run's state in its checkpoint, for the caller to remove once the
+    packing is cached (:func:`run` does). ``stop``: asked before each window whether to stop there (with the
+    checkpoint saved, raising :class:`~quadrons.dem._interrupts.RunInterrupted`); in a worker of :func:`run`'s own
+    pool it defaults to the pool's shared stop flag, and a run that finds the flag set before it begins raises
+    RunInterrupted(``started=False``) at once, leaving nothing.
     """
     from .dem import protocol
 
+    if stop is None and _POOL_STOP is not None:
+        stop = _pool_stop
+    _not_if_stopping(stop)
     if checkpoint is not None:
         Path(checkpoint).parent.mkdir(parents=True, exist_ok=True)
-    more = {"threads": pool_threads} if _POOL_THREADS is not None else {}  # in run()'s own pool
+    more: dict[str, Any] = {"threads": pool_threads} if _POOL_THREADS is not None else {}  # in run()'s own pool
+    if stop is not None:
+        more["stop"] = stop
+    if keep_checkpoint:
+        more["keep_checkpoint"] = True
     with _worker_threads():
         return protocol.run_protocol(params, checkpoint=checkpoint, progress=progress, initial_cache=initial_cache,
                                      initial=initial, **more)
+
+
+def _worker_sigterm(signum: int, frame) -> None:
+    """SIGTERM in a worker of :func:`run`'s own pool. While the caller lives (a ``kill`` of the process group, or
+    of this worker), only the shared stop flag is set: the ensemble stops as if its caller had been signalled,
+    the run saving its checkpoint at the end of its window and returning to the caller. If the caller is gone
+    (the kernel's parent-death signal) or asked for it (a repeated interrupt), the worker ends by SIGTERM, after
+    the window's checkpoint when a run is in a window (:mod:`quadrons.dem._interrupts`)."""
+    stop = _POOL_STOP
+    if stop is not None and stop.value != _STOP_NOW and (_POOL_PARENT is None or os.getppid() == _POOL_PARENT):
+        if not stop.value:
+            stop.value = int(signum)
+        return
+    signal.signal(signal.SIGTERM, signal.SIG_DFL)
+    os.kill(os.getpid(), signal.SIGTERM)
+
+
+def _pool_stop() -> int:
+    """In a worker of :func:`run`'s own pool: the signal that stops the ensemble (0: none; see :func:`run`)."""
+    return int(_POOL_STOP.value) if _POOL_STOP is not None else 0
+
+
+def _not_if_stopping(stop: Callable[[], object] | None) -> None:
+    """RunInterrupted(started=False) if ``stop`` says the ensemble is stopping: a task handed out, not begun."""
+    if stop is None:
+        return
+    why = stop()
+    if why:
+        from .dem._interrupts import RunInterrupted
+
+        signum = why if isinstance(why, int) and not isinstance(why, bool) and why in (signal.SIGINT,
+                                                                                        signal.SIGTERM) else None
+        raise RunInterrupted("not started: the ensemble is stopping", signum, started=False)
 
 
 def relax_initial_state(params) -> tuple:
@@ -221,6 +299,7 @@ def relax_initial_state(params) -> tuple:
     it (the paper's five frictions of one initial state), keeps it in the caller's cache and hands it to them."""
     from .dem import protocol
 
+    _not_if_stopping(_pool_stop if _POOL_STOP is not None else None)
     with _worker_threads():
         return protocol.initial_state(params)
 
@@ -313,6 +392,11 @@ def pack(
 #: finished ones left); None elsewhere.
 _POOL_THREADS = None
 
+#: In a worker of :func:`run`'s own pool: the shared stop flag (a RawValue: 0, or the signal that stops the
+#: ensemble), read before each window of every run (:func:`compute_packing`); None elsewhere.
+_POOL_STOP = None
+_POOL_PARENT = None  # the pid of the pool's caller, in such a worker
+
 
 def pool_threads() -> int | None:
     """The numba threads :func:`run`'s own pool grants each of its runs at this moment (read in its workers by
@@ -337,20 +421,27 @@ def _threads_per_run(ceiling: int, workers: int, tasks: int) -> int:
     return max(1, ceiling // max(1, min(workers, tasks)))
 
 
-def _init_worker(threads: int, parent: int | None = None, shared=None, ceiling: int | None = None) -> None:
+def _init_worker(threads: int, parent: int | None = None, shared=None, ceiling: int | None = None,
+                 stop=None) -> None:
     """Process-pool initializer: share the cores between workers (set before numba is imported: ``threads`` each,
-    up to ``ceiling`` later as the shared count ``shared`` grows, see :func:`pool_threads`); on Linux, have the
-    kernel send the worker SIGTERM when the pool's parent process ``parent`` dies, so a worker whose caller is
-    gone saves its run's checkpoint and ends (see :mod:`quadrons.dem._interrupts`) instead of running on, orphaned,
-    to a result nobody receives."""
-    global _POOL_THREADS
+    up to ``ceiling`` later as the shared count ``shared`` grows, see :func:`pool_threads`); with the shared stop
+    flag ``stop``, ignore SIGINT (a Ctrl-C reaches the whole process group: the caller takes it and stops its runs
+    through the flag, see :func:`run`); on Linux, have the kernel send the worker SIGTERM when the pool's parent
+    process ``parent`` dies, so a worker whose caller is gone saves its run's checkpoint and ends (see
+    :mod:`quadrons.dem._interrupts`) instead of running on, orphaned, to a result nobody receives."""
+    global _POOL_THREADS, _POOL_STOP
     os.environ["NUMBA_NUM_THREADS"] = str(max(threads, ceiling or threads))
     for var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
         os.environ[var] = str(threads)
     _POOL_THREADS = shared
+    _POOL_STOP = stop
+    if stop is not None:
+        global _POOL_PARENT
+        _POOL_PARENT = parent
+        signal.signal(signal.SIGINT, signal.SIG_IGN)
+        signal.signal(signal.SIGTERM, _worker_sigterm)
     if parent is not None and sys.platform.startswith("linux"):
         import ctypes
-        import signal
 
         PR_SET_PDEATHSIG = 1
         try:
@@ -361,14 +452,114 @@ def _init_worker(threads: int, parent: int | None = None, shared=None, ceiling: 
             os.kill(os.getpid(), signal.SIGTERM)
 
 
-def _load_cached(path: Path) -> Packing | None:
-    if not path.is_file():
-        return None
+class DamagedEntry(ValueError):
+    """A cache entry that cannot be used: unreadable, or not the run its key names. ``str()`` is the reason."""
+
+
+def _run_label(params) -> str:
+    from .digest import _assembly_key, _state
+
+    return _assembly_key(_state(params.initial_phi), float(params.mu), int(params.seed))
+
+
+def _mismatch(meta: dict, params) -> str | None:
+    """None if the metadata ``meta`` of a cached packing names the run of ``params`` (its stored parameters and
+    model version give the key of ``params``: :func:`cache_key` recomputed from them); else what differs."""
+    from .dem.protocol import DEM_MODEL_VERSION, ProtocolParams
+
+    stored, version = meta.get("params"), meta.get("model_version")
+    if not meta:
+        return "it has no metadata (its parameters and model version are unknown)"
+    if not isinstance(stored, dict) or not stored:
+        return "its metadata has no parameters"
+    if version is None:
+        return "its metadata has no model version"
     try:
-        return Packing.load(path)
-    except ValueError as exc:  # should not happen with atomic writes; recompute rather than fail
-        warnings.warn(f"ignoring unreadable cache entry ({exc}); recomputing", RuntimeWarning, stacklevel=3)
+        stored_params = ProtocolParams(**stored)
+    except (TypeError, ValueError):
+        stored_params = None
+    if stored_params is not None and cache_key(stored_params, str(version)) == cache_key(params):
         return None
+    wanted = canonical_params(params)
+    have = canonical_params(stored_params) if stored_params is not None else stored
+    names = [k for k in sorted(set(have) | set(wanted)) if have.get(k, "?") != wanted.get(k, "?")]
+    parts = []
+    if names:
+        show = lambda d: ", ".join(f"{k}={d[k]!r}" if k in d else f"no {k}" for k in names)  # noqa: E731
+        parts.append(f"it holds {show(have)}, not {show(wanted)}")
+    if str(version) != str(DEM_MODEL_VERSION):
+        parts.append(f"{'its' if not parts else 'and'} model version is {version!r}, not {DEM_MODEL_VERSION!r}")
+    return " ".join(parts) or "its parameters do not give its key"
+
+
+def check_cached_packing(path: str | os.PathLike, params) -> Packing:
+    """The packing cached at ``path`` if it is the run of ``params``; else :class:`DamagedEntry` with the reason.
+
+    Checked: the file is a readable ``.npz`` with the arrays of a packing (:meth:`Packing.load`, every member read,
+    so a truncated or altered file fails its checksum), and its ``metadata`` holds the parameters and model version
+    that give the cache key of ``params`` (a packing filed under another key, or one without metadata, is refused).
+    Reads the file once; computes nothing else (no tessellation). A user's own packing without metadata is read
+    by :meth:`Packing.load` as always: only the cache is strict.
+    """
+    path = Path(path)
+    try:
+        with open(path, "rb") as fh:
+            head = fh.read(4)
+    except OSError as exc:
+        raise DamagedEntry(f"unreadable ({exc.strerror or exc})") from None
+    if not head:
+        raise DamagedEntry("empty")
+    if not head.startswith(b"PK"):
+        raise DamagedEntry("not an .npz archive (foreign or random bytes)")
+    try:
+        packing = Packing.load(path)
+    except ValueError as exc:
+        where = f"packing file {str(path)!r}"
+        msg = str(exc)
+        reason = msg[len(where):].strip(" :") if msg.startswith(where) else msg
+        raise DamagedEntry(reason[3:] if reason.startswith("is ") else reason) from None
+    problem = _mismatch(packing.metadata or {}, params)
+    if problem is not None:
+        raise DamagedEntry(problem)
+    return packing
+
+
+def _set_aside(path: Path, seen: os.stat_result, root: Path, params, reason: object, then: str) -> None:
+    """Move the damaged cache entry ``path`` aside and warn in one line: which file, whose, what is wrong, ``then``."""
+    from .quarantine import move_aside
+
+    moved = move_aside(path, seen)
+    try:
+        shown = path.relative_to(root).as_posix()
+    except ValueError:
+        shown = str(path)
+    where = f"moved aside to {moved.name}; " if moved is not None else ""
+    warnings.warn(f"ignoring cache entry {shown} ({_run_label(params)}): {reason}; {where}{then}", RuntimeWarning,
+                  stacklevel=3)
+
+
+def _load_cached(root: Path, key: str, params) -> Packing | None:
+    """The cached packing of ``params`` (cache key ``key``) in the cache ``root``, or None if it must be computed.
+
+    A damaged entry (unreadable, or not this run: :func:`check_cached_packing`) is moved aside with a one-line
+    RuntimeWarning and recomputed. For a run to compute, its checkpoint is checked here too, in the caller (a
+    worker would check it again): one that is unreadable or another run's is moved aside with a warning, so the run
+    starts afresh rather than failing (:func:`quadrons.dem.protocol.usable_checkpoint`).
+    """
+    path = root / "packings" / f"{key}.npz"
+    try:
+        seen = path.stat()
+    except FileNotFoundError:
+        seen = None
+    if seen is not None:
+        try:
+            return check_cached_packing(path, params)
+        except DamagedEntry as exc:
+            _set_aside(path, seen, root, params, exc, "recomputing")
+    from .dem import protocol
+
+    protocol.usable_checkpoint(root / "checkpoints" / f"{key}.ckpt", params)
+    return None
 
 
 def run(
@@ -406,6 +597,15 @@ def run(
     -------
     list of Packing
         In the order of ``specs``.
+
+    Raises
+    ------
+    EnsembleInterrupted
+        After SIGINT or SIGTERM (see the module's Interrupts): the running runs stopped at their next window with
+        their checkpoints, none started after the signal, every one that completed cached; its message says
+        what was saved. A KeyboardInterrupt.
+    EnsembleError
+        Some runs failed (their errors named, one line); every other run went on to its end and is cached.
     """
     started = time.time()
     specs = list(specs)
@@ -424,7 +624,7 @@ def run(
 
     results: dict[str, Packing] = {}
     for key in unique:
-        cached = _load_cached(root / "packings" / f"{key}.npz")
+        cached = _load_cached(root, key, unique[key])
         if cached is not None:
             results[key] = cached
     missing = [k for k in unique if k not in results]
@@ -448,6 +648,9 @@ def run(
         if bar is not None:
             bar.update(1)
 
+    failures: dict[str, BaseException] = {}  # cache key -> what its run (or its state's relaxation) raised
+    stopping = StopRequests()  # replaced below by the one that takes the signals while runs are out
+    left_running = 0  # tasks a given executor still runs when this call stops waiting for them
     try:
         if missing:
             (root / "checkpoints").mkdir(parents=True, exist_ok=True)
@@ -461,72 +664,253 @@ def run(
             n_workers = min(workers or os.cpu_count() or 1, len(missing))
             if executor is None and n_workers == 1:
                 # one run, or one worker: inline, in order (the run's own progress bar only for a single run)
-                for key in missing:
-                    store(key, runner(unique[key], checkpoint=ckpts[key], progress=progress and len(missing) == 1))
+                with StopRequests(on_repeat=_stop_at_once) as stopping:
+                    try:
+                        for key in missing:
+                            if stopping.signum:
+                                break
+                            kw = {"keep_checkpoint": True, "stop": lambda: stopping.signum} if default_runner else {}
+                            try:
+                                packing = runner(unique[key], checkpoint=ckpts[key],
+                                                 progress=progress and len(missing) == 1, **kw)
+                            except RunInterrupted:
+                                raise
+                            except Exception as exc:  # noqa: BLE001 - the others go on; reported at the end
+                                failures[key] = exc
+                                continue
+                            store(key, packing)
+                    except RunInterrupted as exc:  # its checkpoint is saved; a given runner's Ctrl-C too
+                        if not stopping.signum:
+                            stopping.request(exc.signum or signal.SIGINT)
             else:
-                shared = None
+                shared = stop_flag = None
                 if executor is None:
                     ceiling = _thread_ceiling()
                     threads = _threads_per_run(ceiling, n_workers, n_workers)
                     context = multiprocessing.get_context("spawn")
                     shared = context.RawValue("i", threads)
+                    stop_flag = context.RawValue("i", 0)  # the workers' runs read it before every window
                     own_pool = ProcessPoolExecutor(
                         max_workers=n_workers,
                         mp_context=context,
                         initializer=_init_worker,
-                        initargs=(threads, os.getpid(), shared, ceiling),
+                        initargs=(threads, os.getpid(), shared, ceiling, stop_flag),
                     )
                     executor = own_pool
                 futures: dict = {}  # pending future -> ("run", cache key) or ("relax", initial-state key)
+                backlog: list[tuple[str, str, Any]] = []  # ("run", key, state or None) / ("relax", key, None)
+                groups: dict[str, list[str]] = {}
 
-                def submit(key: str, initial: tuple | None = None) -> None:
+                def submit(kind: str, key: str, initial: tuple | None = None) -> None:
+                    if kind == "relax":
+                        futures[executor.submit(relax_initial_state, unique[groups[key][0]])] = ("relax", key)
+                        return
                     kw = {} if initial is None else {"initial": initial}
+                    if default_runner:
+                        kw["keep_checkpoint"] = True
                     fut = executor.submit(runner, unique[key], checkpoint=ckpts[key], progress=False, **kw)
                     futures[fut] = ("run", key)
 
-                try:
-                    if default_runner:
-                        from .dem import protocol
+                def pump() -> None:
+                    """Hand out the backlog: to the own pool no more tasks than it has workers (a task queued in
+                    the pool could no longer be withdrawn), to a given executor all; none once stopping."""
+                    while backlog and not stopping.signum and (own_pool is None or len(futures) < n_workers):
+                        kind, key, initial = backlog.pop(0)
+                        try:
+                            submit(kind, key, initial)
+                        except BrokenProcessPool as exc:  # a worker died: nothing more can run here
+                            for k in ([key] if kind == "run" else groups[key]):
+                                failures[k] = exc
+                            backlog.clear()
 
-                        first, relax, groups, states = _plan(missing, unique, ckpts, root / "initial")
-                        for ikey in relax:
-                            futures[executor.submit(relax_initial_state, unique[groups[ikey][0]])] = ("relax", ikey)
-                        for key, ikey in first:
-                            submit(key, states.get(ikey))
-                    else:
-                        for key in missing:
-                            submit(key)
-                    while futures:
-                        if shared is not None:  # fewer tasks than workers: each takes the cores left free
-                            shared.value = _threads_per_run(ceiling, n_workers, len(futures))
-                        done, _ = wait(futures, timeout=PROGRESS_POLL_S if bar is not None else None,
-                                       return_when=FIRST_COMPLETED)
-                        if bar is not None:
-                            running = [unique[key] for kind, key in futures.values() if kind == "run"]
-                            bar.set_postfix_str(_running_postfix(running, root, started), refresh=True)
-                        # the finished runs are kept before a failed one raises
-                        for fut in sorted(done, key=lambda f: f.exception() is not None):
-                            kind, key = futures.pop(fut)
-                            if kind == "run":
-                                store(key, fut.result())
-                                continue
+                def collect(done) -> None:
+                    # the finished runs are kept before a failed one is looked at
+                    for fut in sorted(done, key=lambda f: f.cancelled() or f.exception() is not None):
+                        kind, key = futures.pop(fut)
+                        if fut.cancelled():
+                            continue
+                        exc = fut.exception()
+                        if exc is None and kind == "run":
+                            store(key, fut.result())
+                            continue
+                        if exc is None:
                             state = fut.result()  # keep it (a later ensemble at another mu reuses it), then run
-                            protocol.store_initial_state(unique[groups[key][0]], state, root / "initial")
-                            for k in groups[key]:
-                                submit(k, state)
-                except BaseException:
-                    for fut in futures:
-                        fut.cancel()
-                    raise
-                finally:
-                    if own_pool is not None:
-                        own_pool.shutdown(wait=True, cancel_futures=True)
-                    if client is not None:
-                        client.close()
+                            try:
+                                protocol.store_initial_state(unique[groups[key][0]], state, root / "initial")
+                            except ValueError as err:
+                                exc = err
+                            else:
+                                backlog.extend(("run", k, state) for k in groups[key])
+                                continue
+                        if isinstance(exc, RunInterrupted):  # stopped: its checkpoint, if it began, is kept
+                            if not stopping.signum:  # a worker was signalled (SIGTERM): the ensemble stops
+                                stopping.request(exc.signum if exc.signum in (signal.SIGINT, signal.SIGTERM)
+                                                 else signal.SIGTERM)
+                            continue
+                        if stopping.signum and isinstance(exc, BrokenProcessPool):
+                            continue  # its workers ended at once (a repeated interrupt)
+                        for k in ([key] if kind == "run" else groups[key]):
+                            failures[k] = exc
+
+                def on_first(signum: int) -> None:  # in the signal handler: only the flag
+                    if stop_flag is not None:
+                        stop_flag.value = int(signum)
+
+                def on_repeat(signum: int) -> None:  # a second signal: end the workers now
+                    stop_flag.value = _STOP_NOW
+                    _end_workers(own_pool)
+
+                with StopRequests(on_first, on_repeat if own_pool is not None else None) as stopping:
+                    try:
+                        if default_runner:
+                            from .dem import protocol
+
+                            first, relax, groups, states = _plan(missing, unique, ckpts, root / "initial")
+                            backlog += [("relax", ikey, None) for ikey in relax]
+                            backlog += [("run", key, states.get(ikey)) for key, ikey in first]
+                        else:
+                            backlog += [("run", key, None) for key in missing]
+                        pump()
+                        polled = time.monotonic()
+                        while futures:
+                            if stopping.signum and own_pool is None:
+                                # a given executor's running tasks cannot be stopped from here: withdraw the
+                                # rest, keep what is done, stop waiting
+                                for fut in list(futures):
+                                    fut.cancel()
+                                collect([f for f in futures if f.done()])
+                                left_running = len(futures)
+                                break
+                            if shared is not None:  # fewer tasks than workers: each takes the cores left free
+                                shared.value = _threads_per_run(ceiling, n_workers, len(futures) + len(backlog))
+                            done, _ = wait(futures, timeout=min(_WAKE_S, PROGRESS_POLL_S),
+                                           return_when=FIRST_COMPLETED)
+                            if bar is not None and (done or time.monotonic() - polled >= PROGRESS_POLL_S):
+                                polled = time.monotonic()
+                                running = [unique[key] for kind, key in futures.values() if kind == "run"]
+                                bar.set_postfix_str(_running_postfix(running, root, started), refresh=True)
+                            collect(done)
+                            pump()
+                    except BaseException:
+                        if stop_flag is not None:  # the caller fails: its workers stop at their next window
+                            stop_flag.value = stop_flag.value or _STOP_FAILED
+                        for fut in futures:
+                            fut.cancel()
+                        raise
+                    finally:
+                        if own_pool is not None:
+                            own_pool.shutdown(wait=True, cancel_futures=True)
+                        if client is not None:
+                            client.close()
     finally:
         if bar is not None:
             bar.close()
+    if stopping.signum:
+        raise EnsembleInterrupted(stopping.signum, _outcome(unique, results, failures, root, left_running))
+    if failures:
+        raise EnsembleError(_outcome(unique, results, failures, root)) from next(iter(failures.values()))
     return [results[k] for k in keys]
+
+
+#: Seconds between looks of :func:`run` at its stop requests while it waits for an executor.
+_WAKE_S = 0.25
+
+#: The stop flag's value when the caller of a pool fails (not a signal): its workers stop at their next window.
+_STOP_FAILED = -2
+#: The stop flag's value after a repeated interrupt: a worker that gets SIGTERM then ends (:func:`_worker_sigterm`).
+_STOP_NOW = -1
+
+
+def _stop_at_once(signum: int) -> None:
+    """A repeated signal during an inline run: stop now (a run in its window still ends the window first)."""
+    raise RunInterrupted("stopped at once by a repeated signal", signum)
+
+
+def _end_workers(pool) -> None:
+    """SIGTERM to each worker process of ``pool`` (from a signal handler): each running run saves its checkpoint
+    at the end of its window and the worker ends (see :mod:`quadrons.dem._interrupts`)."""
+    try:
+        procs = list((getattr(pool, "_processes", None) or {}).values())
+    except RuntimeError:  # the pool changed its workers meanwhile
+        return
+    for proc in procs:
+        try:
+            os.kill(proc.pid, signal.SIGTERM)
+        except (ProcessLookupError, TypeError, AttributeError):
+            pass
+
+
+@dataclasses.dataclass(frozen=True)
+class _Outcome:
+    """What an ensemble call left in the cache: labels of the failed runs with their errors, and counts."""
+
+    total: int
+    cached: int
+    checkpointed: int
+    not_started: int
+    failed: dict
+    left_running: int = 0
+
+    def describe(self) -> str:
+        parts = [f"{self.cached} of {self.total} assemblies cached"]
+        if self.checkpointed:
+            parts.append(f"{self.checkpointed} checkpointed (they resume on the next run)")
+        if self.left_running:
+            parts.append(f"{self.left_running} left running on the executor")
+        parts.append(f"{self.not_started} not started")
+        if self.failed:
+            parts.append(f"{len(self.failed)} failed")
+        return ", ".join(parts)
+
+
+def _outcome(unique: dict, results: dict, failures: dict, root: Path, left_running: int = 0) -> _Outcome:
+    failed = {}
+    for key, exc in failures.items():
+        text = str(exc).strip().splitlines()
+        failed[f"{_run_label(unique[key])} (N={unique[key].n_grains})"] = \
+            f"{type(exc).__name__}: {text[0]}" if text else type(exc).__name__
+    rest = [k for k in unique if k not in results and k not in failures]
+    ckpt = sum((root / "checkpoints" / f"{k}.ckpt").exists() for k in rest)
+    return _Outcome(total=len(unique), cached=sum(k in results for k in unique), checkpointed=ckpt,
+                    not_started=len(rest) - ckpt, failed=failed, left_running=left_running)
+
+
+class EnsembleInterrupted(KeyboardInterrupt):
+    """:func:`run` stopped by SIGINT or SIGTERM, with everything it had saved (see the module's Interrupts).
+
+    ``str()`` is one line: ``"interrupted by SIGINT: 3 of 15 assemblies cached, 2 checkpointed (they resume on the
+    next run), 10 not started"``. Attributes: ``signum`` (the signal), ``cached``, ``checkpointed``,
+    ``not_started``, ``total`` (counts over the call's distinct runs), ``failed`` (label -> error, for runs that
+    had failed before the stop).
+    """
+
+    def __init__(self, signum: int, outcome: _Outcome) -> None:
+        from .dem._interrupts import signal_name
+
+        self.signum = int(signum)
+        self.total, self.cached, self.checkpointed = outcome.total, outcome.cached, outcome.checkpointed
+        self.not_started, self.failed = outcome.not_started, dict(outcome.failed)
+        text = f"interrupted by {signal_name(signum)}: {outcome.describe()}"
+        if self.failed:
+            text += "; failed: " + "; ".join(f"{k}: {v}" for k, v in self.failed.items())
+        super().__init__(text)
+
+
+class EnsembleError(RuntimeError):
+    """Runs of :func:`run` that failed (raised after every other run has ended and been cached).
+
+    ``str()`` is one line naming each failed assembly and its error, then what the call cached; ``failed`` maps
+    each label to its error; the first run's exception is the ``__cause__``.
+    """
+
+    def __init__(self, outcome: _Outcome) -> None:
+        self.failed = dict(outcome.failed)
+        self.total, self.cached = outcome.total, outcome.cached
+        by_error: dict[str, list[str]] = {}  # runs with the same error (a broken pool's) named once
+        for label, error in self.failed.items():
+            by_error.setdefault(error, []).append(label)
+        runs = "; ".join(f"{', '.join(labels)}: {error}" for error, labels in by_error.items())
+        super().__init__(f"{len(self.failed)} of {outcome.total} runs failed: {runs} ({outcome.describe()})")
 
 
 #: Seconds between looks at the running runs' checkpoints for the progress bar of :func:`run` on an executor.
@@ -598,7 +982,9 @@ class RunStatus:
     params : ProtocolParams
     state : str
         ``"done"`` (its packing is cached), ``"checkpointed"`` (a run has started and left a checkpoint: it runs
-        now, or resumes from there next time) or ``"not started"``.
+        now, or resumes from there next time), ``"damaged"`` (its cached packing, or its checkpoint, cannot be
+        used: unreadable, or another run's; ``problem`` says why; the next ensemble moves it aside and recomputes)
+        or ``"not started"``.
     steps : int or None
         Steps run (at the last checkpoint, for a checkpointed run).
     wall_s, cpu_s : float or None
@@ -611,6 +997,10 @@ class RunStatus:
         the protocol compares with ``tol_position``, ``tol_force``, ``tol_stress``).
     updated : float or None
         When the packing or checkpoint was written (seconds since the epoch).
+    problem : str or None
+        For a damaged entry: which file (``packing`` or ``checkpoint``) and what is wrong with it.
+    path : pathlib.Path or None
+        The packing or checkpoint file reported on (None when not started).
     """
 
     params: Any
@@ -621,6 +1011,8 @@ class RunStatus:
     converged: bool | None = None
     convergence: dict | None = None
     updated: float | None = None
+    problem: str | None = None
+    path: Path | None = None
 
     @property
     def label(self) -> str:
@@ -641,17 +1033,15 @@ class RunStatus:
         return out
 
 
-def _npz_members(path: Path, *names: str) -> list:
-    """Some arrays of an .npz (a zip: only those members are read); None for a missing one."""
-    import numpy as np
-
-    with np.load(path, allow_pickle=False) as z:
-        return [z[name] if name in z.files else None for name in names]
-
-
 def status(specs: Iterable[Any], cache_dir: str | os.PathLike | None = None) -> list[RunStatus]:
-    """Where each run of ``specs`` stands: done, checkpointed (with its step and convergence figures), or not
-    started. Reads only the metadata of the cached packings and checkpoints; computes nothing.
+    """Where each run of ``specs`` stands: done, checkpointed (with its step and convergence figures), damaged, or
+    not started. Reads the cache; computes nothing, moves nothing.
+
+    What is reported as done is checked: the packing is opened as :func:`run` would use it
+    (:func:`check_cached_packing`: a readable ``.npz`` with a packing's arrays, every member's checksum, and metadata
+    whose parameters and model version give its key; no tessellation). A checkpoint is read whole and checked
+    against the run's parameters likewise (:func:`quadrons.dem.protocol.usable_checkpoint` would accept it). An
+    entry that fails is ``"damaged"``, with the reason in ``problem``.
 
     Parameters
     ----------
@@ -662,10 +1052,9 @@ def status(specs: Iterable[Any], cache_dir: str | os.PathLike | None = None) -> 
     Returns
     -------
     list of RunStatus
-        In the order of ``specs``. A file that cannot be read (being replaced, foreign) gives ``state`` with
-        ``steps`` None.
+        In the order of ``specs``.
     """
-    from .dem.protocol import ProtocolParams
+    from .dem.protocol import ProtocolParams, _read_checkpoint
 
     out = []
     for spec in specs:
@@ -673,22 +1062,27 @@ def status(specs: Iterable[Any], cache_dir: str | os.PathLike | None = None) -> 
             raise TypeError(f"specs must be ProtocolParams; got {type(spec).__name__}")
         done, ckpt = cached_packing_path(spec, cache_dir), checkpoint_path(spec, cache_dir)
         if done.is_file():
+            updated = done.stat().st_mtime
             try:
-                meta = json.loads(str(_npz_members(done, "metadata")[0]))
-            except Exception:  # noqa: BLE001 - report what can be read
-                meta = {}
+                meta = check_cached_packing(done, spec).metadata
+            except DamagedEntry as exc:
+                out.append(RunStatus(spec, "damaged", updated=updated, problem=f"packing: {exc}", path=done))
+                continue
             out.append(RunStatus(spec, "done", steps=meta.get("steps"), wall_s=meta.get("wall_s"),
                                  cpu_s=meta.get("cpu_s"), converged=meta.get("converged"),
-                                 convergence=meta.get("convergence"), updated=done.stat().st_mtime))
+                                 convergence=meta.get("convergence"), updated=updated, path=done))
         elif ckpt.is_file():
+            updated = ckpt.stat().st_mtime
             try:
-                raw, step = _npz_members(ckpt, "meta", "step")
-                meta, steps = json.loads(str(raw)), int(step)
-            except Exception:  # noqa: BLE001
-                meta, steps = {}, None
-            out.append(RunStatus(spec, "checkpointed", steps=steps, wall_s=meta.get("wall_s"),
+                sim, meta = _read_checkpoint(ckpt, spec)
+            except ValueError as exc:
+                reason = str(exc)
+                reason = reason[3:] if reason.startswith("is ") else reason
+                out.append(RunStatus(spec, "damaged", updated=updated, problem=f"checkpoint: {reason}", path=ckpt))
+                continue
+            out.append(RunStatus(spec, "checkpointed", steps=int(sim.step), wall_s=meta.get("wall_s"),
                                  cpu_s=meta.get("cpu_s"), convergence=meta.get("convergence"),
-                                 updated=ckpt.stat().st_mtime))
+                                 updated=updated, path=ckpt))
         else:
             out.append(RunStatus(spec, "not started"))
     return out

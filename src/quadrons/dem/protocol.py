@@ -41,7 +41,10 @@ One assembly (:func:`run_protocol`):
 
 Checkpoints: with ``checkpoint=PATH`` the whole state (positions, velocities, spins, pair list with tangential springs
 and last forces, box, servo and FIRE state, step, and the generator state) is written there atomically every
-``checkpoint_every`` windows; a run that finds the file resumes and ends bit-identical to an uninterrupted run.
+``checkpoint_every`` windows; a run that finds the file resumes and ends bit-identical to an uninterrupted run. A
+checkpoint that cannot be read, or belongs to other parameters or another model version, is moved aside
+(``<name>.bad-<time>``) with a one-line warning and the run starts afresh (:func:`usable_checkpoint`); so is a
+damaged cached initial state, which is then relaxed again.
 """
 
 from __future__ import annotations
@@ -50,6 +53,7 @@ import hashlib
 import json
 import math
 import time
+import warnings
 from dataclasses import asdict, dataclass, fields
 from pathlib import Path
 from typing import Callable
@@ -58,11 +62,12 @@ import numpy as np
 
 from ..atomic import atomic_write
 from ..packing import Packing
+from ..quarantine import move_aside
 from ..sizes import lognormal_diameters, parent_mean_diameter
 from .box import max_strain_rate
 from .minimize import fire_relax
 from .neighbours import spatial_order
-from ._interrupts import DeferredSignals
+from ._interrupts import DeferredSignals, RunInterrupted
 from .simulation import AREAL_DENSITY, Simulation
 
 __all__ = ["DEM_MODEL_VERSION", "INITIAL_STATES", "ProtocolParams", "run_protocol", "initial_state",
@@ -77,6 +82,17 @@ INITIAL_STATES = {"LIS": 0.76, "IIS": 0.82, "DIS": 0.84}
 
 #: Fewest grains accepted (a periodic box must exceed four of the largest radii; sizes vary, so a floor is simpler).
 MIN_GRAINS = 16
+
+# The initial state's FIRE relaxation (module docstring, item 2). Not fields of ProtocolParams (they would change
+# every cache key); they are covered by the golden test instead (tests/test_golden.py recomputes a seeded protocol
+# run, initial_state included, against tests/golden/<DEM_MODEL_VERSION>.json): changing one changes the packings,
+# so it needs a DEM_MODEL_VERSION bump and a new golden entry.
+#: Largest overlap (in D0) at which the initial relaxation stops: the state is overlap-free.
+INITIAL_OVERLAP_TOL = 1e-9
+#: Largest net force / mean contact force at which it stops in a jammed minimum instead.
+INITIAL_FORCE_TOL = 1e-6
+#: FIRE iterations of the initial relaxation at most.
+INITIAL_MAX_ITER = 200_000
 
 
 class ProtocolError(RuntimeError):
@@ -200,23 +216,55 @@ def _initial_state_path(params: ProtocolParams, cache_dir: str | Path) -> Path:
     return Path(cache_dir) / f"{initial_state_key(params)}.npz"
 
 
+def _unreadable(path: Path, exc: BaseException) -> str:
+    """Why the .npz at ``path`` could not be read (``exc``, what reading it raised), in a few words."""
+    try:
+        with open(path, "rb") as fh:
+            head = fh.read(4)
+    except OSError as err:
+        return f"unreadable ({err.strerror or err})"
+    if not head:
+        return "empty"
+    if not head.startswith(b"PK"):
+        return "not an .npz archive (foreign or random bytes)"
+    text = str(exc).strip().splitlines()[0] if str(exc).strip() else ""
+    if isinstance(exc, KeyError):
+        return f"incomplete (no member {text})"
+    return f"truncated or corrupt ({exc.__class__.__name__}: {text})"
+
+
 def _read_initial_state(path: Path):
+    """The arrays and info of a cached initial state; ValueError naming why it cannot be read."""
     try:
         with np.load(path, allow_pickle=False) as z:
             return z["positions"], z["radii"], z["box"], json.loads(str(z["info"]))
-    except Exception:  # written atomically: a foreign or damaged file
-        return None
+    except Exception as exc:  # written atomically: a foreign or damaged file
+        raise ValueError(_unreadable(path, exc)) from None
 
 
 def cached_initial_state(params: ProtocolParams, cache_dir: str | Path
                          ) -> tuple[np.ndarray, np.ndarray, np.ndarray, dict] | None:
     """The relaxed initial state of ``params`` kept in ``cache_dir`` (see :func:`initial_state`), or None if there
-    is none, or the file is unreadable or not this state (then :func:`initial_state` recomputes it)."""
+    is none, or the file is unreadable or not this state: then it is moved aside (renamed ``<key>.npz.bad-<time>``,
+    :func:`quadrons.quarantine.move_aside`) with a one-line RuntimeWarning, and :func:`initial_state` recomputes it."""
     path = _initial_state_path(params, cache_dir)
-    if not path.exists():
+    try:
+        seen = path.stat()
+    except FileNotFoundError:
         return None
     _, radii, side = _draw_sizes(params)
-    return _matching_state(_read_initial_state(path), params, radii, side)
+    try:
+        state = _matching_state(_read_initial_state(path), params, radii, side)
+        if state is None:
+            raise ValueError(f"not the initial state of N = {params.n_grains}, phi0 = {params.initial_phi}, "
+                             f"seed = {params.seed} (other radii, box or positions)")
+    except ValueError as exc:
+        moved = move_aside(path, seen)
+        where = f"moved aside to {moved.name}; " if moved is not None else ""
+        warnings.warn(f"ignoring cached initial state {path.parent.name}/{path.name}: {exc}; {where}relaxing it "
+                      f"again", RuntimeWarning, stacklevel=2)
+        return None
+    return state
 
 
 def store_initial_state(params: ProtocolParams, state, cache_dir: str | Path) -> Path:
@@ -270,7 +318,8 @@ def initial_state(params: ProtocolParams, cache_dir: str | Path | None = None
     box = np.array([side, side])
     x0 = rng.uniform(0.0, side, size=(params.n_grains, 2))
     t0 = time.perf_counter()
-    x, info = fire_relax(x0, radii, box, overlap_tol=1e-9, force_tol=1e-6, max_iter=200_000, skin=params.skin)
+    x, info = fire_relax(x0, radii, box, overlap_tol=INITIAL_OVERLAP_TOL, force_tol=INITIAL_FORCE_TOL,
+                         max_iter=INITIAL_MAX_ITER, skin=params.skin)
     # number the grains cell by cell, for memory locality in the pair loop (labels are arbitrary)
     order = spatial_order(x, box, float(np.mean(2 * radii)))
     x, radii = x[order], radii[order]
@@ -306,16 +355,64 @@ def _save_checkpoint(path: Path, sim: Simulation, meta: dict) -> None:
     _atomic_savez(path, arrays)
 
 
-def _load_checkpoint(path: Path, params: ProtocolParams) -> tuple[Simulation, dict]:
+def _differences(stored: dict, wanted: dict) -> str:
+    """``"mu=0.1, seed=2, not mu=0.5, seed=0"``: the fields where ``stored`` and ``wanted`` differ."""
+    names = [k for k in sorted(set(stored) | set(wanted)) if stored.get(k, "?") != wanted.get(k, "?")]
+    show = lambda d: ", ".join(f"{k}={d[k]!r}" if k in d else f"no {k}" for k in names)  # noqa: E731
+    return f"{show(stored)}, not {show(wanted)}"
+
+
+def _read_checkpoint(path: Path, params: ProtocolParams) -> tuple[Simulation, dict]:
+    """The simulation and metadata of the checkpoint at ``path``; ValueError saying what is wrong with it
+    (unreadable, or the checkpoint of other parameters or another model version), without the path."""
     try:
         with np.load(path, allow_pickle=False) as z:
-            d = {k: z[k] for k in z.files}
+            d = {k: z[k] for k in z.files}  # reads every member: a truncated or altered file fails its CRC here
         meta = json.loads(str(d.pop("meta")))
+        if not isinstance(meta, dict):
+            raise ValueError("its 'meta' is not a JSON object")
+        sim = Simulation.from_state(d)
     except Exception as exc:  # a checkpoint is written atomically, so this is a foreign or damaged file
-        raise ProtocolError(f"checkpoint {path} is unreadable ({exc.__class__.__name__}: {exc})") from None
-    if meta.get("params") != params.to_dict() or meta.get("model_version") != DEM_MODEL_VERSION:
-        raise ProtocolError(f"checkpoint {path} belongs to other parameters or another model version")
-    return Simulation.from_state(d), meta
+        raise ValueError(f"is {_unreadable(path, exc)}") from None
+    stored = meta.get("params") if isinstance(meta.get("params"), dict) else {}
+    if meta.get("model_version") != DEM_MODEL_VERSION:
+        raise ValueError(f"belongs to another model version ({meta.get('model_version')!r}, not "
+                         f"{DEM_MODEL_VERSION!r})")
+    if stored != params.to_dict():
+        raise ValueError(f"belongs to other parameters ({_differences(stored, params.to_dict())})")
+    return sim, meta
+
+
+def _load_checkpoint(path: Path, params: ProtocolParams) -> tuple[Simulation, dict]:
+    """The simulation and metadata of a checkpoint; ProtocolError (one line, naming the file) if it is unreadable
+    or another run's."""
+    try:
+        return _read_checkpoint(path, params)
+    except ValueError as exc:
+        raise ProtocolError(f"checkpoint {path} {exc}") from None
+
+
+def usable_checkpoint(path: str | Path, params: ProtocolParams) -> tuple[Simulation, dict] | None:
+    """The checkpoint at ``path`` if there is one of this run, else None.
+
+    A file that is unreadable (truncated, random bytes) or belongs to other parameters or another model version is
+    moved aside (renamed ``<name>.bad-<time>``, :func:`quadrons.quarantine.move_aside`, kept for inspection) with
+    a one-line RuntimeWarning naming it and what is wrong, so the run starts afresh from its initial state instead
+    of failing on every attempt; a fresh run ends bit-identical to any other.
+    """
+    path = Path(path)
+    try:
+        seen = path.stat()
+    except FileNotFoundError:
+        return None
+    try:
+        return _read_checkpoint(path, params)
+    except ValueError as exc:
+        moved = move_aside(path, seen)
+        where = f"moved aside to {moved.name}; " if moved is not None else ""
+        warnings.warn(f"ignoring checkpoint {path}: it {exc}; {where}the run starts afresh", RuntimeWarning,
+                      stacklevel=2)
+        return None
 
 
 # ----------------------------------------------------------------------------- the run
@@ -352,7 +449,8 @@ def _set_threads(count: int | None) -> None:
 
 def run_protocol(params: ProtocolParams, checkpoint: str | Path | None = None, progress: bool = True,
                  checkpoint_every: int = 100, initial_cache: str | Path | None = None,
-                 initial: tuple | None = None, threads: Callable[[], int | None] | None = None) -> Packing:
+                 initial: tuple | None = None, threads: Callable[[], int | None] | None = None,
+                 stop: Callable[[], object] | None = None, keep_checkpoint: bool = False) -> Packing:
     """Make one assembly: initial state at ``initial_phi``, then compression to ``sigma_c`` until static.
 
     Parameters
@@ -360,10 +458,13 @@ def run_protocol(params: ProtocolParams, checkpoint: str | Path | None = None, p
     params : ProtocolParams
     checkpoint : path or None
         Where to keep the resumable state (written atomically every ``checkpoint_every`` windows of
-        ``params.check_every`` steps, and removed when the run ends). A run that finds it resumes from it. In a
+        ``params.check_every`` steps, and removed when the run ends). A run that finds it resumes from it (one
+        that is unreadable or another run's is moved aside with a warning, and the run starts afresh). In a
         process's main thread, SIGINT (Ctrl-C) and SIGTERM stop the run at the end of the current window, after
-        writing the checkpoint; then the signal acts (KeyboardInterrupt, or the previous SIGTERM handler: by
-        default the process ends). So an interrupted run loses nothing; see :mod:`quadrons.dem._interrupts`.
+        writing the checkpoint; then the signal acts (:class:`~quadrons.dem._interrupts.RunInterrupted`, a
+        KeyboardInterrupt, or the previous SIGTERM handler: by default the process ends; a handler that only notes
+        the signal, such as an ensemble's, gets RunInterrupted after it). So an interrupted run loses nothing; see
+        :mod:`quadrons.dem._interrupts`.
     progress : bool
         Show a tqdm bar (steps, with the current fluctuation figures).
     checkpoint_every : int
@@ -380,6 +481,16 @@ def run_protocol(params: ProtocolParams, checkpoint: str | Path | None = None, p
         Called before each window: the numba threads for it (capped at ``NUMBA_NUM_THREADS``; None leaves the
         count as it is). An ensemble's pool hands its last runs the cores the finished ones left. The packing is
         the same bits for any number of threads.
+    stop : callable or None
+        Called before each window (after the run's checkpoint of its starting state is written): a true value
+        (the signal number, if any) stops the run there as a signal would: the checkpoint is saved and
+        :class:`~quadrons.dem._interrupts.RunInterrupted` raised (``signum`` the value, where it is an int). How
+        an ensemble's process pool stops its workers: the parent's Ctrl-C need not reach them.
+    keep_checkpoint : bool
+        Leave the checkpoint in place when the run ends, holding its final state (resumed, it returns this packing
+        at once, stepping nothing), instead of removing it; the caller removes it once it has kept the packing.
+        :func:`quadrons.ensemble.run` does that, so a run that ends while the process that waits for it is gone
+        (killed) is not lost.
 
     Returns
     -------
@@ -397,8 +508,9 @@ def run_protocol(params: ProtocolParams, checkpoint: str | Path | None = None, p
     ckpt = Path(checkpoint) if checkpoint is not None else None
     t_start = time.perf_counter()
     c_start = time.process_time()
-    if ckpt is not None and ckpt.exists():
-        sim, meta = _load_checkpoint(ckpt, params)
+    resumed = usable_checkpoint(ckpt, params) if ckpt is not None else None  # a damaged one: moved aside
+    if resumed is not None:
+        sim, meta = resumed
     else:
         if initial is not None:
             x, radii, box, info = _require_state(initial, params, "initial")
@@ -428,9 +540,14 @@ def run_protocol(params: ProtocolParams, checkpoint: str | Path | None = None, p
         meta.update(wall_s=wall_before + time.perf_counter() - t_start, cpu_s=_cpu(), convergence=conv, **more)
         _save_checkpoint(ckpt, sim, meta)
 
+    stopped = None  # what stop() returned, when it asked for a stop
     with DeferredSignals() as interrupts:  # Ctrl-C / SIGTERM: stop at the end of the window, checkpoint saved
         try:
             while not converged and sim.step < params.max_steps and not interrupts.pending:
+                if stop is not None:
+                    stopped = stop()
+                    if stopped:
+                        break
                 n = min(params.check_every, params.max_steps - sim.step)
                 if threads is not None:
                     _set_threads(threads())
@@ -445,13 +562,17 @@ def run_protocol(params: ProtocolParams, checkpoint: str | Path | None = None, p
                     save_checkpoint()
         finally:
             bar.close()
-        if interrupts.pending:
+        if interrupts.pending or stopped:
             # the state after the last whole window (a finished run's too: resumed, it returns at once)
             where = "no checkpoint kept"
             if ckpt is not None:
                 save_checkpoint(converged=converged)
                 where = f"checkpoint {ckpt}"
-            interrupts.deliver(f"run interrupted at step {sim.step:,}; {where}")
+            message = f"run interrupted at step {sim.step:,}; {where}"
+            if interrupts.pending:
+                interrupts.deliver(message)
+            signum = stopped if isinstance(stopped, int) and not isinstance(stopped, bool) else None
+            raise RunInterrupted(message, signum)
     wall = wall_before + time.perf_counter() - t_start
     pairs, forces = sim.contacts()
     carrying = np.any(forces != 0.0, axis=1)
@@ -475,7 +596,9 @@ def run_protocol(params: ProtocolParams, checkpoint: str | Path | None = None, p
     )
     packing = Packing(positions=sim.x.copy(), radii=sim.r.copy(), box=sim.box.copy(),
                       contacts=pairs[carrying], forces=forces[carrying], metadata=meta)
-    if ckpt is not None:
+    if ckpt is not None and keep_checkpoint:
+        _save_checkpoint(ckpt, sim, {**meta, "converged": bool(converged)})  # the final state, for the caller
+    elif ckpt is not None:
         try:
             ckpt.unlink()
         except FileNotFoundError:
