@@ -74,7 +74,7 @@ $(MATHJAX_STAMP):
 	@echo "MathJax $(MATHJAX_VERSION) unpacked into $(MATHJAX_DIR)"
 
 test: $(VENV_STAMP) $(MATHJAX_STAMP)
-	$(PY) -m pytest -m "not slow"
+	$(PY) -m pytest -m "not slow" --durations=15
 
 # The same numerics compiled for a generic x86-64 (no AVX, no FMA): the bits differ from the host's, the tests must
 # not (their bounds come from the methods; tests/test_golden.py's from the growth of a 1-ulp difference). numba
