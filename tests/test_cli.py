@@ -693,16 +693,23 @@ def test_fcm_and_analyze_check_out_before_computing(tmp_path, capsys, monkeypatc
     assert sorted(os.listdir(ro)) == []
 
 
-def test_ensemble_checks_out_and_the_cache_before_running(tmp_path, capsys, monkeypatch):
-    import quadrons.ensemble as ensemble
+def _read_only_folder_and_no_work(monkeypatch, tmp_path, module, name):
+    """``tmp_path/ro``, refusing writes, and ``module.name`` replaced by a function that fails if called."""
 
     def never(*args, **kwargs):
-        raise AssertionError("ran before checking --out")
+        raise AssertionError(f"{name} ran before --out was checked")
 
-    monkeypatch.setattr(ensemble, "run", never)
+    monkeypatch.setattr(module, name, never)
     ro = tmp_path / "ro"
     ro.mkdir()
     _refuse_writes_in(monkeypatch, ro)
+    return ro
+
+
+def test_ensemble_checks_out_and_the_cache_before_running(tmp_path, capsys, monkeypatch):
+    import quadrons.ensemble as ensemble
+
+    ro = _read_only_folder_and_no_work(monkeypatch, tmp_path, ensemble, "run")
     line = error_line(capsys, ["ensemble", "--preset", "smoke", "--out", str(ro / "s.csv"), "--no-progress",
                                "--cache", str(tmp_path / "cache")])
     assert line == f"quadrons: error: cannot write {ro / 's.csv'}: Permission denied"
@@ -714,13 +721,7 @@ def test_ensemble_checks_out_and_the_cache_before_running(tmp_path, capsys, monk
 def test_digest_checks_out_before_reading_the_cache(tmp_path, capsys, monkeypatch):
     import quadrons.digest as digest
 
-    def never(*args, **kwargs):
-        raise AssertionError("digested before checking --out")
-
-    monkeypatch.setattr(digest, "digest_ensemble", never)
-    ro = tmp_path / "ro"
-    ro.mkdir()
-    _refuse_writes_in(monkeypatch, ro)
+    ro = _read_only_folder_and_no_work(monkeypatch, tmp_path, digest, "digest_ensemble")
     line = error_line(capsys, ["digest", "--preset", "smoke", "--out", str(ro / "d" / "e"), "--no-progress"])
     assert line == f"quadrons: error: cannot write {ro / 'd' / 'e'}: Permission denied"
 

@@ -1,7 +1,41 @@
-"""Hard (non-overlapping) polydisperse discs grown to a packing fraction phi0 by Monte Carlo with growth: the
-initial states "on the verge of jamming".
+"""Hard (non-overlapping) polydisperse discs grown to a packing fraction phi0: the initial states "on the verge of
+jamming". Two generators: Lubachevsky-Stillinger event-driven growth (:func:`grow_event_driven`, the one that
+reaches phi0 = 0.84) and Monte Carlo growth with local projection (:func:`grow_hard_discs`, which stalls near
+0.81-0.83 at N = 2000).
 
-**Method** (:func:`grow_hard_discs`). The radii ``s r_i`` share one scale factor ``s``; the box is fixed, so
+**Event-driven growth** (:func:`grow_event_driven`; B. D. Lubachevsky & F. H. Stillinger, J. Stat. Phys. 60, 561
+(1990); A. Donev, S. Torquato & F. H. Stillinger, J. Comput. Phys. 202, 737 (2005)). The radii are ``s(t) r_i``
+with ``s`` growing linearly in time, ``ds/dt = gamma``; masses ``pi r_i^2``, velocities Maxwell-Boltzmann at
+kT = 1 (kT = kinetic energy / N), zero total momentum. The start is that of the Monte Carlo path (random centres,
+overlaps at ``phi_start`` removed by local projection).
+
+1. *Collisions.* A pair (i, j) at separation ``dr``, relative velocity ``dv``, meets when
+   ``|dr + dv t| = (r_i + r_j)(s + gamma t)``: ``A t^2 + 2 B t + C = 0`` with ``A = dv^2 - a^2``,
+   ``B = dr.dv - sigma a``, ``C = dr^2 - sigma^2`` (``sigma = (r_i + r_j) s``, ``a = (r_i + r_j) gamma``); the
+   first root at which the gap closes, in the cancellation-free form ``C / (-B + sqrt(B^2 - A C))`` (or the larger
+   root when ``A < 0``: the growth outruns a separating pair). Guard against round-off: a pair with ``C <= 0``
+   collides now only if it approaches (``B < 0``); a pair that just collided separates (``B > 0``) and is never
+   predicted at t = 0 again. At contact the normal relative velocity ``u`` is reflected relative to the growing
+   surface, ``u -> 2 a - u`` (impulse ``J = 2 m_red (a - u)``, equal and opposite: momentum conserved exactly;
+   kinetic energy grows by the work of the growth, so every 5 N collisions the velocities are rescaled to kT = 1).
+2. *Calendar.* One pending event per disc (its first collision or its crossing into a neighbouring cell, cells at
+   least ``2.2 r_max`` wide, so that only the 3 x 3 cells around a disc can hold its next partner) in an indexed
+   binary heap; each disc counts its collisions, and an event whose partner collided since it was predicted is
+   stale and re-predicted when it comes up. Positions are advanced lazily (each disc keeps its own time). The
+   cost per event is a constant (about 25 pair predictions): the growth cost per disc is independent of N.
+3. *Stop.* The growth stops at the instant s reaches 1 (s is then set to 1 exactly: the radii are the given ones,
+   bit for bit, phi = phi0); then ``final_collisions_per_disc`` collisions without growth (energy conserving
+   molecular dynamics), stopped half-way between two events, so that no pair is at contact (the smallest gap is
+   reported). The pressure is the collision virial of that run (:func:`event_pressure`).
+4. *Unreachable phi0.* Close to the jamming density of the growing packing the collision rate per unit growth
+   diverges: a window pressure above ``z_cap`` (1e6) or an event budget spent ends the growth with a ValueError
+   naming the phi reached.
+
+Serial and seeded (the velocities from the caller's generator), so the same seed gives the same bits on any
+thread count. The rate ``gamma`` is the knob: fast growth jams low, slow growth lets the discs find denser
+arrangements (``EVENT_GROWTH_RATE`` states the measured choice).
+
+**Monte Carlo growth** (:func:`grow_hard_discs`). The radii ``s r_i`` share one scale factor ``s``; the box is fixed, so
 ``phi = s^2 phi0`` and the state reaches phi0 exactly when ``s = 1`` (the radii are then the given ones, bit for bit).
 
 1. *Start.* Uniform random centres (one seeded stream) at ``phi_start`` (0.4 by default, or phi0 if lower); the
@@ -23,11 +57,11 @@ initial states "on the verge of jamming".
    failures, or ``max_sweeps`` sweeps, phi0 is declared unreachable (ValueError).
 4. *Finish.* At ``s = 1`` and no overlap, ``final_sweeps`` more sweeps are run.
 
-Why this method: Lubachevsky-Stillinger event-driven growth is the classic but needs an event calendar; isobaric
-box moves are limited by the smallest gap like the global growth step. Growth by a set factor with local
-projection is N-independent per sweep, simple to make exact (no overlap by construction) and serial, so the result
-is the same bits whatever the thread count. The growth rate is the knob that sets how far the dense state lies from
-its own frictionless jamming density (see :func:`jamming_density` and ``benchmarks/initial_states.py``).
+Growth by a set factor with local projection is N-independent per sweep, exact (no overlap by construction) and
+serial, but pushing the overlapping pairs apart builds jammed near-contact networks: at N = 2000 from 0.4 it stalls
+at phi = 0.808 / 0.816 / 0.829 for rates 1e-3 / 1e-4 / 3e-5 per sweep, short of 0.84 (hence the event-driven
+path). It stays for the Monte Carlo equation-of-state validation (:func:`equilibrium_pressure`) and for phi0 it
+reaches.
 
 **No overlap.** Internally a pair overlaps when ``d < (r_i + r_j)(1 + GAP_TOL)`` (``GAP_TOL`` = 1e-10, relative),
 so every accepted state keeps a relative gap of at least ``GAP_TOL`` (round-off of the minimum image at box sides
@@ -60,7 +94,8 @@ from numba import njit
 
 from .minimize import fire_relax
 
-__all__ = ["GAP_TOL", "OVERLAP_EPS", "grow_hard_discs", "equilibrium_pressure", "contact_pressure",
+__all__ = ["GAP_TOL", "OVERLAP_EPS", "EVENT_GROWTH_RATE", "grow_hard_discs", "grow_event_driven", "event_pressure",
+           "equilibrium_pressure", "contact_pressure",
            "count_overlaps", "min_gap", "jamming_density", "henderson_z", "liu_z"]
 
 #: Internal relative contact tolerance: a pair overlaps when d < (r_i + r_j)(1 + GAP_TOL); kept gap >= GAP_TOL.
@@ -390,6 +425,311 @@ def _gap_scan(x, r, s, box, ncx, ncy, members, count, xmax, nbins, eps):
     return hist, gmin, xmin, nover
 
 
+# ----------------------------------------------------------------------------- event-driven growth (Lubachevsky-Stillinger)
+@njit(cache=True, inline="always")
+def _pair_dt(dx, dy, dvx, dvy, sig, a):
+    """Time until the gap of a pair closes: the first t >= 0 with |dr + dv t| = sig + a t while the gap shrinks
+    (inf if never). ``C <= 0`` (at contact, or overlapping by round-off) with an approaching pair is a collision
+    now; a separating pair at contact is never predicted to collide at t = 0 again (the guard)."""
+    aa = dvx * dvx + dvy * dvy - a * a
+    bb = dx * dvx + dy * dvy - sig * a
+    cc = dx * dx + dy * dy - sig * sig
+    if cc <= 0.0:
+        if bb < 0.0:
+            return 0.0
+        if aa < 0.0:  # separating, but the growth catches up: the larger root
+            return (bb + math.sqrt(bb * bb - aa * cc)) / (-aa)
+        return np.inf
+    if aa > 0.0:
+        if bb >= 0.0:
+            return np.inf
+        dd = bb * bb - aa * cc
+        if dd < 0.0:
+            return np.inf
+        return cc / (-bb + math.sqrt(dd))
+    if aa < 0.0:
+        dd = bb * bb - aa * cc
+        if bb < 0.0:
+            return cc / (-bb + math.sqrt(dd))
+        return (bb + math.sqrt(dd)) / (-aa)
+    if bb < 0.0:
+        return -cc / (2.0 * bb)
+    return np.inf
+
+
+@njit(cache=True, inline="always")
+def _before(i, j, key):
+    return key[i] < key[j] or (key[i] == key[j] and i < j)
+
+
+@njit(cache=True)
+def _heap_fix(heap, hpos, key, i):
+    """Restore the heap order after key[i] changed (sift up, then down)."""
+    n = heap.shape[0]
+    k = hpos[i]
+    while k > 0:
+        p = (k - 1) >> 1
+        j = heap[p]
+        if _before(j, i, key):
+            break
+        heap[k] = j
+        hpos[j] = k
+        k = p
+    while True:
+        c = 2 * k + 1
+        if c >= n:
+            break
+        if c + 1 < n and _before(heap[c + 1], heap[c], key):
+            c += 1
+        j = heap[c]
+        if _before(i, j, key):
+            break
+        heap[k] = j
+        hpos[j] = k
+        k = c
+    heap[k] = i
+    hpos[i] = k
+
+
+@njit(cache=True)
+def _predict(i, t, x, v, tloc, r, s_ref, gamma, box, ncx, ncy, members, count, cell_of, cnt, ev_t, ev_p, ev_c):
+    """Next event of disc i (at time t, already advanced): its cell crossing or its first collision with a disc
+    of the 3 x 3 cells around it."""
+    lx = box[0]
+    ly = box[1]
+    wx = lx / ncx
+    wy = ly / ncy
+    c = cell_of[i]
+    cx = c % ncx
+    cy = c // ncx
+    tx = np.inf
+    if v[i, 0] > 0.0:
+        tx = max(((cx + 1) * wx - x[i, 0]) / v[i, 0], 0.0)
+    elif v[i, 0] < 0.0:
+        tx = max((cx * wx - x[i, 0]) / v[i, 0], 0.0)
+    ty = np.inf
+    if v[i, 1] > 0.0:
+        ty = max(((cy + 1) * wy - x[i, 1]) / v[i, 1], 0.0)
+    elif v[i, 1] < 0.0:
+        ty = max((cy * wy - x[i, 1]) / v[i, 1], 0.0)
+    if tx <= ty:
+        best = tx
+        partner = -1
+    else:
+        best = ty
+        partner = -2
+    s_t = s_ref + gamma * t
+    for oy in range(-1, 2):
+        yy = (cy + oy) % ncy
+        for ox in range(-1, 2):
+            cc = yy * ncx + (cx + ox) % ncx
+            for k in range(count[cc]):
+                j = members[cc, k]
+                if j == i:
+                    continue
+                dtj = t - tloc[j]
+                dx = _mi(x[i, 0] - (x[j, 0] + v[j, 0] * dtj), lx)
+                dy = _mi(x[i, 1] - (x[j, 1] + v[j, 1] * dtj), ly)
+                rs = r[i] + r[j]
+                dt = _pair_dt(dx, dy, v[i, 0] - v[j, 0], v[i, 1] - v[j, 1], rs * s_t, rs * gamma)
+                if dt < best:
+                    best = dt
+                    partner = j
+    ev_t[i] = t + best
+    ev_p[i] = partner
+    ev_c[i] = cnt[partner] if partner >= 0 else 0
+
+
+@njit(cache=True)
+def _ed_run(x, v, m, r, box, s_ref, gamma, s_end, ncx, ncy, members, count, cell_of, slot_of, stop_collisions,
+            max_events, sync_every, kt_target, z_cap, stats):
+    """Event-driven hard-disc dynamics with radii ``r s(t)``, ``s(t) = s_ref + gamma t``.
+
+    ``gamma > 0``: runs until s reaches ``s_end`` (stopped at that instant, s set to s_end exactly).
+    ``gamma == 0``: runs ``stop_collisions`` collisions, then stops half-way to the next event (no pair at
+    contact). Every ``sync_every`` collisions all discs are brought to the current time (the time origin moves
+    there) and, if ``kt_target > 0``, the velocities are rescaled to kT = kt_target (kT = kinetic energy / N, two
+    degrees of freedom per disc); the reduced pressure of that window (collision virial) above ``z_cap`` stops
+    the run. Returns the status: 0 done, 1 pressure above z_cap, 2 event budget spent, 3 cell overflow (cannot
+    happen: cells are moved one step at a time). ``stats`` (float64, 12): events, collisions, crossings, stale
+    events, virial sum (sum of sigma J), elapsed time, kinetic energy at the end, last window's Z, s at the end,
+    the largest window Z, collisions since the last rescaling, elapsed time since it."""
+    n = x.shape[0]
+    lx = box[0]
+    ly = box[1]
+    tloc = np.zeros(n)
+    cnt = np.zeros(n, dtype=np.int64)
+    ev_t = np.empty(n)
+    ev_p = np.empty(n, dtype=np.int64)
+    ev_c = np.zeros(n, dtype=np.int64)
+    heap = np.arange(n)
+    hpos = np.arange(n)
+    t = 0.0
+    t_end = (s_end - s_ref) / gamma if gamma > 0.0 else np.inf
+    for i in range(n):
+        _predict(i, t, x, v, tloc, r, s_ref, gamma, box, ncx, ncy, members, count, cell_of, cnt, ev_t, ev_p, ev_c)
+    for i in range(n):
+        _heap_fix(heap, hpos, ev_t, i)
+    events = 0
+    coll = 0
+    cross = 0
+    stale = 0
+    vir = 0.0
+    elapsed = 0.0
+    win_coll = 0
+    win_vir = 0.0
+    ke0 = 0.0
+    for i in range(n):
+        ke0 += 0.5 * m[i] * (v[i, 0] * v[i, 0] + v[i, 1] * v[i, 1])
+    z_last = np.nan
+    z_max = 0.0
+    status = 0
+    while True:
+        i = heap[0]
+        te = ev_t[i]
+        stop = False
+        if gamma > 0.0 and te >= t_end:
+            t_stop = t_end
+            stop = True
+        elif gamma == 0.0 and coll >= stop_collisions:
+            t_stop = 0.5 * (t + te) if te < np.inf else t
+            stop = True
+        elif events >= max_events:
+            t_stop = t
+            stop = True
+            status = 2
+        if stop:
+            for k in range(n):
+                x[k, 0] += v[k, 0] * (t_stop - tloc[k])
+                x[k, 1] += v[k, 1] * (t_stop - tloc[k])
+            elapsed += t_stop
+            s_ref = s_end if (gamma > 0.0 and status == 0) else s_ref + gamma * t_stop
+            break
+        events += 1
+        t = te
+        p = ev_p[i]
+        dti = t - tloc[i]
+        x[i, 0] += v[i, 0] * dti
+        x[i, 1] += v[i, 1] * dti
+        tloc[i] = t
+        if p >= 0:
+            if cnt[p] != ev_c[i]:
+                stale += 1
+                _predict(i, t, x, v, tloc, r, s_ref, gamma, box, ncx, ncy, members, count, cell_of, cnt, ev_t, ev_p,
+                         ev_c)
+                _heap_fix(heap, hpos, ev_t, i)
+                continue
+            dtp = t - tloc[p]
+            x[p, 0] += v[p, 0] * dtp
+            x[p, 1] += v[p, 1] * dtp
+            tloc[p] = t
+            dx = _mi(x[i, 0] - x[p, 0], lx)
+            dy = _mi(x[i, 1] - x[p, 1], ly)
+            d = math.sqrt(dx * dx + dy * dy)
+            nx = dx / d
+            ny = dy / d
+            u = (v[i, 0] - v[p, 0]) * nx + (v[i, 1] - v[p, 1]) * ny
+            a = (r[i] + r[p]) * gamma
+            if u < a:  # the gap closes: reflect the normal velocity relative to the growing surface
+                mred = m[i] * m[p] / (m[i] + m[p])
+                jimp = 2.0 * mred * (a - u)
+                v[i, 0] += jimp / m[i] * nx
+                v[i, 1] += jimp / m[i] * ny
+                v[p, 0] -= jimp / m[p] * nx
+                v[p, 1] -= jimp / m[p] * ny
+                vir += d * jimp
+                win_vir += d * jimp
+            cnt[i] += 1
+            cnt[p] += 1
+            coll += 1
+            win_coll += 1
+            _predict(i, t, x, v, tloc, r, s_ref, gamma, box, ncx, ncy, members, count, cell_of, cnt, ev_t, ev_p,
+                     ev_c)
+            _heap_fix(heap, hpos, ev_t, i)
+            _predict(p, t, x, v, tloc, r, s_ref, gamma, box, ncx, ncy, members, count, cell_of, cnt, ev_t, ev_p,
+                     ev_c)
+            _heap_fix(heap, hpos, ev_t, p)
+            if win_coll >= sync_every:
+                ke1 = 0.0
+                for k in range(n):
+                    x[k, 0] += v[k, 0] * (t - tloc[k])
+                    x[k, 1] += v[k, 1] * (t - tloc[k])
+                    tloc[k] = 0.0
+                    ke1 += 0.5 * m[k] * (v[k, 0] * v[k, 0] + v[k, 1] * v[k, 1])
+                z_last = 1.0 + win_vir / (2.0 * t * 0.5 * (ke0 + ke1)) if t > 0.0 else np.inf
+                z_max = max(z_max, z_last)
+                elapsed += t
+                s_ref = s_ref + gamma * t
+                t_end = t_end - t if gamma > 0.0 else np.inf
+                t = 0.0
+                win_coll = 0
+                win_vir = 0.0
+                if kt_target > 0.0:
+                    f = math.sqrt(kt_target * n / ke1)
+                    for k in range(n):
+                        v[k, 0] *= f
+                        v[k, 1] *= f
+                    ke1 = kt_target * n
+                ke0 = ke1
+                if z_last > z_cap:
+                    status = 1
+                    break
+                for k in range(n):
+                    _predict(k, t, x, v, tloc, r, s_ref, gamma, box, ncx, ncy, members, count, cell_of, cnt, ev_t,
+                             ev_p, ev_c)
+                for k in range(n):
+                    _heap_fix(heap, hpos, ev_t, k)
+        else:
+            c = cell_of[i]
+            cx = c % ncx
+            cy = c // ncx
+            if p == -1:
+                if v[i, 0] > 0.0:
+                    cx += 1
+                    if cx == ncx:
+                        cx = 0
+                        x[i, 0] -= lx
+                else:
+                    cx -= 1
+                    if cx < 0:
+                        cx = ncx - 1
+                        x[i, 0] += lx
+            else:
+                if v[i, 1] > 0.0:
+                    cy += 1
+                    if cy == ncy:
+                        cy = 0
+                        x[i, 1] -= ly
+                else:
+                    cy -= 1
+                    if cy < 0:
+                        cy = ncy - 1
+                        x[i, 1] += ly
+            if not _move_cell(i, cy * ncx + cx, members, count, cell_of, slot_of):
+                status = 3
+                break
+            cross += 1
+            _predict(i, t, x, v, tloc, r, s_ref, gamma, box, ncx, ncy, members, count, cell_of, cnt, ev_t, ev_p,
+                     ev_c)
+            _heap_fix(heap, hpos, ev_t, i)
+    ke = 0.0
+    for k in range(n):
+        ke += 0.5 * m[k] * (v[k, 0] * v[k, 0] + v[k, 1] * v[k, 1])
+    stats[0] += events
+    stats[1] += coll
+    stats[2] += cross
+    stats[3] += stale
+    stats[4] += vir
+    stats[5] += elapsed
+    stats[6] = ke
+    stats[7] = z_last
+    stats[8] = s_ref
+    stats[9] = max(stats[9], z_max)
+    stats[10] = win_coll
+    stats[11] = t
+    return status
+
+
 # ----------------------------------------------------------------------------- Python side
 class _Cells:
     """Cell table of a fixed box, with cells at least ``2 r_max (1 + _XMAX_CAP)`` wide and a capacity bound that
@@ -613,6 +953,184 @@ def grow_hard_discs(radii, box, phi0: float, rng, *, rate: float = 1e-4, phi_sta
             "overlap_eps": OVERLAP_EPS, "pressure_z": contact_pressure(x, r, b),
             "wall_s": time.perf_counter() - t0}
     return x, r.copy(), info
+
+
+# ----------------------------------------------------------------------------- event-driven growth, Python side
+#: Growth rate of :func:`grow_event_driven` (ds/dt, D0 per unit time at kT = 1, m = disc area): see its docstring.
+EVENT_GROWTH_RATE = 1e-3
+
+
+def _check_growth_input(radii, box, phi0):
+    phi0 = float(phi0)
+    if not (0.0 < phi0 < math.pi / (2 * math.sqrt(3))):
+        raise ValueError(f"phi0 must be in (0, 0.9069) (hexagonal close packing); got {phi0!r}")
+    r = np.ascontiguousarray(radii, dtype=np.float64)
+    b = np.ascontiguousarray(box, dtype=np.float64)
+    _as_state(np.zeros((r.shape[0], 2)), r, b)
+    phi_box = math.pi * float(np.sum(r**2)) / float(b[0] * b[1])
+    if abs(phi_box / phi0 - 1.0) > 1e-12:
+        raise ValueError(f"the box and radii give phi = {phi_box!r}, not phi0 = {phi0!r}: make the box from phi0")
+    return phi0, r, b
+
+
+def _thermal_velocities(r, rng, kt=1.0):
+    """Maxwell-Boltzmann velocities for masses pi r^2 at temperature kt, zero total momentum, kinetic energy
+    exactly N kt (kT = kinetic energy / N: two degrees of freedom per disc)."""
+    m = math.pi * r**2
+    v = rng.standard_normal((r.shape[0], 2)) * np.sqrt(kt / m)[:, None]
+    v -= (m[:, None] * v).sum(axis=0) / m.sum()
+    v *= math.sqrt(kt * r.shape[0] / (0.5 * float(np.sum(m[:, None] * v * v))))
+    return v
+
+
+def _event_run(x, v, r, b, *, s_ref, gamma, s_end=1.0, collisions=0, max_events=10**12, sync_every=None,
+               kt_target=0.0, z_cap=np.inf, stats=None):
+    """Run :func:`_ed_run` in place on wrapped positions ``x`` (N, 2) and velocities ``v`` (N, 2), masses pi r^2;
+    returns (status, stats). The positions come back wrapped into the box."""
+    if not 0.0 < s_ref <= 1.0 or not s_ref <= s_end <= 1.0:
+        raise ValueError("the scale must stay in (0, 1]: the cells are sized for the final radii")
+    for a in range(2):
+        x[:, a] -= b[a] * np.floor(x[:, a] / b[a])
+        x[x[:, a] >= b[a], a] -= b[a]
+    cells = _Cells(x, r, b)
+    m = math.pi * r**2
+    if stats is None:
+        stats = np.zeros(12)
+    if sync_every is None:
+        sync_every = 5 * r.shape[0]
+    status = _ed_run(x, v, m, r, b, float(s_ref), float(gamma), float(s_end), *cells.args(), int(collisions),
+                     int(max_events), int(sync_every), float(kt_target), float(z_cap), stats)
+    for a in range(2):
+        x[:, a] -= b[a] * np.floor(x[:, a] / b[a])
+        x[x[:, a] >= b[a], a] -= b[a]
+    return status, stats
+
+
+def grow_event_driven(radii, box, phi0: float, rng, *, gamma: float = EVENT_GROWTH_RATE, phi_start: float = 0.4,
+                      final_collisions_per_disc: float = 20.0, max_events_per_disc: float = 2e5,
+                      z_cap: float = 1e6) -> tuple[np.ndarray, np.ndarray, dict]:
+    """Grow hard polydisperse discs to packing fraction ``phi0`` by Lubachevsky-Stillinger event-driven growth.
+
+    Parameters
+    ----------
+    radii, box, phi0, rng
+        As :func:`grow_hard_discs` (the box made from phi0; the radii are returned unchanged).
+    gamma : float
+        Growth rate ``ds/dt`` of the common scale of the radii (``r_i(t) = s(t) r_i``), in units of D0 per unit
+        time (masses pi r_i^2, kT = 1, so thermal speeds are ~1 D0 per unit time): the knob that sets how close
+        to its own jamming density the final state lies (slower: denser-jamming states).
+    phi_start : float
+        Packing fraction of the random start (its overlaps removed by local projection); phi0 if that is lower.
+    final_collisions_per_disc : float
+        Collisions per disc of the equilibration at phi0 without growth after s reached 1.
+    max_events_per_disc : float
+        Event budget of the growth (events per disc).
+    z_cap : float
+        The growth stops (phi0 unreachable) when the reduced pressure of a window of 5 N collisions exceeds this.
+
+    Returns
+    -------
+    positions : ndarray (N, 2)
+        In [0, Lx) x [0, Ly), stopped between two events (no pair at contact).
+    radii : ndarray (N,)
+        A copy of ``radii``.
+    info : dict
+        ``method``, ``gamma``, ``phi_start``, ``phi0``, ``n_grains``, ``events``, ``events_per_disc``,
+        ``collisions``, ``collisions_per_disc`` (growth + equilibration), ``growth_events``, ``time`` (growth
+        time, units above), ``growth_z_max`` (largest window pressure during the growth), ``pressure_z``
+        (collision-virial Z of the equilibration at phi0), ``min_gap`` (D0), ``min_gap_relative``, ``overlaps``
+        (0), ``overlap_eps``, ``projection_pops``, ``wall_s``.
+
+    Raises
+    ------
+    ValueError
+        Bad input, or phi0 not reached (pressure above ``z_cap`` or event budget spent), naming the phi reached.
+    """
+    t0 = time.perf_counter()
+    phi0, r, b = _check_growth_input(radii, box, phi0)
+    gamma = float(gamma)
+    if not (0.0 < gamma <= 0.1):
+        raise ValueError(f"growth rate gamma must be in (0, 0.1] (D0 per unit time); got {gamma!r}")
+    phi_start = float(phi_start)
+    if not (0.0 < phi_start < 0.9):
+        raise ValueError(f"phi_start must be in (0, 0.9); got {phi_start!r}")
+    n = r.shape[0]
+    if not isinstance(rng, np.random.Generator):
+        rng = np.random.default_rng(rng)
+    x = np.column_stack([rng.uniform(0.0, b[0], n), rng.uniform(0.0, b[1], n)])
+    _as_state(x, r, b)
+    state = _seed_state(rng)
+    cells = _Cells(x, r, b)
+    s0 = math.sqrt(min(phi_start, phi0) / phi0)
+    status, pops0 = _resolve(x, r, s0, b, *cells.args(), state, 0.05, 10_000)
+    if status != 0:
+        raise ValueError(f"could not remove the overlaps of the random start at phi_start = {phi_start}")
+    v = _thermal_velocities(r, rng)
+    stats = np.zeros(12)
+    if s0 < 1.0:
+        status, stats = _event_run(x, v, r, b, s_ref=s0, gamma=gamma, s_end=1.0,
+                                   max_events=int(max_events_per_disc * n), kt_target=1.0, z_cap=z_cap, stats=stats)
+        if status != 0:
+            why = {1: f"the pressure exceeded Z = {z_cap:.3g} (the discs jam)",
+                   2: f"the event budget ({max_events_per_disc:.3g} per disc) is spent",
+                   3: "a cell overflowed"}[status]
+            raise ValueError(f"hard discs could not be grown to phi0 = {phi0} at gamma = {gamma}: stopped at phi = "
+                             f"{phi0 * stats[8]**2:.5f} after {stats[0] / n:.4g} events per disc; {why}. Use a "
+                             "lower phi0 or a slower growth")
+    growth = stats.copy()
+    v *= math.sqrt(n / (0.5 * float(np.sum(math.pi * r[:, None] ** 2 * v * v))))  # kT = 1 again
+    ke = 0.5 * float(np.sum(math.pi * r[:, None] ** 2 * v * v))
+    eq = np.zeros(12)
+    _event_run(x, v, r, b, s_ref=1.0, gamma=0.0, collisions=int(final_collisions_per_disc * n), stats=eq)
+    z = 1.0 + eq[4] / (2.0 * eq[5] * ke) if eq[5] > 0 else float("nan")
+    cells = _Cells(x, r, b)
+    _, gmin, xmin, nover = _gap_scan(x, r, 1.0, b, cells.ncx, cells.ncy, cells.members, cells.count, 0.05, 1,
+                                     OVERLAP_EPS)
+    if nover != 0 or not xmin > 0:
+        raise RuntimeError(f"internal error: the grown state has {nover} overlaps (min relative gap {xmin})")
+    events = growth[0] + eq[0]
+    colls = growth[1] + eq[1]
+    info = {"method": "event-driven-growth", "gamma": gamma, "phi_start": min(phi_start, phi0), "phi0": phi0,
+            "n_grains": n, "events": int(events), "events_per_disc": events / n, "collisions": int(colls),
+            "collisions_per_disc": colls / n, "growth_events": int(growth[0]),
+            "growth_events_per_disc": growth[0] / n, "time": float(growth[5]),
+            "growth_z_max": float(growth[9]), "pressure_z": float(z),
+            "min_gap": float(gmin), "min_gap_relative": float(xmin), "overlaps": int(nover),
+            "overlap_eps": OVERLAP_EPS, "projection_pops": int(pops0), "wall_s": time.perf_counter() - t0}
+    return x, r.copy(), info
+
+
+def event_pressure(positions, radii, box, rng, *, collisions_per_disc: float = 200.0,
+                   equilibration_per_disc: float = 50.0, blocks: int = 10) -> dict:
+    """Reduced pressure of hard discs at fixed phi by event-driven molecular dynamics (NVE, masses pi r^2,
+    kT = 1), from the collision virial, with a block-average error.
+
+    In two dimensions ``P A = K + (1 / (2 t)) sum_c sigma_c J_c`` (virial theorem, time average over t; K the
+    kinetic energy, each collision c an impulse of size ``J_c = 2 m_red |u_n|`` along the line of centres at
+    distance ``sigma_c``), so with ``N kT = K``: ``Z = P A / (N kT) = 1 + sum_c sigma_c J_c / (2 t K)``.
+    Returns ``z`` (mean of the blocks), ``z_err`` (their standard error), ``z_blocks``, ``collisions``,
+    ``positions``.
+    """
+    x, r, b = _as_state(positions, radii, box)
+    if count_overlaps(x, r, b) != 0:
+        raise ValueError("the start state has overlaps")
+    if blocks < 2:
+        raise ValueError("need at least 2 blocks")
+    if not isinstance(rng, np.random.Generator):
+        rng = np.random.default_rng(rng)
+    n = r.shape[0]
+    v = _thermal_velocities(r, rng)
+    ke = 0.5 * float(np.sum(math.pi * r[:, None] ** 2 * v * v))
+    _event_run(x, v, r, b, s_ref=1.0, gamma=0.0, collisions=int(equilibration_per_disc * n))
+    per = int(collisions_per_disc * n / blocks)
+    zs = []
+    for _ in range(blocks):
+        st = np.zeros(12)
+        _event_run(x, v, r, b, s_ref=1.0, gamma=0.0, collisions=per, stats=st)
+        zs.append(1.0 + st[4] / (2.0 * st[5] * ke))
+    zs = np.array(zs)
+    return {"z": float(zs.mean()), "z_err": float(zs.std(ddof=1) / math.sqrt(blocks)), "z_blocks": zs,
+            "collisions": per * blocks, "positions": x}
 
 
 def equilibrium_pressure(positions, radii, box, rng, *, sweeps: int = 4000, equilibration: int = 1000,
