@@ -425,7 +425,7 @@ def _gap_scan(x, r, s, box, ncx, ncy, members, count, xmax, nbins, eps):
     return hist, gmin, xmin, nover
 
 
-# ----------------------------------------------------------------------------- event-driven growth (Lubachevsky-Stillinger)
+# ----------------------------------------------------------------------------- event-driven (Lubachevsky-Stillinger)
 @njit(cache=True, inline="always")
 def _pair_dt(dx, dy, dvx, dvy, sig, a):
     """Time until the gap of a pair closes: the first t >= 0 with |dr + dv t| = sig + a t while the gap shrinks
@@ -550,10 +550,10 @@ def _ed_run(x, v, m, r, box, s_ref, gamma, s_end, ncx, ncy, members, count, cell
     contact). Every ``sync_every`` collisions all discs are brought to the current time (the time origin moves
     there) and, if ``kt_target > 0``, the velocities are rescaled to kT = kt_target (kT = kinetic energy / N, two
     degrees of freedom per disc); the reduced pressure of that window (collision virial) above ``z_cap`` stops
-    the run. Returns the status: 0 done, 1 pressure above z_cap, 2 event budget spent, 3 cell overflow (cannot
-    happen: cells are moved one step at a time). ``stats`` (float64, 12): events, collisions, crossings, stale
-    events, virial sum (sum of sigma J), elapsed time, kinetic energy at the end, last window's Z, s at the end,
-    the largest window Z, collisions since the last rescaling, elapsed time since it."""
+    the run. Returns the status: 0 done, 1 pressure above z_cap, 2 event budget spent (or no event left), 3 cell
+    overflow (cannot happen: cells are moved one step at a time). ``stats`` (float64, 12): events, collisions,
+    crossings, stale events, virial sum (sum of sigma J), elapsed time, kinetic energy at the end, last window's
+    Z, s at the end, the largest window Z, collisions since the last rescaling, elapsed time since it."""
     n = x.shape[0]
     lx = box[0]
     ly = box[1]
@@ -594,7 +594,7 @@ def _ed_run(x, v, m, r, box, s_ref, gamma, s_end, ncx, ncy, members, count, cell
         elif gamma == 0.0 and coll >= stop_collisions:
             t_stop = 0.5 * (t + te) if te < np.inf else t
             stop = True
-        elif events >= max_events:
+        elif events >= max_events or te == np.inf:  # budget spent, or nothing moves (no event ever)
             t_stop = t
             stop = True
             status = 2
@@ -956,8 +956,20 @@ def grow_hard_discs(radii, box, phi0: float, rng, *, rate: float = 1e-4, phi_sta
 
 
 # ----------------------------------------------------------------------------- event-driven growth, Python side
-#: Growth rate of :func:`grow_event_driven` (ds/dt, D0 per unit time at kT = 1, m = disc area): see its docstring.
-EVENT_GROWTH_RATE = 1e-3
+#: Growth rate of :func:`grow_event_driven`, ds/dt in D0 per unit time at kT = 1 (m = disc area): the rate that
+#: puts the phi0 = 0.84 state on the verge of jamming, 0 < phi_J - 0.84 <= 0.005. Measured (log-normal diameters
+#: sigma = 0.2, from phi = 0.4; phi_J by :func:`jamming_density` with a 5e-4 bracket; Z the collision virial of
+#: the final run; ``benchmarks/initial_states.py``): gamma = 5e-2 jams before 0.84 (at phi = 0.8392, N = 2000,
+#: two seeds); 4e-2: phi_J = 0.8429, 0.8428 (N = 1000, seeds 1, 2) but 2 of 8 seeds reach 0.84 with Z > 9000
+#: (almost jammed); 3e-2: phi_J = 0.8429, 0.8438 (N = 2000, seeds 1, 2), 0.8426, 0.8459 (N = 1000, seeds 1, 2;
+#: the seed scatter at N = 1000, about +-0.002, is comparable to the margin); 2e-2: phi_J = 0.8451 (N = 1000),
+#: past the margin; 1e-2 and 1e-3: Z = 211 and 151 at N = 2000 (free-volume estimates 0.84 / (1 - 2/Z) = 0.848,
+#: 0.851). Slower growth lets the discs find denser arrangements, faster jams them lower (Lubachevsky-Stillinger;
+#: Donev, Torquato & Stillinger). 3e-2 is the fastest measured rate at which no seed came close to jamming during
+#: the growth (3.5e-2: phi_J = 0.8446 at N = 2000, seed 1, but 1 of 8 seeds at N = 1000 reached 0.84 with
+#: Z = 1e4); from phi0 = 0.76 and 0.82 it gives phi_J = 0.8438 and 0.8438 (N = 1000, seed 1), 0.8409 and 0.8433
+#: at N = 2000. Cost: about 300 events per disc from 0.4 to 0.84 at N = 1000, 2000 and 8000 alike.
+EVENT_GROWTH_RATE = 3e-2
 
 
 def _check_growth_input(radii, box, phi0):
@@ -1018,7 +1030,8 @@ def grow_event_driven(radii, box, phi0: float, rng, *, gamma: float = EVENT_GROW
     gamma : float
         Growth rate ``ds/dt`` of the common scale of the radii (``r_i(t) = s(t) r_i``), in units of D0 per unit
         time (masses pi r_i^2, kT = 1, so thermal speeds are ~1 D0 per unit time): the knob that sets how close
-        to its own jamming density the final state lies (slower: denser-jamming states).
+        to its own jamming density the final state lies (slower: denser-jamming states); default
+        ``EVENT_GROWTH_RATE`` (measured: the phi0 = 0.84 state on the verge of jamming).
     phi_start : float
         Packing fraction of the random start (its overlaps removed by local projection); phi0 if that is lower.
     final_collisions_per_disc : float
