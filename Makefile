@@ -80,10 +80,14 @@ test: $(VENV_STAMP) $(MATHJAX_STAMP)
 # not (their bounds come from the methods; tests/test_golden.py's from the growth of a 1-ulp difference). numba
 # keys its on-disk cache by CPU name and features, so these kernels sit beside the host's and neither is served
 # to the other (tests/test_dem_kernel_cache.py).
+# numpy's own SIMD paths (exp, sums) are switched off too (NPY_DISABLE_CPU_FEATURES: every dispatched feature this
+# CPU has), as on a CPU without them: the radii and the grown initial states must keep their bits
+# (quadrons.sizes.portable_exp).
 PORTABLE_TESTS := $(sort $(wildcard tests/test_dem_*.py)) tests/test_tessellation.py tests/test_network.py \
-                  tests/test_freecell.py tests/test_golden.py
+                  tests/test_freecell.py tests/test_golden.py tests/test_sizes.py
+NUMPY_DISPATCHED = $(shell $(PY) -c "import numpy._core._multiarray_umath as m; print(' '.join(f for f in m.__cpu_dispatch__ if m.__cpu_features__.get(f)))")
 test-portable: $(VENV_STAMP)
-	NUMBA_CPU_NAME=generic $(PY) -m pytest -m "not slow" $(PORTABLE_TESTS)
+	NUMBA_CPU_NAME=generic NPY_DISABLE_CPU_FEATURES="$(NUMPY_DISPATCHED)" $(PY) -m pytest -m "not slow" $(PORTABLE_TESTS)
 
 test-all: $(VENV_STAMP) $(MATHJAX_STAMP)
 	$(PY) -m pytest

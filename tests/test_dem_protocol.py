@@ -49,13 +49,18 @@ def _static_residuals(p):
             delta, net)
 
 
-@pytest.mark.parametrize("mu, z_range, phi_range", [(0.01, (3.85, 4.0), (0.82, 0.86)), (10.0, (3.0, 3.4), (0.76, 0.81))])
+@pytest.mark.parametrize("mu, z_range, phi_range", [(0.01, (3.85, 4.0), (0.82, 0.86)), (10.0, (3.0, 3.4), (0.76, 0.86))])
 def test_final_state_coordination_and_packing_fraction(smoke_lis, mu, z_range, phi_range):
+    """mu = 0.01: near the frictionless isostatic z = 4 and near frictionless jamming (0.84 +- finite size at 200
+    discs); mu = 10: near the infinite-friction isostatic z = 3, denser than its start (the box only shrinks) and
+    looser than the nearly frictionless assembly of the same start."""
     p = smoke_lis[mu]
     net = contact_network(p)
     assert p.metadata["converged"], p.metadata["convergence"]
     assert z_range[0] <= net.z_mean <= z_range[1]
     assert phi_range[0] <= p.phi <= phi_range[1]
+    if mu > 0.01:
+        assert p.phi < smoke_lis[0.01].phi and net.z_mean < contact_network(smoke_lis[0.01]).z_mean
 
 
 @pytest.mark.parametrize("mu", [0.01, 10.0])
@@ -103,18 +108,18 @@ def test_same_seed_gives_bit_identical_packing():
 
 
 def test_initial_state_cache_is_shared_across_mu_and_gives_the_same_packing(tmp_path, monkeypatch):
-    """A relaxed initial state is computed once for every mu of one (N, phi0, seed), and the packings made from
+    """An initial state is grown once for every mu of one (N, phi0, seed), and the packings made from
     the cached state are the packings made without the cache, bit for bit (metadata included but for wall times)."""
     from quadrons.dem import protocol
 
     relaxations = []
-    real_relax = protocol.fire_relax
+    real_relax = protocol.grow_event_driven
 
     def counting(*args, **kwargs):
         relaxations.append(1)
         return real_relax(*args, **kwargs)
 
-    monkeypatch.setattr(protocol, "fire_relax", counting)
+    monkeypatch.setattr(protocol, "grow_event_driven", counting)
     cache = tmp_path / "initial"
     direct = run_protocol(_small(mu=0.5), progress=False)
     via = [run_protocol(_small(mu=mu), progress=False, initial_cache=cache) for mu in (0.5, 10.0)]
@@ -423,7 +428,69 @@ def test_metadata_records_convergence_steps_and_wall_time():
     assert 0 < m["cpu_s"] <= m["wall_s"] * numba.get_num_threads() + 0.5
     for k in ("position_fluctuation", "force_fluctuation", "stress_error"):
         assert math.isfinite(m["convergence"][k])
-    assert m["initial_state"]["overlap_free"] or m["initial_state"]["jammed_minimum"]
+    init = m["initial_state"]
+    assert init["method"] == "event-driven-growth" and init["events_per_disc"] > 0
+    assert init["min_gap"] > 0 and init["contact_pressure"] == 0.0 and init["max_contact_force"] == 0.0
+    assert abs(init["phi"] / _small().initial_phi - 1) <= protocol.PHI_ROUNDING
+
+
+def _brute_gaps(x, r, box):
+    i, j = np.triu_indices(r.size, k=1)
+    d = x[j] - x[i]
+    d -= box * np.round(d / box)
+    return np.hypot(d[:, 0], d[:, 1]) - r[i] - r[j]
+
+
+@pytest.mark.parametrize("phi0", [0.76, 0.82, 0.84])
+def test_initial_states_are_hard_discs_at_phi0(phi0):
+    """The paper's three initial states (300 discs): no pair overlaps or touches (checked here by brute force over
+    all pairs), no force under the DEM contact law, phi = phi0 to rounding, the check recorded in the info."""
+    params = ProtocolParams(n_grains=300, mu=0.5, initial_phi=phi0, seed=3)
+    x, r, box, info = protocol.initial_state(params)
+    gaps = _brute_gaps(x, r, box)
+    assert gaps.min() > 0 and info["min_gap"] == pytest.approx(gaps.min(), rel=1e-9)
+    assert info["contact_pressure"] == 0.0 and info["max_contact_force"] == 0.0 and info["contacts"] == 0
+    assert abs(math.pi * np.sum(r**2) / (box[0] * box[1]) / phi0 - 1) <= protocol.PHI_ROUNDING
+    assert info["phi0"] == phi0 and info["pressure_z"] > 1 and info["events_per_disc"] > 50
+    assert np.all((x >= 0) & (x < box))
+    assert json.loads(json.dumps(info)) == info  # plain JSON: it goes into the metadata and the cache
+
+
+def test_initial_state_pressure_rises_towards_jamming():
+    """Z = PA/(N kT) of the grown states rises steeply with phi0 (a liquid at 0.76, near its jamming divergence at
+    0.84): at least 3 times per step here."""
+    z = [protocol.initial_state(ProtocolParams(n_grains=300, mu=0.5, initial_phi=phi, seed=3))[3]["pressure_z"]
+         for phi in (0.76, 0.82, 0.84)]
+    assert z[1] > 3 * z[0] and z[2] > 3 * z[1]
+
+
+def test_check_initial_state_refuses_an_overlap_a_contact_and_a_wrong_phi():
+    params = ProtocolParams(n_grains=100, mu=0.5, initial_phi=0.8, seed=1)
+    x, r, box, info = protocol.initial_state(params)
+    protocol.check_initial_state(x, r, box, 0.8)
+    touching = x.copy()
+    d = touching[1] - touching[0]
+    d -= box * np.round(d / box)
+    touching[1] = touching[0] + d / np.hypot(*d) * (r[0] + r[1]) * (1 - 1e-6)  # an overlap of 1e-6 (r0 + r1)
+    with pytest.raises(protocol.InitialStateError, match=r"discs overlap or touch .*contacts carry force"):
+        protocol.check_initial_state(touching, r, box, 0.8)
+    with pytest.raises(protocol.InitialStateError, match=r"phi = 0\.[78][0-9]*, not phi0 = 0\.81"):
+        protocol.check_initial_state(x, r, box, 0.81)
+    # handed to a run, a state that fails the check is refused, never used
+    with pytest.raises(protocol.InitialStateError, match="fails its check"):
+        run_protocol(params, initial=(touching, r, box, info), progress=False)
+
+
+def test_unreachable_phi0_is_one_clear_error_and_writes_nothing(tmp_path):
+    """phi0 = 0.88 lies beyond what the growth reaches (these discs jam near 0.84): one ValueError naming the phi
+    reached; no checkpoint and no cached initial state are written."""
+    params = ProtocolParams(n_grains=100, mu=0.5, initial_phi=0.88, seed=0)
+    ckpt, cache = tmp_path / "run.ckpt.npz", tmp_path / "initial"
+    with pytest.raises(ValueError, match=r"no initial state at N = 100, phi0 = 0\.88, seed = 0: .*stopped at phi = "
+                                         r"0\.8[0-9]+ .*the discs jam"):
+        run_protocol(params, checkpoint=ckpt, initial_cache=cache, progress=False)
+    assert not ckpt.exists()
+    assert not cache.exists() or not any(cache.iterdir())
 
 
 @pytest.mark.parametrize(

@@ -12,13 +12,12 @@ What an entry holds (JSON; floats written with ``repr``, which round-trips exact
 * ``dem-*``: the packing protocol (:func:`quadrons.dem.protocol.run_protocol`, the very code path of a cached
   packing) on 64 discs at phi0 = 0.82, mu = 0.5, seed 0, stopped after three convergence windows of 500 steps
   (``max_steps = 3 check_every``; the protocol has no other stop knob, and these are cache-key fields like any
-  other): the initial state is relaxed by FIRE with the module constants ``INITIAL_*`` of
-  :mod:`quadrons.dem.protocol` and ends overlap-free (the overlap criterion binds, 687 iterations), then the servo
-  compresses with friction. Positions, radii, box, the force-carrying contacts and their forces, steps, dt, and
-  the initial state's figures; plus the relaxed initial state alone at phi0 = 0.88, which ends in a jammed minimum
-  (the force criterion binds, 1,762 iterations). Not phi0 = 0.84: at 64 discs its relaxation creeps into a
-  jammed minimum for 11,700 iterations and 1 ulp of the start moves its stopping iteration by 14 and the state by
-  2e-10 of the box (ill-conditioned; no tolerance of 1e-9 would hold there).
+  other), compressed 50 times faster than the presets (inertial number 0.05): the hard-disc start has gaps
+  everywhere, and at 1e-3 no contact forms within 1,500 steps (22 carry force at 0.05). Positions, radii, box, the force-carrying contacts and their forces, steps, dt, and the initial state's
+  record; plus the initial state alone at phi0 = 0.84 (``initial_only``, the smoke preset's 205 discs). From dem-5 the initial states are grown
+  as hard discs by event-driven growth with the module constants ``INITIAL_*`` of :mod:`quadrons.dem.protocol`
+  (up to dem-4 they were FIRE quenches, and ``initial_only`` was a jammed state at phi0 = 0.88, which dem-5 refuses
+  as unreachable).
 * ``fcm-*``: :func:`quadrons.freecell.free_cells` draws of 20 cells of orders 4 and 6 (seed 0): radii, turning
   angles, both quadron areas, attempts and rejections.
 """
@@ -35,9 +34,11 @@ import numpy as np
 HERE = Path(__file__).resolve().parent
 
 #: The seeded DEM run of an entry: ~64 discs, three windows.
-DEM_RUN = {"n_grains": 64, "mu": 0.5, "initial_phi": 0.82, "seed": 0, "check_every": 500, "max_steps": 1500}
-#: A second initial state, relaxed into a jammed minimum (the other stopping criterion of the relaxation).
-DEM_INITIAL_ONLY = {"n_grains": 64, "mu": 0.5, "initial_phi": 0.88, "seed": 0}
+DEM_RUN = {"n_grains": 64, "mu": 0.5, "initial_phi": 0.82, "seed": 0, "check_every": 500, "max_steps": 1500,
+           "inertial_number": 0.05}
+#: A second initial state alone: the dense one of the smoke preset (205 discs), grown to the verge of jamming (64
+#: discs at seed 0 jam first, at phi = 0.8398: small systems scatter widely about their jamming density).
+DEM_INITIAL_ONLY = {"n_grains": 205, "mu": 0.5, "initial_phi": 0.84, "seed": 0}
 #: The free cell draws of an entry: (order, cells, seed).
 FCM_DRAWS = [(4, 20, 0), (6, 20, 0)]
 

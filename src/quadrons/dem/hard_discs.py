@@ -1104,9 +1104,9 @@ def grow_event_driven(radii, box, phi0: float, rng, *, gamma: float = EVENT_GROW
     events = growth[0] + eq[0]
     colls = growth[1] + eq[1]
     info = {"method": "event-driven-growth", "gamma": gamma, "phi_start": min(phi_start, phi0), "phi0": phi0,
-            "n_grains": n, "events": int(events), "events_per_disc": events / n, "collisions": int(colls),
-            "collisions_per_disc": colls / n, "growth_events": int(growth[0]),
-            "growth_events_per_disc": growth[0] / n, "time": float(growth[5]),
+            "n_grains": n, "events": int(events), "events_per_disc": float(events / n), "collisions": int(colls),
+            "collisions_per_disc": float(colls / n), "growth_events": int(growth[0]),
+            "growth_events_per_disc": float(growth[0] / n), "time": float(growth[5]),
             "growth_z_max": float(growth[9]), "pressure_z": float(z),
             "min_gap": float(gmin), "min_gap_relative": float(xmin), "overlaps": int(nover),
             "overlap_eps": OVERLAP_EPS, "projection_pops": int(pops0), "wall_s": time.perf_counter() - t0}

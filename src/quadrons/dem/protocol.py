@@ -5,13 +5,20 @@ One assembly (:func:`run_protocol`):
 1. **Sizes.** N diameters, ln D ~ N(0, sigma^2) (median D0 = 1, sigma = 0.2), seeded PCG64
    (``numpy.random.default_rng(seed)``); radii r = D/2. Disc mass m = D^2, moment of inertia m r^2/2.
 2. **Initial state "on the verge of jamming"** at packing fraction phi0: a square periodic box of side
-   L = sqrt(sum(pi r^2) / phi0), centres uniform in the box (same generator), then a frictionless FIRE minimisation of
-   the harmonic overlap energy (:mod:`quadrons.dem.minimize`) until the largest overlap is below 1e-9 D0. At phi0 =
-   0.84 the minimisation can end in a jammed minimum instead (0.84 is at or just above frictionless jamming for this
-   size distribution): it then stops when every net force is below 1e-6 of the mean contact force (or after 200,000
-   iterations) and the residual overlap is recorded in the metadata (``initial_state``: ``max_overlap``,
-   ``overlap_free``, ``jammed_minimum``); the servo then unloads the stress to sigma_c like any other. The grains
-   are then numbered cell by cell (:func:`quadrons.dem.neighbours.spatial_order`), for memory locality.
+   L = sqrt(sum(pi r^2) / phi0); hard (non-overlapping) discs grown to phi0 by Lubachevsky-Stillinger event-driven
+   growth (:func:`quadrons.dem.hard_discs.grow_event_driven`: random centres at phi = 0.4 with their overlaps
+   removed, then molecular dynamics of elastic hard discs whose radii grow at the rate ``EVENT_GROWTH_RATE`` until
+   they are the drawn radii exactly, then 20 collisions per disc without growth). The rate sets how close to
+   jamming the state is: at phi0 = 0.84 its own frictionless jamming density lies just above phi0 (0.8429 and
+   0.8438 for two seeds at N = 2000), the paper's "on the verge". The state is then checked
+   (:func:`check_initial_state`: the smallest gap of any pair positive, in D0; zero contact force and zero pressure
+   under the DEM's contact law; phi equal to phi0 to rounding) and the check is recorded in the metadata
+   (``initial_state``: ``min_gap``, ``contact_pressure``, ``max_contact_force``, ``phi``, beside the generator's
+   ``events_per_disc``, ``collisions_per_disc``, ``pressure_z``, ...); a state that fails it is an error, never
+   used. A phi0 the growth cannot reach (the discs jam first) is one ValueError naming the phi reached. The grains
+   are then numbered cell by cell (:func:`quadrons.dem.neighbours.spatial_order`), for memory locality. (Up to
+   dem-4 the start was random centres quenched by frictionless FIRE: the same inherent structure whatever phi0,
+   and already jammed at 0.84.)
 3. **Compression.** All grains get friction mu; the stress servo of :mod:`quadrons.dem.box` drives both periodic
    lengths so that sigma_xx and sigma_yy reach sigma_c = 1e-5 kn. Its largest strain rate is set by the inertial
    number ``inertial_number`` at the target stress, I = edot_max D_mean sqrt(rho / sigma_c) (rho = 4/pi, the mass per
@@ -44,7 +51,7 @@ and last forces, box, servo and FIRE state, step, and the generator state) is wr
 ``checkpoint_every`` windows; a run that finds the file resumes and ends bit-identical to an uninterrupted run. A
 checkpoint that cannot be read, or belongs to other parameters or another model version, is moved aside
 (``<name>.bad-<time>``) with a one-line warning and the run starts afresh (:func:`usable_checkpoint`); so is a
-damaged cached initial state, which is then relaxed again.
+damaged cached initial state, which is then grown again.
 """
 
 from __future__ import annotations
@@ -65,17 +72,18 @@ from ..packing import Packing
 from ..quarantine import move_aside
 from ..sizes import lognormal_diameters, parent_mean_diameter
 from .box import max_strain_rate
-from .minimize import fire_relax
+from .hard_discs import EVENT_GROWTH_RATE, grow_event_driven, min_gap
 from .neighbours import spatial_order
 from ._interrupts import DeferredSignals, RunInterrupted
 from .simulation import AREAL_DENSITY, Simulation
 
 __all__ = ["DEM_MODEL_VERSION", "INITIAL_STATES", "ProtocolParams", "run_protocol", "initial_state",
-           "initial_state_key", "cached_initial_state", "store_initial_state", "ProtocolError"]
+           "initial_state_key", "cached_initial_state", "store_initial_state", "check_initial_state",
+           "ProtocolError", "InitialStateError"]
 
 #: Bumped whenever a change of the engine or protocol changes the packings it makes (part of the cache key).
-DEM_MODEL_VERSION = "dem-4"  # dem-4: forces summed per grain block (thread-count independent), not in one serial pass
-# (the vectorised tiles of quadrons.dem.forces kept dem-4: same bits, tested against the plain pair loop)
+DEM_MODEL_VERSION = "dem-5"  # dem-5: initial states grown as hard discs (event-driven), not quenched by FIRE
+# (dem-4: forces summed per grain block, thread-count independent; dem-5 keeps its force arithmetic)
 
 #: Named initial states of the paper: loose, intermediate and dense.
 INITIAL_STATES = {"LIS": 0.76, "IIS": 0.82, "DIS": 0.84}
@@ -83,16 +91,23 @@ INITIAL_STATES = {"LIS": 0.76, "IIS": 0.82, "DIS": 0.84}
 #: Fewest grains accepted (a periodic box must exceed four of the largest radii; sizes vary, so a floor is simpler).
 MIN_GRAINS = 16
 
-# The initial state's FIRE relaxation (module docstring, item 2). Not fields of ProtocolParams (they would change
-# every cache key); they are covered by the golden test instead (tests/test_golden.py recomputes a seeded protocol
-# run, initial_state included, against tests/golden/<DEM_MODEL_VERSION>.json): changing one changes the packings,
-# so it needs a DEM_MODEL_VERSION bump and a new golden entry.
-#: Largest overlap (in D0) at which the initial relaxation stops: the state is overlap-free.
-INITIAL_OVERLAP_TOL = 1e-9
-#: Largest net force / mean contact force at which it stops in a jammed minimum instead.
-INITIAL_FORCE_TOL = 1e-6
-#: FIRE iterations of the initial relaxation at most.
-INITIAL_MAX_ITER = 200_000
+# The initial state's growth (module docstring, item 2). Not fields of ProtocolParams (they would change every cache
+# key); they are covered by the golden test instead (tests/test_golden.py recomputes a seeded initial state and
+# protocol run against tests/golden/<DEM_MODEL_VERSION>.json): changing one changes the packings, so it needs a
+# DEM_MODEL_VERSION bump and a new golden entry.
+#: Growth rate ds/dt of the hard-disc radii (D0 per unit time at kT = 1): see hard_discs.EVENT_GROWTH_RATE.
+INITIAL_GROWTH_RATE = EVENT_GROWTH_RATE
+#: Packing fraction of the random start of the growth (its overlaps removed first).
+INITIAL_PHI_START = 0.4
+#: Collisions per disc without growth at phi0, after the growth.
+INITIAL_EQUILIBRATION = 20.0
+#: Event budget of the growth, per disc (about 300 are needed from 0.4 to 0.84).
+INITIAL_MAX_EVENTS = 2e5
+
+
+class InitialStateError(ValueError):
+    """An initial state that fails its check (:func:`check_initial_state`): an overlap, a contact force or a wrong
+    packing fraction. Never used."""
 
 
 class ProtocolError(RuntimeError):
@@ -244,7 +259,7 @@ def _read_initial_state(path: Path):
 
 def cached_initial_state(params: ProtocolParams, cache_dir: str | Path
                          ) -> tuple[np.ndarray, np.ndarray, np.ndarray, dict] | None:
-    """The relaxed initial state of ``params`` kept in ``cache_dir`` (see :func:`initial_state`), or None if there
+    """The initial state of ``params`` kept in ``cache_dir`` (see :func:`initial_state`), or None if there
     is none, or the file is unreadable or not this state: then it is moved aside (renamed ``<key>.npz.bad-<time>``,
     :func:`quadrons.quarantine.move_aside`) with a one-line RuntimeWarning, and :func:`initial_state` recomputes it."""
     path = _initial_state_path(params, cache_dir)
@@ -258,10 +273,11 @@ def cached_initial_state(params: ProtocolParams, cache_dir: str | Path
         if state is None:
             raise ValueError(f"not the initial state of N = {params.n_grains}, phi0 = {params.initial_phi}, "
                              f"seed = {params.seed} (other radii, box or positions)")
+        check_initial_state(state[0], state[1], state[2], params.initial_phi)  # InitialStateError: a ValueError
     except ValueError as exc:
         moved = move_aside(path, seen)
         where = f"moved aside to {moved.name}; " if moved is not None else ""
-        warnings.warn(f"ignoring cached initial state {path.parent.name}/{path.name}: {exc}; {where}relaxing it "
+        warnings.warn(f"ignoring cached initial state {path.parent.name}/{path.name}: {exc}; {where}growing it "
                       f"again", RuntimeWarning, stacklevel=2)
         return None
     return state
@@ -281,6 +297,7 @@ def _require_state(state, params: ProtocolParams, name: str):
     if checked is None:
         raise ValueError(f"{name} is not the initial state of these parameters (N = {params.n_grains}, "
                          f"phi0 = {params.initial_phi}, seed = {params.seed}): other radii, box or positions")
+    check_initial_state(checked[0], checked[1], checked[2], params.initial_phi)
     return checked
 
 
@@ -289,22 +306,85 @@ def _write_initial_state(path: Path, state) -> None:
     _atomic_savez(path, {"positions": x, "radii": radii, "box": box, "info": np.array(json.dumps(info))})
 
 
+#: Largest relative difference between the state's packing fraction and phi0 (the box side is a square root of
+#: phi0's area: a few ulps).
+PHI_ROUNDING = 1e-12
+
+
+def check_initial_state(positions, radii, box, phi0: float) -> dict:
+    """Check a hard-disc initial state and return the figures of the check; :class:`InitialStateError` if it fails.
+
+    The state must have no overlap at all (the smallest surface gap of any pair strictly positive), carry no
+    force under the DEM's contact law (the linear spring-dashpot of :mod:`quadrons.dem.forces`, evaluated on the
+    state at rest, kn = 1: every net force and the contact stress exactly zero), and fill the box at phi0
+    (|phi / phi0 - 1| <= ``PHI_ROUNDING``).
+
+    Parameters
+    ----------
+    positions : ndarray (N, 2)
+    radii : ndarray (N,)
+        Length units (D0 = 1).
+    box : ndarray (2,)
+        Periodic lengths.
+    phi0 : float
+        The packing fraction the state is meant to have.
+
+    Returns
+    -------
+    dict
+        ``min_gap`` (smallest surface gap, D0), ``min_gap_relative`` (over r_i + r_j), ``contact_pressure``
+        (isotropic contact stress (sigma_xx + sigma_yy)/2, kn per length; 0), ``max_contact_force`` (largest net
+        contact force on a grain, kn D0; 0), ``contacts`` (touching pairs; 0), ``phi`` (the state's packing
+        fraction).
+    """
+    x = np.ascontiguousarray(positions, dtype=np.float64)
+    r = np.ascontiguousarray(radii, dtype=np.float64)
+    b = np.ascontiguousarray(box, dtype=np.float64)
+    phi = math.pi * float(np.sum(r * r)) / float(b[0] * b[1])
+    gap, gap_rel = min_gap(x, r, b)
+    sim = Simulation(x, r, b, mu=0.0, kn=1.0)  # forces at rest: the contact law alone
+    pairs, _ = sim.contacts()
+    figures = {"min_gap": float(gap), "min_gap_relative": float(gap_rel),
+               "contact_pressure": sim.mean_stress(),
+               "max_contact_force": float(np.max(np.hypot(sim.f[:, 0], sim.f[:, 1]))) if r.size else 0.0,
+               "contacts": int(pairs.shape[0]), "phi": phi}
+    problems = []
+    if not gap > 0.0:
+        problems.append(f"discs overlap or touch (smallest gap {gap:.3g} D0)")
+    if figures["contacts"] or figures["contact_pressure"] != 0.0 or figures["max_contact_force"] != 0.0:
+        problems.append(f"{figures['contacts']} contacts carry force (pressure {figures['contact_pressure']:.3g}, "
+                        f"largest net force {figures['max_contact_force']:.3g})")
+    if not abs(phi / float(phi0) - 1.0) <= PHI_ROUNDING:
+        problems.append(f"phi = {phi!r}, not phi0 = {float(phi0)!r}")
+    if problems:
+        raise InitialStateError("the initial state fails its check: " + "; ".join(problems))
+    return figures
+
+
 def initial_state(params: ProtocolParams, cache_dir: str | Path | None = None
                   ) -> tuple[np.ndarray, np.ndarray, np.ndarray, dict]:
-    """Sizes, box and the frictionlessly relaxed random initial positions of an assembly.
+    """Sizes, box and the hard-disc initial positions of an assembly, grown to phi0 and checked (module docstring,
+    item 2).
 
     Parameters
     ----------
     params : ProtocolParams
     cache_dir : path, optional
-        Keep the relaxed state in this folder (``<initial_state_key>.npz``, written atomically) and take it from
-        there when present: the assemblies of one initial state at several frictions (the paper's five) relax it
-        once (at the paper's DIS, N = 21,922, the relaxation takes 200,000 FIRE iterations: tens of minutes). A
-        file is used only if its radii are those the seed gives, bit for bit; else the state is recomputed.
+        Keep the state in this folder (``<initial_state_key>.npz``, written atomically) and take it from there when
+        present: the assemblies of one initial state at several frictions (the paper's five) grow it once. A file
+        is used only if its radii are those the seed gives, bit for bit; else the state is recomputed.
 
     Returns
     -------
-    positions (N, 2), radii (N,), box (2,), info (dict: the relaxation's figures and the generator state)
+    positions (N, 2), radii (N,), box (2,), info (dict: the generator's record, the check of
+    :func:`check_initial_state`, ``phi0``, ``box``, ``wall_s`` and the generator state)
+
+    Raises
+    ------
+    ValueError
+        phi0 beyond what the growth reaches (the discs jam before it), naming the phi reached; nothing is written.
+    InitialStateError
+        A grown state that fails its check (an internal error: never used).
     """
     if cache_dir is not None:
         cached = cached_initial_state(params, cache_dir)
@@ -316,13 +396,21 @@ def initial_state(params: ProtocolParams, cache_dir: str | Path | None = None
             f"n_grains = {params.n_grains} is too small for the box: side {side:.3g} <= 4 x largest radius "
             f"{radii.max():.3g}")
     box = np.array([side, side])
-    x0 = rng.uniform(0.0, side, size=(params.n_grains, 2))
     t0 = time.perf_counter()
-    x, info = fire_relax(x0, radii, box, overlap_tol=INITIAL_OVERLAP_TOL, force_tol=INITIAL_FORCE_TOL,
-                         max_iter=INITIAL_MAX_ITER, skin=params.skin)
+    try:
+        x, radii, grown = grow_event_driven(radii, box, params.initial_phi, rng, gamma=INITIAL_GROWTH_RATE,
+                                            phi_start=INITIAL_PHI_START,
+                                            final_collisions_per_disc=INITIAL_EQUILIBRATION,
+                                            max_events_per_disc=INITIAL_MAX_EVENTS)
+    except ValueError as exc:
+        raise ValueError(f"no initial state at N = {params.n_grains}, phi0 = {params.initial_phi}, seed = "
+                         f"{params.seed}: {exc}") from None
     # number the grains cell by cell, for memory locality in the pair loop (labels are arbitrary)
     order = spatial_order(x, box, float(np.mean(2 * radii)))
     x, radii = x[order], radii[order]
+    check = check_initial_state(x, radii, box, params.initial_phi)
+    info = {k: v for k, v in grown.items() if k not in ("min_gap", "min_gap_relative", "wall_s")}
+    info.update(check)
     info["wall_s"] = time.perf_counter() - t0
     info["phi0"] = float(params.initial_phi)
     info["box"] = [float(side), float(side)]
@@ -470,13 +558,13 @@ def run_protocol(params: ProtocolParams, checkpoint: str | Path | None = None, p
     checkpoint_every : int
         Windows between checkpoints.
     initial_cache : path or None
-        Folder of relaxed initial states shared by runs that differ only in the compression (see
+        Folder of initial states shared by runs that differ only in the compression (see
         :func:`initial_state`).
     initial : tuple or None
-        The relaxed initial state itself, ``(positions, radii, box, info)`` as :func:`initial_state` returns it
-        for ``params`` (an ensemble relaxes each shared state once and hands it to its runs): used instead of
-        relaxing, and ignored by a run that resumes from its checkpoint. ValueError if it is not this state (the
-        radii the seed gives, the box, phi0).
+        The initial state itself, ``(positions, radii, box, info)`` as :func:`initial_state` returns it
+        for ``params`` (an ensemble grows each shared state once and hands it to its runs): used instead of
+        growing it, and ignored by a run that resumes from its checkpoint. ValueError if it is not this state (the
+        radii the seed gives, the box, phi0) or fails :func:`check_initial_state`.
     threads : callable or None
         Called before each window: the numba threads for it (capped at ``NUMBA_NUM_THREADS``; None leaves the
         count as it is). An ensemble's pool hands its last runs the cores the finished ones left. The packing is
