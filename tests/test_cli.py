@@ -824,3 +824,34 @@ def test_analyze_refuses_random_discs(tmp_path, capsys):
     line = error_line(capsys, ["analyze", str(tmp_path / "dilute.npz"), "--out", str(tmp_path / "c")])
     assert "no force-carrying network" in line or "no contacts" in line
     assert sorted(p.name for p in tmp_path.iterdir()) == ["dense.npz", "dilute.npz"]
+
+
+def test_initial_writes_the_checked_hard_disc_state(tmp_path, capsys, monkeypatch):
+    """`quadrons initial` writes the very state `pack` starts from (through the cache's initial/), a packing with no
+    contacts, and prints its check; a second call takes it from the cache."""
+    monkeypatch.setenv("QUADRONS_CACHE", str(tmp_path / "cache"))
+    out = tmp_path / "init.npz"
+    argv = ["initial", "--grains", "120", "--initial-phi", "0.82", "--seed", "2", "--out", str(out)]
+    assert main(argv) == 0
+    printed = dict(line.split(None, 1) for line in capsys.readouterr().out.strip().splitlines())
+    p = load_packing(out)
+    params = protocol.ProtocolParams(n_grains=120, mu=0.0, initial_phi=0.82, seed=2)
+    x, r, box, info = protocol.initial_state(params)
+    assert p.positions.tobytes() == x.tobytes() and p.radii.tobytes() == r.tobytes()
+    assert p.contacts.shape == (0, 2) and p.metadata["model_version"] == protocol.DEM_MODEL_VERSION
+    assert p.metadata["initial_state"]["min_gap"] == info["min_gap"] > 0
+    assert float(printed["phi"]) == pytest.approx(0.82, rel=1e-12) and float(printed["contact_pressure"]) == 0.0
+    assert float(printed["min_gap_D0"]) == pytest.approx(info["min_gap"], rel=1e-3)
+    assert printed["source"] == "computed (now cached)"
+    assert main(argv) == 0 and "source              cache" in capsys.readouterr().out
+    assert len(list((tmp_path / "cache" / "initial").glob("*.npz"))) == 1
+
+
+def test_initial_unreachable_phi_is_one_error_and_writes_nothing(tmp_path, capsys):
+    out = tmp_path / "init.npz"
+    line = error_line(capsys, ["initial", "--grains", "100", "--initial-phi", "0.88", "--out", str(out),
+                               "--cache", str(tmp_path / "cache")])
+    assert "phi0 = 0.88" in line and "stopped at phi = 0.8" in line
+    assert not out.exists() and not any((tmp_path / "cache" / "initial").glob("*"))
+    line = error_line(capsys, ["initial", "--grains", "100", "--initial-phi", "0.95", "--out", str(out)])
+    assert "initial_phi must be < 0.9" in line

@@ -66,13 +66,15 @@ def fake_run_protocol(params, checkpoint=None, progress=True, initial_cache=None
     return fake_packing(params)
 
 
+_REAL_INITIAL_STATE = protocol.initial_state
+
+
 def fake_initial_state(params, cache_dir=None):
-    """The seed's radii and box (as the protocol draws them), positions on a grid: what a relaxation returns."""
-    _, radii, side = protocol._draw_sizes(params)
+    """The protocol's own initial state (hard discs grown to phi0: a fraction of a second at these sizes), counted:
+    what the ensemble's growth tasks return. The cache is left to the ensemble."""
     with _LOCK:
         RELAXED.append(params)
-    x = np.column_stack([np.arange(params.n_grains) % 10, np.arange(params.n_grains) // 10]) * side / 30
-    return x, radii, np.array([side, side]), {"phi0": float(params.initial_phi), "iterations": 7}
+    return _REAL_INITIAL_STATE(params)
 
 
 @pytest.fixture
@@ -164,7 +166,8 @@ def test_an_executor_relaxes_each_initial_state_once_and_hands_it_to_its_runs(fa
         x, radii, box, info = INITIAL[s]
         want = fake_initial_state(s)
         assert radii.tobytes() == want[1].tobytes() and box.tobytes() == want[2].tobytes(), s
-        assert info == {"phi0": s.initial_phi, "iterations": 7}
+        assert x.tobytes() == want[0].tobytes()
+        assert {k: v for k, v in info.items() if k != "wall_s"} == {k: v for k, v in want[3].items() if k != "wall_s"}
     RELAXED.clear()
     files = sorted((fake / "initial").glob("*.npz"))
     assert [f.stem for f in files] == sorted({protocol.initial_state_key(s) for s in specs})
@@ -761,9 +764,18 @@ def test_status_reports_done_checkpointed_and_not_started(tmp_path, monkeypatch,
     assert rows[1].steps == 4 * 200 and rows[1].wall_s > 0  # the last checkpoint: after window 4 of 200 steps
     assert rows[1].convergence["stress_error"] >= 0 and rows[1].label == "IIS-mu0.5-s2"
     assert rows[2].steps is None and rows[2].ratios() == {}
+    # the initial state's check, from the packing and from the checkpoint; unknown for a run whose state is not grown
+    for r in rows[:2]:
+        assert r.initial["initial_min_gap"] > 0 and r.initial["initial_contact_pressure"] == 0.0
+        assert r.initial["initial_sweeps"] > 0 and r.initial["initial_pressure_z"] > 1
+    assert rows[0].initial["initial_min_gap"] == finished.metadata["initial_state"]["min_gap"]
+    assert rows[2].initial is None
+    protocol.initial_state(never, cache_dir=cache / "initial")  # grown: now status reports its check
+    assert ensemble.status([never], cache_dir=cache)[0].initial["initial_min_gap"] > 0
     with pytest.raises(TypeError, match="specs must be ProtocolParams"):
         ensemble.status([{"mu": 0.5}])
     # the command line: one line per assembly of the preset and a count
     assert main(["status", "--preset", "smoke", "--cache", str(cache), "--mu-values", "0.5"]) == 0
     out = capsys.readouterr().out.splitlines()
     assert len(out) == 1 + 3 + 1 and out[-1].startswith("0 done, 0 checkpointed, 3 not started, of 3 assemblies")
+    assert "gap0/D0" in out[0]

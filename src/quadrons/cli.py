@@ -3,6 +3,12 @@
 ``quadrons pack --grains N --mu MU --initial-phi PHI --seed S --out FILE.npz``
     Makes one assembly (through the cache, see :mod:`quadrons.ensemble`), writes it to FILE.npz (DESIGN.md's
     format) and prints N, phi, z_mean, rattler fraction, steps and the run's wall time.
+``quadrons initial --grains N --initial-phi PHI --seed S --out FILE.npz [--cache DIR | --no-cache]``
+    Writes the initial state that ``pack`` starts from (hard discs grown to PHI and checked,
+    :func:`quadrons.dem.protocol.initial_state`; from the cache's ``initial/`` when there) as a packing with no
+    contacts, and prints its check: the smallest gap (D0), the contact pressure (zero), phi, and the generator's
+    record (events and collisions per disc, its reduced pressure Z). A PHI the growth cannot reach is one error,
+    nothing written.
 ``quadrons ensemble --preset P --out SUMMARY.csv [--cache DIR] [--workers K] [--scheduler tcp://host:8786]``
     Runs (or reuses from the cache) the preset's assemblies and writes the summary CSV. With ``--scheduler`` (or
     ``QUADRONS_SCHEDULER``) the runs go to a Dask distributed cluster. Interrupted (SIGINT, SIGTERM), it stops the
@@ -12,7 +18,9 @@
 ``quadrons status --preset P [--cache DIR]``
     Where each assembly of the preset stands in the cache: done, checkpointed (its step, wall time and convergence
     figures over their tolerances), not started, or damaged (a packing or checkpoint that cannot be used: unreadable,
-    or another run's; with the reason); reads the cache only, after checking what it reports.
+    or another run's; with the reason); ``gap0/D0`` and ``p0`` are its initial state's check (smallest gap in D0
+    and contact pressure: zero), also for a run not started whose initial state is grown. Reads the cache only,
+    after checking what it reports.
 ``quadrons analyze PACKING [PACKING ...] --out DIR [--frame K | --all-frames] [--tol TOL] [--from-geometry] ...``
     Tessellates a packing (our .npz, one without contacts, a 2D LAMMPS dump or data file) and writes
     ``DIR/quadrons.csv`` (one row per quadron: grain, cell, cell_order, area, rx, ry, Rx, Ry; sorted by grain),
@@ -123,6 +131,17 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--cache", default=None, metavar="DIR", help="cache folder (default: $QUADRONS_CACHE or data/cache)")
     p.add_argument("--no-cache", action="store_true", help="compute directly, without reading or writing the cache")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
+
+    n = sub.add_parser("initial", help="write the initial state of an assembly (hard discs at phi0, no contacts)",
+                       description="Write the initial state that `pack` starts from: hard discs grown to PHI by "
+                                   "event-driven growth, checked, as a packing with no contacts.")
+    n.add_argument("--grains", type=_integer, required=True, metavar="N", help="number of discs")
+    n.add_argument("--initial-phi", type=_finite_float, required=True, metavar="PHI",
+                   help="packing fraction, in (0, 0.9) (the paper: 0.76, 0.82, 0.84)")
+    n.add_argument("--seed", type=_integer, default=0, help="random seed (default 0)")
+    n.add_argument("--out", required=True, metavar="FILE.npz", help="packing file to write")
+    n.add_argument("--cache", default=None, metavar="DIR", help="cache folder (default: $QUADRONS_CACHE or data/cache)")
+    n.add_argument("--no-cache", action="store_true", help="compute directly, without reading or writing the cache")
 
     e = sub.add_parser("ensemble", help="run a preset's assemblies",
                        description="Run (or reuse from the cache) a preset's assemblies; write the summary CSV. "
@@ -289,6 +308,46 @@ def _cmd_pack(args) -> int:
     return 0
 
 
+def _cmd_initial(args) -> int:
+    from .dem.protocol import ProtocolParams, initial_packing, initial_state_key
+    from .ensemble import _cache_dir, check_protocol_params
+
+    params = ProtocolParams(n_grains=args.grains, mu=0.0, initial_phi=args.initial_phi, seed=args.seed)
+    check_protocol_params(params)
+    out_dir = os.path.dirname(os.path.abspath(args.out))
+    if not os.path.isdir(out_dir):
+        raise ValueError(f"output folder {out_dir!r} does not exist")
+    if os.path.isdir(args.out):
+        raise ValueError(f"--out {args.out!r} is a folder; give the packing file to write (FILE.npz)")
+    _check_writable(out_dir, args.out)
+    cache = None if args.no_cache else _cache_dir(args.cache) / "initial"
+    source = "computed"
+    if cache is not None:
+        entry = cache / f"{initial_state_key(params)}.npz"
+        source = "cache" if entry.is_file() else "computed (now cached)"
+        if not entry.is_file():
+            _check_writable(_nearest_existing(cache), entry)
+            cache.mkdir(parents=True, exist_ok=True)
+    packing = initial_packing(params, cache_dir=cache)
+    packing.save(args.out)
+    info = packing.metadata["initial_state"]
+    lines = [
+        ("n_grains", packing.n_grains),
+        ("phi", f"{info['phi']:.12g}"),
+        ("min_gap_D0", f"{info['min_gap']:.3e}"),
+        ("contact_pressure", f"{info['contact_pressure']:g}"),
+        ("events_per_disc", f"{info['events_per_disc']:.1f}"),
+        ("collisions_per_disc", f"{info['collisions_per_disc']:.1f}"),
+        ("pressure_Z", f"{info['pressure_z']:.4g}"),
+        ("wall_s", f"{info['wall_s']:.3f}"),
+        ("source", source),
+        ("out", args.out),
+    ]
+    for key, value in lines:
+        print(f"{key:<19} {value}")
+    return 0
+
+
 def _cmd_ensemble(args) -> int:
     from .ensemble import EnsembleError, EnsembleInterrupted, run, write_summary_csv
     from .presets import get_preset
@@ -352,7 +411,7 @@ def _cmd_status(args) -> int:
     rows = status(specs, cache_dir=args.cache)
     now = time.time()
     print(f"{'assembly':<16} {'N':>6} {'state':<13} {'steps':>11} {'wall':>8} {'dx/tol':>8} {'df/tol':>8} "
-          f"{'ds/tol':>8}  updated")
+          f"{'ds/tol':>8} {'gap0/D0':>8} {'p0':>3}  updated")
     for r in rows:
         if r.state == "damaged":  # what is wrong, in place of the figures it does not have
             print(f"{r.label:<16} {r.params.n_grains:>6} damaged ({r.problem})")
@@ -363,7 +422,13 @@ def _cmd_status(args) -> int:
         state = r.state if r.state != "done" or r.converged is not False else "done (max)"
         steps = f"{r.steps:,}" if isinstance(r.steps, int) else "-"
         ago = _duration(now - r.updated) + " ago" if r.updated is not None else "-"
-        print(f"{r.label:<16} {r.params.n_grains:>6} {state:<13} {steps:>11} {_duration(r.wall_s):>8} {figs}  {ago}")
+        init = r.initial or {}
+        gap = init.get("initial_min_gap")
+        p0 = init.get("initial_contact_pressure")
+        gap = f"{gap:8.1e}" if isinstance(gap, float) else f"{'-':>8}"
+        p0 = f"{p0:3g}" if isinstance(p0, float) else f"{'-':>3}"
+        print(f"{r.label:<16} {r.params.n_grains:>6} {state:<13} {steps:>11} {_duration(r.wall_s):>8} {figs} {gap} "
+              f"{p0}  {ago}")
     n = {k: sum(r.state == k for r in rows) for k in ("done", "checkpointed", "not started", "damaged")}
     wall = sum(r.wall_s for r in rows if isinstance(r.wall_s, (int, float)))
     bad = f", {n['damaged']} damaged" if n["damaged"] else ""
@@ -1009,6 +1074,8 @@ def _main(argv: Sequence[str] | None = None) -> int:
         args = parser.parse_args(argv)
         if args.command == "pack":
             return _cmd_pack(args)
+        if args.command == "initial":
+            return _cmd_initial(args)
         if args.command == "ensemble":
             return _cmd_ensemble(args)
         if args.command == "digest":

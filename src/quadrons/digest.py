@@ -148,6 +148,9 @@ def _run_numbers(metadata: Mapping[str, Any] | None) -> dict[str, Any]:
            "position_fluctuation": conv.get("position_fluctuation"), "force_fluctuation": conv.get("force_fluctuation"),
            "stress_error": conv.get("stress_error"), "model_version": meta.get("model_version"),
            "cache_key": meta.get("cache_key")}
+    from .dem.protocol import initial_summary
+
+    out.update(initial_summary(meta))
     return {k: v for k, v in out.items() if v is not None}
 
 

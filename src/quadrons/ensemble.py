@@ -115,7 +115,8 @@ __all__ = [
 ]
 
 #: Columns of the ensemble summary CSV.
-SUMMARY_COLUMNS = ("initial_phi", "mu", "seed", "n_grains", "phi", "z_mean", "rattler_fraction", "steps", "wall_s")
+SUMMARY_COLUMNS = ("initial_phi", "mu", "seed", "n_grains", "phi", "z_mean", "rattler_fraction", "steps", "wall_s",
+                   "initial_min_gap", "initial_contact_pressure", "initial_sweeps", "initial_pressure_z")
 
 
 # ---------------------------------------------------------------------- parameters
@@ -1001,6 +1002,10 @@ class RunStatus:
         For a damaged entry: which file (``packing`` or ``checkpoint``) and what is wrong with it.
     path : pathlib.Path or None
         The packing or checkpoint file reported on (None when not started).
+    initial : dict or None
+        The initial state's check and record (:func:`quadrons.dem.protocol.initial_summary`: ``initial_min_gap``
+        in D0, ``initial_contact_pressure``, ``initial_sweeps``, ``initial_pressure_z``), from the packing, the
+        checkpoint, or, for a run not started, the cached initial state when there is one; None if unknown.
     """
 
     params: Any
@@ -1013,6 +1018,7 @@ class RunStatus:
     updated: float | None = None
     problem: str | None = None
     path: Path | None = None
+    initial: dict | None = None
 
     @property
     def label(self) -> str:
@@ -1054,7 +1060,16 @@ def status(specs: Iterable[Any], cache_dir: str | os.PathLike | None = None) -> 
     list of RunStatus
         In the order of ``specs``.
     """
-    from .dem.protocol import ProtocolParams, _read_checkpoint
+    from .dem.protocol import ProtocolParams, _initial_state_path, _read_initial_state, _read_checkpoint, initial_summary
+
+    def cached_initial(spec):
+        path = _initial_state_path(spec, _cache_dir(cache_dir) / "initial")
+        if not path.is_file():
+            return None
+        try:
+            return initial_summary({"initial_state": _read_initial_state(path)[3]})
+        except ValueError:  # damaged: the next run moves it aside and grows the state again
+            return None
 
     out = []
     for spec in specs:
@@ -1070,7 +1085,8 @@ def status(specs: Iterable[Any], cache_dir: str | os.PathLike | None = None) -> 
                 continue
             out.append(RunStatus(spec, "done", steps=meta.get("steps"), wall_s=meta.get("wall_s"),
                                  cpu_s=meta.get("cpu_s"), converged=meta.get("converged"),
-                                 convergence=meta.get("convergence"), updated=updated, path=done))
+                                 convergence=meta.get("convergence"), updated=updated, path=done,
+                                 initial=initial_summary(meta)))
         elif ckpt.is_file():
             updated = ckpt.stat().st_mtime
             try:
@@ -1082,9 +1098,9 @@ def status(specs: Iterable[Any], cache_dir: str | os.PathLike | None = None) -> 
                 continue
             out.append(RunStatus(spec, "checkpointed", steps=int(sim.step), wall_s=meta.get("wall_s"),
                                  cpu_s=meta.get("cpu_s"), convergence=meta.get("convergence"),
-                                 updated=updated, path=ckpt))
+                                 updated=updated, path=ckpt, initial=initial_summary(meta)))
         else:
-            out.append(RunStatus(spec, "not started"))
+            out.append(RunStatus(spec, "not started", initial=cached_initial(spec)))
     return out
 
 
@@ -1106,8 +1122,10 @@ def summary_table(packings: Iterable[Packing]) -> list[dict[str, Any]]:
 
     ``initial_phi``, ``mu``, ``seed`` come from ``metadata["params"]``, ``steps`` and ``wall_s`` from the metadata
     (None where absent); ``phi`` is total disc area / box area; ``z_mean`` and ``rattler_fraction`` are over the
-    force-carrying network with rattlers removed iteratively (:func:`quadrons.network.contact_network`).
+    force-carrying network with rattlers removed iteratively (:func:`quadrons.network.contact_network`); the
+    ``initial_*`` columns are the initial state's check and record (:func:`quadrons.dem.protocol.initial_summary`).
     """
+    from .dem.protocol import initial_summary
     from .network import contact_network
 
     rows = []
@@ -1126,6 +1144,7 @@ def summary_table(packings: Iterable[Packing]) -> list[dict[str, Any]]:
                 "rattler_fraction": net.rattler_fraction,
                 "steps": meta.get("steps"),
                 "wall_s": meta.get("wall_s"),
+                **initial_summary(meta),
             }
         )
     return rows

@@ -78,7 +78,7 @@ from ._interrupts import DeferredSignals, RunInterrupted
 from .simulation import AREAL_DENSITY, Simulation
 
 __all__ = ["DEM_MODEL_VERSION", "INITIAL_STATES", "ProtocolParams", "run_protocol", "initial_state",
-           "initial_state_key", "cached_initial_state", "store_initial_state", "check_initial_state",
+           "initial_state_key", "initial_packing", "initial_summary", "INITIAL_SUMMARY", "cached_initial_state", "store_initial_state", "check_initial_state",
            "ProtocolError", "InitialStateError"]
 
 #: Bumped whenever a change of the engine or protocol changes the packings it makes (part of the cache key).
@@ -418,6 +418,44 @@ def initial_state(params: ProtocolParams, cache_dir: str | Path | None = None
     if cache_dir is not None:
         _write_initial_state(_initial_state_path(params, cache_dir), (x, radii, box, info))
     return x, radii, box, info
+
+
+#: The initial-state columns of the summaries (``quadrons ensemble --out``, the digest's summary.csv), with what
+#: they are read from in the metadata's ``initial_state``.
+INITIAL_SUMMARY = {"initial_min_gap": "min_gap", "initial_contact_pressure": "contact_pressure",
+                   "initial_sweeps": "events_per_disc", "initial_pressure_z": "pressure_z"}
+
+
+def initial_summary(metadata) -> dict:
+    """The initial state's check and record, as summary columns (None where a packing does not have them).
+
+    ``initial_min_gap``: smallest surface gap (D0); ``initial_contact_pressure``: the DEM contact law's stress on
+    the state (kn / length; zero); ``initial_sweeps``: the generator's work per disc (events per disc of the
+    event-driven growth, its analogue of Monte Carlo sweeps); ``initial_pressure_z``: the generator's reduced
+    pressure Z = PA/(N kT) at phi0 (collision virial).
+    """
+    info = (metadata or {}).get("initial_state") or {}
+    out = {}
+    for column, key in INITIAL_SUMMARY.items():
+        value = info.get(key)
+        out[column] = float(value) if isinstance(value, (int, float)) and not isinstance(value, bool) else None
+    return out
+
+
+def initial_packing(params: ProtocolParams, cache_dir: str | Path | None = None) -> Packing:
+    """The initial state of ``params`` (:func:`initial_state`) as a :class:`~quadrons.packing.Packing` with no
+    contacts, for inspection (``quadrons initial``): the very state :func:`run_protocol` starts from.
+
+    The metadata hold ``model_version``, ``initial_state`` (the generator's record and the check's figures) and
+    ``params`` (what the state depends on: ``n_grains``, ``initial_phi``, ``seed``, ``size_sigma``).
+    """
+    x, radii, box, info = initial_state(params, cache_dir=cache_dir)
+    info = {k: v for k, v in info.items() if k != "rng_state"}
+    ident = {"n_grains": int(params.n_grains), "initial_phi": float(params.initial_phi), "seed": int(params.seed),
+             "size_sigma": float(params.size_sigma)}
+    return Packing(positions=x, radii=radii, box=box, contacts=np.zeros((0, 2), dtype=np.int64),
+                   forces=np.zeros((0, 2)), metadata={"model_version": DEM_MODEL_VERSION, "params": ident,
+                                                      "initial_state": info})
 
 
 def _make_simulation(params: ProtocolParams, x, radii, box) -> Simulation:
