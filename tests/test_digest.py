@@ -11,6 +11,8 @@ matplotlib.use("Agg")
 import numpy as np
 import pytest
 
+from quadrons import verdicts
+
 from quadrons import digest, ensemble, figures, statistics, structure
 from quadrons.cli import main
 from quadrons.presets import get_preset
@@ -173,6 +175,13 @@ def test_cli_digest(smoke, tmp_path, capsys):
     lines = capsys.readouterr().out.splitlines()
     assert len(lines) == 23 and lines[-1].endswith(f"of 22 rules judged on {len(back)} assemblies")
     assert lines[0].startswith("mu001") and not any("not judged" in line for line in lines)
+    # --json: one object, every rule with its verdict, effect size, error, threshold and borderline flag
+    assert main(["verdicts", str(tmp_path / "d"), "--json"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    assert [r["name"] for r in out["rules"]] == [r.key for r in verdicts.RULES]
+    assert all(set(r) >= {"name", "verdict", "effect", "error", "threshold", "borderline"} for r in out["rules"])
+    assert all(r["verdict"] for r in out["rules"])
+    assert set(out["calibration"]["uniform_measure"]) == {"trials", "false_rejection_rate"}
     # without the evidence of chapters 05-06 their rules are not judged
     ev = json.loads((tmp_path / "d" / "evidence.json").read_text())
     for chapter in ("05_free_cell_model", "06_uniform_measure"):

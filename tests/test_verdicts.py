@@ -34,11 +34,18 @@ def test_rules_have_unique_keys_and_known_chapters():
 
 
 def test_final_states_at_low_friction():
+    """Reproduced: z within 0.01 and phi within 0.002 of the paper's, phi rising LIS <= IIS <= DIS; partly: z alone."""
     r = rule("mu001")
     assert r.apply(paper_state()) == REPRODUCED
-    assert r.apply(paper_state(dz=0.009, dphi=-0.004)) == REPRODUCED
-    assert r.apply(paper_state(dz=0.05)) == PARTLY  # all off by the same amount: the states still agree
-    assert r.apply(paper_state(dz=0.05, spread=0.02)) == NOT  # off, and the states disagree
+    assert r.apply(paper_state(dz=0.009, dphi=-0.0019)) == REPRODUCED
+    assert r.apply(paper_state(dz=0.009, dphi=-0.004)) == PARTLY  # phi off by more than 0.002
+    flat = {**paper_state(), "phi_IIS_mu001": 0.8415, "phi_DIS_mu001": 0.8415}  # within 0.002 of 0.842 and 0.843
+    assert r.apply(flat) == REPRODUCED  # 0.840 <= 0.8415 <= 0.8415: ordered (ties allowed)
+    reversed_ = {**paper_state(), "phi_LIS_mu001": 0.8415, "phi_IIS_mu001": 0.8410}  # within 0.002, not ordered
+    assert r.apply(reversed_) == PARTLY
+    assert r.apply(paper_state(dz=0.05)) == NOT
+    v = r.assess(paper_state(dz=0.004))
+    assert v.effect == pytest.approx(0.004) and v.threshold == 0.01 and v.error is None and not v.borderline
 
 
 def test_missing_or_nan_numbers_are_undetermined_and_named():
@@ -51,11 +58,15 @@ def test_missing_or_nan_numbers_are_undetermined_and_named():
 
 
 def test_friction_and_the_two_states_at_high_friction():
-    base = {"z_LIS_mu001": 3.95, "z_DIS_mu001": 3.94, "z_LIS_mu10": 3.10, "z_DIS_mu10": 3.25,
-            "phi_LIS_mu10": 0.800, "phi_DIS_mu10": 0.805}
+    """friction_lowers_z: a drop of at least 0.3 from every initial state (a change of 0.014, dem-4's DIS at the
+    paper's size, is not friction lowering z)."""
+    base = {"z_LIS_mu001": 3.95, "z_IIS_mu001": 3.945, "z_DIS_mu001": 3.94, "z_LIS_mu10": 3.10, "z_IIS_mu10": 3.2,
+            "z_DIS_mu10": 3.25, "phi_LIS_mu10": 0.800, "phi_DIS_mu10": 0.805}
     assert rule("friction_lowers_z").apply(base) == REPRODUCED
-    assert rule("friction_lowers_z").apply({**base, "z_DIS_mu10": 3.945}) == NOT
-    assert rule("friction_lowers_z").apply({**base, "z_LIS_mu10": 2.9}) == NOT  # below 3
+    assert rule("friction_lowers_z").apply({**base, "z_DIS_mu10": 3.926}) == PARTLY  # DIS drops by 0.014 only
+    assert rule("friction_lowers_z").apply({**base, "z_LIS_mu10": 3.9, "z_IIS_mu10": 3.9, "z_DIS_mu10": 3.9}) == NOT
+    v = rule("friction_lowers_z").assess(base)
+    assert v.effect == pytest.approx(0.69) and v.threshold == 0.3
     assert rule("lis_dis_mu10").apply(base) == REPRODUCED
     assert rule("lis_dis_mu10").apply({**base, "phi_DIS_mu10": 0.82}) == PARTLY
     assert rule("lis_dis_mu10").apply({**base, "z_LIS_mu10": 3.3}) == NOT
@@ -76,9 +87,16 @@ def test_collapse_rules():
 
 
 def test_sigma_r_and_the_cut():
+    """sigma_r: reproduced within max(2 errors, 5 % of 0.082); partly within 15 %; an error far below the model's
+    systematics no longer makes a 7 % difference a failure."""
     assert rule("sigma_r").apply({"sigma_r": 0.085, "sigma_r_err": 0.002}) == REPRODUCED
-    assert rule("sigma_r").apply({"sigma_r": 0.095, "sigma_r_err": 0.002}) == PARTLY  # within 20 %
-    assert rule("sigma_r").apply({"sigma_r": 0.110, "sigma_r_err": 0.002}) == NOT
+    assert rule("sigma_r").apply({"sigma_r": 0.0785, "sigma_r_err": 0.0001}) == REPRODUCED  # 4.3 %, tiny error
+    assert rule("sigma_r").apply({"sigma_r": 0.0761, "sigma_r_err": 0.0002}) == PARTLY  # 7.2 %
+    assert rule("sigma_r").apply({"sigma_r": 0.094, "sigma_r_err": 0.002}) == PARTLY  # within 15 %
+    assert rule("sigma_r").apply({"sigma_r": 0.096, "sigma_r_err": 0.002}) == NOT
+    assert rule("sigma_r").apply({"sigma_r": 0.090, "sigma_r_err": 0.004}) == REPRODUCED  # within 2 errors
+    edge = rule("sigma_r").assess({"sigma_r": 0.0861, "sigma_r_err": 0.001})  # 0.0041 against 0.0041 +- 0.001
+    assert edge.verdict == REPRODUCED and edge.borderline and edge.error == 0.001
     assert rule("cut").apply({"n_below_cut": 0, "e_cut_free": -0.07}) == REPRODUCED
     assert rule("cut").apply({"n_below_cut": 0, "e_cut_free": -0.12}) == PARTLY
     assert rule("cut").apply({"n_below_cut": 2, "e_cut_free": -0.076}) == NOT
@@ -109,8 +127,8 @@ def test_uniform_measure_needs_a_calibrated_test():
 
 
 def test_judge_leaves_absent_chapters_unjudged_and_counts():
-    numbers = {"01_packing": {**paper_state(), "z_LIS_mu10": 3.1, "z_DIS_mu10": 3.2, "phi_LIS_mu10": 0.80,
-                              "phi_DIS_mu10": 0.80},
+    numbers = {"01_packing": {**paper_state(), "z_LIS_mu10": 3.1, "z_IIS_mu10": 3.2, "z_DIS_mu10": 3.2,
+                              "phi_LIS_mu10": 0.80, "phi_DIS_mu10": 0.80},
                "03_cell_order": {"large_low": 0.1, "large_high": 0.3, "mu_low": 0.01, "mu_high": 10.0}}
     out = judge(numbers)
     assert list(out) == [r.key for r in RULES]
@@ -162,3 +180,29 @@ def test_rules_read_only_the_numbers_they_declare(r):
     extra = {k for k in asked - set(r.reads) if not (r.key == "fcm_gamma" and re.fullmatch(r"gamma_fcm_e\d+", k))}
     assert not extra, f"rule {r.key} reads {sorted(extra)} but does not declare them"
     assert len(set(r.reads)) == len(r.reads)
+
+
+def test_every_rule_has_its_thresholds_in_the_table_and_the_book_prints_it():
+    assert set(verdicts.THRESHOLDS) == {r.key for r in RULES}
+    table = verdicts.thresholds_markdown().splitlines()
+    assert len(table) == 2 + len(RULES) and all(line.count(" | ") >= 4 for line in table[2:])
+    row = next(line for line in table if line.startswith("| `mu001`"))
+    assert "\\|Δz̄\\| ≤ 0.01" in row and "0.002" in row  # the values, from the table; |x| escaped in a cell
+    for r in RULES:
+        for which in ("reproduced", "partly"):
+            assert "{" not in r.criteria.text(which), (r.key, which)  # every placeholder names a value
+
+
+def test_as_json_lists_every_rule_with_its_effect_and_threshold():
+    import json
+
+    numbers = {"01_packing": {**paper_state(dz=0.02), "z_LIS_mu10": 3.1, "z_IIS_mu10": 3.2, "z_DIS_mu10": 3.2,
+                              "phi_LIS_mu10": 0.80, "phi_DIS_mu10": 0.80},
+               "06_uniform_measure": {"n_tests": 200, "n_p05_calib": 9}}
+    out = json.loads(json.dumps(verdicts.as_json(numbers, verdicts.calibration(numbers))))
+    assert [r["name"] for r in out["rules"]] == [r.key for r in RULES]
+    mu = out["rules"][0]
+    assert mu["verdict"] == NOT and mu["effect"] == pytest.approx(0.02) and mu["threshold"] == 0.01
+    assert mu["error"] is None and mu["borderline"] is False
+    assert next(r for r in out["rules"] if r["name"] == "sigma_r")["verdict"] is None  # chapter not there
+    assert out["calibration"] == {"uniform_measure": {"trials": 200, "false_rejection_rate": 0.045}}

@@ -252,6 +252,9 @@ def build_parser() -> argparse.ArgumentParser:
                                    "`quadrons digest`): one line per claim, its chapter and its verdict (claims of "
                                    "chapters the digest does not carry are listed as not judged).")
     v.add_argument("digest", metavar="DIR", help="digest folder (with evidence.json)")
+    v.add_argument("--json", action="store_true",
+                   help='print one JSON object: {"rules": [{"name", "verdict", "effect", "error", "threshold", '
+                        '"borderline"}, ...], "calibration": {...}}')
 
     i = sub.add_parser("info", help="read a packing file and print its contact statistics",
                        description="Read a packing (our .npz, an .npz without contacts, a 2D LAMMPS dump or data "
@@ -1007,10 +1010,27 @@ def _cmd_verdicts(args) -> int:
     d = load(args.digest)
     if not d.evidence:
         raise ValueError(f"{args.digest} has no evidence.json (digest it again without --no-evidence)")
+    if args.json:
+        import json
+
+        from .verdicts import as_json
+
+        from .verdicts import calibration
+
+        print(json.dumps(as_json(d.evidence, calibration(d.evidence)), indent=1))
+        return 0
+    from .verdicts import assess
+
     out = judge(d.evidence)
+    full = assess(d.evidence)
     width = max(len(r.claim) for r in RULES)
     for r in RULES:
-        print(f"{r.key:<18} {r.claim:<{width}}  {r.chapter:<20} {out[r.key] or 'not judged (no numbers of this chapter in the digest)'}")
+        v = full[r.key]
+        said = out[r.key] or "not judged (no numbers of this chapter in the digest)"
+        if v is not None and v.effect is not None and v.threshold is not None:
+            err = f" ± {v.error:.3g}" if v.error is not None else ""
+            said += f" ({v.effect:.4g}{err} against {v.threshold:.4g}{'; borderline' if v.borderline else ''})"
+        print(f"{r.key:<18} {r.claim:<{width}}  {r.chapter:<20} {said}")
     n = count(out)
     missing = d.provenance.get("missing") or []
     print(f"{n['reproduced']} reproduced, {n['partly']} partly, of {n['applied']} rules judged on {len(d)} assemblies"

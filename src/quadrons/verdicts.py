@@ -8,16 +8,23 @@ alike, and so that the tests can check them.
 A rule reads the numbers of one chapter (``Rule.chapter``; the chapters' glued values, or the
 :mod:`quadrons.evidence` of a digest). A number that is missing or not finite makes the verdict
 ``"undetermined (no NAME)"``; a chapter that is not there at all gives ``None`` (the rule was not applied).
+
+**Fixed in advance.** Every threshold a rule applies is in one table, :data:`THRESHOLDS` (rule key -> named
+values and the rule in words), which the book prints (:func:`thresholds_markdown`); the rule bodies hold no
+numbers of their own, and no threshold is chosen by looking at the data it judges. A rule's result is a
+:class:`Verdict`: the verdict, the effect size it was decided on, that number's error where the evidence has one,
+the threshold it was held against, and ``borderline`` when the effect lies within one error of that threshold.
 """
 
 from __future__ import annotations
 
 import math
 from collections.abc import Callable, Mapping
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any
 
-__all__ = ["REPRODUCED", "PARTLY", "NOT", "SUPPORTED", "ONE_MU", "Rule", "RULES", "judge", "count"]
+__all__ = ["REPRODUCED", "PARTLY", "NOT", "SUPPORTED", "ONE_MU", "Verdict", "Criteria", "THRESHOLDS", "Rule",
+           "RULES", "judge", "assess", "count", "thresholds_markdown", "as_json", "calibration"]
 
 REPRODUCED, PARTLY, NOT = "reproduced", "partly", "not reproduced"
 SUPPORTED = "supported"
@@ -45,6 +52,177 @@ class _Numbers(Mapping):
 
 
 @dataclass(frozen=True)
+class Verdict:
+    """What a rule concluded, and on what.
+
+    Attributes
+    ----------
+    verdict : str
+        *reproduced*, *partly*, *not reproduced* (or *supported* ...; ``"undetermined (...)"`` when it cannot say).
+    effect : float or None
+        The number the deciding threshold was applied to (its meaning: the rule's entry in :data:`THRESHOLDS`).
+    error : float or None
+        One standard error of ``effect`` where the evidence carries one.
+    threshold : float or None
+        The threshold ``effect`` was held against (the *reproduced* one, or the *partly* one when that decided).
+    borderline : bool
+        ``effect`` lies within one ``error`` of ``threshold``: the verdict could go either way.
+    """
+
+    verdict: str
+    effect: float | None = None
+    error: float | None = None
+    threshold: float | None = None
+    borderline: bool = False
+
+    def __str__(self) -> str:
+        return self.verdict
+
+
+def _decided(verdict: str, effect=None, error=None, threshold=None) -> Verdict:
+    """A Verdict, its ``borderline`` flag computed: effect within one error of the threshold."""
+    borderline = bool(error is not None and threshold is not None and effect is not None
+                      and math.isfinite(error) and abs(effect - threshold) <= error)
+    f = (lambda x: None if x is None else float(x))
+    return Verdict(verdict, f(effect), f(error), f(threshold), borderline)
+
+
+@dataclass(frozen=True)
+class Criteria:
+    """A rule's thresholds and the rule in words (``{name}`` in the text stands for ``values[name]``)."""
+
+    values: Mapping[str, float] = field(default_factory=dict)
+    reproduced: str = ""
+    partly: str = ""
+    effect: str = ""
+
+    def __getitem__(self, name: str) -> float:
+        return self.values[name]
+
+    def text(self, which: str) -> str:
+        return getattr(self, which).format(**{k: f"{v:g}" for k, v in self.values.items()})
+
+
+#: Every rule's thresholds, fixed before the data they judge (the book prints this table). Paper values the rules
+#: compare with are in :mod:`quadrons.evidence` (``PAPER_MU001``) or named here (``sigma_r``, ``e_cut``).
+THRESHOLDS: dict[str, Criteria] = {
+    "mu001": Criteria(
+        {"dz": 0.01, "dphi": 0.002},
+        reproduced="every |Δz̄| ≤ {dz} and |Δφ| ≤ {dphi} from the paper's three values, and φ ordered LIS ≤ IIS ≤ DIS "
+                   "as in the paper",
+        partly="every |Δz̄| ≤ {dz}",
+        effect="largest |Δz̄| from the paper"),
+    "friction_lowers_z": Criteria(
+        {"drop": 0.3},
+        reproduced="z̄(μ = 0.01) − z̄(μ = 10) ≥ {drop} from each of the three initial states",
+        partly="from some of them",
+        effect="smallest drop of z̄ over the three states"),
+    "lis_dis_mu10": Criteria(
+        {"dphi": 0.01},
+        reproduced="|φ(LIS) − φ(DIS)| ≤ {dphi} at μ = 10 and z̄(LIS) < z̄(DIS) (larger cells, by ē = 2z̄/(z̄ − 2))",
+        partly="z̄(LIS) < z̄(DIS) only",
+        effect="|φ(LIS) − φ(DIS)| at μ = 10"),
+    "z_phi_prime": Criteria(
+        {"ratio": 1.0},
+        reproduced="z̄ scatters less about one curve in φ′ than in φ (rms ratio < {ratio})",
+        partly="never",
+        effect="rms in φ′ / rms in φ"),
+    "pu_collapse": Criteria(
+        {"ratio": 1.0},
+        reproduced="collapse ratio of P(u) ≤ {ratio} and below that of P(v)",
+        partly="below that of P(v)",
+        effect="collapse ratio of P(u) (largest pairwise KS / bootstrap 95th percentile)"),
+    "pu_tail": Criteria(
+        {"chi2": 2.0},
+        reproduced="reduced χ² of the exponential-tail form ≤ {chi2}",
+        partly="otherwise",
+        effect="reduced χ²"),
+    "large_cells": Criteria(
+        {},
+        reproduced="the fraction of cells of order ≥ 6 is larger at the highest μ than at the lowest",
+        partly="never",
+        effect="fraction at high μ − fraction at low μ"),
+    "qe_collapse": Criteria(
+        {"ratio": 1.0},
+        reproduced="collapse ratio of ē e Q(e) against e′ ≤ {ratio} and below that of Q(e) against e",
+        partly="below that of Q(e) against e",
+        effect="collapse ratio"),
+    "sigma_r": Criteria(
+        {"paper": 0.082, "n_errors": 2.0, "close": 0.05, "partly": 0.15},
+        reproduced="|σ_r − {paper}| ≤ max({n_errors} standard errors, {close} × {paper})",
+        partly="|σ_r − {paper}| ≤ {partly} × {paper}",
+        effect="|σ_r − 0.082|"),
+    "cut": Criteria(
+        {"e_cut": -0.076, "close": 0.02},
+        reproduced="no cell below e′ = {e_cut}, and the freely fitted cut within {close} of it",
+        partly="no cell below the cut",
+        effect="|fitted cut − (−0.076)|"),
+    "pve_small": Criteria(
+        {"ratio": 1.0, "partly": 2.0},
+        reproduced="collapse ratio of P(v|e) ≤ {ratio} at e = 3, 4 and 5",
+        partly="≤ {partly} at all three",
+        effect="largest collapse ratio at e = 3–5"),
+    "pve_large": Criteria(
+        {},
+        reproduced="the collapse ratios at e = 6 and e = 8 both exceed the largest at e = 3–5",
+        partly="one of them does",
+        effect="number of the two above"),
+    "rpc_bound": Criteria(
+        {"partly": 0.05},
+        reproduced="no (assembly, e) point with v̄(e) above v_RPC(e)",
+        partly="at most {partly} of the points",
+        effect="points above the bound"),
+    "gamma_min": Criteria(
+        {},
+        reproduced="γ(e) of the low- and the high-friction assemblies both smallest at e = 5 or 6",
+        partly="one of the two",
+        effect="number of the two"),
+    "gamma_mu": Criteria(
+        {},
+        reproduced="γ(e) lower at the highest μ than at the lowest at e = 4, 5 and 6",
+        partly="at one or two of them",
+        effect="number of orders"),
+    "shape_gamma": Criteria(
+        {"r": -0.5},
+        reproduced="within-order correlation of γ with the cells' elongation ≤ {r}, its upper bound < 0",
+        partly="correlation < 0 with upper bound < 0",
+        effect="within-order correlation r"),
+    "fcm_mean": Criteria(
+        {},
+        reproduced="the FCM's v̄(e) below the DEM's at every e = 3–8, the gap widening with e",
+        partly="below at e = 7 and 8",
+        effect="gap at e = 8"),
+    "negligible": Criteria(
+        {"size": 0.02},
+        reproduced="the grain-vertex effect below the FCM–DEM gap at e = 3, 4, and disc-size effects within {size}",
+        partly="never",
+        effect="-"),
+    "fcm_gamma": Criteria(
+        {"rise": 0.01},
+        reproduced="the FCM's γ(e) smallest at one of the two highest orders (within {rise} of its minimum there), "
+                   "and past the DEM's minima",
+        partly="the first half",
+        effect="γ(e_max) − min γ"),
+    "fcm_bound": Criteria(
+        {},
+        reproduced="the FCM's v̄ below the DEM's in every assembly",
+        partly="in more than half",
+        effect="assemblies below"),
+    "round_cells": Criteria(
+        {},
+        reproduced="the DEM's cells rounder than the FCM's in more than half the tests, median aspect difference < 0",
+        partly="never",
+        effect="median aspect-ratio difference"),
+    "uniform_measure": Criteria(
+        {"calibration": 0.1},
+        reproduced="(supported) both equal-volume tests reject after Bonferroni, the test calibrated (FCM against FCM "
+                   "rejects in at most {calibration} of the calibration tests)",
+        partly="one of the two rejects",
+        effect="-"),
+}
+
+
+@dataclass(frozen=True)
 class Rule:
     """One claim and its rule.
 
@@ -68,15 +246,26 @@ class Rule:
     decide: Callable[[Mapping[str, Any]], str]
     reads: tuple = ()
 
-    def apply(self, numbers: Mapping[str, Any] | None) -> str | None:
-        """The verdict on ``numbers`` (the chapter's), ``"undetermined (no NAME)"`` if a number it needs is
-        missing or not finite, None without numbers."""
+    @property
+    def criteria(self) -> Criteria:
+        """Its thresholds and the rule in words (:data:`THRESHOLDS`)."""
+        return THRESHOLDS[self.key]
+
+    def assess(self, numbers: Mapping[str, Any] | None) -> Verdict | None:
+        """The :class:`Verdict` on ``numbers`` (the chapter's); ``"undetermined (no NAME)"`` if a number it needs is
+        missing or not finite; None without numbers."""
         if numbers is None:
             return None
         try:
-            return self.decide(_Numbers(numbers))
+            out = self.decide(_Numbers(numbers))
         except KeyError as exc:
-            return f"undetermined (no {exc.args[0]})"
+            return Verdict(f"undetermined (no {exc.args[0]})")
+        return out if isinstance(out, Verdict) else Verdict(str(out))
+
+    def apply(self, numbers: Mapping[str, Any] | None) -> str | None:
+        """The verdict alone (:meth:`assess`)."""
+        v = self.assess(numbers)
+        return None if v is None else v.verdict
 
 
 RULES: list[Rule] = []
@@ -95,54 +284,68 @@ def _rule(key: str, claim: str, chapter: str, reads: tuple[str, ...]):
 def _mu001(p):
     from .evidence import PAPER_MU001
 
+    t = THRESHOLDS["mu001"]
     zs = [p[f"z_{s}_mu001"] for s in PAPER_MU001]
     ps = [p[f"phi_{s}_mu001"] for s in PAPER_MU001]
-    dz = [abs(z - PAPER_MU001[s][0]) for z, s in zip(zs, PAPER_MU001)]
-    dp = [abs(f - PAPER_MU001[s][1]) for f, s in zip(ps, PAPER_MU001)]
-    if max(dz) <= 0.01 and max(dp) <= 0.005:
-        return REPRODUCED
-    return PARTLY if max(zs) - min(zs) <= 0.01 and max(ps) - min(ps) <= 0.005 else NOT
+    dz = max(abs(z - PAPER_MU001[s][0]) for z, s in zip(zs, PAPER_MU001))
+    dp = max(abs(f - PAPER_MU001[s][1]) for f, s in zip(ps, PAPER_MU001))
+    ordered = all(a <= b for a, b in zip(ps, ps[1:]))  # PAPER_MU001 is in the order LIS, IIS, DIS
+    if dz <= t["dz"] and dp <= t["dphi"] and ordered:
+        verdict = REPRODUCED
+    else:
+        verdict = PARTLY if dz <= t["dz"] else NOT
+    return _decided(verdict, effect=dz, threshold=t["dz"])
 
 
 @_rule("friction_lowers_z", "friction lowers z from near 4 towards 3", "01_packing",
-       reads=("z_LIS_mu001", "z_LIS_mu10", "z_DIS_mu001", "z_DIS_mu10"))
+       reads=("z_LIS_mu001", "z_LIS_mu10", "z_IIS_mu001", "z_IIS_mu10", "z_DIS_mu001", "z_DIS_mu10"))
 def _friction_lowers_z(p):
-    zs = [p["z_LIS_mu001"], p["z_LIS_mu10"], p["z_DIS_mu001"], p["z_DIS_mu10"]]
-    ok = all(3 <= z <= 4 for z in zs) and zs[1] < zs[0] and zs[3] < zs[2]
-    return REPRODUCED if ok else NOT
+    t = THRESHOLDS["friction_lowers_z"]
+    drops = [p[f"z_{s}_mu001"] - p[f"z_{s}_mu10"] for s in ("LIS", "IIS", "DIS")]
+    n = sum(d >= t["drop"] for d in drops)
+    verdict = REPRODUCED if n == 3 else (PARTLY if n else NOT)
+    return _decided(verdict, effect=min(drops), threshold=t["drop"])
 
 
 @_rule("lis_dis_mu10", "LIS and DIS at mu = 10: similar phi, larger cells from LIS", "01_packing",
        reads=("phi_LIS_mu10", "phi_DIS_mu10", "z_LIS_mu10", "z_DIS_mu10"))
 def _lis_dis_mu10(p):
-    similar = abs(p["phi_LIS_mu10"] - p["phi_DIS_mu10"]) <= 0.01
+    t = THRESHOLDS["lis_dis_mu10"]
+    d = abs(p["phi_LIS_mu10"] - p["phi_DIS_mu10"])
     lower = p["z_LIS_mu10"] < p["z_DIS_mu10"]
-    return REPRODUCED if similar and lower else (PARTLY if lower else NOT)
+    verdict = REPRODUCED if d <= t["dphi"] and lower else (PARTLY if lower else NOT)
+    return _decided(verdict, effect=d, threshold=t["dphi"])
 
 
 # ------------------------------------------------------------------------------------------ 02 phi prime
 @_rule("z_phi_prime", "z(phi') one curve for all initial states", "02_phi_prime",
        reads=("zfit_rms_phi_prime", "zfit_rms_phi"))
 def _z_phi_prime(p):
-    return REPRODUCED if p["zfit_rms_phi_prime"] < p["zfit_rms_phi"] else NOT
+    t = THRESHOLDS["z_phi_prime"]
+    r = p["zfit_rms_phi_prime"] / p["zfit_rms_phi"] if p["zfit_rms_phi"] > 0 else math.inf
+    return _decided(REPRODUCED if r < t["ratio"] else NOT, effect=r, threshold=t["ratio"])
 
 
-def _collapse(ratio: float, raw: float) -> str:
-    if ratio <= 1 and ratio < raw:
-        return REPRODUCED
-    return PARTLY if ratio < raw else NOT
+def _collapse(key: str, ratio: float, raw: float) -> Verdict:
+    limit = THRESHOLDS[key]["ratio"]
+    if ratio <= limit and ratio < raw:
+        verdict = REPRODUCED
+    else:
+        verdict = PARTLY if ratio < raw else NOT
+    return _decided(verdict, effect=ratio, threshold=limit)
 
 
 @_rule("pu_collapse", "collapse of P(u)", "02_phi_prime",
        reads=("ratio_u", "ratio_v"))
 def _pu_collapse(p):
-    return _collapse(p["ratio_u"], p["ratio_v"])
+    return _collapse("pu_collapse", p["ratio_u"], p["ratio_v"])
 
 
 @_rule("pu_tail", "exponential tail of P(u) with a rational prefactor", "02_phi_prime",
        reads=("pu_chi2",))
 def _pu_tail(p):
-    return REPRODUCED if p["pu_chi2"] <= 2 else PARTLY
+    t = THRESHOLDS["pu_tail"]
+    return _decided(REPRODUCED if p["pu_chi2"] <= t["chi2"] else PARTLY, effect=p["pu_chi2"], threshold=t["chi2"])
 
 
 # ----------------------------------------------------------------------------------------- 03 cell order
@@ -151,38 +354,47 @@ def _pu_tail(p):
 def _large_cells(p):
     if not p["mu_high"] > p["mu_low"]:
         return ONE_MU
-    return REPRODUCED if p["large_high"] > p["large_low"] else NOT
+    d = p["large_high"] - p["large_low"]
+    return _decided(REPRODUCED if d > 0 else NOT, effect=d, threshold=0.0)
 
 
 @_rule("qe_collapse", "collapse of e_mean e Q(e) against e'", "03_cell_order",
        reads=("ratio_collapsed", "ratio_raw"))
 def _qe_collapse(p):
-    return _collapse(p["ratio_collapsed"], p["ratio_raw"])
+    return _collapse("qe_collapse", p["ratio_collapsed"], p["ratio_raw"])
 
 
 @_rule("sigma_r", "sigma_r = 0.082", "03_cell_order",
        reads=("sigma_r", "sigma_r_err"))
 def _sigma_r(p):
-    d = abs(p["sigma_r"] - 0.082)
-    if d <= 2 * p["sigma_r_err"]:
-        return REPRODUCED
-    return PARTLY if d <= 0.2 * 0.082 else NOT
+    t = THRESHOLDS["sigma_r"]
+    d = abs(p["sigma_r"] - t["paper"])
+    close = max(t["n_errors"] * p["sigma_r_err"], t["close"] * t["paper"])
+    if d <= close:
+        return _decided(REPRODUCED, effect=d, error=p["sigma_r_err"], threshold=close)
+    return _decided(PARTLY if d <= t["partly"] * t["paper"] else NOT, effect=d, error=p["sigma_r_err"],
+                    threshold=t["partly"] * t["paper"])
 
 
 @_rule("cut", "the cut of the truncated Gaussian at e' = -0.076", "03_cell_order",
        reads=("n_below_cut", "e_cut_free"))
 def _cut(p):
+    t = THRESHOLDS["cut"]
     if p["n_below_cut"] > 0:
-        return NOT
-    return REPRODUCED if abs(p["e_cut_free"] + 0.076) <= 0.02 else PARTLY
+        return _decided(NOT, effect=p["n_below_cut"], threshold=0)
+    d = abs(p["e_cut_free"] - t["e_cut"])
+    return _decided(REPRODUCED if d <= t["close"] else PARTLY, effect=d, threshold=t["close"])
 
 
 # ---------------------------------------------------------------------------------- 04 conditional PDFs
 @_rule("pve_small", "collapse of P(v|e) for e <= 5", "04_conditional_pdfs",
        reads=("ratio_e3", "ratio_e4", "ratio_e5"))
 def _pve_small(p):
-    r = [p[f"ratio_e{e}"] for e in (3, 4, 5)]
-    return REPRODUCED if max(r) <= 1 else (PARTLY if max(r) <= 2 else NOT)
+    t = THRESHOLDS["pve_small"]
+    r = max(p[f"ratio_e{e}"] for e in (3, 4, 5))
+    if r <= t["ratio"]:
+        return _decided(REPRODUCED, effect=r, threshold=t["ratio"])
+    return _decided(PARTLY if r <= t["partly"] else NOT, effect=r, threshold=t["partly"])
 
 
 @_rule("pve_large", "weaker collapse of P(v|e) at e = 6, 8", "04_conditional_pdfs",
@@ -190,21 +402,23 @@ def _pve_small(p):
 def _pve_large(p):
     small = max(p[f"ratio_e{e}"] for e in (3, 4, 5))
     n = sum(p[f"ratio_e{e}"] > small for e in (6, 8))
-    return REPRODUCED if n == 2 else (PARTLY if n == 1 else NOT)
+    return _decided(REPRODUCED if n == 2 else (PARTLY if n == 1 else NOT), effect=n, threshold=2)
 
 
 @_rule("rpc_bound", "v_RPC(e) an upper bound on v(e)", "04_conditional_pdfs",
        reads=("n_above_rpc", "n_points"))
 def _rpc_bound(p):
     n, m = p["n_above_rpc"], p["n_points"]
-    return REPRODUCED if n == 0 else (PARTLY if n <= 0.05 * m else NOT)
+    limit = THRESHOLDS["rpc_bound"]["partly"] * m
+    return _decided(REPRODUCED if n == 0 else (PARTLY if n <= limit else NOT), effect=n,
+                    threshold=0 if n == 0 else limit)
 
 
 @_rule("gamma_min", "gamma(e) has its minimum between e = 5 and 6", "04_conditional_pdfs",
        reads=("argmin_low", "argmin_high"))
 def _gamma_min(p):
     n = sum(int(p[k]) in (5, 6) for k in ("argmin_low", "argmin_high"))
-    return REPRODUCED if n == 2 else (PARTLY if n == 1 else NOT)
+    return _decided(REPRODUCED if n == 2 else (PARTLY if n == 1 else NOT), effect=n, threshold=2)
 
 
 @_rule("gamma_mu", "gamma(e) decreases with mu", "04_conditional_pdfs",
@@ -213,16 +427,17 @@ def _gamma_mu(p):
     if not p["mu_high"] > p["mu_low"]:
         return ONE_MU
     n = sum(p[f"gamma_high_e{e}"] < p[f"gamma_low_e{e}"] for e in (4, 5, 6))
-    return REPRODUCED if n == 3 else (PARTLY if n >= 1 else NOT)
+    return _decided(REPRODUCED if n == 3 else (PARTLY if n >= 1 else NOT), effect=n, threshold=3)
 
 
 @_rule("shape_gamma", "gamma(e) correlates with the cells' elongation", "04_conditional_pdfs",
        reads=("r_within", "r_within_hi"))
 def _shape_gamma(p):
     r, hi = p["r_within"], p["r_within_hi"]
-    if r <= -0.5 and hi < 0:
-        return REPRODUCED
-    return PARTLY if r < 0 and hi < 0 else NOT
+    limit = THRESHOLDS["shape_gamma"]["r"]
+    if r <= limit and hi < 0:
+        return _decided(REPRODUCED, effect=r, threshold=limit)
+    return _decided(PARTLY if r < 0 and hi < 0 else NOT, effect=r, threshold=limit)
 
 
 # -------------------------------------------------------------------------------------- 05 free cell model
@@ -233,15 +448,16 @@ def _fcm_mean(p):
     d = [p[f"d20_centroid_e{e}"] for e in range(3, 9)]
     widening = all(b <= a for a, b in zip(d, d[1:]))
     if all(x < 0 for x in d) and widening:
-        return REPRODUCED
-    return PARTLY if d[-1] < 0 and d[-2] < 0 else NOT
+        return _decided(REPRODUCED, effect=d[-1], threshold=0)
+    return _decided(PARTLY if d[-1] < 0 and d[-2] < 0 else NOT, effect=d[-1], threshold=0)
 
 
 @_rule("negligible", "grain vertex and disc sizes negligible next to mechanical stability", "05_free_cell_model",
        reads=("dem_vertex_e3", "dem_vertex_e4", "fcm_dem_gap_e3", "fcm_dem_gap_e4", "size_lo", "size_hi"))
 def _negligible(p):
     ok = (p["dem_vertex_e3"] < abs(p["fcm_dem_gap_e3"]) and p["dem_vertex_e4"] < abs(p["fcm_dem_gap_e4"])
-          and abs(p["size_lo"] - 1) <= 0.02 and abs(p["size_hi"] - 1) <= 0.02)
+          and abs(p["size_lo"] - 1) <= THRESHOLDS["negligible"]["size"]
+          and abs(p["size_hi"] - 1) <= THRESHOLDS["negligible"]["size"])
     return REPRODUCED if ok else NOT
 
 
@@ -249,29 +465,32 @@ def _negligible(p):
        reads=("e_hi", "gamma_fcm_argmin", "gamma_fcm_min", "argmin_centroid_low", "argmin_centroid_high"))
 def _fcm_gamma(p):
     e_hi = int(p["e_hi"])
-    first = int(p["gamma_fcm_argmin"]) >= e_hi - 1 and p[f"gamma_fcm_e{e_hi}"] - p["gamma_fcm_min"] < 0.01
+    rise = p[f"gamma_fcm_e{e_hi}"] - p["gamma_fcm_min"]
+    limit = THRESHOLDS["fcm_gamma"]["rise"]
+    first = int(p["gamma_fcm_argmin"]) >= e_hi - 1 and rise < limit
     second = max(int(p["argmin_centroid_low"]), int(p["argmin_centroid_high"])) < int(p["gamma_fcm_argmin"])
-    return REPRODUCED if first and second else (PARTLY if first else NOT)
+    return _decided(REPRODUCED if first and second else (PARTLY if first else NOT), effect=rise, threshold=limit)
 
 
 @_rule("fcm_bound", "the FCM gives a lower bound on the mean quadron volume", "05_free_cell_model",
        reads=("n_below", "n_assemblies"))
 def _fcm_bound(p):
     n, m = p["n_below"], p["n_assemblies"]
-    return REPRODUCED if n == m else (PARTLY if n > m / 2 else NOT)
+    return _decided(REPRODUCED if n == m else (PARTLY if n > m / 2 else NOT), effect=n, threshold=m)
 
 
 # ------------------------------------------------------------------------------------ 06 uniform measure
 @_rule("round_cells", "stability favours round cells", "06_uniform_measure",
        reads=("n_rounder", "n_tests", "d_aspect_median"))
 def _round_cells(p):
-    return REPRODUCED if p["n_rounder"] > p["n_tests"] / 2 and p["d_aspect_median"] < 0 else NOT
+    ok = p["n_rounder"] > p["n_tests"] / 2 and p["d_aspect_median"] < 0
+    return _decided(REPRODUCED if ok else NOT, effect=p["d_aspect_median"], threshold=0)
 
 
 @_rule("uniform_measure", "the uniform-measure assumption fails (for this proxy)", "06_uniform_measure",
        reads=("n_p05_calib", "n_tests", "n_bonf", "n_bonf_own"))
 def _uniform_measure(p):
-    calibrated = p["n_p05_calib"] <= max(1, 0.1 * p["n_tests"])
+    calibrated = p["n_p05_calib"] <= max(1, THRESHOLDS["uniform_measure"]["calibration"] * p["n_tests"])
     a, b = p["n_bonf"] > 0, p["n_bonf_own"] > 0
     if not calibrated:
         return "undetermined (the test is not calibrated)"
@@ -292,6 +511,53 @@ def judge(numbers: Mapping[str, Mapping[str, Any] | None]) -> dict[str, str | No
         ``{rule key: verdict}``, in the order of :data:`RULES`.
     """
     return {r.key: r.apply(numbers.get(r.chapter)) for r in RULES}
+
+
+def assess(numbers: Mapping[str, Mapping[str, Any] | None]) -> dict[str, Verdict | None]:
+    """Every rule's :class:`Verdict` (as :func:`judge`, with the effect sizes, errors and thresholds)."""
+    return {r.key: r.assess(numbers.get(r.chapter)) for r in RULES}
+
+
+def as_json(numbers: Mapping[str, Mapping[str, Any] | None], calibration: Mapping[str, Any] | None = None) -> dict:
+    """The verdicts as one JSON-ready object: ``{"rules": [{"name", "claim", "chapter", "verdict", "effect",
+    "error", "threshold", "borderline"}, ...], "calibration": {...}}`` (``quadrons verdicts --json``)."""
+    rules = []
+    for r in RULES:
+        v = r.assess(numbers.get(r.chapter))
+        rules.append({"name": r.key, "claim": r.claim, "chapter": r.chapter,
+                      "verdict": None if v is None else v.verdict,
+                      "effect": None if v is None else _finite_or_none(v.effect),
+                      "error": None if v is None else _finite_or_none(v.error),
+                      "threshold": None if v is None else _finite_or_none(v.threshold),
+                      "borderline": False if v is None else v.borderline})
+    return {"rules": rules, "calibration": dict(calibration or {})}
+
+
+def calibration(numbers: Mapping[str, Mapping[str, Any] | None]) -> dict:
+    """The calibration of the tests behind the verdicts: for ``uniform_measure``, the number of FCM-against-FCM
+    trials of the equal-volume test and the fraction rejected at nominal 5% (None where the numbers lack them)."""
+    um = numbers.get("06_uniform_measure") or {}
+    trials, rejected = um.get("n_tests"), um.get("n_p05_calib")
+    rate = rejected / trials if isinstance(trials, (int, float)) and trials and isinstance(rejected, (int, float)) \
+        else None
+    return {"uniform_measure": {"trials": trials, "false_rejection_rate": rate}}
+
+
+def _finite_or_none(x):
+    return None if x is None or not math.isfinite(x) else float(x)
+
+
+def thresholds_markdown() -> str:
+    """The table of :data:`THRESHOLDS` as Markdown (rule, claim, *reproduced* if, *partly* if, effect size)."""
+    rows = ["| Rule | Claim | *Reproduced* if | *Partly* if | Effect size reported |", "|---|---|---|---|---|"]
+    def cell(text: str) -> str:
+        return text.replace("|", "\\|")  # |x| inside a table cell
+
+    for r in RULES:
+        c = r.criteria
+        rows.append(f"| `{r.key}` | {cell(r.claim)} | {cell(c.text('reproduced'))} | {cell(c.text('partly'))} | "
+                    f"{cell(c.effect)} |")
+    return "\n".join(rows)
 
 
 def count(verdicts: Mapping[str, str | None]) -> dict[str, int]:
