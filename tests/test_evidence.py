@@ -242,3 +242,24 @@ def test_fcm_evidence_of_nothing_is_an_error(fcm_runs):
         evidence.free_cell_evidence([], free)
     with pytest.raises(ValueError, match="free_cells is empty"):
         evidence.free_cell_evidence(runs, {})
+
+
+def _orders(state, mu, counts):
+    """A record of cells of orders 3, 4, ... with the given counts."""
+    order = np.repeat(np.arange(3, 3 + len(counts)), counts)
+    return SimpleNamespace(initial_state=state, mu=mu, order=order)
+
+
+def test_qe_initial_state_ks_is_the_largest_cdf_gap_with_a_bootstrap_error():
+    """Two states with the same Q(e) at mu = 0.01 give a KS of 0 (and an error of the size of the sampling noise,
+    ~ 1/sqrt(n)); at mu = 10 moving 10 % of the cells from e = 4 to e = 6 gives KS = 0.1 exactly; a mu with one
+    state only is nan."""
+    same = [400, 400, 200]
+    moved = [400, 300, 200, 100]  # cells of order 3, 4, 5, 6
+    rows = [_orders("LIS", 0.01, same), _orders("DIS", 0.01, same), _orders("LIS", 10.0, [400, 400, 200, 0]),
+            _orders("DIS", 10.0, moved), _orders("IIS", 10.0, [400, 400, 200]), _orders("LIS", 0.5, same)]
+    n = evidence.qe_initial_state_ks(rows, n_boot=400)
+    assert n["qe_ks_mu001"] == 0.0 and 0.005 < n["qe_ks_err_mu001"] < 0.03
+    assert n["qe_ks_mu10"] == pytest.approx(0.1, abs=1e-12) and 0 < n["qe_ks_err_mu10"] < 0.03
+    assert math.isnan(n["qe_ks_mu05"]) and math.isnan(n["qe_ks_err_mu05"]) and math.isnan(n["qe_ks_mu01"])
+    assert evidence.mu_tag(0.01) == "mu001" and evidence.mu_tag(0.2) == "mu02" and evidence.mu_tag(10) == "mu10"

@@ -28,7 +28,7 @@ def paper_state(dz=0.0, dphi=0.0, spread=0.0):
 
 def test_rules_have_unique_keys_and_known_chapters():
     keys = [r.key for r in RULES]
-    assert len(keys) == len(set(keys)) == 22
+    assert len(keys) == len(set(keys)) == 23
     assert {r.chapter for r in RULES} == {"01_packing", "02_phi_prime", "03_cell_order", "04_conditional_pdfs",
                                           "05_free_cell_model", "06_uniform_measure"}
 
@@ -136,7 +136,7 @@ def test_judge_leaves_absent_chapters_unjudged_and_counts():
     assert out["sigma_r"] == "undetermined (no sigma_r)"
     assert out["pu_collapse"] is None and out["uniform_measure"] is None
     n = verdicts.count(out)
-    assert n == {"reproduced": 4, "partly": 0, "applied": 7}  # chapter 01 (3 rules) and 03 (4 rules)
+    assert n == {"reproduced": 4, "partly": 0, "applied": 8}  # chapter 01 (3 rules) and 03 (5 rules)
 
 
 @pytest.mark.parametrize("value", [float("inf"), float("-inf")])
@@ -206,3 +206,17 @@ def test_as_json_lists_every_rule_with_its_effect_and_threshold():
     assert mu["error"] is None and mu["borderline"] is False
     assert next(r for r in out["rules"] if r["name"] == "sigma_r")["verdict"] is None  # chapter not there
     assert out["calibration"] == {"uniform_measure": {"trials": 200, "false_rejection_rate": 0.045}}
+
+
+def test_qe_initial_state_rule():
+    """Reproduced if Q(e) of the initial states agree to KS <= 0.05 at every mu; partly at some; the effect is the
+    worst mu's KS with its error."""
+    tags = ("mu001", "mu01", "mu02", "mu05", "mu10")
+    base = {f"qe_ks_{t}": 0.02 for t in tags} | {f"qe_ks_err_{t}": 0.005 for t in tags}
+    r = rule("qe_initial_state")
+    assert r.apply(base) == REPRODUCED
+    v = r.assess({**base, "qe_ks_mu10": 0.40, "qe_ks_err_mu10": 0.006})
+    assert v.verdict == PARTLY and v.effect == 0.40 and v.error == 0.006 and v.threshold == 0.05
+    assert r.apply({f"qe_ks_{t}": 0.3 for t in tags} | {f"qe_ks_err_{t}": 0.005 for t in tags}) == NOT
+    assert r.assess({**base, "qe_ks_mu05": 0.053, "qe_ks_err_mu05": 0.004}).borderline
+    assert r.apply({**base, "qe_ks_mu02": math.nan}) == "undetermined (no qe_ks_mu02)"

@@ -1007,9 +1007,12 @@ def _cmd_verdicts(args) -> int:
     from .digest import load
     from .verdicts import RULES, count, judge
 
+    from .evidence import digest_evidence
+
     d = load(args.digest)
     if not d.evidence:
         raise ValueError(f"{args.digest} has no evidence.json (digest it again without --no-evidence)")
+    numbers = digest_evidence(d)  # with the numbers its order counts decide, where it predates them
     if args.json:
         import json
 
@@ -1017,12 +1020,12 @@ def _cmd_verdicts(args) -> int:
 
         from .verdicts import calibration
 
-        print(json.dumps(as_json(d.evidence, calibration(d.evidence)), indent=1))
+        print(json.dumps(as_json(numbers, calibration(numbers)), indent=1))
         return 0
     from .verdicts import assess
 
-    out = judge(d.evidence)
-    full = assess(d.evidence)
+    out = judge(numbers)
+    full = assess(numbers)
     width = max(len(r.claim) for r in RULES)
     for r in RULES:
         v = full[r.key]

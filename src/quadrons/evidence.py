@@ -20,7 +20,7 @@ The keys, by chapter:
   ``ks_u``, ``ks_v`` (over the paper's states LIS and DIS where present);
 - ``03_cell_order`` (:func:`cell_order_evidence`): ``mu_low``, ``mu_high``, ``large_low``, ``large_high``,
   ``sigma_r``, ``sigma_r_err``, ``sigma_chi2``, ``sigma_r_free``, ``e_cut_free``, ``n_below_cut``,
-  ``ratio_collapsed``, ``ratio_raw``;
+  ``ratio_collapsed``, ``ratio_raw``; ``qe_ks_<mu>``, ``qe_ks_err_<mu>`` (:func:`qe_initial_state_ks`);
 - ``04_conditional_pdfs`` (:func:`conditional_evidence`): ``n_points``, ``n_above_rpc``, ``mu_low``, ``mu_high``,
   ``gamma_low_e<e>``/``gamma_high_e<e>`` (e = 4, 5, 6), ``argmin_low``, ``argmin_high``, ``ratio_e<e>``
   (e = 3 ... 10), ``ratio_u``, ``ratio_eq``, ``r_within``, ``r_within_lo``, ``r_within_hi``, ``r_pooled``.
@@ -52,7 +52,9 @@ import numpy as np
 from . import statistics
 
 __all__ = ["PAPER_MU001", "PAPER_STATES", "CHAPTERS", "packing_numbers", "z_phi_scatter", "PuEvidence",
-           "pu_evidence", "CellOrderEvidence", "fit_order_collapse", "cell_order_evidence", "ConditionalEvidence",
+           "pu_evidence", "CellOrderEvidence", "fit_order_collapse", "cell_order_evidence", "qe_initial_state_ks",
+           "digest_evidence",
+           "mu_tag", "QE_MUS", "ConditionalEvidence",
            "conditional_evidence", "evidence", "FCM_CHAPTERS", "FCM_ORDERS", "UNIFORM_ORDERS", "TessellatedRun",
            "tessellate_runs", "FreeCellEvidence", "free_cell_evidence", "UniformMeasureEvidence", "centre_cells",
            "uniform_measure_evidence", "fcm_evidence", "FreeCellMeans"]
@@ -252,6 +254,73 @@ def fit_order_collapse(assemblies: Sequence[Any], n_boot: int = 200) -> tuple[An
     return sigma_fit, free_fit, weighted, x
 
 
+def mu_tag(mu: float) -> str:
+    """The number-name tag of a friction coefficient: 0.01 -> ``mu001``, 0.5 -> ``mu05``, 10 -> ``mu10``."""
+    return "mu" + f"{float(mu):g}".replace(".", "")
+
+
+#: The friction coefficients whose Q(e) the initial states are compared at (the paper's five).
+QE_MUS = (0.01, 0.1, 0.2, 0.5, 10.0)
+
+
+def _order_cdf(counts: np.ndarray) -> np.ndarray:
+    c = np.cumsum(counts, axis=-1, dtype=float)
+    return c / c[..., -1:]
+
+
+def qe_initial_state_ks(assemblies: Sequence[Any], n_boot: int = 200, seed: int = 0) -> dict[str, float]:
+    """How much Q(e) depends on the initial state at each friction (the paper's Fig. 11: "hardly dependent on the
+    initial state for any mu"): at each mu of :data:`QE_MUS`, the largest Kolmogorov-Smirnov distance between the
+    cell-order distributions Q(e) of two initial states, with its cluster-bootstrap standard error.
+
+    Q(e) is the fraction of cells of order e (cells are the sampling units, so the cluster bootstrap resamples each
+    assembly's cells: a multinomial draw of its order counts). The KS distance of two discrete distributions is
+    the largest difference of their cumulative sums over the orders.
+
+    Returns
+    -------
+    dict
+        ``qe_ks_<tag>`` and ``qe_ks_err_<tag>`` for each mu (tag :func:`mu_tag`: ``mu001`` ... ``mu10``); nan where
+        fewer than two initial states are there at that mu. Seeds of one state and mu are pooled.
+    """
+    rng = np.random.default_rng(seed)
+    out: dict[str, float] = {}
+    for mu in QE_MUS:
+        by_state: dict[str, list] = {}
+        for s in assemblies:
+            if math.isclose(float(s.mu), mu, rel_tol=1e-9):
+                by_state.setdefault(_state_of(s), []).append(np.asarray(s.order, dtype=np.int64))
+        tag = mu_tag(mu)
+        if len(by_state) < 2:
+            out[f"qe_ks_{tag}"] = out[f"qe_ks_err_{tag}"] = math.nan
+            continue
+        orders = {k: np.concatenate(v) for k, v in by_state.items()}
+        e_max = max(int(o.max()) for o in orders.values())
+        counts = {k: np.bincount(o, minlength=e_max + 1)[3:] for k, o in orders.items()}
+        keys = sorted(counts)
+        pairs = [(a, b) for i, a in enumerate(keys) for b in keys[i + 1:]]
+        cdf = {k: _order_cdf(c) for k, c in counts.items()}
+        out[f"qe_ks_{tag}"] = float(max(np.abs(cdf[a] - cdf[b]).max() for a, b in pairs))
+        if n_boot >= 2:
+            boot = {k: _order_cdf(rng.multinomial(int(c.sum()), c / c.sum(), size=n_boot)) for k, c in counts.items()}
+            ks = np.max([np.abs(boot[a] - boot[b]).max(axis=1) for a, b in pairs], axis=0)
+            out[f"qe_ks_err_{tag}"] = float(ks.std(ddof=1))
+        else:
+            out[f"qe_ks_err_{tag}"] = math.nan
+    return out
+
+
+def digest_evidence(d: Any, n_boot: int = 200) -> dict:
+    """A digest's evidence (``d.evidence``, computed on the full records when it was made), completed with the
+    numbers that its own tables decide and that it predates: those read from the cell orders alone
+    (:func:`qe_initial_state_ks`, from each assembly's order counts, which the digest keeps whole). Numbers already
+    there are kept as they are."""
+    ev = {k: dict(v) for k, v in (d.evidence or {}).items()}
+    if "03_cell_order" in ev and not any(k.startswith("qe_ks_") for k in ev["03_cell_order"]):
+        ev["03_cell_order"].update(qe_initial_state_ks(list(d), n_boot=n_boot))
+    return ev
+
+
 def cell_order_evidence(assemblies: Sequence[Any], n_boot: int = 200) -> CellOrderEvidence:
     """Share of large cells at the lowest and highest friction, the width σ_r of the collapse of Q(e) (Sec. IV B,
     Eq. 14; the paper's 0.082) and the collapse metrics of ē e Q(e) against e′ and e Q(e) against e.
@@ -283,6 +352,7 @@ def cell_order_evidence(assemblies: Sequence[Any], n_boot: int = 200) -> CellOrd
                                            n_boot=n_boot)
     numbers.update(ratio_collapsed=m_collapsed.ratio if m_collapsed else math.nan,
                    ratio_raw=m_raw.ratio if m_raw else math.nan)
+    numbers.update(qe_initial_state_ks(assemblies, n_boot=n_boot))
     return CellOrderEvidence(sigma_fit=sigma_fit, free_fit=free_fit, weighted=weighted, metric_collapsed=m_collapsed,
                              metric_raw=m_raw, numbers=numbers)
 

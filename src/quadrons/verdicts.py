@@ -147,6 +147,12 @@ THRESHOLDS: dict[str, Criteria] = {
         reproduced="collapse ratio of ē e Q(e) against e′ ≤ {ratio} and below that of Q(e) against e",
         partly="below that of Q(e) against e",
         effect="collapse ratio"),
+    "qe_initial_state": Criteria(
+        {"ks": 0.05},
+        reproduced="at every μ the largest Kolmogorov–Smirnov distance between the Q(e) of two initial states "
+                   "≤ {ks}",
+        partly="at some μ",
+        effect="largest KS distance over the μ (with its cluster-bootstrap error)"),
     "sigma_r": Criteria(
         {"paper": 0.082, "n_errors": 2.0, "close": 0.05, "partly": 0.15},
         reproduced="|σ_r − {paper}| ≤ max({n_errors} standard errors, {close} × {paper})",
@@ -362,6 +368,21 @@ def _large_cells(p):
        reads=("ratio_collapsed", "ratio_raw"))
 def _qe_collapse(p):
     return _collapse("qe_collapse", p["ratio_collapsed"], p["ratio_raw"])
+
+
+_QE_TAGS = ("mu001", "mu01", "mu02", "mu05", "mu10")
+
+
+@_rule("qe_initial_state", "Q(e) hardly depends on the initial state, at any mu", "03_cell_order",
+       reads=tuple(f"qe_ks_{t}" for t in _QE_TAGS) + tuple(f"qe_ks_err_{t}" for t in _QE_TAGS))
+def _qe_initial_state(p):
+    t = THRESHOLDS["qe_initial_state"]
+    ks = [p[f"qe_ks_{tag}"] for tag in _QE_TAGS]
+    errs = [p[f"qe_ks_err_{tag}"] for tag in _QE_TAGS]
+    n = sum(k <= t["ks"] for k in ks)
+    worst = max(range(len(ks)), key=ks.__getitem__)
+    verdict = REPRODUCED if n == len(ks) else (PARTLY if n else NOT)
+    return _decided(verdict, effect=ks[worst], error=errs[worst], threshold=t["ks"])
 
 
 @_rule("sigma_r", "sigma_r = 0.082", "03_cell_order",
