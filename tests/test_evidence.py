@@ -263,3 +263,18 @@ def test_qe_initial_state_ks_is_the_largest_cdf_gap_with_a_bootstrap_error():
     assert n["qe_ks_mu10"] == pytest.approx(0.1, abs=1e-12) and 0 < n["qe_ks_err_mu10"] < 0.03
     assert math.isnan(n["qe_ks_mu05"]) and math.isnan(n["qe_ks_err_mu05"]) and math.isnan(n["qe_ks_mu01"])
     assert evidence.mu_tag(0.01) == "mu001" and evidence.mu_tag(0.2) == "mu02" and evidence.mu_tag(10) == "mu10"
+
+
+def test_free_cut_bootstrap_error_shrinks_as_one_over_root_n():
+    """The cut's cluster-bootstrap error is a sampling error: four times the cells (same Q(e)) halve it, to within
+    the bootstrap's own scatter (200 resamples: about 5 % on each error)."""
+    q = np.array([0.12, 0.40, 0.26, 0.12, 0.06, 0.03, 0.01])  # orders 3..9, an e_mean near 4.5
+
+    def records(scale):
+        counts = np.round(q * 4000 * scale).astype(int)
+        return [_orders("LIS", 0.01, counts), _orders("DIS", 0.01, np.roll(counts, 0))]
+
+    e1 = evidence.free_cut_bootstrap(records(1), n_boot=200, seed=1)
+    e4 = evidence.free_cut_bootstrap(records(4), n_boot=200, seed=1)
+    assert 0 < e4 < e1 and 1.6 < e1 / e4 < 2.5
+    assert math.isnan(evidence.free_cut_bootstrap(records(1), n_boot=1))

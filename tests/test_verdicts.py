@@ -97,9 +97,13 @@ def test_sigma_r_and_the_cut():
     assert rule("sigma_r").apply({"sigma_r": 0.090, "sigma_r_err": 0.004}) == REPRODUCED  # within 2 errors
     edge = rule("sigma_r").assess({"sigma_r": 0.0861, "sigma_r_err": 0.001})  # 0.0041 against 0.0041 +- 0.001
     assert edge.verdict == REPRODUCED and edge.borderline and edge.error == 0.001
-    assert rule("cut").apply({"n_below_cut": 0, "e_cut_free": -0.07}) == REPRODUCED
-    assert rule("cut").apply({"n_below_cut": 0, "e_cut_free": -0.12}) == PARTLY
-    assert rule("cut").apply({"n_below_cut": 2, "e_cut_free": -0.076}) == NOT
+    # the cut: fitted freely, reproduced within 2 bootstrap errors of -0.076, partly within 30 % (0.0228); data
+    # reaching below the cut no longer fail it by themselves
+    assert rule("cut").apply({"e_cut_free": -0.07, "e_cut_free_err": 0.004}) == REPRODUCED
+    assert rule("cut").apply({"e_cut_free": -0.09, "e_cut_free_err": 0.004}) == PARTLY
+    assert rule("cut").apply({"e_cut_free": -0.12, "e_cut_free_err": 0.004}) == NOT
+    v = rule("cut").assess({"e_cut_free": -0.085, "e_cut_free_err": 0.004})
+    assert v.verdict == PARTLY and v.threshold == pytest.approx(0.0228) and v.error == 0.004
 
 
 def test_gamma_rules():

@@ -53,7 +53,7 @@ from . import statistics
 
 __all__ = ["PAPER_MU001", "PAPER_STATES", "CHAPTERS", "packing_numbers", "z_phi_scatter", "PuEvidence",
            "pu_evidence", "CellOrderEvidence", "fit_order_collapse", "cell_order_evidence", "qe_initial_state_ks",
-           "digest_evidence",
+           "digest_evidence", "free_cut_bootstrap",
            "mu_tag", "QE_MUS", "ConditionalEvidence",
            "conditional_evidence", "evidence", "FCM_CHAPTERS", "FCM_ORDERS", "UNIFORM_ORDERS", "TessellatedRun",
            "tessellate_runs", "FreeCellEvidence", "free_cell_evidence", "UniformMeasureEvidence", "centre_cells",
@@ -233,25 +233,60 @@ class CellOrderEvidence:
     numbers: dict = field(default_factory=dict)
 
 
+def _collapsed_points(orders: Sequence[np.ndarray]) -> tuple[np.ndarray, np.ndarray]:
+    """(e′, ē e Q(e)) of every assembly's cell orders, concatenated (Sec. IV B)."""
+    xs, ys = [], []
+    for order in orders:
+        e, counts = np.unique(order, return_counts=True)
+        e_mean = float(order.mean())
+        xs.append(statistics.collapse_variable(e.astype(float), e_mean))
+        ys.append(e_mean * e * counts / order.size)
+    return np.concatenate(xs), np.concatenate(ys)
+
+
 def fit_order_collapse(assemblies: Sequence[Any], n_boot: int = 200) -> tuple[Any, Any, bool, np.ndarray]:
     """The truncated Gaussian (Eq. 14) fitted to the collapsed ē e Q(e) of every assembly, cut fixed at the paper's
     e′ = -0.076 and free. Reads only each record's cell orders (``order``), so digests serve as well as records.
+
+    The fits are **unweighted** (issue 18): weighted by the bootstrap errors of 10^5-10^6 cells, σ_r would be
+    decided by the best-sampled orders to a statistical precision far below the model's own systematics (at the
+    paper's size 0.0761 weighted, 0.0795 unweighted); the paper fits by eye. The covariance is scaled by the
+    residual variance.
 
     Returns
     -------
     sigma_fit, free_fit : FitResult
     weighted : bool
-        Whether the fits are weighted by the bootstrap errors (orders seen in a single cell have none: unweighted).
+        False (the fits are unweighted; kept for the callers that report it).
     e_prime : ndarray
         The points' e′, all assemblies.
     """
-    collapsed = [statistics.collapsed_order_density(statistics.cell_order_distribution(s.order, n_boot=n_boot))
-                 for s in assemblies]
-    x, y, y_err = (np.concatenate(parts) for parts in zip(*collapsed))
-    weighted = bool(np.all(y_err > 0))
-    sigma_fit = statistics.fit_sigma_r(x, y, y_err if weighted else None)
-    free_fit = statistics.fit_sigma_r(x, y, y_err if weighted else None, free_cut=True)
-    return sigma_fit, free_fit, weighted, x
+    x, y = _collapsed_points([np.asarray(s.order, dtype=np.int64) for s in assemblies])
+    sigma_fit = statistics.fit_sigma_r(x, y, None)
+    free_fit = statistics.fit_sigma_r(x, y, None, free_cut=True)
+    return sigma_fit, free_fit, False, x
+
+
+def free_cut_bootstrap(assemblies: Sequence[Any], n_boot: int = 200, seed: int = 0) -> float:
+    """Cluster-bootstrap standard error of the freely fitted cut e′_c: each assembly's cells resampled (a
+    multinomial draw of its order counts), the collapse recomputed and the free fit repeated; nan below 2
+    resamples or when no resample could be fitted twice."""
+    if n_boot < 2:
+        return math.nan
+    rng = np.random.default_rng(seed)
+    tables = []
+    for s in assemblies:
+        e, counts = np.unique(np.asarray(s.order, dtype=np.int64), return_counts=True)
+        tables.append((e, counts))
+    cuts = []
+    for _ in range(n_boot):
+        orders = [np.repeat(e, rng.multinomial(int(c.sum()), c / c.sum())) for e, c in tables]
+        x, y = _collapsed_points(orders)
+        try:
+            cuts.append(statistics.fit_sigma_r(x, y, None, free_cut=True).params["e_cut"])
+        except (RuntimeError, ValueError):  # a resample the fit cannot converge on
+            continue
+    return float(np.std(cuts, ddof=1)) if len(cuts) >= 2 else math.nan
 
 
 def mu_tag(mu: float) -> str:
@@ -312,10 +347,19 @@ def qe_initial_state_ks(assemblies: Sequence[Any], n_boot: int = 200, seed: int 
 
 def digest_evidence(d: Any, n_boot: int = 200) -> dict:
     """A digest's evidence (``d.evidence``, computed on the full records when it was made), completed with the
-    numbers that its own tables decide and that it predates: those read from the cell orders alone
-    (:func:`qe_initial_state_ks`, from each assembly's order counts, which the digest keeps whole). Numbers already
-    there are kept as they are."""
+    numbers that its own tables decide and that it predates: those read from the cell orders alone, from each
+    assembly's order counts, which the digest keeps whole (chapter 03's σ_r and cut fits as
+    :func:`fit_order_collapse` now makes them, with :func:`free_cut_bootstrap`, and :func:`qe_initial_state_ks`).
+    A digest that already has them is left as it is."""
     ev = {k: dict(v) for k, v in (d.evidence or {}).items()}
+    if "03_cell_order" in ev and "e_cut_free_err" not in ev["03_cell_order"]:
+        # the order-only numbers of chapter 03, by the rules in force (unweighted fits, the cut's bootstrap error)
+        sigma_fit, free_fit, weighted, x = fit_order_collapse(list(d), n_boot=n_boot)
+        ev["03_cell_order"].update(
+            sigma_r=sigma_fit.params["sigma_r"], sigma_r_err=sigma_fit.errors["sigma_r"], sigma_chi2=math.nan,
+            sigma_r_free=free_fit.params["sigma_r"], e_cut_free=free_fit.params["e_cut"],
+            e_cut_free_err=free_cut_bootstrap(list(d), n_boot=n_boot), e_prime_min=float(x.min()),
+            n_below_cut=int(np.count_nonzero(x < statistics.PAPER_E_CUT)))
     if "03_cell_order" in ev and not any(k.startswith("qe_ks_") for k in ev["03_cell_order"]):
         ev["03_cell_order"].update(qe_initial_state_ks(list(d), n_boot=n_boot))
     return ev
@@ -341,6 +385,8 @@ def cell_order_evidence(assemblies: Sequence[Any], n_boot: int = 200) -> CellOrd
     numbers.update(sigma_r=sigma_fit.params["sigma_r"], sigma_r_err=sigma_fit.errors["sigma_r"],
                    sigma_chi2=sigma_fit.reduced_chi2 if weighted else math.nan,
                    sigma_r_free=free_fit.params["sigma_r"], e_cut_free=free_fit.params["e_cut"],
+                   e_cut_free_err=free_cut_bootstrap(assemblies, n_boot=n_boot),
+                   e_prime_min=float(x.min()),
                    n_below_cut=int(np.count_nonzero(x < statistics.PAPER_E_CUT)))
     m_collapsed = m_raw = None
     if len(assemblies) >= 2:

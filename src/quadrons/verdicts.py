@@ -159,10 +159,10 @@ THRESHOLDS: dict[str, Criteria] = {
         partly="|σ_r − {paper}| ≤ {partly} × {paper}",
         effect="|σ_r − 0.082|"),
     "cut": Criteria(
-        {"e_cut": -0.076, "close": 0.02},
-        reproduced="no cell below e′ = {e_cut}, and the freely fitted cut within {close} of it",
-        partly="no cell below the cut",
-        effect="|fitted cut − (−0.076)|"),
+        {"e_cut": -0.076, "n_errors": 2.0, "partly": 0.3},
+        reproduced="the freely fitted cut e′_c within {n_errors} cluster-bootstrap errors of {e_cut}",
+        partly="within {partly} × 0.076 of it",
+        effect="|e′_c − (−0.076)|"),
     "pve_small": Criteria(
         {"ratio": 1.0, "partly": 2.0},
         reproduced="collapse ratio of P(v|e) ≤ {ratio} at e = 3, 4 and 5",
@@ -398,13 +398,15 @@ def _sigma_r(p):
 
 
 @_rule("cut", "the cut of the truncated Gaussian at e' = -0.076", "03_cell_order",
-       reads=("n_below_cut", "e_cut_free"))
+       reads=("e_cut_free", "e_cut_free_err"))
 def _cut(p):
     t = THRESHOLDS["cut"]
-    if p["n_below_cut"] > 0:
-        return _decided(NOT, effect=p["n_below_cut"], threshold=0)
     d = abs(p["e_cut_free"] - t["e_cut"])
-    return _decided(REPRODUCED if d <= t["close"] else PARTLY, effect=d, threshold=t["close"])
+    within = t["n_errors"] * p["e_cut_free_err"]
+    if d <= within:
+        return _decided(REPRODUCED, effect=d, error=p["e_cut_free_err"], threshold=within)
+    limit = t["partly"] * abs(t["e_cut"])
+    return _decided(PARTLY if d <= limit else NOT, effect=d, error=p["e_cut_free_err"], threshold=limit)
 
 
 # ---------------------------------------------------------------------------------- 04 conditional PDFs
