@@ -278,3 +278,30 @@ def test_free_cut_bootstrap_error_shrinks_as_one_over_root_n():
     e4 = evidence.free_cut_bootstrap(records(4), n_boot=200, seed=1)
     assert 0 < e4 < e1 and 1.6 < e1 / e4 < 2.5
     assert math.isnan(evidence.free_cut_bootstrap(records(1), n_boot=1))
+
+
+def test_gamma_minimum_sets_accept_every_order_within_two_errors():
+    """gamma per state: the mean over its assemblies at the orders every one of them has >= 100 cells of; the
+    accepted set is every order within 2 errors of the smallest (error of the difference)."""
+    from quadrons.statistics import GammaRatio
+
+    e = np.array([3, 4, 5, 6, 7, 8])
+    deep = GammaRatio(e, np.array([0.95, 0.90, 0.85, 0.858, 0.90, 0.80]), np.full(6, 0.005))
+    flat = GammaRatio(e, np.array([0.95, 0.90, 0.87, 0.86, 0.90, 0.80]), np.full(6, 0.005))
+    many = np.repeat(e, [500, 500, 500, 500, 500, 20])  # order 8 too rare in this assembly: left out everywhere
+    rare = np.repeat(e, [500, 500, 500, 500, 500, 500])
+    n = evidence.gamma_minimum_sets(["LIS", "LIS", "DIS"], [deep, deep, flat], [many, rare, rare])
+    # LIS: min at 5 (0.85); 6 at 0.858 is within 2 x hypot(0.0035, 0.0035) = 0.010 of it, 4 (0.90) is not; the
+    # 0.80 at e = 8 is left out (20 cells in one assembly)
+    assert n["gamma_argmin_LIS"] == 5 and n["gamma_set_LIS"] == "5,6" and n["gamma_hit_LIS"] == 1.0
+    # DIS alone has all orders: the minimum is 0.80 at e = 8, nothing else within 2 errors
+    assert n["gamma_argmin_DIS"] == 8 and n["gamma_set_DIS"] == "8" and n["gamma_hit_DIS"] == 0.0
+    assert math.isnan(n["gamma_hit_IIS"]) and n["gamma_set_IIS"] == ""
+
+
+def test_rpc_violations_count_only_beyond_two_errors():
+    from quadrons.statistics import GammaRatio
+
+    g = GammaRatio(np.array([3, 4, 5, 6]), np.array([1.03, 1.01, 0.9, 1.002]), np.array([0.01, 0.01, 0.01, np.nan]))
+    assert evidence.rpc_violations([g]) == 2  # 1.03 (3 errors above) and 1.002 (no error: above at all)
+    assert evidence.rpc_violations([g], n_errors=5) == 1

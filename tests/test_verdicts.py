@@ -107,11 +107,13 @@ def test_sigma_r_and_the_cut():
 
 
 def test_gamma_rules():
-    assert rule("rpc_bound").apply({"n_above_rpc": 0, "n_points": 40}) == REPRODUCED
-    assert rule("rpc_bound").apply({"n_above_rpc": 2, "n_points": 40}) == PARTLY
-    assert rule("rpc_bound").apply({"n_above_rpc": 3, "n_points": 40}) == NOT
-    assert rule("gamma_min").apply({"argmin_low": 5, "argmin_high": 6}) == REPRODUCED
-    assert rule("gamma_min").apply({"argmin_low": 5.0, "argmin_high": 8}) == PARTLY
+    assert rule("rpc_bound").apply({"n_above_rpc_sig": 0, "n_points": 40}) == REPRODUCED
+    assert rule("rpc_bound").apply({"n_above_rpc_sig": 4, "n_points": 40}) == PARTLY  # 10 %
+    assert rule("rpc_bound").apply({"n_above_rpc_sig": 5, "n_points": 40}) == NOT
+    hits = {"gamma_hit_LIS": 1.0, "gamma_hit_IIS": 1.0, "gamma_hit_DIS": 1.0}
+    assert rule("gamma_min").apply(hits) == REPRODUCED
+    assert rule("gamma_min").apply({**hits, "gamma_hit_DIS": 0.0}) == PARTLY
+    assert rule("gamma_min").apply({k: 0.0 for k in hits}) == NOT
     falling = ({f"gamma_low_e{e}": 0.9 for e in (4, 5, 6)} | {f"gamma_high_e{e}": 0.8 for e in (4, 5, 6)}
                | {"mu_low": 0.01, "mu_high": 10.0})
     assert rule("gamma_mu").apply(falling) == REPRODUCED

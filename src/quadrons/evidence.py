@@ -50,10 +50,11 @@ from typing import Any
 import numpy as np
 
 from . import statistics
+from .verdicts import THRESHOLDS
 
 __all__ = ["PAPER_MU001", "PAPER_STATES", "CHAPTERS", "packing_numbers", "z_phi_scatter", "PuEvidence",
            "pu_evidence", "CellOrderEvidence", "fit_order_collapse", "cell_order_evidence", "qe_initial_state_ks",
-           "digest_evidence", "free_cut_bootstrap",
+           "digest_evidence", "free_cut_bootstrap", "gamma_minimum_sets", "GAMMA_MIN_CELLS", "rpc_violations",
            "mu_tag", "QE_MUS", "ConditionalEvidence",
            "conditional_evidence", "evidence", "FCM_CHAPTERS", "FCM_ORDERS", "UNIFORM_ORDERS", "TessellatedRun",
            "tessellate_runs", "FreeCellEvidence", "free_cell_evidence", "UniformMeasureEvidence", "centre_cells",
@@ -362,6 +363,21 @@ def digest_evidence(d: Any, n_boot: int = 200) -> dict:
             n_below_cut=int(np.count_nonzero(x < statistics.PAPER_E_CUT)))
     if "03_cell_order" in ev and not any(k.startswith("qe_ks_") for k in ev["03_cell_order"]):
         ev["03_cell_order"].update(qe_initial_state_ks(list(d), n_boot=n_boot))
+    if "04_conditional_pdfs" in ev and "gamma_hit_LIS" not in ev["04_conditional_pdfs"]:
+        # γ(e) from the digest's conditional means (with their bootstrap errors, cells resampled)
+        gammas = [statistics.gamma_ratio(a.conditional.e[a.conditional.e >= 3], a.conditional.mean[a.conditional.e >= 3],
+                                         a.conditional.error[a.conditional.e >= 3]) for a in d]
+        ev["04_conditional_pdfs"].update(gamma_minimum_sets([a.initial_state for a in d], gammas,
+                                                            [a.order for a in d]))
+    if "04_conditional_pdfs" in ev and "n_above_rpc_sig" not in ev["04_conditional_pdfs"]:
+        # the digest's conditional means at the orders the chapter uses (at least 5 cells)
+        kept = []
+        for a in d:
+            counts = np.bincount(a.order)
+            keep = np.array([e >= 3 and e < counts.size and counts[e] >= 5 for e in a.conditional.e], dtype=bool)
+            kept.append(statistics.gamma_ratio(a.conditional.e[keep], a.conditional.mean[keep],
+                                               a.conditional.error[keep]))
+        ev["04_conditional_pdfs"]["n_above_rpc_sig"] = rpc_violations(kept)
     return ev
 
 
@@ -431,6 +447,74 @@ class ConditionalEvidence:
     numbers: dict = field(default_factory=dict)
 
 
+#: Fewest cells of an order in every assembly of an initial state for that order to enter its γ(e) minimum (the
+#: rule's value, :data:`quadrons.verdicts.THRESHOLDS`).
+GAMMA_MIN_CELLS = int(THRESHOLDS["gamma_min"]["min_cells"])
+
+
+def gamma_minimum_sets(states: Sequence[str], gammas: Sequence[Any], orders: Sequence[np.ndarray],
+                       min_cells: int = GAMMA_MIN_CELLS,
+                       n_errors: float = THRESHOLDS["gamma_min"]["n_errors"]) -> dict[str, Any]:
+    """Where γ(e) is smallest, per initial state, with its uncertainty (issue 18's rule for the paper's "minimum
+    between e = 5 and 6").
+
+    For each initial state: γ_S(e), the mean over its assemblies (all μ) of γ(e), at the orders with at least
+    ``min_cells`` cells in every one of them (so that the membership does not change with e), its error the
+    combined standard error; the *accepted set* is every order whose γ_S lies within ``n_errors`` errors of the
+    smallest (the error of the difference).
+
+    Parameters
+    ----------
+    states : sequence of str
+        Each assembly's initial state.
+    gammas : sequence of GammaRatio
+        Each assembly's γ(e) (:func:`quadrons.statistics.gamma_ratio`).
+    orders : sequence of ndarray
+        Each assembly's cell orders (one per cell).
+
+    Returns
+    -------
+    dict
+        ``gamma_argmin_<S>`` (the order of the smallest γ_S), ``gamma_set_<S>`` (the accepted orders, "5,6"),
+        ``gamma_hit_<S>`` (1.0 if the set meets {5, 6}, else 0.0); nan (and "") for a state with no order left.
+    """
+    out: dict[str, Any] = {}
+    for state in ("LIS", "IIS", "DIS"):
+        idx = [k for k, st in enumerate(states) if st == state]
+        out[f"gamma_argmin_{state}"] = out[f"gamma_hit_{state}"] = math.nan
+        out[f"gamma_set_{state}"] = ""
+        if not idx:
+            continue
+        common = None
+        for k in idx:
+            counts = np.bincount(np.asarray(orders[k], dtype=np.int64))
+            ok = {int(e) for e in gammas[k].e if e < counts.size and counts[e] >= min_cells}
+            common = ok if common is None else common & ok
+        es = sorted(common or ())
+        if not es:
+            continue
+        g = np.array([[float(gammas[k].gamma[list(gammas[k].e).index(e)]) for e in es] for k in idx])
+        err = np.array([[float(gammas[k].error[list(gammas[k].e).index(e)]) for e in es] for k in idx])
+        mean = g.mean(axis=0)
+        se = np.sqrt(np.sum(err**2, axis=0)) / len(idx)
+        j = int(np.argmin(mean))
+        accepted = [e for e, m, sd in zip(es, mean, se) if m - mean[j] <= n_errors * math.hypot(sd, se[j])]
+        out[f"gamma_argmin_{state}"] = float(es[j])
+        out[f"gamma_set_{state}"] = ",".join(str(e) for e in accepted)
+        out[f"gamma_hit_{state}"] = 1.0 if {5, 6} & set(accepted) else 0.0
+    return out
+
+
+def rpc_violations(gammas: Sequence[Any], n_errors: float = THRESHOLDS["rpc_bound"]["n_errors"]) -> int:
+    """Points (assembly, e) whose γ(e) lies above the RPC bound γ = 1 by more than ``n_errors`` standard errors
+    (a point without an error counts if it lies above at all)."""
+    n = 0
+    for g in gammas:
+        err = np.where(np.isfinite(g.error), g.error, 0.0)
+        n += int(np.count_nonzero(g.gamma - 1.0 > n_errors * err))
+    return n
+
+
 def conditional_evidence(assemblies: Sequence[Any], n_boot: int = 200, min_cells: int = 5,
                          min_quadrons: int = 30) -> ConditionalEvidence:
     """γ(e) against the RPC bound (Sec. IV C), its minimum and its trend with mu; the collapse of P(v|e) per order;
@@ -457,7 +541,9 @@ def conditional_evidence(assemblies: Sequence[Any], n_boot: int = 200, min_cells
         points += [{"mu": s.mu, "state": s.initial_state, "e": int(e), "gamma": g}
                    for e, g in zip(gammas[-1].e, gammas[-1].gamma)]
     points = pd.DataFrame(points, columns=["mu", "state", "e", "gamma"])
-    numbers: dict[str, Any] = {"n_points": len(points), "n_above_rpc": int(np.count_nonzero(points["gamma"] > 1))}
+    numbers: dict[str, Any] = {"n_points": len(points), "n_above_rpc": int(np.count_nonzero(points["gamma"] > 1)),
+                               "n_above_rpc_sig": rpc_violations(gammas)}
+    numbers.update(gamma_minimum_sets([_state_of(s) for s in assemblies], gammas, [s.order for s in assemblies]))
     by_mu = points.groupby(["mu", "e"])["gamma"].mean().unstack()  # mean over initial states
     numbers.update({k: math.nan for k in ("mu_low", "mu_high", "argmin_low", "argmin_high")})
     numbers.update({f"gamma_{side}_e{e}": math.nan for side in ("low", "high") for e in (4, 5, 6)})

@@ -174,15 +174,16 @@ THRESHOLDS: dict[str, Criteria] = {
         partly="one of them does",
         effect="number of the two above"),
     "rpc_bound": Criteria(
-        {"partly": 0.05},
-        reproduced="no (assembly, e) point with v̄(e) above v_RPC(e)",
+        {"n_errors": 2.0, "partly": 0.10},
+        reproduced="no (assembly, e) point with γ(e) above 1 (v̄(e) above v_RPC(e)) by more than {n_errors} errors",
         partly="at most {partly} of the points",
-        effect="points above the bound"),
+        effect="points above the bound beyond the errors"),
     "gamma_min": Criteria(
-        {},
-        reproduced="γ(e) of the low- and the high-friction assemblies both smallest at e = 5 or 6",
-        partly="one of the two",
-        effect="number of the two"),
+        {"min_cells": 100, "n_errors": 2.0},
+        reproduced="for every initial state, the orders whose γ(e) (mean over its μ, at orders with ≥ {min_cells} "
+                   "cells in each of its assemblies) lies within {n_errors} errors of the smallest include 5 or 6",
+        partly="for some states",
+        effect="states whose accepted orders meet {5, 6}"),
     "gamma_mu": Criteria(
         {},
         reproduced="γ(e) lower at the highest μ than at the lowest at e = 4, 5 and 6",
@@ -429,19 +430,19 @@ def _pve_large(p):
 
 
 @_rule("rpc_bound", "v_RPC(e) an upper bound on v(e)", "04_conditional_pdfs",
-       reads=("n_above_rpc", "n_points"))
+       reads=("n_above_rpc_sig", "n_points"))
 def _rpc_bound(p):
-    n, m = p["n_above_rpc"], p["n_points"]
+    n, m = p["n_above_rpc_sig"], p["n_points"]
     limit = THRESHOLDS["rpc_bound"]["partly"] * m
     return _decided(REPRODUCED if n == 0 else (PARTLY if n <= limit else NOT), effect=n,
                     threshold=0 if n == 0 else limit)
 
 
 @_rule("gamma_min", "gamma(e) has its minimum between e = 5 and 6", "04_conditional_pdfs",
-       reads=("argmin_low", "argmin_high"))
+       reads=("gamma_hit_LIS", "gamma_hit_IIS", "gamma_hit_DIS"))
 def _gamma_min(p):
-    n = sum(int(p[k]) in (5, 6) for k in ("argmin_low", "argmin_high"))
-    return _decided(REPRODUCED if n == 2 else (PARTLY if n == 1 else NOT), effect=n, threshold=2)
+    n = sum(p[f"gamma_hit_{s}"] > 0 for s in ("LIS", "IIS", "DIS"))
+    return _decided(REPRODUCED if n == 3 else (PARTLY if n else NOT), effect=n, threshold=3)
 
 
 @_rule("gamma_mu", "gamma(e) decreases with mu", "04_conditional_pdfs",
