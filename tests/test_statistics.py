@@ -531,3 +531,23 @@ def test_vbar_prediction_extrapolates_gamma_above_the_largest_order():
     for bad, message in (({}, "empty"), ([0.2], "mapping"), ({2: 0.1}, "integers >= 3"), ({3: -1.0}, "positive")):
         with pytest.raises(ValueError, match=message):
             st.vbar_prediction(order, bad)
+
+
+def test_collapse_metric_spread_error_is_the_sampling_error_of_the_ks_distance():
+    """Two exponentials of rates 1 and 1.2 (20,000 values each): the KS distance sits at x* = ln 1.2 / 0.2, where its
+    sampling error is sqrt(F_a(1-F_a)/n + F_b(1-F_b)/n) = 0.0048; the bootstrap gives it within 25 %. Each value
+    repeated in clusters of 4 (4 times the values, the same information) with those clusters as the groups: the
+    same error, where resampling the values alone would halve it."""
+    rng = np.random.default_rng(35)
+    n = 20_000
+    a, b = rng.exponential(1.0, n), rng.exponential(1 / 1.2, n)
+    res = st.collapse_metric([a, b], n_boot=300, seed=3)
+    x = math.log(1.2) / 0.2
+    fa, fb = 1 - math.exp(-x), 1 - math.exp(-1.2 * x)
+    want = math.sqrt(fa * (1 - fa) / n + fb * (1 - fb) / n)
+    assert res.spread_error == pytest.approx(want, rel=0.25)
+    groups = [np.repeat(np.arange(n), 4)] * 2
+    clustered = st.collapse_metric([np.repeat(a, 4), np.repeat(b, 4)], groups=groups, n_boot=300, seed=3)
+    naive = st.collapse_metric([np.repeat(a, 4), np.repeat(b, 4)], n_boot=300, seed=3)
+    assert clustered.spread_error == pytest.approx(want, rel=0.25)
+    assert naive.spread_error < 0.7 * clustered.spread_error

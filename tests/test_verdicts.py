@@ -73,17 +73,29 @@ def test_friction_and_the_two_states_at_high_friction():
 
 
 def test_collapse_rules():
-    assert rule("pu_collapse").apply({"ratio_u": 0.9, "ratio_v": 3.0}) == REPRODUCED
-    assert rule("pu_collapse").apply({"ratio_u": 1.5, "ratio_v": 3.0}) == PARTLY
-    assert rule("pu_collapse").apply({"ratio_u": 3.5, "ratio_v": 3.0}) == NOT
-    assert rule("qe_collapse").apply({"ratio_collapsed": 0.5, "ratio_raw": 0.4}) == NOT  # not better than raw
-    small = {"ratio_e3": 0.8, "ratio_e4": 0.9, "ratio_e5": 1.0}
+    """Collapses are judged on the effect size, the largest pairwise KS distance, not on its ratio to the noise
+    (which tightens as the sample grows): reproduced at <= 0.05 and <= 0.25 x the unscaled variable's; partly at
+    <= 0.10."""
+    pu = rule("pu_collapse")
+    assert pu.apply({"ks_u": 0.03, "ks_u_err": 0.004, "ks_v": 0.20}) == REPRODUCED
+    assert pu.apply({"ks_u": 0.03, "ks_u_err": 0.004, "ks_v": 0.10}) == PARTLY  # rescaling gained too little
+    assert pu.apply({"ks_u": 0.08, "ks_u_err": 0.004, "ks_v": 0.50}) == PARTLY
+    assert pu.apply({"ks_u": 0.12, "ks_u_err": 0.004, "ks_v": 0.50}) == NOT
+    assert pu.apply({"ks_u": 0.03, "ks_v": 0.20}) == REPRODUCED  # an older digest: no error, no verdict lost
+    v = pu.assess({"ks_u": 0.052, "ks_u_err": 0.004, "ks_v": 0.5})
+    assert v.verdict == PARTLY and v.threshold == 0.10 and v.error == 0.004
+    assert pu.assess({"ks_u": 0.048, "ks_u_err": 0.004, "ks_v": 0.5}).borderline
+    qe = rule("qe_collapse")
+    assert qe.apply({"ks_collapsed": 0.04, "ks_collapsed_err": 0.01, "ks_raw": 0.3}) == REPRODUCED
+    assert qe.apply({"ks_collapsed": 0.078, "ks_collapsed_err": 0.005, "ks_raw": 0.3}) == PARTLY
+    small = {"ks_e3": 0.02, "ks_e4": 0.03, "ks_e5": 0.04} | {f"ks_e{e}_err": 0.005 for e in (3, 4, 5)}
     assert rule("pve_small").apply(small) == REPRODUCED
-    assert rule("pve_small").apply({**small, "ratio_e5": 1.9}) == PARTLY
-    assert rule("pve_small").apply({**small, "ratio_e5": 2.1}) == NOT
-    assert rule("pve_large").apply({**small, "ratio_e6": 1.2, "ratio_e8": 1.5}) == REPRODUCED
-    assert rule("pve_large").apply({**small, "ratio_e6": 0.7, "ratio_e8": 1.5}) == PARTLY
-    assert rule("pve_large").apply({**small, "ratio_e6": 0.7, "ratio_e8": 0.5}) == NOT
+    assert rule("pve_small").apply({**small, "ks_e5": 0.09}) == PARTLY
+    assert rule("pve_small").assess({**small, "ks_e5": 0.11}).effect == 0.11
+    assert rule("pve_small").apply({**small, "ks_e5": 0.11}) == NOT
+    assert rule("pve_large").apply({**small, "ks_e6": 0.05, "ks_e8": 0.06}) == REPRODUCED
+    assert rule("pve_large").apply({**small, "ks_e6": 0.03, "ks_e8": 0.06}) == PARTLY
+    assert rule("pve_large").apply({**small, "ks_e6": 0.03, "ks_e8": 0.01}) == NOT
 
 
 def test_sigma_r_and_the_cut():

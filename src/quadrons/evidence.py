@@ -17,13 +17,14 @@ The keys, by chapter:
   for S = LIS, IIS, DIS (means over seeds);
 - ``02_phi_prime`` (:func:`z_phi_scatter`, :func:`pu_evidence`): ``zfit_rms_phi``, ``zfit_rms_phi_prime``,
   ``zfit_ratio``; ``pu_form``, ``alpha``, ``alpha_err``, ``pu_chi2``, ``pu_ks``, ``ratio_u``, ``ratio_v``,
-  ``ks_u``, ``ks_v`` (over the paper's states LIS and DIS where present);
+  ``ks_u``, ``ks_v`` and their cluster-bootstrap errors ``ks_u_err``, ``ks_v_err`` (over the paper's states LIS
+  and DIS where present);
 - ``03_cell_order`` (:func:`cell_order_evidence`): ``mu_low``, ``mu_high``, ``large_low``, ``large_high``,
   ``sigma_r``, ``sigma_r_err``, ``sigma_chi2``, ``sigma_r_free``, ``e_cut_free``, ``n_below_cut``,
-  ``ratio_collapsed``, ``ratio_raw``; ``qe_ks_<mu>``, ``qe_ks_err_<mu>`` (:func:`qe_initial_state_ks`);
+  ``ratio_collapsed``, ``ratio_raw``, ``ks_collapsed``, ``ks_raw`` (+ ``_err``); ``qe_ks_<mu>``, ``qe_ks_err_<mu>`` (:func:`qe_initial_state_ks`);
 - ``04_conditional_pdfs`` (:func:`conditional_evidence`): ``n_points``, ``n_above_rpc``, ``mu_low``, ``mu_high``,
   ``gamma_low_e<e>``/``gamma_high_e<e>`` (e = 4, 5, 6), ``argmin_low``, ``argmin_high``, ``ratio_e<e>``
-  (e = 3 ... 10), ``ratio_u``, ``ratio_eq``, ``r_within``, ``r_within_lo``, ``r_within_hi``, ``r_pooled``.
+  and ``ks_e<e>`` (+ ``_err``) (e = 3 ... 10), ``ratio_u``, ``ratio_eq``, ``r_within``, ``r_within_lo``, ``r_within_hi``, ``r_pooled``.
 
 Chapters 05 and 06 compare the packings with the free cell model (:data:`FCM_CHAPTERS`). Their numbers need what
 the records do not keep: each packing tessellated with both grain vertices (:func:`tessellate_runs`) and the free
@@ -194,7 +195,8 @@ def pu_evidence(assemblies: Sequence[Any], bins: Any = 50, n_boot: int = 200, pu
         m_u = m_v = None
     numbers = {"pu_form": fit.form, "alpha": fit.alpha, "alpha_err": fit.alpha_error, "pu_chi2": fit.reduced_chi2,
                "pu_ks": fit.ks, "ratio_u": m_u.ratio if m_u else math.nan, "ratio_v": m_v.ratio if m_v else math.nan,
-               "ks_u": m_u.spread if m_u else math.nan, "ks_v": m_v.spread if m_v else math.nan}
+               "ks_u": m_u.spread if m_u else math.nan, "ks_v": m_v.spread if m_v else math.nan,
+               "ks_u_err": m_u.spread_error if m_u else math.nan, "ks_v_err": m_v.spread_error if m_v else math.nan}
     return PuEvidence(shown=shown, fits=fits, fit=fit, metric_u=m_u, metric_v=m_v, numbers=numbers)
 
 
@@ -361,6 +363,25 @@ def digest_evidence(d: Any, n_boot: int = 200) -> dict:
             sigma_r_free=free_fit.params["sigma_r"], e_cut_free=free_fit.params["e_cut"],
             e_cut_free_err=free_cut_bootstrap(list(d), n_boot=n_boot), e_prime_min=float(x.min()),
             n_below_cut=int(np.count_nonzero(x < statistics.PAPER_E_CUT)))
+    if "03_cell_order" in ev and "ks_collapsed" not in ev["03_cell_order"]:
+        # the collapse of Q(e): a digest keeps every cell's order, and a cell of order e has e quadrons, so the
+        # per-quadron orders and their cells are rebuilt exactly
+        class _Cells:
+            def __init__(self, a):
+                self.order = a.order
+                self.cell_order = np.repeat(self.order, self.order)
+                self.cell = np.repeat(np.arange(self.order.size), self.order)
+
+        rebuilt = [_Cells(a) for a in d]
+        if len(rebuilt) >= 2:
+            rng = np.random.default_rng(0)
+            groups = [c.cell for c in rebuilt]
+            mc = statistics.collapse_metric([_spread_orders(c, True, rng) for c in rebuilt], groups=groups,
+                                            n_boot=n_boot)
+            mr = statistics.collapse_metric([_spread_orders(c, False, rng) for c in rebuilt], groups=groups,
+                                            n_boot=n_boot)
+            ev["03_cell_order"].update(ks_collapsed=mc.spread, ks_collapsed_err=mc.spread_error, ks_raw=mr.spread,
+                                       ks_raw_err=mr.spread_error)
     if "03_cell_order" in ev and not any(k.startswith("qe_ks_") for k in ev["03_cell_order"]):
         ev["03_cell_order"].update(qe_initial_state_ks(list(d), n_boot=n_boot))
     if "04_conditional_pdfs" in ev and "gamma_hit_LIS" not in ev["04_conditional_pdfs"]:
@@ -413,7 +434,11 @@ def cell_order_evidence(assemblies: Sequence[Any], n_boot: int = 200) -> CellOrd
         m_raw = statistics.collapse_metric([_spread_orders(s, False, rng) for s in assemblies], groups=groups,
                                            n_boot=n_boot)
     numbers.update(ratio_collapsed=m_collapsed.ratio if m_collapsed else math.nan,
-                   ratio_raw=m_raw.ratio if m_raw else math.nan)
+                   ratio_raw=m_raw.ratio if m_raw else math.nan,
+                   ks_collapsed=m_collapsed.spread if m_collapsed else math.nan,
+                   ks_collapsed_err=m_collapsed.spread_error if m_collapsed else math.nan,
+                   ks_raw=m_raw.spread if m_raw else math.nan,
+                   ks_raw_err=m_raw.spread_error if m_raw else math.nan)
     numbers.update(qe_initial_state_ks(assemblies, n_boot=n_boot))
     return CellOrderEvidence(sigma_fit=sigma_fit, free_fit=free_fit, weighted=weighted, metric_collapsed=m_collapsed,
                              metric_raw=m_raw, numbers=numbers)
@@ -572,13 +597,15 @@ def conditional_evidence(assemblies: Sequence[Any], n_boot: int = 200, min_cells
                      "systems": len(assemblies)})
     for e in range(3, 11):
         chosen = [s for s in assemblies if np.count_nonzero(s.cell_order == e) >= min_quadrons]
-        ratio = math.nan
+        ratio = ks = ks_err = math.nan
         if len(chosen) >= 2:
             m = statistics.collapse_metric([s.v[s.cell_order == e] for s in chosen],
                                            groups=[s.cell[s.cell_order == e] for s in chosen], n_boot=n_boot)
             rows.append({"collapse": f"P(v|e = {e})", "ratio": m.ratio, "spread": m.spread, "systems": len(chosen)})
-            ratio = m.ratio
+            ratio, ks, ks_err = m.ratio, m.spread, m.spread_error
         numbers[f"ratio_e{e}"] = ratio
+        numbers[f"ks_e{e}"] = ks
+        numbers[f"ks_e{e}_err"] = ks_err
     numbers["ratio_u"] = u_metric.ratio if u_metric is not None else math.nan
     numbers["ratio_eq"] = e_metric.ratio if e_metric is not None else math.nan
     metrics = pd.DataFrame(rows, columns=["collapse", "ratio", "spread", "systems"])

@@ -416,6 +416,10 @@ class CollapseMetric(_Result):
         ``spread / null_q95``: at or below about 1 the systems collapse to within sampling noise.
     p_value : float
         Fraction of ``null`` at or above ``spread`` (0 means below ``1/len(null)``).
+    spread_error : float
+        Cluster-bootstrap standard error of ``spread`` (every system resampled by its groups; for ``"ks"`` the
+        distances of a resample are taken on a grid of :data:`KS_GRID` quantiles of the pooled data, which
+        resolves them to 1/KS_GRID); the error of the effect size that the verdicts read.
     """
 
     metric: str
@@ -427,6 +431,7 @@ class CollapseMetric(_Result):
     null_q95: float
     ratio: float
     p_value: float
+    spread_error: float = math.nan
 
 
 @dataclasses.dataclass(frozen=True, eq=False)
@@ -1647,6 +1652,7 @@ def collapse_metric(
         values = _pooled_null(systems, metric, edges, widths, n_boot, rng)
     q95 = float(np.percentile(values, 95))
     ratio = spread / q95 if q95 > 0 else (math.inf if spread > 0 else math.nan)
+    spread_error = _spread_bootstrap(systems, metric, widths, n_boot, rng)
     return CollapseMetric(
         metric=metric,
         spread=spread,
@@ -1657,7 +1663,41 @@ def collapse_metric(
         null_q95=q95,
         ratio=float(ratio),
         p_value=float(np.mean(values >= spread)),
+        spread_error=spread_error,
     )
+
+
+#: Quantiles of the pooled data at which the bootstrap of a KS spread evaluates the resampled distributions.
+KS_GRID = 4096
+
+
+def _spread_bootstrap(systems, metric, widths, n_boot, rng) -> float:
+    """Standard error of the largest pairwise distance under the cluster bootstrap (each system resampled)."""
+    k = len(systems)
+    if metric == "ks":
+        pooled = np.concatenate([s.sorted for s in systems])
+        grid = np.unique(np.quantile(pooled, np.linspace(0.0, 1.0, KS_GRID + 1)))
+        at = [np.searchsorted(s.sorted, grid, side="right") for s in systems]  # values <= each grid point
+    spreads = np.empty(n_boot)
+    res = [_Resampler(s.x.size, s.codes_sorted if metric == "ks" else s.codes, s.n_units, rng) for s in systems]
+    for b in builtins.range(n_boot):
+        curves = []
+        for s, r, i in zip(systems, res, builtins.range(k)):
+            w = r.weights()
+            if metric == "ks":
+                c = np.concatenate([[0.0], np.cumsum(w)])
+                curves.append(c[at[i]] / c[-1])
+            else:
+                inside = s.idx >= 0
+                curves.append(np.bincount(s.idx[inside], weights=w[inside], minlength=widths.size)
+                              / (w.sum() * widths))
+        best = 0.0
+        for i in builtins.range(k):
+            for j in builtins.range(i + 1, k):
+                d = np.abs(curves[i] - curves[j])
+                best = max(best, float(d.max() if metric == "ks" else np.sum(d * widths)))
+        spreads[b] = best
+    return float(spreads.std(ddof=1))
 
 
 def _pooled_null(systems, metric, edges, widths, n_boot, rng) -> np.ndarray:

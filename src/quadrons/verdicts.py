@@ -128,10 +128,11 @@ THRESHOLDS: dict[str, Criteria] = {
         partly="never",
         effect="rms in φ′ / rms in φ"),
     "pu_collapse": Criteria(
-        {"ratio": 1.0},
-        reproduced="collapse ratio of P(u) ≤ {ratio} and below that of P(v)",
-        partly="below that of P(v)",
-        effect="collapse ratio of P(u) (largest pairwise KS / bootstrap 95th percentile)"),
+        {"ks": 0.05, "gain": 0.25, "partly": 0.10},
+        reproduced="the largest pairwise KS distance between the assemblies' P(u) ≤ {ks} and ≤ {gain} × that of "
+                   "P(v)",
+        partly="≤ {partly}",
+        effect="largest pairwise KS distance of P(u) (cluster-bootstrap error); the noise ratio is information"),
     "pu_tail": Criteria(
         {"chi2": 2.0},
         reproduced="reduced χ² of the exponential-tail form ≤ {chi2}",
@@ -143,10 +144,11 @@ THRESHOLDS: dict[str, Criteria] = {
         partly="never",
         effect="fraction at high μ − fraction at low μ"),
     "qe_collapse": Criteria(
-        {"ratio": 1.0},
-        reproduced="collapse ratio of ē e Q(e) against e′ ≤ {ratio} and below that of Q(e) against e",
-        partly="below that of Q(e) against e",
-        effect="collapse ratio"),
+        {"ks": 0.05, "gain": 0.25, "partly": 0.10},
+        reproduced="the largest pairwise KS distance of ē e Q(e) against e′ ≤ {ks} and ≤ {gain} × that of "
+                   "e Q(e) against e",
+        partly="≤ {partly}",
+        effect="largest pairwise KS distance against e′ (cluster-bootstrap error)"),
     "qe_initial_state": Criteria(
         {"ks": 0.05},
         reproduced="at every μ the largest Kolmogorov–Smirnov distance between the Q(e) of two initial states "
@@ -164,13 +166,13 @@ THRESHOLDS: dict[str, Criteria] = {
         partly="within {partly} × 0.076 of it",
         effect="|e′_c − (−0.076)|"),
     "pve_small": Criteria(
-        {"ratio": 1.0, "partly": 2.0},
-        reproduced="collapse ratio of P(v|e) ≤ {ratio} at e = 3, 4 and 5",
-        partly="≤ {partly} at all three",
-        effect="largest collapse ratio at e = 3–5"),
+        {"ks": 0.05, "partly": 0.10},
+        reproduced="the largest pairwise KS distance of P(v|e) ≤ {ks} at each of e = 3, 4, 5",
+        partly="≤ {partly} at each",
+        effect="largest of the three KS distances (cluster-bootstrap error)"),
     "pve_large": Criteria(
         {},
-        reproduced="the collapse ratios at e = 6 and e = 8 both exceed the largest at e = 3–5",
+        reproduced="the KS distances of P(v|e) at e = 6 and at e = 8 both exceed the largest at e = 3–5",
         partly="one of them does",
         effect="number of the two above"),
     "rpc_bound": Criteria(
@@ -333,19 +335,17 @@ def _z_phi_prime(p):
     return _decided(REPRODUCED if r < t["ratio"] else NOT, effect=r, threshold=t["ratio"])
 
 
-def _collapse(key: str, ratio: float, raw: float) -> Verdict:
-    limit = THRESHOLDS[key]["ratio"]
-    if ratio <= limit and ratio < raw:
-        verdict = REPRODUCED
-    else:
-        verdict = PARTLY if ratio < raw else NOT
-    return _decided(verdict, effect=ratio, threshold=limit)
+def _collapse(key: str, ks: float, ks_err: float | None, raw: float) -> Verdict:
+    t = THRESHOLDS[key]
+    if ks <= t["ks"] and ks <= t["gain"] * raw:
+        return _decided(REPRODUCED, effect=ks, error=ks_err, threshold=t["ks"])
+    return _decided(PARTLY if ks <= t["partly"] else NOT, effect=ks, error=ks_err, threshold=t["partly"])
 
 
 @_rule("pu_collapse", "collapse of P(u)", "02_phi_prime",
-       reads=("ratio_u", "ratio_v"))
+       reads=("ks_u", "ks_u_err", "ks_v"))
 def _pu_collapse(p):
-    return _collapse("pu_collapse", p["ratio_u"], p["ratio_v"])
+    return _collapse("pu_collapse", p["ks_u"], p.get("ks_u_err"), p["ks_v"])
 
 
 @_rule("pu_tail", "exponential tail of P(u) with a rational prefactor", "02_phi_prime",
@@ -366,9 +366,9 @@ def _large_cells(p):
 
 
 @_rule("qe_collapse", "collapse of e_mean e Q(e) against e'", "03_cell_order",
-       reads=("ratio_collapsed", "ratio_raw"))
+       reads=("ks_collapsed", "ks_collapsed_err", "ks_raw"))
 def _qe_collapse(p):
-    return _collapse("qe_collapse", p["ratio_collapsed"], p["ratio_raw"])
+    return _collapse("qe_collapse", p["ks_collapsed"], p.get("ks_collapsed_err"), p["ks_raw"])
 
 
 _QE_TAGS = ("mu001", "mu01", "mu02", "mu05", "mu10")
@@ -412,20 +412,22 @@ def _cut(p):
 
 # ---------------------------------------------------------------------------------- 04 conditional PDFs
 @_rule("pve_small", "collapse of P(v|e) for e <= 5", "04_conditional_pdfs",
-       reads=("ratio_e3", "ratio_e4", "ratio_e5"))
+       reads=("ks_e3", "ks_e4", "ks_e5", "ks_e3_err", "ks_e4_err", "ks_e5_err"))
 def _pve_small(p):
     t = THRESHOLDS["pve_small"]
-    r = max(p[f"ratio_e{e}"] for e in (3, 4, 5))
-    if r <= t["ratio"]:
-        return _decided(REPRODUCED, effect=r, threshold=t["ratio"])
-    return _decided(PARTLY if r <= t["partly"] else NOT, effect=r, threshold=t["partly"])
+    ks = {e: p[f"ks_e{e}"] for e in (3, 4, 5)}
+    worst = max(ks, key=ks.get)
+    err = p.get(f"ks_e{worst}_err")  # an error is reported, not needed for the verdict
+    if ks[worst] <= t["ks"]:
+        return _decided(REPRODUCED, effect=ks[worst], error=err, threshold=t["ks"])
+    return _decided(PARTLY if ks[worst] <= t["partly"] else NOT, effect=ks[worst], error=err, threshold=t["partly"])
 
 
 @_rule("pve_large", "weaker collapse of P(v|e) at e = 6, 8", "04_conditional_pdfs",
-       reads=("ratio_e3", "ratio_e4", "ratio_e5", "ratio_e6", "ratio_e8"))
+       reads=("ks_e3", "ks_e4", "ks_e5", "ks_e6", "ks_e8"))
 def _pve_large(p):
-    small = max(p[f"ratio_e{e}"] for e in (3, 4, 5))
-    n = sum(p[f"ratio_e{e}"] > small for e in (6, 8))
+    small = max(p[f"ks_e{e}"] for e in (3, 4, 5))
+    n = sum(p[f"ks_e{e}"] > small for e in (6, 8))
     return _decided(REPRODUCED if n == 2 else (PARTLY if n == 1 else NOT), effect=n, threshold=2)
 
 
