@@ -305,3 +305,22 @@ def test_rpc_violations_count_only_beyond_two_errors():
     g = GammaRatio(np.array([3, 4, 5, 6]), np.array([1.03, 1.01, 0.9, 1.002]), np.array([0.01, 0.01, 0.01, np.nan]))
     assert evidence.rpc_violations([g]) == 2  # 1.03 (3 errors above) and 1.002 (no error: above at all)
     assert evidence.rpc_violations([g], n_errors=5) == 1
+
+
+def test_pu_tail_numbers_see_an_exponential_tail_and_its_rate():
+    """Gamma-distributed u (shape 2, scale 1/2: ln P = ln u - 2u, nearly straight far out) against a tail of
+    density exp(-(u/1.5)^4) (ln P quartic): the first departs from a line by little over its range and its slope is
+    near -2 + 1/u (-1.7 at u = 3.5); the second bends by more than the rule's 0.2. Two assemblies whose rates
+    differ by 20 % differ in slope by more than 10 %."""
+    from quadrons.digest import U_EDGES
+
+    st = statistics
+    rng = np.random.default_rng(8)
+    expo = [st.histogram_pdf(rng.gamma(2.0, 0.5, 400_000), U_EDGES, n_boot=0) for _ in range(2)]
+    n = evidence.pu_tail_numbers(expo)
+    assert n["pu_tail_curvature"] < 0.1 and n["pu_tail_slope_dev"] < 0.05
+    assert -2.0 < n["pu_tail_slope"] < -1.5 and n["pu_tail_lo"] < n["pu_tail_hi"]
+    quartic = [st.histogram_pdf(1.5 * rng.gamma(0.25, 1.0, 400_000) ** 0.25, U_EDGES, n_boot=0) for _ in range(2)]
+    assert evidence.pu_tail_numbers(quartic)["pu_tail_curvature"] > 0.2  # about 0.3: bent, by the rule
+    mixed = [expo[0], st.histogram_pdf(rng.gamma(2.0, 0.6, 400_000), U_EDGES, n_boot=0)]
+    assert evidence.pu_tail_numbers(mixed)["pu_tail_slope_dev"] > 0.10

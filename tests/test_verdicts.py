@@ -238,3 +238,12 @@ def test_qe_initial_state_rule():
     assert r.apply({f"qe_ks_{t}": 0.3 for t in tags} | {f"qe_ks_err_{t}": 0.005 for t in tags}) == NOT
     assert r.assess({**base, "qe_ks_mu05": 0.053, "qe_ks_err_mu05": 0.004}).borderline
     assert r.apply({**base, "qe_ks_mu02": math.nan}) == "undetermined (no qe_ks_mu02)"
+
+
+def test_pu_tail_rule():
+    """Straight in ln P (a parabola departs by < 0.2) and one rate (slopes within 10 %): reproduced; one: partly."""
+    r = rule("pu_tail")
+    assert r.apply({"pu_tail_curvature": 0.05, "pu_tail_slope_dev": 0.04}) == REPRODUCED
+    assert r.apply({"pu_tail_curvature": 0.5, "pu_tail_slope_dev": 0.04}) == PARTLY
+    assert r.apply({"pu_tail_curvature": 0.05, "pu_tail_slope_dev": 0.2}) == PARTLY
+    assert r.apply({"pu_tail_curvature": 0.5, "pu_tail_slope_dev": 0.2}) == NOT

@@ -55,7 +55,7 @@ from .verdicts import THRESHOLDS
 
 __all__ = ["PAPER_MU001", "PAPER_STATES", "CHAPTERS", "packing_numbers", "z_phi_scatter", "PuEvidence",
            "pu_evidence", "CellOrderEvidence", "fit_order_collapse", "cell_order_evidence", "qe_initial_state_ks",
-           "digest_evidence", "free_cut_bootstrap", "gamma_minimum_sets", "GAMMA_MIN_CELLS", "rpc_violations",
+           "digest_evidence", "free_cut_bootstrap", "pu_tail_numbers", "gamma_minimum_sets", "GAMMA_MIN_CELLS", "rpc_violations",
            "mu_tag", "QE_MUS", "ConditionalEvidence",
            "conditional_evidence", "evidence", "FCM_CHAPTERS", "FCM_ORDERS", "UNIFORM_ORDERS", "TessellatedRun",
            "tessellate_runs", "FreeCellEvidence", "free_cell_evidence", "UniformMeasureEvidence", "centre_cells",
@@ -168,6 +168,51 @@ class PuEvidence:
     numbers: dict = field(default_factory=dict)
 
 
+def pu_tail_numbers(pdfs: Sequence[Any]) -> dict[str, float]:
+    """Is the tail of P(u) exponential, with one rate for all assemblies? (the paper's eq. 8, judged by issue 18's
+    rule, from histograms alone: records and digests give the same numbers on the same bins).
+
+    Over the tail bins (u above the pooled density's maximum) where the pooled density lies between
+    ``lo`` and ``hi`` times its maximum (:data:`quadrons.verdicts.THRESHOLDS` ``pu_tail``), ln P(u) is fitted by a
+    straight line and by a parabola (unweighted least squares on the bin centres): ``pu_tail_curvature`` is how far
+    the parabola departs from its chord over the range, |c| (u_hi - u_lo)^2 / 4, in units of ln P;
+    ``pu_tail_slope`` the pooled line's slope (-alpha); ``pu_tail_slope_dev`` the largest relative departure of one
+    assembly's slope (its own line on the same bins) from the pooled one; ``pu_tail_lo``, ``pu_tail_hi`` the range.
+
+    Parameters
+    ----------
+    pdfs : sequence of Pdf
+        Each assembly's P(u) on common bins (``quadrons.digest.U_EDGES``), with counts.
+    """
+    t = THRESHOLDS["pu_tail"]
+    nan = {k: math.nan for k in ("pu_tail_curvature", "pu_tail_slope", "pu_tail_slope_dev", "pu_tail_lo",
+                                 "pu_tail_hi")}
+    if not pdfs:
+        return nan
+    edges = np.asarray(pdfs[0].edges, dtype=float)
+    widths = np.diff(edges)
+    centres = 0.5 * (edges[1:] + edges[:-1])
+    counts = np.sum([np.asarray(p.counts, dtype=float) for p in pdfs], axis=0)
+    dens = counts / (sum(int(p.n) for p in pdfs) * widths)
+    peak = int(np.argmax(dens))
+    tail = (np.arange(dens.size) > peak) & (dens >= t["lo"] * dens[peak]) & (dens <= t["hi"] * dens[peak])
+    if np.count_nonzero(tail) < 4:
+        return nan
+    u, y = centres[tail], np.log(dens[tail])
+    slope = float(np.polyfit(u, y, 1)[0])
+    curvature = float(abs(np.polyfit(u, y, 2)[0]) * (u[-1] - u[0]) ** 2 / 4)
+    devs = []
+    for p in pdfs:
+        c = np.asarray(p.counts, dtype=float)
+        sel = tail & (c > 0)
+        if np.count_nonzero(sel) >= 3:
+            own = np.polyfit(centres[sel], np.log(c[sel] / (int(p.n) * widths[sel])), 1)[0]
+            devs.append(abs(own / slope - 1.0))
+    return {"pu_tail_curvature": curvature, "pu_tail_slope": slope,
+            "pu_tail_slope_dev": float(max(devs)) if devs else math.nan, "pu_tail_lo": float(u[0]),
+            "pu_tail_hi": float(u[-1])}
+
+
 def pu_evidence(assemblies: Sequence[Any], bins: Any = 50, n_boot: int = 200, pu_form: str | None = None) -> PuEvidence:
     """Fit :math:`P(u) = f(u) e^{-\\alpha u}` to the pooled u of the paper's states (Sec. IV A, Fig. 5) and measure
     the collapse of P(u) and P(v) across assemblies (:func:`~quadrons.statistics.collapse_metric`).
@@ -197,6 +242,9 @@ def pu_evidence(assemblies: Sequence[Any], bins: Any = 50, n_boot: int = 200, pu
                "pu_ks": fit.ks, "ratio_u": m_u.ratio if m_u else math.nan, "ratio_v": m_v.ratio if m_v else math.nan,
                "ks_u": m_u.spread if m_u else math.nan, "ks_v": m_v.spread if m_v else math.nan,
                "ks_u_err": m_u.spread_error if m_u else math.nan, "ks_v_err": m_v.spread_error if m_v else math.nan}
+    from .digest import U_EDGES
+
+    numbers.update(pu_tail_numbers([statistics.histogram_pdf(s.u, U_EDGES, n_boot=0) for s in shown]))
     return PuEvidence(shown=shown, fits=fits, fit=fit, metric_u=m_u, metric_v=m_v, numbers=numbers)
 
 
@@ -363,6 +411,8 @@ def digest_evidence(d: Any, n_boot: int = 200) -> dict:
             sigma_r_free=free_fit.params["sigma_r"], e_cut_free=free_fit.params["e_cut"],
             e_cut_free_err=free_cut_bootstrap(list(d), n_boot=n_boot), e_prime_min=float(x.min()),
             n_below_cut=int(np.count_nonzero(x < statistics.PAPER_E_CUT)))
+    if "02_phi_prime" in ev and "pu_tail_curvature" not in ev["02_phi_prime"]:
+        ev["02_phi_prime"].update(pu_tail_numbers([a.pdf("u") for a in _paper_subset(list(d))]))
     if "03_cell_order" in ev and "ks_collapsed" not in ev["03_cell_order"]:
         # the collapse of Q(e): a digest keeps every cell's order, and a cell of order e has e quadrons, so the
         # per-quadron orders and their cells are rebuilt exactly

@@ -134,10 +134,12 @@ THRESHOLDS: dict[str, Criteria] = {
         partly="≤ {partly}",
         effect="largest pairwise KS distance of P(u) (cluster-bootstrap error); the noise ratio is information"),
     "pu_tail": Criteria(
-        {"chi2": 2.0},
-        reproduced="reduced χ² of the exponential-tail form ≤ {chi2}",
-        partly="otherwise",
-        effect="reduced χ²"),
+        {"lo": 1e-3, "hi": 1e-1, "curvature": 0.2, "slope": 0.10},
+        reproduced="over the u where the pooled P(u) lies between {lo} and {hi} of its maximum, a parabola fitted to "
+                   "ln P(u) departs from its chord by less than {curvature} and every assembly's slope of ln P(u) "
+                   "is within {slope} of the pooled slope",
+        partly="one of the two",
+        effect="departure from a straight line (ln P units)"),
     "large_cells": Criteria(
         {},
         reproduced="the fraction of cells of order ≥ 6 is larger at the highest μ than at the lowest",
@@ -349,10 +351,13 @@ def _pu_collapse(p):
 
 
 @_rule("pu_tail", "exponential tail of P(u) with a rational prefactor", "02_phi_prime",
-       reads=("pu_chi2",))
+       reads=("pu_tail_curvature", "pu_tail_slope_dev"))
 def _pu_tail(p):
     t = THRESHOLDS["pu_tail"]
-    return _decided(REPRODUCED if p["pu_chi2"] <= t["chi2"] else PARTLY, effect=p["pu_chi2"], threshold=t["chi2"])
+    straight = p["pu_tail_curvature"] < t["curvature"]
+    one_rate = p["pu_tail_slope_dev"] <= t["slope"]
+    verdict = REPRODUCED if straight and one_rate else (PARTLY if straight or one_rate else NOT)
+    return _decided(verdict, effect=p["pu_tail_curvature"], threshold=t["curvature"])
 
 
 # ----------------------------------------------------------------------------------------- 03 cell order
