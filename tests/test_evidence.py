@@ -185,6 +185,7 @@ def test_free_cell_evidence_agrees_with_direct_computation(fcm_runs):
         pred = statistics.vbar_prediction(s.order, {e: fc.v_mean for e, fc in free.items()})
         below += pred.vbar < s.v.mean()
     assert n["n_below"] == below and n["n_assemblies"] == len(runs) == 4
+    assert 0 <= n["n_above_fcm_sig"] <= len(runs) - below  # only those above the bound can be above it by 2 errors
     # Fig. 20 at mu = 10: FCM mean minus the packings' pooled mean, per order
     v10 = np.concatenate([s.v[s.cell_order == 4] for s in fce.assemblies if s.mu == 10.0])
     assert n["mu20"] == 10.0 and n["d20_centroid_e4"] == pytest.approx(free[4].v_mean - v10.mean(), rel=1e-12)
@@ -324,3 +325,15 @@ def test_pu_tail_numbers_see_an_exponential_tail_and_its_rate():
     assert evidence.pu_tail_numbers(quartic)["pu_tail_curvature"] > 0.2  # about 0.3: bent, by the rule
     mixed = [expo[0], st.histogram_pdf(rng.gamma(2.0, 0.6, 400_000), U_EDGES, n_boot=0)]
     assert evidence.pu_tail_numbers(mixed)["pu_tail_slope_dev"] > 0.10
+
+
+def test_cluster_mean_error_is_the_error_of_independent_clusters():
+    """Values repeated 4 times within each cluster carry the information of one value per cluster: the error is
+    that of the 5,000 independent values, sigma / sqrt(5000), within the 2 % a sample of 5,000 gives; resampling the
+    20,000 values as independent would halve it."""
+    rng = np.random.default_rng(4)
+    base = rng.normal(1.0, 0.3, 5000)
+    err = evidence.cluster_mean_error(np.repeat(base, 4), np.repeat(np.arange(5000), 4))
+    assert err == pytest.approx(0.3 / math.sqrt(5000), rel=0.03)
+    assert evidence.cluster_mean_error(base, np.arange(5000)) == pytest.approx(base.std(ddof=1) / math.sqrt(5000),
+                                                                               rel=1e-3)

@@ -247,3 +247,10 @@ def test_pu_tail_rule():
     assert r.apply({"pu_tail_curvature": 0.5, "pu_tail_slope_dev": 0.04}) == PARTLY
     assert r.apply({"pu_tail_curvature": 0.05, "pu_tail_slope_dev": 0.2}) == PARTLY
     assert r.apply({"pu_tail_curvature": 0.5, "pu_tail_slope_dev": 0.2}) == NOT
+
+
+def test_fcm_bound_counts_a_violation_only_beyond_two_errors():
+    r = rule("fcm_bound")
+    assert r.apply({"n_above_fcm_sig": 0, "n_assemblies": 15}) == REPRODUCED
+    assert r.apply({"n_above_fcm_sig": 1, "n_assemblies": 15}) == PARTLY  # 1 <= 1.5
+    assert r.apply({"n_above_fcm_sig": 2, "n_assemblies": 15}) == NOT

@@ -55,7 +55,7 @@ from .verdicts import THRESHOLDS
 
 __all__ = ["PAPER_MU001", "PAPER_STATES", "CHAPTERS", "packing_numbers", "z_phi_scatter", "PuEvidence",
            "pu_evidence", "CellOrderEvidence", "fit_order_collapse", "cell_order_evidence", "qe_initial_state_ks",
-           "digest_evidence", "free_cut_bootstrap", "pu_tail_numbers", "gamma_minimum_sets", "GAMMA_MIN_CELLS", "rpc_violations",
+           "digest_evidence", "free_cut_bootstrap", "pu_tail_numbers", "cluster_mean_error", "gamma_minimum_sets", "GAMMA_MIN_CELLS", "rpc_violations",
            "mu_tag", "QE_MUS", "ConditionalEvidence",
            "conditional_evidence", "evidence", "FCM_CHAPTERS", "FCM_ORDERS", "UNIFORM_ORDERS", "TessellatedRun",
            "tessellate_runs", "FreeCellEvidence", "free_cell_evidence", "UniformMeasureEvidence", "centre_cells",
@@ -522,6 +522,20 @@ class ConditionalEvidence:
     numbers: dict = field(default_factory=dict)
 
 
+def cluster_mean_error(values: Any, clusters: Any) -> float:
+    """Standard error of the mean of ``values`` when they come in clusters (the quadrons of one cell): the
+    cluster-robust (linearised ratio) estimator, sqrt(C / (C - 1) sum_c (S_c - m n_c)^2) / N, with S_c and n_c the
+    sum and count of cluster c, m the mean, N the number of values, C the number of clusters."""
+    x = np.asarray(values, dtype=float)
+    _, codes = np.unique(np.asarray(clusters), return_inverse=True)
+    c = int(codes.max()) + 1 if codes.size else 0
+    if c < 2:
+        return math.nan
+    m = float(x.mean())
+    resid = np.bincount(codes, weights=x - m, minlength=c)
+    return float(math.sqrt(c / (c - 1) * float(np.sum(resid**2))) / x.size)
+
+
 #: Fewest cells of an order in every assembly of an initial state for that order to enter its γ(e) minimum (the
 #: rule's value, :data:`quadrons.verdicts.THRESHOLDS`).
 GAMMA_MIN_CELLS = int(THRESHOLDS["gamma_min"]["min_cells"])
@@ -880,7 +894,8 @@ def free_cell_evidence(runs: Sequence[TessellatedRun], free_cells: Mapping[int, 
         ``dem_vertex_max``, ``fcm_dem_gap_e3``/``e4``, ``size_lo``, ``size_hi``, ``size_e3``, ``size_e8``, ``mu20``,
         ``n_orders20``, ``n_fcm_lower_centroid``/``_centre``, ``d20_centroid_e<e>``, ``d20_centre_e<e>``
         (e = 3 ... 8), ``mu_low``, ``mu_high``, ``argmin_<vertex>_<low|high>``, ``gmin_<vertex>_<low|high>``,
-        ``n_assemblies``, ``n_below``, ``ratio_mean``, ``ratio_min``, ``ratio_max``, ``coverage_min``.
+        ``n_assemblies``, ``n_below``, ``n_above_fcm_sig`` (assemblies whose FCM prediction exceeds the DEM's v̄
+        by more than 2 errors), ``ratio_mean``, ``ratio_min``, ``ratio_max``, ``coverage_min``.
     """
     import pandas as pd
 
@@ -976,11 +991,15 @@ def free_cell_evidence(runs: Sequence[TessellatedRun], free_cells: Mapping[int, 
     for s in assemblies:
         pred = statistics.vbar_prediction(s.order, fcm_vbar)
         rows.append({"assembly": s.label, "z_mean": s.summary["z_mean"], "v_mean (DEM)": float(s.v.mean()),
+                     "v_mean error (DEM)": cluster_mean_error(s.v, s.cell),
                      "v_mean (FCM prediction)": pred.vbar, "coverage": pred.coverage})
     prediction = pd.DataFrame(rows)
     prediction["ratio"] = prediction["v_mean (FCM prediction)"] / prediction["v_mean (DEM)"]
+    prediction["ratio error"] = prediction["ratio"] * prediction["v_mean error (DEM)"] / prediction["v_mean (DEM)"]
     numbers["n_assemblies"] = len(prediction)
     numbers["n_below"] = int((prediction["ratio"] < 1).sum())
+    n_err = THRESHOLDS["fcm_bound"]["n_errors"]
+    numbers["n_above_fcm_sig"] = int((prediction["ratio"] - 1 > n_err * prediction["ratio error"]).sum())
     numbers["ratio_mean"] = float(prediction["ratio"].mean())
     numbers["ratio_min"] = float(prediction["ratio"].min())
     numbers["ratio_max"] = float(prediction["ratio"].max())

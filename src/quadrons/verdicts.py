@@ -215,10 +215,11 @@ THRESHOLDS: dict[str, Criteria] = {
         partly="the first half",
         effect="γ(e_max) − min γ"),
     "fcm_bound": Criteria(
-        {},
-        reproduced="the FCM's v̄ below the DEM's in every assembly",
-        partly="in more than half",
-        effect="assemblies below"),
+        {"n_errors": 2.0, "partly": 0.10},
+        reproduced="in no assembly does the FCM's prediction of v̄ exceed the DEM's by more than {n_errors} errors "
+                   "(cluster-robust, cells as clusters)",
+        partly="in at most {partly} of them",
+        effect="assemblies above the bound beyond the errors"),
     "round_cells": Criteria(
         {},
         reproduced="the DEM's cells rounder than the FCM's in more than half the tests, median aspect difference < 0",
@@ -504,10 +505,12 @@ def _fcm_gamma(p):
 
 
 @_rule("fcm_bound", "the FCM gives a lower bound on the mean quadron volume", "05_free_cell_model",
-       reads=("n_below", "n_assemblies"))
+       reads=("n_above_fcm_sig", "n_assemblies"))
 def _fcm_bound(p):
-    n, m = p["n_below"], p["n_assemblies"]
-    return _decided(REPRODUCED if n == m else (PARTLY if n > m / 2 else NOT), effect=n, threshold=m)
+    n, m = p["n_above_fcm_sig"], p["n_assemblies"]
+    limit = THRESHOLDS["fcm_bound"]["partly"] * m
+    return _decided(REPRODUCED if n == 0 else (PARTLY if n <= limit else NOT), effect=n,
+                    threshold=0 if n == 0 else limit)
 
 
 # ------------------------------------------------------------------------------------ 06 uniform measure
