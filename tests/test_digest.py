@@ -173,7 +173,7 @@ def test_cli_digest(smoke, tmp_path, capsys):
     # the verdicts of a digest: one line per rule, every rule judged
     assert main(["verdicts", str(tmp_path / "d")]) == 0
     lines = capsys.readouterr().out.splitlines()
-    assert len(lines) == 24 and lines[-1].endswith(f"of 23 rules judged on {len(back)} assemblies")
+    assert len(lines) == 24 and f"of 23 rules judged on {len(back)} assemblies" in lines[-1]
     assert lines[0].startswith("mu001") and not any("not judged" in line for line in lines)
     # --json: one object, every rule with its verdict, effect size, error, threshold and borderline flag
     assert main(["verdicts", str(tmp_path / "d"), "--json"]) == 0
@@ -189,7 +189,7 @@ def test_cli_digest(smoke, tmp_path, capsys):
     (tmp_path / "d" / "evidence.json").write_text(json.dumps(ev))
     assert main(["verdicts", str(tmp_path / "d")]) == 0
     lines = capsys.readouterr().out.splitlines()
-    assert lines[-1].endswith(f"of 17 rules judged on {len(back)} assemblies") and "not judged" in lines[-2]
+    assert f"of 17 rules judged on {len(back)} assemblies" in lines[-1] and "not judged" in lines[-2]
     assert main(["digest", "--preset", "smoke", "--out", str(tmp_path / "e"), "--partial", "--n-boot", "0",
                  "--no-evidence", "--no-progress"]) == 0
     capsys.readouterr()

@@ -71,12 +71,14 @@ def test_evidence_agrees_with_the_records(smoke4):
     p03 = ev["03_cell_order"]
     low = [float(np.mean(s.order >= 6)) for s in systems if s.mu == 0.01]
     assert p03["large_low"] == pytest.approx(np.mean(low), rel=1e-15)
-    # sigma_r: the fit on the collapsed Q(e) of every assembly (the same fit chapter 08 makes from a digest's counts)
-    collapsed = [statistics.collapsed_order_density(statistics.cell_order_distribution(s.order, n_boot=20))
+    # sigma_r: the unweighted fit on the collapsed Q(e) of every assembly (the same fit chapter 08 makes from a
+    # digest's counts)
+    collapsed = [statistics.collapsed_order_density(statistics.cell_order_distribution(s.order, n_boot=0))
                  for s in systems]
-    x, y, err = (np.concatenate(parts) for parts in zip(*collapsed))
-    fit = statistics.fit_sigma_r(x, y, err if np.all(err > 0) else None)
-    assert p03["sigma_r"] == fit.params["sigma_r"]
+    x, y, _ = (np.concatenate(parts) for parts in zip(*collapsed))
+    fit = statistics.fit_sigma_r(x, y, None)
+    assert p03["sigma_r"] == pytest.approx(fit.params["sigma_r"], rel=1e-7)  # inputs 1 ulp apart; curve_fit xtol 1.5e-8
+    assert p03["e_cut_free_err"] > 0 and p03["ks_collapsed"] > 0
     p04 = ev["04_conditional_pdfs"]
     assert 0 <= p04["n_above_rpc"] <= p04["n_points"] > 0
     assert p04["argmin_low"] in range(3, 13) and p04["mu_low"] == 0.01 and p04["mu_high"] == 10.0

@@ -9,7 +9,7 @@ spaces) of ``{"model_version": ..., "params": params.to_dict()}``, with every fi
 
     <cache>/packings/<key>.npz       the packing (DESIGN.md's .npz), written atomically: complete or absent
     <cache>/checkpoints/<key>.ckpt   the run's checkpoint while it runs (deleted once the packing is cached)
-    <cache>/initial/<key>.npz        a relaxed initial state, shared by the runs of one N, phi0 and seed at every mu
+    <cache>/initial/<key>.npz        a grown initial state, shared by the runs of one N, phi0 and seed at every mu
                                      (key: :func:`quadrons.dem.protocol.initial_state_key`), written atomically
     <cache>/fcm/<key>.npz            an ensemble of free cells, radii and angles (:func:`cached_free_cells`; key: the
                                      SHA-256 of the canonical free-cell parameters + ``FCM_MODEL_VERSION``)
@@ -36,7 +36,7 @@ go to that Dask scheduler (:func:`dask_client`); a task lost with a worker is re
 the cores left free, from its next window: :func:`pool_threads`; ``NUMBA_NUM_THREADS`` in the caller's environment
 caps a run's threads). Workers only compute and return the packing; the calling process
 writes the cache, so results land in the caller's cache wherever the runs ran. On an executor, each initial state
-missing from the cache is relaxed once, by one task, before the runs that share it (the frictions of one N, phi0
+missing from the cache is grown once, by one task, before the runs that share it (the frictions of one N, phi0
 and seed), and goes into the caller's ``initial/`` with the packings; each fresh run gets its state with the task,
 runs that left a checkpoint resume first (:func:`_plan`). A resumed run reads its checkpoint where it runs: to
 resume on a cluster, the workers must see the caller's cache folder (a shared file system).
@@ -235,9 +235,9 @@ def compute_packing(params, checkpoint: str | os.PathLike | None = None, progres
                     keep_checkpoint: bool = False, stop: Callable[[], object] | None = None) -> Packing:
     """Run the protocol for one assembly (top-level, so it pickles to process pools and Dask workers).
 
-    ``quadrons.dem.protocol.run_protocol`` is looked up at call time. ``initial_cache``: a folder of relaxed
-    initial states, shared by the runs that differ only in friction; ``initial``: the relaxed initial state itself
-    (:func:`run` hands each fresh run the state it relaxed once, see :func:`relax_initial_state`).
+    ``quadrons.dem.protocol.run_protocol`` is looked up at call time. ``initial_cache``: a folder of grown
+    initial states, shared by the runs that differ only in friction; ``initial``: the grown initial state itself
+    (:func:`run` hands each fresh run the state it grew once, see :func:`relax_initial_state`).
     ``keep_checkpoint``: leave the finished run's state in its checkpoint, for the caller to remove once the
     packing is cached (:func:`run` does). ``stop``: asked before each window whether to stop there (with the
     checkpoint saved, raising :class:`~quadrons.dem._interrupts.RunInterrupted`); in a worker of :func:`run`'s own
@@ -295,7 +295,7 @@ def _not_if_stopping(stop: Callable[[], object] | None) -> None:
 
 
 def relax_initial_state(params) -> tuple:
-    """The relaxed initial state of ``params`` (:func:`quadrons.dem.protocol.initial_state`, not cached where it
+    """The grown initial state of ``params`` (:func:`quadrons.dem.protocol.initial_state`, not cached where it
     runs: top-level, for process pools and Dask workers). :func:`run` computes it once for all the runs that share
     it (the paper's five frictions of one initial state), keeps it in the caller's cache and hands it to them."""
     from .dem import protocol
@@ -589,9 +589,9 @@ def run(
         Size of the default process pool.
     runner : callable, optional
         ``runner(params, checkpoint=..., progress=...) -> Packing``; default :func:`compute_packing`, with the
-        cache's ``initial/`` folder of relaxed initial states (one per N, phi0, seed, shared by every mu); on an
-        executor it is also handed each fresh run's state, relaxed once per state by :func:`relax_initial_state`
-        (a given ``runner`` gets all the missing runs at once, in order, and relaxes what it needs itself). Must
+        cache's ``initial/`` folder of grown initial states (one per N, phi0, seed, shared by every mu); on an
+        executor it is also handed each fresh run's state, grown once per state by :func:`relax_initial_state`
+        (a given ``runner`` gets all the missing runs at once, in order, and grows what it needs itself). Must
         be a top-level function for process pools.
 
     Returns
@@ -616,7 +616,7 @@ def run(
         workers = _check_int("workers", workers, 1)
     root = _cache_dir(cache_dir)
     default_runner = runner is None
-    if default_runner:  # the cache's relaxed initial states are shared by the runs of one state at several mu
+    if default_runner:  # the cache's grown initial states are shared by the runs of one state at several mu
         runner = functools.partial(compute_packing, initial_cache=str(root / "initial"))
     keys = [cache_key(s) for s in specs]
     unique: dict[str, Any] = {}
