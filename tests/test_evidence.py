@@ -339,3 +339,12 @@ def test_cluster_mean_error_is_the_error_of_independent_clusters():
     assert err == pytest.approx(0.3 / math.sqrt(5000), rel=0.03)
     assert evidence.cluster_mean_error(base, np.arange(5000)) == pytest.approx(base.std(ddof=1) / math.sqrt(5000),
                                                                                rel=1e-3)
+
+
+def test_fcm_rises_count_only_rises_beyond_two_errors_after_the_minimum():
+    gamma = {8: 0.90, 9: 0.88, 10: 0.885, 11: 0.91, 12: 0.89}
+    err = {e: 0.004 for e in gamma}
+    # minimum at 9; 10 lies 0.005 above (< 2 x 0.0057), 11 lies 0.03 above, 12 0.01 above (> 0.0113? no: 0.010)
+    assert evidence.fcm_rises(gamma, err) == 1
+    assert evidence.fcm_rises(gamma, {e: 0.0 for e in gamma}) == 3  # without errors every rise counts
+    assert evidence.fcm_rises({3: 0.9, 4: 0.8}, {}) == 0  # minimum at the last order: nothing after it

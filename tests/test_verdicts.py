@@ -195,7 +195,7 @@ def test_rules_read_only_the_numbers_they_declare(r):
         rec = _Recorder(mode)
         r.decide(rec)
         asked |= set(rec.asked)
-    extra = {k for k in asked - set(r.reads) if not (r.key == "fcm_gamma" and re.fullmatch(r"gamma_fcm_e\d+", k))}
+    extra = asked - set(r.reads)
     assert not extra, f"rule {r.key} reads {sorted(extra)} but does not declare them"
     assert len(set(r.reads)) == len(r.reads)
 
@@ -254,3 +254,12 @@ def test_fcm_bound_counts_a_violation_only_beyond_two_errors():
     assert r.apply({"n_above_fcm_sig": 0, "n_assemblies": 15}) == REPRODUCED
     assert r.apply({"n_above_fcm_sig": 1, "n_assemblies": 15}) == PARTLY  # 1 <= 1.5
     assert r.apply({"n_above_fcm_sig": 2, "n_assemblies": 15}) == NOT
+
+
+def test_fcm_gamma_rule():
+    """Reproduced: no significant rise after the FCM's minimum, and that minimum past the DEM's; partly: the first."""
+    base = {"gamma_fcm_rises": 0, "gamma_fcm_argmin": 12, "argmin_centroid_low": 6, "argmin_centroid_high": 5}
+    r = rule("fcm_gamma")
+    assert r.apply(base) == REPRODUCED
+    assert r.apply({**base, "argmin_centroid_low": 12}) == PARTLY
+    assert r.apply({**base, "gamma_fcm_rises": 2}) == NOT

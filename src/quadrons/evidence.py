@@ -55,7 +55,8 @@ from .verdicts import THRESHOLDS
 
 __all__ = ["PAPER_MU001", "PAPER_STATES", "CHAPTERS", "packing_numbers", "z_phi_scatter", "PuEvidence",
            "pu_evidence", "CellOrderEvidence", "fit_order_collapse", "cell_order_evidence", "qe_initial_state_ks",
-           "digest_evidence", "free_cut_bootstrap", "pu_tail_numbers", "cluster_mean_error", "gamma_minimum_sets", "GAMMA_MIN_CELLS", "rpc_violations",
+           "digest_evidence", "free_cut_bootstrap", "pu_tail_numbers", "cluster_mean_error", "fcm_gamma_error",
+           "fcm_rises", "gamma_minimum_sets", "GAMMA_MIN_CELLS", "rpc_violations",
            "mu_tag", "QE_MUS", "ConditionalEvidence",
            "conditional_evidence", "evidence", "FCM_CHAPTERS", "FCM_ORDERS", "UNIFORM_ORDERS", "TessellatedRun",
            "tessellate_runs", "FreeCellEvidence", "free_cell_evidence", "UniformMeasureEvidence", "centre_cells",
@@ -871,6 +872,27 @@ def _gamma_points(records: Sequence[Any], column: str, min_cells: int):
     return pd.DataFrame(rows, columns=["assembly", "mu", "state", "e", "cells", column])
 
 
+def fcm_gamma_error(fc: Any) -> float:
+    """Standard error of a free-cell ensemble's γ_FCM(e): the cluster-robust error of its mean quadron volume
+    (each cell's e quadrons a cluster; the cells are independent draws) over v_RPC(e). A :class:`FreeCellMeans`
+    carries it as ``gamma_error``."""
+    if hasattr(fc, "gamma_error"):
+        return float(fc.gamma_error)
+    if not fc.n_cells:
+        return math.nan
+    return cluster_mean_error(fc.v, np.repeat(np.arange(fc.n_cells), fc.order)) / fc.v_rpc
+
+
+def fcm_rises(gamma: Mapping[int, float], errors: Mapping[int, float],
+              n_errors: float = THRESHOLDS["fcm_gamma"]["n_errors"]) -> int:
+    """Orders after the minimum of γ_FCM(e) where it lies above the minimum by more than ``n_errors`` errors (of
+    the difference); nan errors count as zero."""
+    es = sorted(gamma)
+    j = min(es, key=lambda e: gamma[e])
+    err = {e: (errors.get(e) if errors.get(e) is not None and math.isfinite(errors.get(e)) else 0.0) for e in es}
+    return int(sum(gamma[e] - gamma[j] > n_errors * math.hypot(err[e], err[j]) for e in es if e > j))
+
+
 def free_cell_evidence(runs: Sequence[TessellatedRun], free_cells: Mapping[int, Any],
                        min_cells: int = 5) -> FreeCellEvidence:
     """The numbers of chapter 05: the FCM's γ(e), the grain vertex and the disc sizes next to the model-packing
@@ -913,6 +935,10 @@ def free_cell_evidence(runs: Sequence[TessellatedRun], free_cells: Mapping[int, 
         numbers[f"gamma_fcm_e{e}"] = float(g)
     numbers["gamma_fcm_min"] = float(gamma_fcm.min())
     numbers["gamma_fcm_argmin"] = int(gamma_fcm.idxmin())
+    gamma_err = {e: fcm_gamma_error(fc) for e, fc in main.items()}
+    for e, g in gamma_err.items():
+        numbers[f"gamma_fcm_err_e{e}"] = float(g)
+    numbers["gamma_fcm_rises"] = fcm_rises(dict(gamma_fcm.items()), gamma_err)
 
     # the grain vertex in the packings
     assemblies = pool_seeds([r.record for r in runs])
@@ -1226,7 +1252,8 @@ def fcm_evidence(runs: Sequence[TessellatedRun], fcm_cells: int, fcm_seed: int =
                                solved="consecutive")
         # chapter 06 needs the cells of its orders; chapter 05 only the means of the others (e = 12 alone holds
         # some 400 MB at 1,000,000 cells)
-        free[e] = fc if e in UNIFORM_ORDERS else FreeCellMeans(order=e, gamma=fc.gamma, v_mean=fc.v_mean)
+        free[e] = fc if e in UNIFORM_ORDERS else FreeCellMeans(order=e, gamma=fc.gamma, v_mean=fc.v_mean,
+                                                               gamma_error=fcm_gamma_error(fc))
         del fc
     runs = list(runs)
     return {"05_free_cell_model": free_cell_evidence(runs, free).numbers,
@@ -1236,9 +1263,11 @@ def fcm_evidence(runs: Sequence[TessellatedRun], fcm_cells: int, fcm_seed: int =
 
 @dataclass(frozen=True)
 class FreeCellMeans:
-    """The two numbers chapter 05 reads of a free-cell ensemble of one order (in place of the ensemble, whose
-    arrays are large): its γ_FCM(e) and its mean quadron volume v̄_FCM(e) (disc-centre vertex)."""
+    """The numbers chapter 05 reads of a free-cell ensemble of one order (in place of the ensemble, whose arrays
+    are large): its γ_FCM(e), its standard error (:func:`fcm_gamma_error`) and its mean quadron volume v̄_FCM(e)
+    (disc-centre vertex)."""
 
     order: int
     gamma: float
     v_mean: float
+    gamma_error: float = math.nan

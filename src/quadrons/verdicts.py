@@ -209,11 +209,11 @@ THRESHOLDS: dict[str, Criteria] = {
         partly="never",
         effect="-"),
     "fcm_gamma": Criteria(
-        {"rise": 0.01},
-        reproduced="the FCM's γ(e) smallest at one of the two highest orders (within {rise} of its minimum there), "
-                   "and past the DEM's minima",
+        {"n_errors": 2.0},
+        reproduced="the FCM's γ(e) does not rise after its minimum by more than {n_errors} errors at any higher order, "
+                   "and its minimum lies past the DEM's (contact-point vertex, lowest and highest μ)",
         partly="the first half",
-        effect="γ(e_max) − min γ"),
+        effect="orders after the minimum with a rise beyond the errors"),
     "fcm_bound": Criteria(
         {"n_errors": 2.0, "partly": 0.10},
         reproduced="in no assembly does the FCM's prediction of v̄ exceed the DEM's by more than {n_errors} errors "
@@ -494,14 +494,12 @@ def _negligible(p):
 
 
 @_rule("fcm_gamma", "the FCM's gamma(e) decreases and does not rise again", "05_free_cell_model",
-       reads=("e_hi", "gamma_fcm_argmin", "gamma_fcm_min", "argmin_centroid_low", "argmin_centroid_high"))
+       reads=("gamma_fcm_rises", "gamma_fcm_argmin", "argmin_centroid_low", "argmin_centroid_high"))
 def _fcm_gamma(p):
-    e_hi = int(p["e_hi"])
-    rise = p[f"gamma_fcm_e{e_hi}"] - p["gamma_fcm_min"]
-    limit = THRESHOLDS["fcm_gamma"]["rise"]
-    first = int(p["gamma_fcm_argmin"]) >= e_hi - 1 and rise < limit
+    first = p["gamma_fcm_rises"] == 0
     second = max(int(p["argmin_centroid_low"]), int(p["argmin_centroid_high"])) < int(p["gamma_fcm_argmin"])
-    return _decided(REPRODUCED if first and second else (PARTLY if first else NOT), effect=rise, threshold=limit)
+    return _decided(REPRODUCED if first and second else (PARTLY if first else NOT), effect=p["gamma_fcm_rises"],
+                    threshold=0)
 
 
 @_rule("fcm_bound", "the FCM gives a lower bound on the mean quadron volume", "05_free_cell_model",
