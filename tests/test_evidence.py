@@ -348,3 +348,22 @@ def test_fcm_rises_count_only_rises_beyond_two_errors_after_the_minimum():
     assert evidence.fcm_rises(gamma, err) == 1
     assert evidence.fcm_rises(gamma, {e: 0.0 for e in gamma}) == 3  # without errors every rise counts
     assert evidence.fcm_rises({3: 0.9, 4: 0.8}, {}) == 0  # minimum at the last order: nothing after it
+
+
+def test_marginal_roundness_counts_orders_beyond_two_errors():
+    """Packing cells of aspect ~ 1.2 against free cells of ~ 1.5 (2,000 each): rounder at every order; the highest
+    mu's cells more elongated (1.3 against 1.1); a model with the packings' own shapes: rounder at none."""
+    rng = np.random.default_rng(6)
+
+    def cells(mean, n=2000):
+        return 1 + rng.exponential(mean - 1, n)
+
+    orders = np.repeat([5, 6, 7, 8], 500)
+    dem = {0.01: {"aspect": cells(1.1), "order": orders}, 10.0: {"aspect": cells(1.3), "order": orders}}
+    fcm = {e: {"aspect": cells(1.5)} for e in (5, 6, 7, 8)}
+    n = evidence.marginal_roundness(dem, fcm)
+    assert n["n_round_orders"] == n["n_rounder_marginal"] == 4 and n["n_trend_orders"] == n["n_elongating"] == 4
+    assert -0.4 < n["d_aspect_marginal_e6"] < -0.2
+    same = {e: {"aspect": np.concatenate([dem[0.01]["aspect"][orders == e], dem[10.0]["aspect"][orders == e]])}
+            for e in (5, 6, 7, 8)}
+    assert evidence.marginal_roundness(dem, same)["n_rounder_marginal"] == 0

@@ -263,3 +263,14 @@ def test_fcm_gamma_rule():
     assert r.apply(base) == REPRODUCED
     assert r.apply({**base, "argmin_centroid_low": 12}) == PARTLY
     assert r.apply({**base, "gamma_fcm_rises": 2}) == NOT
+
+
+def test_round_cells_rule():
+    base = {"n_round_orders": 4, "n_rounder_marginal": 4, "n_trend_orders": 4, "n_elongating": 4}
+    r = rule("round_cells")
+    assert r.apply(base) == REPRODUCED
+    assert r.apply({**base, "n_elongating": 2}) == PARTLY
+    assert r.apply({**base, "n_rounder_marginal": 3}) == PARTLY
+    assert r.apply({**base, "n_rounder_marginal": 3, "n_elongating": 0}) == NOT
+    assert r.apply({**base, "n_round_orders": 0, "n_rounder_marginal": 0, "n_trend_orders": 0,
+                    "n_elongating": 0}) == NOT  # nothing compared: nothing shown

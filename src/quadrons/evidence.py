@@ -56,7 +56,7 @@ from .verdicts import THRESHOLDS
 __all__ = ["PAPER_MU001", "PAPER_STATES", "CHAPTERS", "packing_numbers", "z_phi_scatter", "PuEvidence",
            "pu_evidence", "CellOrderEvidence", "fit_order_collapse", "cell_order_evidence", "qe_initial_state_ks",
            "digest_evidence", "free_cut_bootstrap", "pu_tail_numbers", "cluster_mean_error", "fcm_gamma_error",
-           "fcm_rises", "gamma_minimum_sets", "GAMMA_MIN_CELLS", "rpc_violations",
+           "fcm_rises", "marginal_roundness", "ROUND_ORDERS", "gamma_minimum_sets", "GAMMA_MIN_CELLS", "rpc_violations",
            "mu_tag", "QE_MUS", "ConditionalEvidence",
            "conditional_evidence", "evidence", "FCM_CHAPTERS", "FCM_ORDERS", "UNIFORM_ORDERS", "TessellatedRun",
            "tessellate_runs", "FreeCellEvidence", "free_cell_evidence", "UniformMeasureEvidence", "centre_cells",
@@ -1106,7 +1106,7 @@ def uniform_measure_evidence(runs: Sequence[TessellatedRun], free_cells: Mapping
         ``js_median_<k>``, ``ratio_median_<k>`` for k = ``v``, ``aspect``; ``n_tests``, ``bonferroni``, ``p_min``,
         ``n_p05``, ``n_bonf``, ``n_p05_finer``, ``n_p05_calib``, ``n_p05_expected``, ``n_p05_own``, ``n_bonf_own``,
         ``n_null``, ``covered_min``, ``volume_bins_finer``, ``p_max_e<e>``, ``n_rounder``, ``n_rounder_own``,
-        ``d_aspect_median``, ``d_aspect_median_own``.
+        ``d_aspect_median``, ``d_aspect_median_own``; the marginal comparison of :func:`marginal_roundness`.
     """
     import pandas as pd
 
@@ -1213,8 +1213,64 @@ def uniform_measure_evidence(runs: Sequence[TessellatedRun], free_cells: Mapping
     for e in orders:
         sub = equal_volume[equal_volume["e"] == e]
         numbers[f"p_max_e{e}"] = float(sub["p"].max()) if len(sub) else math.nan
+    numbers.update(marginal_roundness(dem, fcm))
     return UniformMeasureEvidence(dem=dem, fcm=fcm, counts=counts, pairs=pairs, divergences=divergences, tests=tests,
                                   equal_volume=equal_volume, numbers=numbers)
+
+
+#: Orders at which the packings' cell shapes are compared with the free cells' without conditioning on volume.
+ROUND_ORDERS = (5, 6, 7, 8)
+
+
+def _mean_and_error(x: np.ndarray) -> tuple[float, float]:
+    x = np.asarray(x, dtype=float)
+    x = x[np.isfinite(x)]
+    if x.size < 2:
+        return math.nan, math.nan
+    return float(x.mean()), float(x.std(ddof=1) / math.sqrt(x.size))
+
+
+def marginal_roundness(dem: Mapping[float, Mapping[str, np.ndarray]], fcm: Mapping[int, Mapping[str, np.ndarray]],
+                       orders: Sequence[int] = ROUND_ORDERS, min_cells: int = 20,
+                       n_errors: float = THRESHOLDS["round_cells"]["n_errors"]) -> dict[str, float]:
+    """Are the packings' cells rounder than the free cells', order by order, and do they elongate with mu?
+    (Sec. V: "stability favours round cells"; compared on the marginal shape distributions, not at equal volume,
+    which would remove the paper's mechanism: rounder cells are larger.)
+
+    Each cell's aspect ratio (>= 1; 1 for a regular polygon) is one sample (cells are the units, so the error of a
+    mean is the standard deviation over the square root of the number of cells).
+
+    Returns
+    -------
+    dict
+        ``n_round_orders`` (orders with at least ``min_cells`` packing cells and free cells), ``n_rounder_marginal``
+        (of them, where the packings' mean aspect ratio, all mu pooled, lies below the free cells' by more than
+        ``n_errors`` errors of the difference), ``d_aspect_marginal_e<e>`` (packings minus model), ``n_trend_orders``
+        and ``n_elongating`` (orders where the mean aspect ratio at the highest mu exceeds that at the lowest by
+        more than ``n_errors`` errors).
+    """
+    mus = sorted(dem)
+    out: dict[str, float] = {}
+    n_orders = n_rounder = n_trend = n_elong = 0
+    for e in orders:
+        pooled = np.concatenate([np.asarray(dem[mu]["aspect"])[np.asarray(dem[mu]["order"]) == e] for mu in mus]) \
+            if mus else np.zeros(0)
+        model = np.asarray(fcm[e]["aspect"]) if e in fcm else np.zeros(0)
+        out[f"d_aspect_marginal_e{e}"] = math.nan
+        if pooled.size >= min_cells and model.size >= min_cells:
+            (m_d, e_d), (m_f, e_f) = _mean_and_error(pooled), _mean_and_error(model)
+            out[f"d_aspect_marginal_e{e}"] = m_d - m_f
+            n_orders += 1
+            n_rounder += int(m_f - m_d > n_errors * math.hypot(e_d, e_f))
+        if len(mus) >= 2:
+            lo = np.asarray(dem[mus[0]]["aspect"])[np.asarray(dem[mus[0]]["order"]) == e]
+            hi = np.asarray(dem[mus[-1]]["aspect"])[np.asarray(dem[mus[-1]]["order"]) == e]
+            if lo.size >= min_cells and hi.size >= min_cells:
+                (m_l, e_l), (m_h, e_h) = _mean_and_error(lo), _mean_and_error(hi)
+                n_trend += 1
+                n_elong += int(m_h - m_l > n_errors * math.hypot(e_l, e_h))
+    out.update(n_round_orders=n_orders, n_rounder_marginal=n_rounder, n_trend_orders=n_trend, n_elongating=n_elong)
+    return out
 
 
 def fcm_evidence(runs: Sequence[TessellatedRun], fcm_cells: int, fcm_seed: int = 0, cache_dir: Any = None,

@@ -221,10 +221,12 @@ THRESHOLDS: dict[str, Criteria] = {
         partly="in at most {partly} of them",
         effect="assemblies above the bound beyond the errors"),
     "round_cells": Criteria(
-        {},
-        reproduced="the DEM's cells rounder than the FCM's in more than half the tests, median aspect difference < 0",
-        partly="never",
-        effect="median aspect-ratio difference"),
+        {"n_errors": 2.0},
+        reproduced="at every order e = 5–8 the packings' mean cell aspect ratio (marginal, all μ) lies below the "
+                   "free cells' by more than {n_errors} errors, and at every order the cells are more elongated at "
+                   "the highest μ than at the lowest by more than {n_errors} errors",
+        partly="one of the two halves",
+        effect="orders where the packings' cells are the rounder (of those compared)"),
     "uniform_measure": Criteria(
         {"calibration": 0.1},
         reproduced="(supported) both equal-volume tests reject after Bonferroni, the test calibrated (FCM against FCM "
@@ -513,10 +515,12 @@ def _fcm_bound(p):
 
 # ------------------------------------------------------------------------------------ 06 uniform measure
 @_rule("round_cells", "stability favours round cells", "06_uniform_measure",
-       reads=("n_rounder", "n_tests", "d_aspect_median"))
+       reads=("n_round_orders", "n_rounder_marginal", "n_trend_orders", "n_elongating"))
 def _round_cells(p):
-    ok = p["n_rounder"] > p["n_tests"] / 2 and p["d_aspect_median"] < 0
-    return _decided(REPRODUCED if ok else NOT, effect=p["d_aspect_median"], threshold=0)
+    rounder = p["n_round_orders"] > 0 and p["n_rounder_marginal"] == p["n_round_orders"]
+    elongating = p["n_trend_orders"] > 0 and p["n_elongating"] == p["n_trend_orders"]
+    verdict = REPRODUCED if rounder and elongating else (PARTLY if rounder or elongating else NOT)
+    return _decided(verdict, effect=p["n_rounder_marginal"], threshold=p["n_round_orders"])
 
 
 @_rule("uniform_measure", "the uniform-measure assumption fails (for this proxy)", "06_uniform_measure",
