@@ -5,6 +5,7 @@ import math
 import numpy as np
 import pytest
 
+from quadrons import uniform_measure as um
 from quadrons.uniform_measure import divergence, equal_volume_test, js_divergence
 
 
@@ -72,3 +73,19 @@ def test_bad_input():
         equal_volume_test([1.0, 2.0], [1.0], [1.0], [1.0])
     with pytest.raises(ValueError, match="is empty"):
         divergence([], [1.0])
+
+
+def test_equal_volume_test_is_calibrated_when_the_null_holds():
+    """Free cells against free cells (a shape that depends on the volume, as real cells' does): a 4,000-cell test
+    sample against a 10,000-cell reference rejects at nominal 5% in about 5% of 100 trials (binomial sd 2.2%: within
+    [0, 12%]); the earlier null, which held the reference fixed, rejected about half the time at such sizes."""
+    rng = np.random.default_rng(1)
+    m = 14_000
+    vol = rng.gamma(4.0, 0.25, m)
+    shape = 1 + rng.exponential(0.2 + 0.1 * vol, m)
+    cal = um.calibrate_equal_volume(vol, shape, n_test=4000, trials=100, n_boot=50, seed=2)
+    assert cal.trials == 100 and cal.n_test == 4000 and cal.n_reference == 10_000
+    assert 0.0 <= cal.false_rejection_rate <= 0.12
+    assert np.all((cal.p_values > 0) & (cal.p_values <= 1))
+    with pytest.raises(ValueError, match="n_test must be in"):
+        um.calibrate_equal_volume(vol[:100], shape[:100], n_test=100)

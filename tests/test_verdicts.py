@@ -138,10 +138,16 @@ def test_gamma_rules():
 
 
 def test_uniform_measure_needs_a_calibrated_test():
-    base = {"n_tests": 20, "n_p05_calib": 1, "n_bonf": 3, "n_bonf_own": 2}
-    assert rule("uniform_measure").apply(base) == verdicts.SUPPORTED
-    assert rule("uniform_measure").apply({**base, "n_bonf_own": 0}) == "partly"
-    assert rule("uniform_measure").apply({**base, "n_p05_calib": 5}) == "undetermined (the test is not calibrated)"
+    """At least 200 calibration trials with a false-rejection rate in [2%, 8%], or undetermined (saying why)."""
+    base = {"n_calib_trials": 240, "false_rejection_rate": 0.05, "n_bonf": 3, "n_bonf_own": 2}
+    r = rule("uniform_measure")
+    assert r.apply(base) == verdicts.SUPPORTED
+    assert r.apply({**base, "n_bonf_own": 0}) == "partly"
+    assert r.apply({**base, "n_bonf": 0, "n_bonf_own": 0}) == "not supported"
+    assert r.apply({**base, "false_rejection_rate": 0.2}) == \
+        "undetermined (the test is not calibrated: it rejects 20.0% of 240 true nulls)"
+    assert r.apply({**base, "false_rejection_rate": 0.01}).startswith("undetermined (the test is not calibrated")
+    assert r.apply({**base, "n_calib_trials": 150}).startswith("undetermined (the test is not calibrated")
 
 
 def test_judge_leaves_absent_chapters_unjudged_and_counts():
@@ -216,7 +222,7 @@ def test_as_json_lists_every_rule_with_its_effect_and_threshold():
 
     numbers = {"01_packing": {**paper_state(dz=0.02), "z_LIS_mu10": 3.1, "z_IIS_mu10": 3.2, "z_DIS_mu10": 3.2,
                               "phi_LIS_mu10": 0.80, "phi_DIS_mu10": 0.80},
-               "06_uniform_measure": {"n_tests": 200, "n_p05_calib": 9}}
+               "06_uniform_measure": {"n_calib_trials": 200, "n_calib_rejections": 9, "false_rejection_rate": 0.045}}
     out = json.loads(json.dumps(verdicts.as_json(numbers, verdicts.calibration(numbers))))
     assert [r["name"] for r in out["rules"]] == [r.key for r in RULES]
     mu = out["rules"][0]

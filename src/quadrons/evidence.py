@@ -1106,7 +1106,10 @@ def uniform_measure_evidence(runs: Sequence[TessellatedRun], free_cells: Mapping
         ``js_median_<k>``, ``ratio_median_<k>`` for k = ``v``, ``aspect``; ``n_tests``, ``bonferroni``, ``p_min``,
         ``n_p05``, ``n_bonf``, ``n_p05_finer``, ``n_p05_calib``, ``n_p05_expected``, ``n_p05_own``, ``n_bonf_own``,
         ``n_null``, ``covered_min``, ``volume_bins_finer``, ``p_max_e<e>``, ``n_rounder``, ``n_rounder_own``,
-        ``d_aspect_median``, ``d_aspect_median_own``; the marginal comparison of :func:`marginal_roundness`.
+        ``d_aspect_median``, ``d_aspect_median_own``; the marginal comparison of :func:`marginal_roundness`; the
+        calibration ``n_calib_trials``, ``n_calib_rejections``, ``false_rejection_rate`` (free cells against free
+        cells, :func:`quadrons.uniform_measure.calibrate_equal_volume`, at least the rule's number of trials, at
+        the packings' sample sizes).
     """
     import pandas as pd
 
@@ -1194,6 +1197,24 @@ def uniform_measure_evidence(runs: Sequence[TessellatedRun], free_cells: Mapping
                                                "p (free cells as packings)", "p (own discs)", "covered",
                                                "packings - model, mean aspect",
                                                "packings - model, mean aspect (own discs)"])
+    # calibration (issue 18): at least THRESHOLDS' trials free cells against free cells, at the sizes used (round
+    # robin over the pairs, each trial's test sample as large as that pair's packing sample)
+    need = int(THRESHOLDS["uniform_measure"]["trials"])
+    per_pair = -(-need // len(pairs)) if pairs else 0
+    p_calib = []
+    for k, (e, mu) in enumerate(pairs):
+        f = fcm[e]
+        ok = np.isfinite(f["aspect"])
+        n = int(np.count_nonzero((dem[mu]["order"] == e) & np.isfinite(dem[mu]["aspect"])))
+        if n >= ok.sum() - 2:
+            continue  # fewer free cells than packing cells: no disjoint reference
+        cal = uniform_measure.calibrate_equal_volume(f["volume"][ok], f["aspect"][ok], n_test=n, trials=max(per_pair, 20),
+                                                     volume_bins=volume_bins, shape_bins=shape_bins,
+                                                     n_boot=CALIBRATION_NULL, seed=int(fcm_seed) * 1000 + k)
+        p_calib.append(cal.p_values)
+    p_calib = np.concatenate(p_calib) if p_calib else np.zeros(0)
+    numbers.update(n_calib_trials=int(p_calib.size), n_calib_rejections=int(np.count_nonzero(p_calib < 0.05)),
+                   false_rejection_rate=float(np.mean(p_calib < 0.05)) if p_calib.size else math.nan)
     n_tests = len(equal_volume)
     bonferroni = 0.05 / n_tests if n_tests else math.nan
     numbers.update(
@@ -1217,6 +1238,9 @@ def uniform_measure_evidence(runs: Sequence[TessellatedRun], free_cells: Mapping
     return UniformMeasureEvidence(dem=dem, fcm=fcm, counts=counts, pairs=pairs, divergences=divergences, tests=tests,
                                   equal_volume=equal_volume, numbers=numbers)
 
+
+#: Null rounds of each calibration trial of the equal-volume test (p resolved to 1/51: enough at the 5% level).
+CALIBRATION_NULL = 50
 
 #: Orders at which the packings' cell shapes are compared with the free cells' without conditioning on volume.
 ROUND_ORDERS = (5, 6, 7, 8)

@@ -25,8 +25,10 @@ numbers per cell order e, with a geometric reference ensemble standing in for "a
   is the DEM's (weights P_DEM(bin)/P_FCM(bin) on volume bins: quantiles of the DEM volumes); the statistic is the JS
   divergence between the DEM's shape distribution and the reweighted FCM's. Its null distribution is that of
   synthetic "DEM" samples drawn from the FCM *under the null* (in each volume bin, as many FCM cells as the DEM
-  has there, with replacement); the p-value is the fraction of null values at least as large as the observed one.
-  A small p rejects "equal volume, geometric frequency" for this proxy.
+  has there, with replacement), each against a resample of the FCM reference reweighted afresh, so that the null
+  holds the reference's sampling noise too; the p-value is the fraction of null values at least as large as the
+  observed one. A small p rejects "equal volume, geometric frequency" for this proxy.
+  :func:`calibrate_equal_volume` measures its false-rejection rate on FCM-against-FCM trials.
 
 Pure functions over arrays; deterministic given ``seed``.
 """
@@ -38,7 +40,8 @@ from typing import Any
 
 import numpy as np
 
-__all__ = ["Divergence", "EqualVolumeTest", "js_divergence", "divergence", "equal_volume_test"]
+__all__ = ["Divergence", "EqualVolumeTest", "Calibration", "js_divergence", "divergence", "equal_volume_test",
+           "calibrate_equal_volume"]
 
 
 def _clean(x: Any, name: str) -> np.ndarray:
@@ -284,10 +287,19 @@ def equal_volume_test(
 
     members = [np.flatnonzero(vb_f == b) for b in range(nvb)]
     null = np.empty(int(n_boot))
+    m_f = fs.size
     for k in range(int(n_boot)):
+        # a synthetic DEM sample drawn from the FCM under the null (as many cells per volume bin as the DEM has) ...
         picks = [m[rng.integers(0, m.size, n_d[b])] for b, m in enumerate(members) if usable[b]]
         synth = fs[np.concatenate(picks)]
-        null[k] = js_divergence(_hist(synth, sedges), h_fcm_w)
+        # ... against a resample of the reference itself, reweighted afresh: the null carries the reference's own
+        # sampling noise as well as the test sample's (without it, a large test sample against a finite reference
+        # rejects a true null most of the time)
+        ref = rng.integers(0, m_f, m_f)
+        nb_ref = np.bincount(vb_f[ref], minlength=nvb)
+        w_ref = np.where(usable[vb_f[ref]] & (nb_ref[vb_f[ref]] > 0),
+                         n_d[vb_f[ref]] / np.maximum(nb_ref[vb_f[ref]], 1), 0.0)
+        null[k] = js_divergence(_hist(synth, sedges), _hist(fs[ref], sedges, weights=w_ref))
     p = (1.0 + np.sum(null >= js)) / (1.0 + null.size)
 
     def by_bin(vb, s):
@@ -309,3 +321,76 @@ def equal_volume_test(
         n_dem=int(dv.size),
         n_fcm=int(fv.size),
     )
+
+
+@dataclass(frozen=True)
+class Calibration:
+    """False rejections of :func:`equal_volume_test` when the null holds (:func:`calibrate_equal_volume`).
+
+    Attributes
+    ----------
+    trials : int
+    rejections : int
+        Trials with p < ``alpha``.
+    alpha : float
+        The nominal level.
+    false_rejection_rate : float
+        rejections / trials.
+    p_values : ndarray, shape (trials,)
+    n_test, n_reference : int
+        The sizes of each trial's two samples.
+    """
+
+    trials: int
+    rejections: int
+    alpha: float
+    false_rejection_rate: float
+    p_values: np.ndarray
+    n_test: int
+    n_reference: int
+
+
+def calibrate_equal_volume(fcm_volume: Any, fcm_shape: Any, n_test: int, trials: int = 200, alpha: float = 0.05,
+                           volume_bins: int = 8, shape_bins: int = 20, n_boot: int = 100,
+                           seed: int = 0) -> Calibration:
+    """How often :func:`equal_volume_test` rejects a true null: free cells against free cells.
+
+    Each trial splits the free cells at random into a "test" sample of ``n_test`` cells (standing in for the
+    packing's cells of that order: the size used) and a disjoint reference of the rest, and tests one against the
+    other; under the null, p < ``alpha`` should happen in a fraction ``alpha`` of the trials.
+
+    Parameters
+    ----------
+    fcm_volume, fcm_shape : array_like, shape (m,)
+        The free cells of one order (m > n_test).
+    n_test : int
+        Cells in each trial's test sample.
+    trials : int
+        Number of trials (>= 20).
+    alpha : float
+        Nominal level.
+    volume_bins, shape_bins : int
+        As :func:`equal_volume_test`.
+    n_boot : int
+        Null rounds of each trial's test (>= 20; 100 resolves p to 0.01).
+    seed : int
+    """
+    fv, fs = _clean(fcm_volume, "fcm_volume"), _clean(fcm_shape, "fcm_shape")
+    if fv.size != fs.size:
+        raise ValueError(f"fcm_volume and fcm_shape differ in length ({fv.size} vs {fs.size})")
+    n_test = int(n_test)
+    if not 2 <= n_test < fv.size - 1:
+        raise ValueError(f"n_test must be in [2, {fv.size - 2}] (the free cells are split in two); got {n_test}")
+    if int(trials) < 20:
+        raise ValueError(f"trials must be >= 20; got {trials!r}")
+    rng = np.random.default_rng(seed)
+    ps = np.empty(int(trials))
+    for k in range(int(trials)):
+        perm = rng.permutation(fv.size)
+        test, ref = perm[:n_test], perm[n_test:]
+        ps[k] = equal_volume_test(fv[test], fs[test], fv[ref], fs[ref], volume_bins=volume_bins,
+                                  shape_bins=shape_bins, n_boot=n_boot, seed=int(rng.integers(2**31))).p_value
+    rejections = int(np.count_nonzero(ps < alpha))
+    return Calibration(trials=int(trials), rejections=rejections, alpha=float(alpha),
+                       false_rejection_rate=rejections / int(trials), p_values=ps, n_test=n_test,
+                       n_reference=int(fv.size - n_test))

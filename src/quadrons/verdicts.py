@@ -228,11 +228,12 @@ THRESHOLDS: dict[str, Criteria] = {
         partly="one of the two halves",
         effect="orders where the packings' cells are the rounder (of those compared)"),
     "uniform_measure": Criteria(
-        {"calibration": 0.1},
-        reproduced="(supported) both equal-volume tests reject after Bonferroni, the test calibrated (FCM against FCM "
-                   "rejects in at most {calibration} of the calibration tests)",
+        {"trials": 200, "lo": 0.02, "hi": 0.08},
+        reproduced="(supported) both equal-volume tests reject after Bonferroni, once the test is calibrated: in at "
+                   "least {trials} free-cell-against-free-cell trials at the sizes used it rejects at nominal 5% in "
+                   "between {lo} and {hi} of them (otherwise *undetermined*)",
         partly="one of the two rejects",
-        effect="-"),
+        effect="false-rejection rate of the calibration"),
 }
 
 
@@ -524,13 +525,16 @@ def _round_cells(p):
 
 
 @_rule("uniform_measure", "the uniform-measure assumption fails (for this proxy)", "06_uniform_measure",
-       reads=("n_p05_calib", "n_tests", "n_bonf", "n_bonf_own"))
+       reads=("n_calib_trials", "false_rejection_rate", "n_bonf", "n_bonf_own"))
 def _uniform_measure(p):
-    calibrated = p["n_p05_calib"] <= max(1, THRESHOLDS["uniform_measure"]["calibration"] * p["n_tests"])
+    t = THRESHOLDS["uniform_measure"]
+    trials, rate = p["n_calib_trials"], p["false_rejection_rate"]
+    if trials < t["trials"] or not t["lo"] <= rate <= t["hi"]:
+        return Verdict(f"undetermined (the test is not calibrated: it rejects {rate:.1%} of {int(trials)} true "
+                       f"nulls)", effect=float(rate), threshold=t["hi"] if rate > t["hi"] else t["lo"])
     a, b = p["n_bonf"] > 0, p["n_bonf_own"] > 0
-    if not calibrated:
-        return "undetermined (the test is not calibrated)"
-    return SUPPORTED if a and b else ("partly" if a or b else "not supported")
+    return _decided(SUPPORTED if a and b else ("partly" if a or b else "not supported"), effect=rate,
+                    threshold=t["hi"])
 
 
 def judge(numbers: Mapping[str, Mapping[str, Any] | None]) -> dict[str, str | None]:
@@ -573,7 +577,10 @@ def calibration(numbers: Mapping[str, Mapping[str, Any] | None]) -> dict:
     """The calibration of the tests behind the verdicts: for ``uniform_measure``, the number of FCM-against-FCM
     trials of the equal-volume test and the fraction rejected at nominal 5% (None where the numbers lack them)."""
     um = numbers.get("06_uniform_measure") or {}
-    trials, rejected = um.get("n_tests"), um.get("n_p05_calib")
+    if "n_calib_trials" in um:
+        return {"uniform_measure": {"trials": um.get("n_calib_trials"),
+                                    "false_rejection_rate": um.get("false_rejection_rate")}}
+    trials, rejected = um.get("n_tests"), um.get("n_p05_calib")  # an older digest: one trial per test pair
     rate = rejected / trials if isinstance(trials, (int, float)) and trials and isinstance(rejected, (int, float)) \
         else None
     return {"uniform_measure": {"trials": trials, "false_rejection_rate": rate}}
