@@ -367,3 +367,17 @@ def test_marginal_roundness_counts_orders_beyond_two_errors():
     same = {e: {"aspect": np.concatenate([dem[0.01]["aspect"][orders == e], dem[10.0]["aspect"][orders == e]])}
             for e in (5, 6, 7, 8)}
     assert evidence.marginal_roundness(dem, same)["n_rounder_marginal"] == 0
+
+
+def test_sigma_r_per_assembly_fits_each_assembly_and_its_trend_with_z():
+    """Three assemblies whose Q(e) are the same: the same sigma_r each; their spread in z then gives no trend
+    (slope 0 to the fit's precision)."""
+    counts = [120, 400, 260, 130, 60, 20, 10]
+    rows = []
+    for state, z in (("LIS", 3.9), ("IIS", 3.6), ("DIS", 3.3)):
+        r = _orders(state, 0.01, counts)
+        r.summary = {"z_mean": z}
+        rows.append(r)
+    n = evidence.sigma_r_per_assembly(rows)
+    assert n["sigma_r_LIS_mu001"] == n["sigma_r_DIS_mu001"] and 0.03 < n["sigma_r_LIS_mu001"] < 0.2
+    assert abs(n["sigma_r_z_slope"]) < 1e-9 and n["sigma_r_min"] == n["sigma_r_max"]

@@ -55,7 +55,7 @@ from .verdicts import THRESHOLDS
 
 __all__ = ["PAPER_MU001", "PAPER_STATES", "CHAPTERS", "packing_numbers", "z_phi_scatter", "PuEvidence",
            "pu_evidence", "CellOrderEvidence", "fit_order_collapse", "cell_order_evidence", "qe_initial_state_ks",
-           "digest_evidence", "free_cut_bootstrap", "pu_tail_numbers", "cluster_mean_error", "fcm_gamma_error",
+           "digest_evidence", "free_cut_bootstrap", "sigma_r_per_assembly", "pu_tail_numbers", "cluster_mean_error", "fcm_gamma_error",
            "fcm_rises", "marginal_roundness", "ROUND_ORDERS", "gamma_minimum_sets", "GAMMA_MIN_CELLS", "rpc_violations",
            "mu_tag", "QE_MUS", "ConditionalEvidence",
            "conditional_evidence", "evidence", "FCM_CHAPTERS", "FCM_ORDERS", "UNIFORM_ORDERS", "TessellatedRun",
@@ -319,6 +319,40 @@ def fit_order_collapse(assemblies: Sequence[Any], n_boot: int = 200) -> tuple[An
     return sigma_fit, free_fit, False, x
 
 
+def sigma_r_per_assembly(assemblies: Sequence[Any]) -> dict[str, float]:
+    """σ_r fitted (unweighted, cut at -0.076) to each assembly's own collapsed Q(e), and its trend with z̄: the
+    slope and correlation of σ_r against z̄ over the assemblies (issue 18: the pooled value hides a dependence on
+    the packing if there is one).
+
+    Returns
+    -------
+    dict
+        ``sigma_r_<S>_<mu tag>`` per assembly (seeds pooled), ``sigma_r_min``, ``sigma_r_max``, ``sigma_r_z_slope``,
+        ``sigma_r_z_corr`` (nan with fewer than three assemblies).
+    """
+    out: dict[str, float] = {}
+    values, zs = [], []
+    for s in assemblies:
+        x, y = _collapsed_points([np.asarray(s.order, dtype=np.int64)])
+        try:
+            sig = float(statistics.fit_sigma_r(x, y, None).params["sigma_r"])
+        except (RuntimeError, ValueError):
+            sig = math.nan
+        out[f"sigma_r_{_state_of(s)}_{mu_tag(s.mu)}"] = sig
+        z = s.summary.get("z_mean") if isinstance(getattr(s, "summary", None), Mapping) else None
+        if math.isfinite(sig) and isinstance(z, (int, float)) and math.isfinite(z):
+            values.append(sig)
+            zs.append(float(z))
+    out["sigma_r_min"] = float(min(values)) if values else math.nan
+    out["sigma_r_max"] = float(max(values)) if values else math.nan
+    if len(values) >= 3 and np.std(zs) > 0:
+        out["sigma_r_z_slope"] = float(np.polyfit(zs, values, 1)[0])
+        out["sigma_r_z_corr"] = float(np.corrcoef(zs, values)[0, 1]) if np.std(values) > 0 else math.nan
+    else:
+        out["sigma_r_z_slope"] = out["sigma_r_z_corr"] = math.nan
+    return out
+
+
 def free_cut_bootstrap(assemblies: Sequence[Any], n_boot: int = 200, seed: int = 0) -> float:
     """Cluster-bootstrap standard error of the freely fitted cut e′_c: each assembly's cells resampled (a
     multinomial draw of its order counts), the collapse recomputed and the free fit repeated; nan below 2
@@ -412,6 +446,7 @@ def digest_evidence(d: Any, n_boot: int = 200) -> dict:
             sigma_r_free=free_fit.params["sigma_r"], e_cut_free=free_fit.params["e_cut"],
             e_cut_free_err=free_cut_bootstrap(list(d), n_boot=n_boot), e_prime_min=float(x.min()),
             n_below_cut=int(np.count_nonzero(x < statistics.PAPER_E_CUT)))
+        ev["03_cell_order"].update(sigma_r_per_assembly(list(d)))
     if "02_phi_prime" in ev and "pu_tail_curvature" not in ev["02_phi_prime"]:
         ev["02_phi_prime"].update(pu_tail_numbers([a.pdf("u") for a in _paper_subset(list(d))]))
     if "03_cell_order" in ev and "ks_collapsed" not in ev["03_cell_order"]:
@@ -476,6 +511,7 @@ def cell_order_evidence(assemblies: Sequence[Any], n_boot: int = 200) -> CellOrd
                    e_cut_free_err=free_cut_bootstrap(assemblies, n_boot=n_boot),
                    e_prime_min=float(x.min()),
                    n_below_cut=int(np.count_nonzero(x < statistics.PAPER_E_CUT)))
+    numbers.update(sigma_r_per_assembly(assemblies))
     m_collapsed = m_raw = None
     if len(assemblies) >= 2:
         rng = np.random.default_rng(0)
