@@ -264,11 +264,11 @@ def test_fcm_bound_counts_a_violation_only_beyond_two_errors():
 
 def test_fcm_gamma_rule():
     """Reproduced: no significant rise after the FCM's minimum, and that minimum past the DEM's; partly: the first."""
-    base = {"gamma_fcm_rises": 0, "gamma_fcm_argmin": 12, "argmin_centroid_low": 6, "argmin_centroid_high": 5}
+    base = {"fcm_gamma_rises": 0, "gamma_fcm_argmin": 12, "argmin_centroid_low": 6, "argmin_centroid_high": 5}
     r = rule("fcm_gamma")
     assert r.apply(base) == REPRODUCED
     assert r.apply({**base, "argmin_centroid_low": 12}) == PARTLY
-    assert r.apply({**base, "gamma_fcm_rises": 2}) == NOT
+    assert r.apply({**base, "fcm_gamma_rises": 2}) == NOT
 
 
 def test_round_cells_rule():

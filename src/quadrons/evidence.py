@@ -974,7 +974,7 @@ def free_cell_evidence(runs: Sequence[TessellatedRun], free_cells: Mapping[int, 
     gamma_err = {e: fcm_gamma_error(fc) for e, fc in main.items()}
     for e, g in gamma_err.items():
         numbers[f"gamma_fcm_err_e{e}"] = float(g)
-    numbers["gamma_fcm_rises"] = fcm_rises(dict(gamma_fcm.items()), gamma_err)
+    numbers["fcm_gamma_rises"] = fcm_rises(dict(gamma_fcm.items()), gamma_err)
 
     # the grain vertex in the packings
     assemblies = pool_seeds([r.record for r in runs])

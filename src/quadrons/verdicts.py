@@ -497,11 +497,11 @@ def _negligible(p):
 
 
 @_rule("fcm_gamma", "the FCM's gamma(e) decreases and does not rise again", "05_free_cell_model",
-       reads=("gamma_fcm_rises", "gamma_fcm_argmin", "argmin_centroid_low", "argmin_centroid_high"))
+       reads=("fcm_gamma_rises", "gamma_fcm_argmin", "argmin_centroid_low", "argmin_centroid_high"))
 def _fcm_gamma(p):
-    first = p["gamma_fcm_rises"] == 0
+    first = p["fcm_gamma_rises"] == 0
     second = max(int(p["argmin_centroid_low"]), int(p["argmin_centroid_high"])) < int(p["gamma_fcm_argmin"])
-    return _decided(REPRODUCED if first and second else (PARTLY if first else NOT), effect=p["gamma_fcm_rises"],
+    return _decided(REPRODUCED if first and second else (PARTLY if first else NOT), effect=p["fcm_gamma_rises"],
                     threshold=0)
 
 
