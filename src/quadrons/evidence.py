@@ -1244,7 +1244,7 @@ def uniform_measure_evidence(runs: Sequence[TessellatedRun], free_cells: Mapping
         n = int(np.count_nonzero((dem[mu]["order"] == e) & np.isfinite(dem[mu]["aspect"])))
         if n >= ok.sum() - 2:
             continue  # fewer free cells than packing cells: no disjoint reference
-        cal = uniform_measure.calibrate_equal_volume(f["volume"][ok], f["aspect"][ok], n_test=n, trials=max(per_pair, 20),
+        cal = uniform_measure.calibrate_equal_volume(f["volume"][ok], f["aspect"][ok], n_test=n, trials=per_pair,
                                                      volume_bins=volume_bins, shape_bins=shape_bins,
                                                      n_boot=CALIBRATION_NULL, seed=int(fcm_seed) * 1000 + k)
         p_calib.append(cal.p_values)

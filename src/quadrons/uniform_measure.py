@@ -366,7 +366,8 @@ def calibrate_equal_volume(fcm_volume: Any, fcm_shape: Any, n_test: int, trials:
     n_test : int
         Cells in each trial's test sample.
     trials : int
-        Number of trials (>= 20).
+        Number of trials (>= 1; a rate needs hundreds: a caller may pool the trials of several calls, as chapter 06
+        does over its pairs).
     alpha : float
         Nominal level.
     volume_bins, shape_bins : int
@@ -381,8 +382,8 @@ def calibrate_equal_volume(fcm_volume: Any, fcm_shape: Any, n_test: int, trials:
     n_test = int(n_test)
     if not 2 <= n_test < fv.size - 1:
         raise ValueError(f"n_test must be in [2, {fv.size - 2}] (the free cells are split in two); got {n_test}")
-    if int(trials) < 20:
-        raise ValueError(f"trials must be >= 20; got {trials!r}")
+    if int(trials) < 1:
+        raise ValueError(f"trials must be >= 1; got {trials!r}")
     rng = np.random.default_rng(seed)
     ps = np.empty(int(trials))
     for k in range(int(trials)):
