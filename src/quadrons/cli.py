@@ -122,26 +122,14 @@ def build_parser() -> argparse.ArgumentParser:
     sub.required = True
 
     p = sub.add_parser("pack", help="make one static packing", description="Make one static packing (one assembly).")
-    p.add_argument("--grains", type=_integer, required=True, metavar="N", help="number of discs")
-    p.add_argument("--mu", type=_finite_float, required=True, help="friction coefficient (>= 0)")
-    p.add_argument("--initial-phi", type=_finite_float, required=True, metavar="PHI",
-                   help="packing fraction of the initial state, in (0, 0.9) (the paper: 0.76, 0.82, 0.84)")
-    p.add_argument("--seed", type=_integer, default=0, help="random seed (default 0)")
-    p.add_argument("--out", required=True, metavar="FILE.npz", help="packing file to write")
-    p.add_argument("--cache", default=None, metavar="DIR", help="cache folder (default: $QUADRONS_CACHE or data/cache)")
-    p.add_argument("--no-cache", action="store_true", help="compute directly, without reading or writing the cache")
+    _assembly_arguments(p, mu=True, phi_help="packing fraction of the initial state, in (0, 0.9) (the paper: 0.76, "
+                                             "0.82, 0.84)")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
 
     n = sub.add_parser("initial", help="write the initial state of an assembly (hard discs at phi0, no contacts)",
                        description="Write the initial state that `pack` starts from: hard discs grown to PHI by "
                                    "event-driven growth, checked, as a packing with no contacts.")
-    n.add_argument("--grains", type=_integer, required=True, metavar="N", help="number of discs")
-    n.add_argument("--initial-phi", type=_finite_float, required=True, metavar="PHI",
-                   help="packing fraction, in (0, 0.9) (the paper: 0.76, 0.82, 0.84)")
-    n.add_argument("--seed", type=_integer, default=0, help="random seed (default 0)")
-    n.add_argument("--out", required=True, metavar="FILE.npz", help="packing file to write")
-    n.add_argument("--cache", default=None, metavar="DIR", help="cache folder (default: $QUADRONS_CACHE or data/cache)")
-    n.add_argument("--no-cache", action="store_true", help="compute directly, without reading or writing the cache")
+    _assembly_arguments(n, mu=False, phi_help="packing fraction, in (0, 0.9) (the paper: 0.76, 0.82, 0.84)")
 
     e = sub.add_parser("ensemble", help="run a preset's assemblies",
                        description="Run (or reuse from the cache) a preset's assemblies; write the summary CSV. "
@@ -267,6 +255,20 @@ def build_parser() -> argparse.ArgumentParser:
     i.add_argument("--boundary", choices=BOUNDARIES, default=None,
                    help="periodicity of x and y, overriding the file's (p periodic, f bounded)")
     return parser
+
+
+def _assembly_arguments(parser, mu: bool, phi_help: str) -> None:
+    """The options naming one assembly (or its initial state) and where it goes: ``pack`` and ``initial``."""
+    parser.add_argument("--grains", type=_integer, required=True, metavar="N", help="number of discs")
+    if mu:
+        parser.add_argument("--mu", type=_finite_float, required=True, help="friction coefficient (>= 0)")
+    parser.add_argument("--initial-phi", type=_finite_float, required=True, metavar="PHI", help=phi_help)
+    parser.add_argument("--seed", type=_integer, default=0, help="random seed (default 0)")
+    parser.add_argument("--out", required=True, metavar="FILE.npz", help="packing file to write")
+    parser.add_argument("--cache", default=None, metavar="DIR",
+                        help="cache folder (default: $QUADRONS_CACHE or data/cache)")
+    parser.add_argument("--no-cache", action="store_true",
+                        help="compute directly, without reading or writing the cache")
 
 
 def _cmd_pack(args) -> int:

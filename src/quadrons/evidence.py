@@ -440,13 +440,7 @@ def digest_evidence(d: Any, n_boot: int = 200) -> dict:
     ev = {k: dict(v) for k, v in (d.evidence or {}).items()}
     if "03_cell_order" in ev and "e_cut_free_err" not in ev["03_cell_order"]:
         # the order-only numbers of chapter 03, by the rules in force (unweighted fits, the cut's bootstrap error)
-        sigma_fit, free_fit, weighted, x = fit_order_collapse(list(d), n_boot=n_boot)
-        ev["03_cell_order"].update(
-            sigma_r=sigma_fit.params["sigma_r"], sigma_r_err=sigma_fit.errors["sigma_r"], sigma_chi2=math.nan,
-            sigma_r_free=free_fit.params["sigma_r"], e_cut_free=free_fit.params["e_cut"],
-            e_cut_free_err=free_cut_bootstrap(list(d), n_boot=n_boot), e_prime_min=float(x.min()),
-            n_below_cut=int(np.count_nonzero(x < statistics.PAPER_E_CUT)))
-        ev["03_cell_order"].update(sigma_r_per_assembly(list(d)))
+        ev["03_cell_order"].update(_cut_and_sigma_numbers(list(d), n_boot)[0])
     if "02_phi_prime" in ev and "pu_tail_curvature" not in ev["02_phi_prime"]:
         ev["02_phi_prime"].update(pu_tail_numbers([a.pdf("u") for a in _paper_subset(list(d))]))
     if "03_cell_order" in ev and "ks_collapsed" not in ev["03_cell_order"]:
@@ -458,14 +452,8 @@ def digest_evidence(d: Any, n_boot: int = 200) -> dict:
                 self.cell_order = np.repeat(self.order, self.order)
                 self.cell = np.repeat(np.arange(self.order.size), self.order)
 
-        rebuilt = [_Cells(a) for a in d]
-        if len(rebuilt) >= 2:
-            rng = np.random.default_rng(0)
-            groups = [c.cell for c in rebuilt]
-            mc = statistics.collapse_metric([_spread_orders(c, True, rng) for c in rebuilt], groups=groups,
-                                            n_boot=n_boot)
-            mr = statistics.collapse_metric([_spread_orders(c, False, rng) for c in rebuilt], groups=groups,
-                                            n_boot=n_boot)
+        mc, mr = _order_collapse_metrics([_Cells(a) for a in d], n_boot)
+        if mc is not None:
             ev["03_cell_order"].update(ks_collapsed=mc.spread, ks_collapsed_err=mc.spread_error, ks_raw=mr.spread,
                                        ks_raw_err=mr.spread_error)
     if "03_cell_order" in ev and not any(k.startswith("qe_ks_") for k in ev["03_cell_order"]):
@@ -488,6 +476,32 @@ def digest_evidence(d: Any, n_boot: int = 200) -> dict:
     return ev
 
 
+def _cut_and_sigma_numbers(assemblies: Sequence[Any], n_boot: int) -> tuple[dict[str, Any], Any, Any, bool]:
+    """Chapter 03's σ_r and cut numbers from the cell orders alone (records or digests alike)."""
+    sigma_fit, free_fit, weighted, x = fit_order_collapse(assemblies, n_boot=n_boot)
+    numbers = dict(sigma_r=sigma_fit.params["sigma_r"], sigma_r_err=sigma_fit.errors["sigma_r"],
+                   sigma_chi2=sigma_fit.reduced_chi2 if weighted else math.nan,
+                   sigma_r_free=free_fit.params["sigma_r"], e_cut_free=free_fit.params["e_cut"],
+                   e_cut_free_err=free_cut_bootstrap(assemblies, n_boot=n_boot), e_prime_min=float(x.min()),
+                   n_below_cut=int(np.count_nonzero(x < statistics.PAPER_E_CUT)))
+    numbers.update(sigma_r_per_assembly(assemblies))
+    return numbers, sigma_fit, free_fit, weighted
+
+
+def _order_collapse_metrics(assemblies: Sequence[Any], n_boot: int) -> tuple[Any, Any]:
+    """Collapse of ē e Q(e) against e′ and of e Q(e) against e (each record needs ``order``, ``cell_order`` and
+    ``cell``); (None, None) below two assemblies."""
+    if len(assemblies) < 2:
+        return None, None
+    rng = np.random.default_rng(0)
+    groups = [s.cell for s in assemblies]
+    collapsed = statistics.collapse_metric([_spread_orders(s, True, rng) for s in assemblies], groups=groups,
+                                           n_boot=n_boot)
+    raw = statistics.collapse_metric([_spread_orders(s, False, rng) for s in assemblies], groups=groups,
+                                     n_boot=n_boot)
+    return collapsed, raw
+
+
 def cell_order_evidence(assemblies: Sequence[Any], n_boot: int = 200) -> CellOrderEvidence:
     """Share of large cells at the lowest and highest friction, the width σ_r of the collapse of Q(e) (Sec. IV B,
     Eq. 14; the paper's 0.082) and the collapse metrics of ē e Q(e) against e′ and e Q(e) against e.
@@ -504,22 +518,9 @@ def cell_order_evidence(assemblies: Sequence[Any], n_boot: int = 200) -> CellOrd
     numbers: dict[str, Any] = {"mu_low": float(mus.min()), "mu_high": float(mus.max()),
                                "large_low": float(large[mus == mus.min()].mean()),
                                "large_high": float(large[mus == mus.max()].mean())}
-    sigma_fit, free_fit, weighted, x = fit_order_collapse(assemblies, n_boot=n_boot)
-    numbers.update(sigma_r=sigma_fit.params["sigma_r"], sigma_r_err=sigma_fit.errors["sigma_r"],
-                   sigma_chi2=sigma_fit.reduced_chi2 if weighted else math.nan,
-                   sigma_r_free=free_fit.params["sigma_r"], e_cut_free=free_fit.params["e_cut"],
-                   e_cut_free_err=free_cut_bootstrap(assemblies, n_boot=n_boot),
-                   e_prime_min=float(x.min()),
-                   n_below_cut=int(np.count_nonzero(x < statistics.PAPER_E_CUT)))
-    numbers.update(sigma_r_per_assembly(assemblies))
-    m_collapsed = m_raw = None
-    if len(assemblies) >= 2:
-        rng = np.random.default_rng(0)
-        groups = [s.cell for s in assemblies]
-        m_collapsed = statistics.collapse_metric([_spread_orders(s, True, rng) for s in assemblies], groups=groups,
-                                                 n_boot=n_boot)
-        m_raw = statistics.collapse_metric([_spread_orders(s, False, rng) for s in assemblies], groups=groups,
-                                           n_boot=n_boot)
+    cut_sigma, sigma_fit, free_fit, weighted = _cut_and_sigma_numbers(assemblies, n_boot)
+    numbers.update(cut_sigma)
+    m_collapsed, m_raw = _order_collapse_metrics(assemblies, n_boot)
     numbers.update(ratio_collapsed=m_collapsed.ratio if m_collapsed else math.nan,
                    ratio_raw=m_raw.ratio if m_raw else math.nan,
                    ks_collapsed=m_collapsed.spread if m_collapsed else math.nan,
