@@ -181,6 +181,8 @@ def test_cli_digest(smoke, tmp_path, capsys):
     assert [r["name"] for r in out["rules"]] == [r.key for r in verdicts.RULES]
     assert all(set(r) >= {"name", "verdict", "effect", "error", "threshold", "borderline"} for r in out["rules"])
     assert all(r["verdict"] for r in out["rules"])
+    rpc = next(r for r in out["rules"] if r["name"] == "rpc_bound")  # both grain vertices: the disc centre's beside
+    assert all(isinstance(x, int) and x >= 0 for x in rpc["shown"].values()) and len(rpc["shown"]) == 2
     assert set(out["calibration"]["uniform_measure"]) == {"trials", "false_rejection_rate"}
     # without the evidence of chapters 05-06 their rules are not judged
     ev = json.loads((tmp_path / "d" / "evidence.json").read_text())

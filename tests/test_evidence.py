@@ -193,6 +193,16 @@ def test_free_cell_evidence_agrees_with_direct_computation(fcm_runs):
     assert n["mu20"] == 10.0 and n["d20_centroid_e4"] == pytest.approx(free[4].v_mean - v10.mean(), rel=1e-12)
     assert n["mu_low"] == 0.01 and n["argmin_centroid_low"] in range(3, 13)
     assert 0.5 < n["size_lo"] <= n["size_hi"] < 1.5
+    # the RPC bound with the disc-centre vertex: the points are the (assembly, e >= 3) with >= 5 cells, and gamma
+    # is each one's mean centre-vertex quadron volume over v_RPC(e), computed here directly
+    points = above = 0
+    for s in fce.assemblies_centre:
+        for e in range(3, int(s.order.max()) + 1):
+            if np.count_nonzero(s.order == e) >= 5:
+                points += 1
+                above += s.v[s.cell_order == e].mean() / statistics.v_rpc(e) > 1
+    assert n["n_points_centre"] == points > 0 and n["n_above_rpc_centre"] == above
+    assert 0 <= n["n_above_rpc_sig_centre"] <= above
 
 
 def test_uniform_measure_evidence_counts_its_tests(fcm_runs):
@@ -300,6 +310,16 @@ def test_gamma_minimum_sets_accept_every_order_within_two_errors():
     # DIS alone has all orders: the minimum is 0.80 at e = 8, nothing else within 2 errors
     assert n["gamma_argmin_DIS"] == 8 and n["gamma_set_DIS"] == "8" and n["gamma_hit_DIS"] == 0.0
     assert math.isnan(n["gamma_hit_IIS"]) and n["gamma_set_IIS"] == ""
+
+
+def test_rpc_bound_numbers_count_points_and_violations():
+    from quadrons.statistics import GammaRatio
+
+    a = GammaRatio(np.array([3, 4]), np.array([1.05, 0.9]), np.array([0.01, 0.01]))
+    b = GammaRatio(np.array([3, 4, 5]), np.array([1.005, 0.8, 0.7]), np.array([0.01, 0.01, 0.01]))
+    assert evidence.rpc_bound_numbers([a, b]) == {"n_points": 5, "n_above_rpc": 2, "n_above_rpc_sig": 1}
+    assert evidence.rpc_bound_numbers([a], "_centre") == {"n_points_centre": 2, "n_above_rpc_centre": 1,
+                                                          "n_above_rpc_sig_centre": 1}
 
 
 def test_rpc_violations_count_only_beyond_two_errors():

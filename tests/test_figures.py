@@ -12,6 +12,7 @@ import json
 import subprocess
 import sys
 from pathlib import Path
+from types import SimpleNamespace
 
 import numpy as np
 import pytest
@@ -576,6 +577,30 @@ def test_qe_collapse_points_paper_curve_and_fit(systems):
     for bad in (-0.1, "wide"):
         with pytest.raises(ValueError, match="sigma"):
             figures.fig_qe_collapse(systems, bad)
+
+
+def test_sigma_r_z_draws_each_assembly_with_its_error_and_the_references():
+    from quadrons import evidence, statistics
+
+    rng = np.random.default_rng(3)
+    rows = []
+    for state, z in (("LIS", 3.9), ("IIS", 3.6), ("DIS", 3.3)):
+        rows.append(SimpleNamespace(order=rng.choice(np.arange(3, 10), 2000, p=[.1, .3, .25, .15, .1, .06, .04]),
+                                    mu=0.1, initial_state=state, summary={"z_mean": z}))
+    points = evidence.sigma_r_points(rows, n_boot=20)
+    assert list(points["state"]) == ["LIS", "IIS", "DIS"] and (points["sigma_r_err"] > 0).all()
+    fig = figures.fig_sigma_r_z(points, pooled=(0.08, 0.002))
+    for r in points.itertuples():
+        (line,) = by_gid(fig, f"data:{r.state}:0.1")
+        assert np.allclose(line.get_xdata(), [r.z_mean]) and np.allclose(line.get_ydata(), [r.sigma_r])
+        bars = by_gid(fig, f"error:{r.state}:0.1")
+        assert len(bars) == 1
+    assert np.allclose(one(fig, "paper", Line2D).get_ydata(), statistics.PAPER_SIGMA_R)
+    assert len(by_gid(fig, "pooled")) == 1
+    # an assembly without z (or whose fit failed) is left out; none at all is an error
+    bad = points.assign(z_mean=np.nan)
+    with pytest.raises(ValueError, match="no assembly with a finite sigma_r"):
+        figures.fig_sigma_r_z(bad)
 
 
 def test_conditional_pdfs_one_panel_per_order(systems):

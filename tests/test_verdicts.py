@@ -6,6 +6,7 @@ import math
 import re
 from collections.abc import Mapping
 
+import numpy as np
 import pytest
 
 from quadrons import verdicts
@@ -230,6 +231,16 @@ def test_as_json_lists_every_rule_with_its_effect_and_threshold():
     assert mu["error"] is None and mu["borderline"] is False
     assert next(r for r in out["rules"] if r["name"] == "sigma_r")["verdict"] is None  # chapter not there
     assert out["calibration"] == {"uniform_measure": {"trials": 200, "false_rejection_rate": 0.045}}
+    # numbers shown beside a verdict without deciding it: the RPC bound with the disc-centre vertex (chapter 05)
+    rpc = next(r for r in out["rules"] if r["name"] == "rpc_bound")
+    assert rpc["shown"] == {"05_free_cell_model/n_above_rpc_sig_centre": None, "05_free_cell_model/n_points_centre": None}
+    numbers["05_free_cell_model"] = {"n_above_rpc_sig_centre": np.int64(3), "n_points_centre": 40}
+    numbers["04_conditional_pdfs"] = {"n_above_rpc_sig": 0, "n_points": 40}
+    out = json.loads(json.dumps(verdicts.as_json(numbers)))
+    rpc = next(r for r in out["rules"] if r["name"] == "rpc_bound")
+    assert rpc["verdict"] == REPRODUCED  # decided on the paper's vertex alone
+    assert rpc["shown"] == {"05_free_cell_model/n_above_rpc_sig_centre": 3, "05_free_cell_model/n_points_centre": 40}
+    assert all(r["shown"] == {} for r in out["rules"] if r["name"] != "rpc_bound")
 
 
 def test_qe_initial_state_rule():

@@ -1007,9 +1007,8 @@ def _run_target(notebook: str, root):
 
 def _cmd_verdicts(args) -> int:
     from .digest import load
-    from .verdicts import RULES, count, judge
-
     from .evidence import digest_evidence
+    from .verdicts import RULES, as_json, assess, calibration, count, judge
 
     d = load(args.digest)
     if not d.evidence:
@@ -1018,14 +1017,8 @@ def _cmd_verdicts(args) -> int:
     if args.json:
         import json
 
-        from .verdicts import as_json
-
-        from .verdicts import calibration
-
         print(json.dumps(as_json(numbers, calibration(numbers)), indent=1))
         return 0
-    from .verdicts import assess
-
     out = judge(numbers)
     full = assess(numbers)
     width = max(len(r.claim) for r in RULES)
@@ -1035,6 +1028,10 @@ def _cmd_verdicts(args) -> int:
         if v is not None and v.effect is not None and v.threshold is not None:
             err = f" ± {v.error:.3g}" if v.error is not None else ""
             said += f" ({v.effect:.4g}{err} against {v.threshold:.4g}{'; borderline' if v.borderline else ''})"
+        beside = r.shown(numbers)
+        if beside:
+            said += "; shown beside it: " + ", ".join(
+                f"{k.split('/')[-1]} = {'not in this digest' if x is None else x}" for k, x in beside.items())
         print(f"{r.key:<18} {r.claim:<{width}}  {r.chapter:<20} {said}")
     n = count(out)
     missing = d.provenance.get("missing") or []

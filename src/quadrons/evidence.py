@@ -55,8 +55,8 @@ from .verdicts import THRESHOLDS
 
 __all__ = ["PAPER_MU001", "PAPER_STATES", "CHAPTERS", "packing_numbers", "z_phi_scatter", "PuEvidence",
            "pu_evidence", "CellOrderEvidence", "fit_order_collapse", "cell_order_evidence", "qe_initial_state_ks",
-           "digest_evidence", "free_cut_bootstrap", "sigma_r_per_assembly", "pu_tail_numbers", "cluster_mean_error", "fcm_gamma_error",
-           "fcm_rises", "marginal_roundness", "ROUND_ORDERS", "gamma_minimum_sets", "GAMMA_MIN_CELLS", "rpc_violations",
+           "digest_evidence", "free_cut_bootstrap", "sigma_r_per_assembly", "sigma_r_points", "pu_tail_numbers", "cluster_mean_error", "fcm_gamma_error",
+           "fcm_rises", "marginal_roundness", "ROUND_ORDERS", "gamma_minimum_sets", "GAMMA_MIN_CELLS", "rpc_violations", "rpc_bound_gammas", "rpc_bound_numbers",
            "mu_tag", "QE_MUS", "ConditionalEvidence",
            "conditional_evidence", "evidence", "FCM_CHAPTERS", "FCM_ORDERS", "UNIFORM_ORDERS", "TessellatedRun",
            "tessellate_runs", "FreeCellEvidence", "free_cell_evidence", "UniformMeasureEvidence", "centre_cells",
@@ -319,10 +319,57 @@ def fit_order_collapse(assemblies: Sequence[Any], n_boot: int = 200) -> tuple[An
     return sigma_fit, free_fit, False, x
 
 
+def sigma_r_points(assemblies: Sequence[Any], n_boot: int = 0, seed: int = 0):
+    """σ_r fitted (unweighted, cut at -0.076; Eq. 14) to each assembly's own collapsed Q(e), with its
+    cluster-bootstrap error: the points of the σ_r(z̄) figure (:func:`quadrons.figures.fig_sigma_r_z`).
+
+    Parameters
+    ----------
+    assemblies : sequence of SystemStructure or digest assemblies
+        One per assembly (seeds pooled); only ``order``, ``mu``, the initial state and ``summary["z_mean"]`` are
+        read.
+    n_boot : int
+        Bootstrap resamples of each assembly's cells (a multinomial draw of its order counts); 0: no errors.
+    seed : int
+        Seed of the resampling.
+
+    Returns
+    -------
+    DataFrame
+        One row per assembly: ``state``, ``mu``, ``z_mean`` (nan where the record has none), ``sigma_r`` (nan
+        where the fit fails), ``sigma_r_err`` (the standard deviation of the resampled fits; nan with
+        ``n_boot < 2``).
+    """
+    import pandas as pd
+
+    def fit(order: np.ndarray) -> float:
+        x, y = _collapsed_points([order])
+        try:
+            return float(statistics.fit_sigma_r(x, y, None).params["sigma_r"])
+        except (RuntimeError, ValueError):
+            return math.nan
+
+    rng = np.random.default_rng(seed)
+    rows = []
+    for s in assemblies:
+        order = np.asarray(s.order, dtype=np.int64)
+        z = s.summary.get("z_mean") if isinstance(getattr(s, "summary", None), Mapping) else None
+        err = math.nan
+        if n_boot >= 2 and order.size:
+            e, counts = np.unique(order, return_counts=True)
+            draws = [fit(np.repeat(e, rng.multinomial(order.size, counts / order.size))) for _ in range(n_boot)]
+            draws = [d for d in draws if math.isfinite(d)]
+            err = float(np.std(draws, ddof=1)) if len(draws) >= 2 else math.nan
+        rows.append({"state": _state_of(s), "mu": float(s.mu),
+                     "z_mean": float(z) if isinstance(z, (int, float)) else math.nan,
+                     "sigma_r": fit(order), "sigma_r_err": err})
+    return pd.DataFrame(rows, columns=["state", "mu", "z_mean", "sigma_r", "sigma_r_err"])
+
+
 def sigma_r_per_assembly(assemblies: Sequence[Any]) -> dict[str, float]:
-    """σ_r fitted (unweighted, cut at -0.076) to each assembly's own collapsed Q(e), and its trend with z̄: the
-    slope and correlation of σ_r against z̄ over the assemblies (issue 18: the pooled value hides a dependence on
-    the packing if there is one).
+    """σ_r fitted (unweighted, cut at -0.076) to each assembly's own collapsed Q(e) (:func:`sigma_r_points`), and
+    its trend with z̄: the slope and correlation of σ_r against z̄ over the assemblies (issue 18: the pooled value
+    hides a dependence on the packing if there is one).
 
     Returns
     -------
@@ -330,19 +377,10 @@ def sigma_r_per_assembly(assemblies: Sequence[Any]) -> dict[str, float]:
         ``sigma_r_<S>_<mu tag>`` per assembly (seeds pooled), ``sigma_r_min``, ``sigma_r_max``, ``sigma_r_z_slope``,
         ``sigma_r_z_corr`` (nan with fewer than three assemblies).
     """
-    out: dict[str, float] = {}
-    values, zs = [], []
-    for s in assemblies:
-        x, y = _collapsed_points([np.asarray(s.order, dtype=np.int64)])
-        try:
-            sig = float(statistics.fit_sigma_r(x, y, None).params["sigma_r"])
-        except (RuntimeError, ValueError):
-            sig = math.nan
-        out[f"sigma_r_{_state_of(s)}_{mu_tag(s.mu)}"] = sig
-        z = s.summary.get("z_mean") if isinstance(getattr(s, "summary", None), Mapping) else None
-        if math.isfinite(sig) and isinstance(z, (int, float)) and math.isfinite(z):
-            values.append(sig)
-            zs.append(float(z))
+    points = sigma_r_points(assemblies)
+    out: dict[str, float] = {f"sigma_r_{r.state}_{mu_tag(r.mu)}": float(r.sigma_r) for r in points.itertuples()}
+    ok = points[np.isfinite(points["sigma_r"]) & np.isfinite(points["z_mean"])]
+    values, zs = ok["sigma_r"].tolist(), ok["z_mean"].tolist()
     out["sigma_r_min"] = float(min(values)) if values else math.nan
     out["sigma_r_max"] = float(max(values)) if values else math.nan
     if len(values) >= 3 and np.std(zs) > 0:
@@ -642,6 +680,41 @@ def rpc_violations(gammas: Sequence[Any], n_errors: float = THRESHOLDS["rpc_boun
     return n
 
 
+def rpc_bound_gammas(assemblies: Sequence[Any], n_boot: int = 200, min_cells: int = 5) -> list[Any]:
+    """γ(e) = v̄(e) / v_RPC(e) of each assembly with its cluster-bootstrap error (cells resampled), at the orders
+    e ≥ 3 with at least ``min_cells`` cells: the points the ``rpc_bound`` rule counts (:func:`rpc_bound_numbers`).
+
+    Parameters
+    ----------
+    assemblies : sequence of SystemStructure
+        One per assembly (seeds pooled), tessellated with either grain vertex.
+    n_boot : int
+        Bootstrap resamples for the errors.
+    min_cells : int
+        Fewest cells of an order for a point.
+
+    Returns
+    -------
+    list of GammaRatio
+        One per assembly.
+    """
+    out = []
+    for s in assemblies:
+        means = statistics.conditional_means(s.v, s.cell_order, groups=s.cell, n_boot=n_boot)
+        keep = np.array([np.count_nonzero(s.order == e) >= min_cells for e in means.e], dtype=bool) & (means.e >= 3)
+        out.append(statistics.gamma_ratio(means.e[keep], means.mean[keep], means.error[keep]))
+    return out
+
+
+def rpc_bound_numbers(gammas: Sequence[Any], suffix: str = "") -> dict[str, int]:
+    """The counts the ``rpc_bound`` rule reads, from :func:`rpc_bound_gammas`: ``n_points`` (assembly, e),
+    ``n_above_rpc`` (γ > 1 at all) and ``n_above_rpc_sig`` (γ > 1 beyond the rule's errors), each name followed
+    by ``suffix`` (chapter 05 gives the disc-centre vertex's as ``_centre``)."""
+    return {f"n_points{suffix}": int(sum(len(g.gamma) for g in gammas)),
+            f"n_above_rpc{suffix}": int(sum(np.count_nonzero(g.gamma > 1) for g in gammas)),
+            f"n_above_rpc_sig{suffix}": rpc_violations(gammas)}
+
+
 def conditional_evidence(assemblies: Sequence[Any], n_boot: int = 200, min_cells: int = 5,
                          min_quadrons: int = 30) -> ConditionalEvidence:
     """γ(e) against the RPC bound (Sec. IV C), its minimum and its trend with mu; the collapse of P(v|e) per order;
@@ -660,16 +733,11 @@ def conditional_evidence(assemblies: Sequence[Any], n_boot: int = 200, min_cells
     """
     import pandas as pd
 
-    gammas, points = [], []
-    for s in assemblies:
-        means = statistics.conditional_means(s.v, s.cell_order, groups=s.cell, n_boot=n_boot)
-        keep = np.array([np.count_nonzero(s.order == e) >= min_cells for e in means.e], dtype=bool) & (means.e >= 3)
-        gammas.append(statistics.gamma_ratio(means.e[keep], means.mean[keep], means.error[keep]))
-        points += [{"mu": s.mu, "state": s.initial_state, "e": int(e), "gamma": g}
-                   for e, g in zip(gammas[-1].e, gammas[-1].gamma)]
-    points = pd.DataFrame(points, columns=["mu", "state", "e", "gamma"])
-    numbers: dict[str, Any] = {"n_points": len(points), "n_above_rpc": int(np.count_nonzero(points["gamma"] > 1)),
-                               "n_above_rpc_sig": rpc_violations(gammas)}
+    gammas = rpc_bound_gammas(assemblies, n_boot=n_boot, min_cells=min_cells)
+    points = pd.DataFrame([{"mu": s.mu, "state": s.initial_state, "e": int(e), "gamma": g}
+                           for s, gr in zip(assemblies, gammas) for e, g in zip(gr.e, gr.gamma)],
+                          columns=["mu", "state", "e", "gamma"])
+    numbers: dict[str, Any] = rpc_bound_numbers(gammas)
     numbers.update(gamma_minimum_sets([_state_of(s) for s in assemblies], gammas, [s.order for s in assemblies]))
     by_mu = points.groupby(["mu", "e"])["gamma"].mean().unstack()  # mean over initial states
     numbers.update({k: math.nan for k in ("mu_low", "mu_high", "argmin_low", "argmin_high")})
@@ -931,7 +999,7 @@ def fcm_rises(gamma: Mapping[int, float], errors: Mapping[int, float],
 
 
 def free_cell_evidence(runs: Sequence[TessellatedRun], free_cells: Mapping[int, Any],
-                       min_cells: int = 5) -> FreeCellEvidence:
+                       min_cells: int = 5, n_boot: int = 200) -> FreeCellEvidence:
     """The numbers of chapter 05: the FCM's γ(e), the grain vertex and the disc sizes next to the model-packing
     gap, P(v|e) means at mu = 10 (Fig. 20), the minima of γ(e) (Fig. 17) and the bound on v̄ (Fig. 21).
 
@@ -944,6 +1012,9 @@ def free_cell_evidence(runs: Sequence[TessellatedRun], free_cells: Mapping[int, 
         ``v_mean`` are read: a :class:`FreeCellMeans` will do).
     min_cells : int
         Fewest cells of an order for a point of γ(e).
+    n_boot : int
+        Bootstrap resamples (cells resampled) for the errors of γ(e) with the disc-centre vertex, whose points
+        above the RPC value are counted as chapter 04 counts those of the contact-point centroid.
 
     Returns
     -------
@@ -954,7 +1025,9 @@ def free_cell_evidence(runs: Sequence[TessellatedRun], free_cells: Mapping[int, 
         ``n_orders20``, ``n_fcm_lower_centroid``/``_centre``, ``d20_centroid_e<e>``, ``d20_centre_e<e>``
         (e = 3 ... 8), ``mu_low``, ``mu_high``, ``argmin_<vertex>_<low|high>``, ``gmin_<vertex>_<low|high>``,
         ``n_assemblies``, ``n_below``, ``n_above_fcm_sig`` (assemblies whose FCM prediction exceeds the DEM's v̄
-        by more than 2 errors), ``ratio_mean``, ``ratio_min``, ``ratio_max``, ``coverage_min``.
+        by more than 2 errors), ``ratio_mean``, ``ratio_min``, ``ratio_max``, ``coverage_min``; ``n_points_centre``,
+        ``n_above_rpc_centre``, ``n_above_rpc_sig_centre`` (:func:`rpc_bound_numbers` with the disc centre as the
+        grain vertex: the ``rpc_bound`` rule's second convention, shown beside its verdict).
     """
     import pandas as pd
 
@@ -997,6 +1070,10 @@ def free_cell_evidence(runs: Sequence[TessellatedRun], free_cells: Mapping[int, 
     numbers["dem_vertex_high_lo"] = float(high["mean_difference"].min()) if len(high) else math.nan
     numbers["dem_vertex_high_hi"] = float(high["mean_difference"].max()) if len(high) else math.nan
     numbers["dem_vertex_max"] = float(vertex["difference"].abs().max()) if len(vertex) else math.nan
+    # the RPC bound with the disc centre as grain vertex (v_RPC's own convention), counted as chapter 04 counts
+    # the contact-point centroid's
+    numbers.update(rpc_bound_numbers(rpc_bound_gammas(assemblies_centre, n_boot=n_boot, min_cells=min_cells),
+                                     "_centre"))
     for e in (3, 4):
         numbers[f"fcm_dem_gap_e{e}"] = (float(main[e].gamma - by_e["centroid"].get(e, np.nan)) if e in main
                                         else math.nan)

@@ -18,7 +18,8 @@ Paper figures reproduced here (Matsushima & Blumenfeld, PRE 95, 032905, Section 
   z against the rattler-free packing fraction (Fig. 8) :func:`fig_z_vs_phi_prime`; rattler fraction against z
   (Fig. 9) :func:`fig_rattlers_vs_z`; the collapsed P(u) with its fit (Fig. 10) :func:`fig_pu`;
 - Section IV B: Q(e) (Fig. 11) :func:`fig_qe`; Euler's relation (Fig. 12) :func:`fig_euler`; the collapse of
-  e_mean e Q(e) with the truncated Gaussian (Fig. 13) :func:`fig_qe_collapse`;
+  e_mean e Q(e) with the truncated Gaussian (Fig. 13) :func:`fig_qe_collapse`, and beyond the paper the
+  width sigma_r of each assembly's own collapse against z :func:`fig_sigma_r_z`;
 - Section IV C: P(v|e) (Figs. 14, 15) :func:`fig_conditional_pdfs`; mean v by order with the regular-polygon bound
   (Fig. 16) :func:`fig_vmean_by_order`; gamma(e) (Fig. 17) :func:`fig_gamma`;
 - beyond the paper: each collapse's spread against its sampling noise :func:`fig_collapse_metrics`; mean cell aspect
@@ -84,6 +85,7 @@ __all__ = [
     "fig_qe",
     "fig_euler",
     "fig_qe_collapse",
+    "fig_sigma_r_z",
     "fig_conditional_pdfs",
     "fig_vmean_by_order",
     "fig_gamma",
@@ -1442,6 +1444,66 @@ def fig_qe_collapse(systems: Any, sigma_fit: Any = None, states: Sequence[str] |
         ax.set_xlabel(r"$e' = (e - \bar e)/\bar e^2$")
         ax.set_ylabel(r"$\bar e\, e\, Q(e)$")
         _legend(ax, *_states_mus(tagged), extra=extra, lines=True)
+    return fig
+
+
+def fig_sigma_r_z(points: Any, pooled: Any = None, show_paper: bool = True, ax: Any = None) -> Figure:
+    """σ_r of each assembly's own collapsed Q(e) against its mean coordination number (beyond the paper, whose
+    Fig. 13 fits one σ_r to all): does the width of the collapse depend on the packing?
+
+    Parameters
+    ----------
+    points : DataFrame or sequence of mappings
+        One row per assembly with ``state``, ``mu``, ``z_mean``, ``sigma_r`` and optional ``sigma_r_err``
+        (:func:`quadrons.evidence.sigma_r_points`); rows with a non-finite ``z_mean`` or ``sigma_r`` are not drawn.
+    pooled : tuple of (float, float), optional
+        The pooled fit's (σ_r, error), drawn as a band.
+    show_paper : bool
+        A dashed line at the paper's σ_r = 0.082.
+    ax : matplotlib.axes.Axes, optional
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+        Gids ``"data:<state>:<mu>"``, ``"error:<state>:<mu>"``, ``"paper"``, ``"pooled"``.
+    """
+    from quadrons import statistics
+
+    rows = _records(points)
+    drawn = []
+    for k, r in enumerate(rows):
+        z, sig = float(r["z_mean"]), float(r["sigma_r"])
+        err = float(r.get("sigma_r_err", math.nan))
+        if math.isfinite(z) and math.isfinite(sig):
+            drawn.append((str(r["state"]), float(r["mu"]), z, sig, err))
+    if not drawn:
+        raise ValueError("no assembly with a finite sigma_r and z_mean to draw")
+    states = sorted({d[0] for d in drawn}, key=_state_key)
+    mus = sorted({d[1] for d in drawn})
+    with style():
+        fig, ax = _new_axes(ax)
+        _state_points(ax, [d[:4] for d in drawn], states)
+        for state, mu, z, sig, err in drawn:
+            if math.isfinite(err):
+                ax.errorbar([z], [sig], yerr=[err], fmt="none", ecolor=mu_colour(mu), elinewidth=0.9, capsize=0,
+                            zorder=2.5, gid=f"error:{state}:{mu:g}")
+        extra = []
+        if pooled is not None:
+            value, error = (float(x) for x in pooled)
+            if math.isfinite(value):
+                band = ax.axhspan(value - (error if math.isfinite(error) else 0.0),
+                                  value + (error if math.isfinite(error) else 0.0), color="0.85", zorder=0,
+                                  gid="pooled", label=f"all pooled: {value:.4f}")
+                ax.axhline(value, color="0.55", linewidth=0.8, zorder=0.5)
+                extra.append(band)
+        if show_paper:
+            extra.append(ax.axhline(statistics.PAPER_SIGMA_R, color=PALETTE["black"], linestyle="--",
+                                    linewidth=1.1, zorder=1, gid="paper",
+                                    label=f"paper: {statistics.PAPER_SIGMA_R:g}"))
+        ax.set_xlabel(r"mean coordination number $\bar z$")
+        ax.set_ylabel(r"$\sigma_r$ of the assembly's own $Q(e)$")
+        ax.margins(x=0.08, y=0.15)
+        _legend(ax, states, mus, extra=extra)
     return fig
 
 

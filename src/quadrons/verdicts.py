@@ -179,7 +179,9 @@ THRESHOLDS: dict[str, Criteria] = {
         effect="number of the two above"),
     "rpc_bound": Criteria(
         {"n_errors": 2.0, "partly": 0.10},
-        reproduced="no (assembly, e) point with γ(e) above 1 (v̄(e) above v_RPC(e)) by more than {n_errors} errors",
+        reproduced="no (assembly, e) point with γ(e) above 1 (v̄(e) above v_RPC(e)) by more than {n_errors} errors, "
+                   "the grain vertex at the centroid of its contact points as in the paper (the same counts with the "
+                   "disc centre, v_RPC's own vertex, are shown beside the verdict)",
         partly="at most {partly} of the points",
         effect="points above the bound beyond the errors"),
     "gamma_min": Criteria(
@@ -253,6 +255,9 @@ class Rule:
         ``decide(numbers) -> str``; reads the chapter's numbers by name.
     reads : tuple of str
         The numbers it reads (``fcm_gamma`` also reads ``gamma_fcm_e<e_hi>``, named by a number it reads).
+    shows : tuple of (chapter, name)
+        Numbers shown beside the verdict but not read by it (``rpc_bound``: the same counts with the other grain
+        vertex, from chapter 05); :meth:`shown` collects them.
     """
 
     key: str
@@ -260,6 +265,7 @@ class Rule:
     chapter: str
     decide: Callable[[Mapping[str, Any]], str]
     reads: tuple = ()
+    shows: tuple = ()
 
     @property
     def criteria(self) -> Criteria:
@@ -277,6 +283,17 @@ class Rule:
             return Verdict(f"undetermined (no {exc.args[0]})")
         return out if isinstance(out, Verdict) else Verdict(str(out))
 
+    def shown(self, numbers: Mapping[str, Mapping[str, Any] | None]) -> dict[str, Any]:
+        """The numbers of :attr:`shows` in ``numbers`` (``{chapter: {name: value}}``), keyed ``"chapter/name"``;
+        None for one that is missing or not finite."""
+        out = {}
+        for chapter, name in self.shows:
+            value = (numbers.get(chapter) or {}).get(name)
+            if isinstance(value, float) and not math.isfinite(value):
+                value = None
+            out[f"{chapter}/{name}"] = value
+        return out
+
     def apply(self, numbers: Mapping[str, Any] | None) -> str | None:
         """The verdict alone (:meth:`assess`)."""
         v = self.assess(numbers)
@@ -286,9 +303,9 @@ class Rule:
 RULES: list[Rule] = []
 
 
-def _rule(key: str, claim: str, chapter: str, reads: tuple[str, ...]):
+def _rule(key: str, claim: str, chapter: str, reads: tuple[str, ...], shows: tuple[tuple[str, str], ...] = ()):
     def wrap(decide):
-        RULES.append(Rule(key, claim, chapter, decide, tuple(reads)))
+        RULES.append(Rule(key, claim, chapter, decide, tuple(reads), tuple(shows)))
         return decide
     return wrap
 
@@ -441,7 +458,8 @@ def _pve_large(p):
 
 
 @_rule("rpc_bound", "v_RPC(e) an upper bound on v(e)", "04_conditional_pdfs",
-       reads=("n_above_rpc_sig", "n_points"))
+       reads=("n_above_rpc_sig", "n_points"),
+       shows=(("05_free_cell_model", "n_above_rpc_sig_centre"), ("05_free_cell_model", "n_points_centre")))
 def _rpc_bound(p):
     n, m = p["n_above_rpc_sig"], p["n_points"]
     limit = THRESHOLDS["rpc_bound"]["partly"] * m
@@ -560,7 +578,8 @@ def assess(numbers: Mapping[str, Mapping[str, Any] | None]) -> dict[str, Verdict
 
 def as_json(numbers: Mapping[str, Mapping[str, Any] | None], calibration: Mapping[str, Any] | None = None) -> dict:
     """The verdicts as one JSON-ready object: ``{"rules": [{"name", "claim", "chapter", "verdict", "effect",
-    "error", "threshold", "borderline"}, ...], "calibration": {...}}`` (``quadrons verdicts --json``)."""
+    "error", "threshold", "borderline", "shown"}, ...], "calibration": {...}}`` (``quadrons verdicts --json``;
+    ``shown``: :meth:`Rule.shown`, numbers beside the verdict that do not decide it)."""
     rules = []
     for r in RULES:
         v = r.assess(numbers.get(r.chapter))
@@ -569,7 +588,8 @@ def as_json(numbers: Mapping[str, Mapping[str, Any] | None], calibration: Mappin
                       "effect": None if v is None else _finite_or_none(v.effect),
                       "error": None if v is None else _finite_or_none(v.error),
                       "threshold": None if v is None else _finite_or_none(v.threshold),
-                      "borderline": False if v is None else v.borderline})
+                      "borderline": False if v is None else v.borderline,
+                      "shown": {k: _plain(x) for k, x in r.shown(numbers).items()}})
     return {"rules": rules, "calibration": dict(calibration or {})}
 
 
@@ -584,6 +604,12 @@ def calibration(numbers: Mapping[str, Mapping[str, Any] | None]) -> dict:
     rate = rejected / trials if isinstance(trials, (int, float)) and trials and isinstance(rejected, (int, float)) \
         else None
     return {"uniform_measure": {"trials": trials, "false_rejection_rate": rate}}
+
+
+def _plain(x):
+    """A number as JSON holds it: numpy scalars as Python ones, non-finite floats as None."""
+    x = x.item() if hasattr(x, "item") else x
+    return _finite_or_none(x) if isinstance(x, float) else x
 
 
 def _finite_or_none(x):
