@@ -258,3 +258,37 @@ def test_glued_values_parse_numbers_strings_and_non_finite_floats(tmp_path):
     assert g["n"] == 74 and g["x"] == 0.25 and g["word"] == "reproduced" and g["flag"] is True
     assert isinstance(g["missing"], float) and np.isnan(g["missing"]) and g["big"] == -np.inf
     assert g["bare"] == "not a literal"
+
+
+def test_the_book_says_what_it_will_execute_and_the_time_left(tmp_path, capsys):
+    from quadrons.ensemble import cached_packing_path
+    from quadrons.packing import Packing
+    from quadrons.presets import get_preset
+
+    root = _make_root(tmp_path)
+    cache = tmp_path / "cache"
+    p = book.plan("smoke", root, cache_dir=cache)
+    assert p.to_execute == ["ch"] and p.steps == [("ch", True, "never executed", None)]
+    n = len(get_preset("smoke").specs())
+    assert (p.packings_total, p.packings_missing, p.packing_wall_s) == (n, n, None)
+    assert p.seconds_left() is None and "estimated time: unknown" in p.describe()
+    # one packing of the preset in the cache, with its DEM wall time: the others are estimated by it
+    spec = get_preset("smoke").specs()[0]
+    (cache / "packings").mkdir(parents=True)
+    Packing(positions=np.array([[0.5, 0.5]]), radii=np.array([0.5]), box=np.array([4.0, 4.0]),
+            metadata={"wall_s": 40.0}).save(cached_packing_path(spec, cache))
+    assert book.packings_missing("smoke", cache) == (n, n - 1, 40.0)
+    # an executed chapter keeps its duration in its stamp; the next plan uses it
+    assert book.execute_stale("smoke", root) == ["ch"]
+    out = capsys.readouterr().out
+    assert "book at preset 'smoke': 1 of 1 chapters to execute (ch)" in out and "[1/1] execute ch" in out
+    wall = json.loads((root / "book/_generated/ch.stamp.json").read_text())["wall_s"]
+    assert wall > 0
+    (root / "src" / "quadrons" / "lib.py").write_text("X = 3\n")
+    p = book.plan("smoke", root, cache_dir=cache)
+    assert p.steps == [("ch", True, "the notebook, the library or the lock changed", wall)]
+    workers = min(n - 1, os.cpu_count() or 1)
+    assert p.seconds_left() == pytest.approx(wall + (n - 1) * 40.0 / workers)
+    assert p.seconds_left(done=["ch"]) == 0.0  # the packings are computed by the first chapter
+    assert f"packings: {n - 1} of {n} not in the cache" in p.describe()
+    assert book.plan("smoke", root, force=True, cache_dir=cache).to_execute == ["ch"]

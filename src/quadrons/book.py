@@ -13,20 +13,30 @@ kept by the next ``make book`` (that is how the book shows it) until the code ch
 
 Execution writes a hidden partial file and renames it into place only on success, then writes the stamp: an
 interrupted or failed run leaves the previous executed copy and stamp as they were.
+
+**Progress** (:func:`plan`): before it executes anything, ``make book`` says which chapters it will execute and why,
+how many of the preset's packings the cache lacks (the chapters compute them), and an estimate of the time left:
+each chapter's duration the last time it ran (kept in its stamp as ``wall_s``) and, for the missing packings, the
+mean DEM wall time of the preset's packings already cached. Before each chapter it prints its place in the plan and
+the time left.
 """
 
 from __future__ import annotations
 
 import json
+import math
 import os
 import sys
+import time
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Sequence
 
 from .atomic import atomic_write
 from .provenance import GENERATED_DIR, canonical_json, notebook_fingerprint
 
-__all__ = ["chapters", "is_stale", "execute", "execute_file", "execute_stale", "cell_error", "main"]
+__all__ = ["chapters", "is_stale", "execute", "execute_file", "execute_stale", "cell_error", "BookPlan", "plan",
+           "packings_missing", "main"]
 
 NOTEBOOK_DIR = Path("notebooks")
 
@@ -110,10 +120,12 @@ def execute(name: str, parameters: dict[str, Any], root: str | os.PathLike = "."
     canonical_json(parameters)
     fingerprint = notebook_fingerprint(src, root)
     depends = _dependency_digest(name, root)
+    t0 = time.perf_counter()
     execute_file(src, out, parameters, root, progress=progress, shown=f"{NOTEBOOK_DIR / name}.ipynb")
+    wall = round(time.perf_counter() - t0, 1)
     with atomic_write(stamp, "w", encoding="utf-8") as fh:
-        fh.write(json.dumps({"fingerprint": fingerprint, "parameters": parameters, "depends": depends}, indent=2,
-                            sort_keys=True) + "\n")
+        fh.write(json.dumps({"fingerprint": fingerprint, "parameters": parameters, "depends": depends,
+                             "wall_s": wall}, indent=2, sort_keys=True) + "\n")
     return out
 
 
@@ -158,18 +170,138 @@ def cell_error(exc) -> str:
             + "; the previous executed copy is unchanged")
 
 
-def execute_stale(preset: str, root: str | os.PathLike = ".", names: Sequence[str] | None = None,
-                  force: bool = False) -> list[str]:
-    """Execute every stale chapter (or all with ``force``) at ``preset``; returns the names executed."""
-    done = []
+@dataclass(frozen=True)
+class BookPlan:
+    """What ``make book`` is about to do (:func:`plan`).
+
+    Attributes
+    ----------
+    preset : str
+    steps : list of (name, execute, why, last_wall_s)
+        Every chapter in order: whether it will be executed, why (one line), and how long it took the last time it
+        ran (seconds; None if never timed).
+    packings_total, packings_missing : int
+        The preset's assemblies and how many of them the packing cache lacks (the chapters compute them).
+    packing_wall_s : float or None
+        Mean DEM wall time of the preset's packings already cached (seconds per packing, one process), None if
+        none is.
+    """
+
+    preset: str
+    steps: list = field(default_factory=list)
+    packings_total: int = 0
+    packings_missing: int = 0
+    packing_wall_s: float | None = None
+
+    @property
+    def to_execute(self) -> list[str]:
+        return [name for name, run, _, _ in self.steps if run]
+
+    def seconds_left(self, done: Sequence[str] = ()) -> float | None:
+        """Estimated seconds for the chapters not yet in ``done`` (their last durations) plus the missing
+        packings (on one process per core, as :func:`quadrons.ensemble.run` computes them); None if any part has no
+        estimate."""
+        total = 0.0
+        for name, run, _, last in self.steps:
+            if run and name not in done:
+                if last is None:
+                    return None
+                total += last
+        if self.packings_missing and not done:
+            if self.packing_wall_s is None:
+                return None
+            # computed by a pool of one process per core (ensemble.run's default)
+            total += self.packings_missing * self.packing_wall_s / min(self.packings_missing, os.cpu_count() or 1)
+        return total
+
+    def describe(self) -> str:
+        """The plan in a few lines."""
+        n = len(self.to_execute)
+        lines = [f"book at preset {self.preset!r}: {n} of {len(self.steps)} chapters to execute"
+                 + (f" ({', '.join(self.to_execute)})" if n else "")]
+        if self.packings_missing:
+            per = (f", about {_duration(self.packing_wall_s)} each (the mean of the cached ones)"
+                   if self.packing_wall_s is not None else ", none cached yet to time them by")
+            lines.append(f"packings: {self.packings_missing} of {self.packings_total} not in the cache, computed by the "
+                         f"first chapter that reads them{per}")
+        else:
+            lines.append(f"packings: all {self.packings_total} in the cache")
+        left = self.seconds_left()
+        lines.append(f"estimated time: {_duration(left)}" if left is not None else
+                     "estimated time: unknown (a chapter or packing has never been timed here)")
+        return "\n".join(lines)
+
+
+def _duration(seconds: float | None) -> str:
+    if seconds is None or not math.isfinite(seconds):
+        return "unknown"
+    if seconds < 90:
+        return f"{seconds:.0f} s"
+    if seconds < 5400:
+        return f"{seconds / 60:.0f} min"
+    return f"{seconds / 3600:.1f} h"
+
+
+def packings_missing(preset: str, cache_dir: str | os.PathLike | None = None) -> tuple[int, int, float | None]:
+    """(assemblies of ``preset``, how many the packing cache lacks, mean DEM wall seconds of the cached ones)."""
+    from .ensemble import cached_packing_path
+    from .packing import load_packing
+    from .presets import get_preset
+
+    specs = get_preset(preset).specs()
+    missing, walls = 0, []
+    for spec in specs:
+        path = cached_packing_path(spec, cache_dir)
+        if not path.is_file():
+            missing += 1
+            continue
+        try:
+            wall = (load_packing(path).metadata or {}).get("wall_s")
+        except (OSError, ValueError):
+            continue
+        if isinstance(wall, (int, float)) and math.isfinite(wall):
+            walls.append(float(wall))
+    return len(specs), missing, (sum(walls) / len(walls) if walls else None)
+
+
+def plan(preset: str, root: str | os.PathLike = ".", names: Sequence[str] | None = None, force: bool = False,
+         cache_dir: str | os.PathLike | None = None) -> BookPlan:
+    """What :func:`execute_stale` would do: the chapters to execute and why, the packings the cache lacks, the
+    estimated time (see :class:`BookPlan`)."""
+    root = Path(root)
+    steps = []
     for name in names or chapters(root):
         stale, why = is_stale(name, preset, root)
-        if force or stale:
-            print(f"execute {name} (preset {preset}): {'forced' if force and not stale else why}", flush=True)
+        rec = _read_stamp(root / GENERATED_DIR / f"{name}.stamp.json") or {}
+        last = rec.get("wall_s") if isinstance(rec.get("wall_s"), (int, float)) else None
+        steps.append((name, bool(force or stale), "forced" if force and not stale else why, last))
+    try:  # the cache the chapters read (cache_dir=None: the default one, as in the notebooks)
+        total, missing, wall = packings_missing(preset, cache_dir)
+    except ValueError:  # an unknown preset: the chapters say so when they run
+        total, missing, wall = 0, 0, None
+    return BookPlan(preset, steps, total, missing, wall)
+
+
+def execute_stale(preset: str, root: str | os.PathLike = ".", names: Sequence[str] | None = None,
+                  force: bool = False) -> list[str]:
+    """Execute every stale chapter (or all with ``force``) at ``preset``, saying first what it will do and, before
+    each chapter, its place and the time left (:func:`plan`); returns the names executed."""
+    p = plan(preset, root, names, force)
+    print(p.describe(), flush=True)
+    todo = p.to_execute
+    done: list[str] = []
+    t0 = time.perf_counter()
+    for name, run, why, last in p.steps:
+        if run:
+            left = p.seconds_left(done)
+            print(f"[{len(done) + 1}/{len(todo)}] execute {name} (preset {preset}): {why}; "
+                  f"last run {_duration(last)}, about {_duration(left)} left", flush=True)
             execute(name, {"preset": preset}, root)
             done.append(name)
         else:
             print(f"reuse   {name}: {why}", flush=True)
+    if done:
+        print(f"executed {len(done)} chapters in {_duration(time.perf_counter() - t0)}", flush=True)
     return done
 
 
