@@ -100,11 +100,14 @@ book: $(VENV_STAMP) $(MATHJAX_STAMP)
 	$(MAKE) html
 	$(MAKE) pdf
 
-# The PDF through Sphinx's pdflatex builder; without TeX the HTML is still built and this says how to get TeX.
+# The PDF through Sphinx's pdflatex builder, with no code (quadrons.book.pdf_config: _config.yml plus
+# nb_remove_code_source and the commit and date for the title page); without TeX the HTML is still built and this
+# says how to get TeX.
 TEX_PACKAGES := latexmk texlive-latex-extra texlive-fonts-recommended tex-gyre
 pdf: $(VENV_STAMP)
 	@if command -v latexmk >/dev/null && command -v pdflatex >/dev/null; then \
-	  $(VENV)/bin/jupyter-book build . --builder pdflatex $(JB_FLAGS) && \
+	  $(PY) -m quadrons.book --pdf-config _build/_config_pdf.yml >/dev/null && \
+	  $(VENV)/bin/jupyter-book build . --builder pdflatex --config _build/_config_pdf.yml $(JB_FLAGS) && \
 	  echo "PDF: _build/latex/quadrons.pdf"; \
 	else \
 	  echo "PDF skipped: TeX is not installed (Debian: sudo apt-get install $(TEX_PACKAGES))"; \
@@ -112,6 +115,7 @@ pdf: $(VENV_STAMP)
 
 # Build the HTML from the executed notebooks already in book/_generated/ (no execution).
 html: $(VENV_STAMP) $(MATHJAX_STAMP)
+	$(PY) -m quadrons.provenance reproduction
 	$(VENV)/bin/jupyter-book build . $(JB_FLAGS)
 	$(PY) -m quadrons.provenance manifest --out book/_build/manifest.json
 	@echo "Book: _build/html/index.html; figure manifest: book/_build/manifest.json"

@@ -69,6 +69,8 @@ sphinx:
     html_static_path:
       - book/_static
     mathjax_path: mathjax/tex-mml-chtml.js
+    # Markdown a cell displays (the tables of quadrons.tables) is MyST, so that $...$ is mathematics there too.
+    nb_render_markdown_format: myst
     # The PDF (pdflatex, Debian's texlive-latex-extra): text may carry Greek letters and a few symbols in
     # Unicode (figure labels, glued strings); pdflatex's inputenc needs each declared.
     latex_elements:

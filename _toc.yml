@@ -15,4 +15,5 @@ chapters:
   - file: book/conclusions
   - file: book/comparison
   - file: book/_generated/07_verdicts
+  - file: book/reproducing
   - file: book/references

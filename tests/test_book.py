@@ -18,6 +18,7 @@ from pathlib import Path
 import pytest
 import yaml
 
+from quadrons import book
 REPO = Path(__file__).resolve().parents[1]
 GENERATED = "book/_generated/"
 MATHJAX = Path("book/_static/mathjax/tex-mml-chtml.js")
@@ -59,8 +60,6 @@ def test_every_notebook_chapter_has_its_notebook():
 @pytest.fixture(scope="module")
 def built_book(tmp_path_factory):
     """Execute the chapters at the smoke preset into a copy of the book tree and build its HTML."""
-    import papermill
-
     assert (REPO / MATHJAX).is_file(), f"{MATHJAX} is missing: run `make mathjax` (make test does it)"
     site = tmp_path_factory.mktemp("book")
     for name in ("_config.yml", "_toc.yml"):
@@ -78,14 +77,12 @@ def built_book(tmp_path_factory):
         for name in notebook_chapters():
             source = REPO / "notebooks" / f"{name}.ipynb"
             assert source.is_file(), f"notebooks/{name}.ipynb is missing: the book's chapter {name} cannot be built"
-            papermill.execute_notebook(
-                str(source),
-                str(site / GENERATED / f"{name}.ipynb"),
-                parameters={"preset": "smoke"},
-                kernel_name="python3",
-                cwd=str(REPO),
-                progress_bar=False,
-            )
+            # as make book executes a chapter: papermill, then tagged for reading (quadrons.book.article_view)
+            book.execute_file(source, site / GENERATED / f"{name}.ipynb", {"preset": "smoke"}, root=REPO,
+                              progress=False)
+        from quadrons.provenance import write_reproduction
+
+        write_reproduction(site / GENERATED)  # the appendix, as make book writes it
     finally:
         if old is None:
             os.environ.pop("QUADRONS_GENERATED", None)
@@ -176,7 +173,7 @@ TEX = shutil.which("latexmk") and shutil.which("pdflatex")
 
 def _build_all(site: Path, env: dict) -> None:
     jupyter_book = Path(sys.executable).with_name("jupyter-book")
-    for extra in ([], ["--builder", "pdflatex"]):
+    for extra in ([], ["--builder", "pdflatex", "--config", str(book.pdf_config(site))]):
         proc = subprocess.run([str(jupyter_book), "build", str(site), "-W", "-n", "--keep-going", *extra],
                               capture_output=True, text=True, timeout=BUILD_TIMEOUT_S, env=env)
         log = re.sub(r"\x1b\[[0-9;]*m", "", proc.stdout + proc.stderr)[-4000:]
@@ -251,13 +248,14 @@ try:
     sys.exit("the network is reachable: not an offline test")
 except OSError:
     pass
-import papermill
+from quadrons import book
 os.makedirs("{site}/{GENERATED}", exist_ok=True)
 os.environ["QUADRONS_GENERATED"] = "{site}/{GENERATED}"
-papermill.execute_notebook("{REPO}/notebooks/01_packing.ipynb", "{site}/{GENERATED}01_packing.ipynb",
-                           parameters={{"preset": "smoke"}}, kernel_name="python3", cwd="{REPO}", progress_bar=False)
+book.execute_file("{REPO}/notebooks/01_packing.ipynb", "{site}/{GENERATED}01_packing.ipynb", {{"preset": "smoke"}},
+                  root="{REPO}", progress=False)
 jb = os.path.join(os.path.dirname(sys.executable), "jupyter-book")
-for extra in ([], ["--builder", "pdflatex"]) if {bool(TEX)!r} else ([],):
+pdf = ["--builder", "pdflatex", "--config", str(book.pdf_config("{site}"))]
+for extra in ([], pdf) if {bool(TEX)!r} else ([],):
     # no -W here: the one-chapter toc leaves the intro's links to other chapters dangling (the full book is
     # built with warnings as errors by test_book_builds_without_warnings)
     p = subprocess.run([jb, "build", "{site}", "--keep-going", *extra], capture_output=True, text=True)
@@ -273,3 +271,72 @@ print("offline build ok")
     assert "<img" in html
     if TEX:
         assert (site / "_build/latex/quadrons.pdf").stat().st_size > 50_000
+
+
+def _visible_text(html: str) -> str:
+    """What a reader sees of a page: no scripts, styles or navigation, nothing inside a collapsed toggle."""
+    from bs4 import BeautifulSoup
+
+    soup = BeautifulSoup(html, "html.parser")
+    main = soup.find("main") or soup
+    for tag in main.find_all(["script", "style", "details", "nav"]):
+        tag.decompose()
+    return re.sub(r"\s+", " ", main.get_text(" "))
+
+
+def test_chapters_read_as_an_article(built_book):
+    """Every chapter page as a reader sees it: code only behind a collapsed toggle, each image once, no cache keys,
+    no nan or placeholder in the text, and every table without an index column of row numbers."""
+    import hashlib
+
+    from bs4 import BeautifulSoup
+
+    site, _ = built_book
+    for name in notebook_chapters():
+        page = site / f"_build/html/book/_generated/{name}.html"
+        html = page.read_text(encoding="utf8")
+        soup = BeautifulSoup(html, "html.parser")
+        inputs = soup.select("div.cell_input")
+        loose = [i for i in inputs if i.find_parent("details") is None]
+        assert not loose, f"{name}: {len(loose)} code cells shown outside a collapsed toggle"
+        seen: dict[str, str] = {}
+        for img in soup.find_all("img"):
+            src = img.get("src", "")
+            if src.startswith("data:"):
+                continue
+            digest = hashlib.sha256((page.parent / src).resolve().read_bytes()).hexdigest()
+            assert digest not in seen, f"{name}: the same image twice ({seen.get(digest)} and {src})"
+            seen[digest] = src
+        text = _visible_text(html)
+        assert not re.search(r"\b[0-9a-f]{64}\b", text), f"{name}: a 64-hex string (a cache key?) in the text"
+        for bad in (r"\bnan\b", r"\bNaN\b", "not run yet"):
+            m = re.search(bad, text)
+            assert not m, f"{name}: {bad!r} in the text: ...{text[max(0, m.start() - 80):m.end() + 40]}..."
+        for table in soup.select("main table"):
+            head = [th.get_text(strip=True) for th in table.select("thead th")]
+            assert head and head[0] != "", f"{name}: a table with an unnamed index column"
+
+
+PDF_PAGE_BUDGET = 60  # pages at the default preset (issue 19); the smoke book has the same chapters and figures
+
+
+def test_the_pdf_carries_no_code_and_keeps_to_its_page_budget(built_book):
+    """Read with pdftotext: no line of Python source, the title page with the commit and date, and at most
+    PDF_PAGE_BUDGET pages."""
+    if not TEX or not shutil.which("pdftotext") or not shutil.which("pdfinfo"):
+        pytest.skip("needs TeX and poppler-utils (pdftotext, pdfinfo); .ci/run installs them")
+    site, _ = built_book
+    pdf = site / "_build/latex/quadrons.pdf"
+    if not pdf.is_file():
+        _build_all(site, dict(os.environ))
+    text = subprocess.run(["pdftotext", "-layout", str(pdf), "-"], capture_output=True, text=True,
+                          check=True).stdout
+    python = re.compile(r"^\s*(import \w|from \w[\w.]* import |def \w+\(|glue\(|prov\.\w+\(|display\(|for \w+ in .*:$)",
+                        flags=re.MULTILINE)
+    hits = python.findall(text)
+    assert not hits, f"Python source in the PDF: {hits[:5]}"
+    assert "Commit" in text and "Reproducing this book" in text
+    assert not re.search(r"\b[0-9a-f]{64}\b", text), "a 64-hex string (a cache key?) in the PDF"
+    info = subprocess.run(["pdfinfo", str(pdf)], capture_output=True, text=True, check=True).stdout
+    pages = int(re.search(r"^Pages:\s+(\d+)", info, flags=re.MULTILINE).group(1))
+    assert pages <= PDF_PAGE_BUDGET, f"the PDF has {pages} pages (budget {PDF_PAGE_BUDGET})"

@@ -292,3 +292,67 @@ def test_the_book_says_what_it_will_execute_and_the_time_left(tmp_path, capsys):
     assert p.seconds_left(done=["ch"]) == 0.0  # the packings are computed by the first chapter
     assert f"packings: {n - 1} of {n} not in the cache" in p.describe()
     assert book.plan("smoke", root, force=True, cache_dir=cache).to_execute == ["ch"]
+
+
+def test_executed_chapters_are_tagged_for_reading(tmp_path):
+    """After execution: cells that show nothing are removed from the page (their glue kept), cells that show a table
+    or a figure keep it with the code folded, plain reprs and prints are dropped, show-input is respected."""
+    root = _make_root(tmp_path)
+    nb = nbformat.read(str(root / "notebooks" / "ch.ipynb"), 4)
+    cells = {
+        "glue": "from myst_nb import glue\nglue('n', 3, display=False)\n['a' * 64, 'b' * 64]",
+        "table": "import pandas as pd\nfrom IPython.display import Markdown, display\nprint('chatter')\n"
+                 "display(Markdown('| a |\\n|---|\\n| 1 |'))\npd.DataFrame({'x': [1]})",
+        "figure": "import matplotlib\nmatplotlib.use('Agg')\nfrom matplotlib.figure import Figure\nfig = Figure()\n"
+                  "fig.add_subplot().plot([0, 1])\nglue('fig', fig, display=False)\nfig",
+        "shown": "x = 2\nx",
+        "twice": "glue('fig2', fig, display=False)\nfig",
+        "html": "from IPython.display import HTML\nHTML('<b>kept</b>')",
+    }
+    for name, src in cells.items():
+        c = nbformat.v4.new_code_cell(src)
+        c.metadata["name"] = name
+        nb.cells.append(c)
+    by = {c.metadata.get("name"): c for c in nb.cells}
+    by["figure"].metadata["tags"] = ["remove-output"]
+    by["html"].metadata["tags"] = ["show-input"]
+    nbformat.write(nb, str(root / "notebooks" / "ch.ipynb"))
+    out = book.execute("ch", {"preset": "smoke"}, root, progress=False)
+    done = nbformat.read(str(out), 4)
+    got = {c.metadata.get("name", "?"): c for c in done.cells}
+    tags = {k: c.metadata.get("tags", []) for k, c in got.items()}
+    assert "remove-cell" in tags["glue"] and "remove-cell" in tags["figure"] and "remove-cell" in tags["?"]
+    assert "hide-input" in tags["table"] and "remove-cell" not in tags["table"]
+    assert "remove-cell" in tags["shown"]  # a bare repr (text/plain) is not part of the article
+    assert tags["html"] == ["show-input"]
+    # a figure also glued is not shown again as the cell's output: the cell goes, its glue stays
+    assert "remove-cell" in tags["twice"] and [o.metadata["scrapbook"]["name"] for o in got["twice"].outputs] == ["fig2"]
+    # the glued values survive in the removed cells (the text reads them)
+    assert any(o.get("metadata", {}).get("scrapbook", {}).get("name") == "n" for o in got["glue"].outputs)
+    assert any(o.get("metadata", {}).get("scrapbook", {}).get("name") == "fig" for o in got["figure"].outputs)
+    # what a kept cell shows: the Markdown table and the DataFrame's HTML, no print, no plain repr
+    kinds = [o.output_type for o in got["table"].outputs]
+    assert "stream" not in kinds and all("text/html" in o.data or "text/markdown" in o.data for o in got["table"].outputs)
+    assert len(got["table"].outputs) == 2
+
+
+def test_the_reproduction_appendix_lists_each_chapter_and_its_command(tmp_path):
+    from quadrons.provenance import reproduction_markdown, write_reproduction
+
+    gen = tmp_path / "gen"
+    gen.mkdir()
+    assert "No chapter has been executed" in reproduction_markdown(gen)
+    rec = {"notebook": "02_phi_prime", "source": "notebooks/02_phi_prime.ipynb", "preset": "default",
+           "quadrons_version": "0.1.0", "parameters_hash": "abc", "parameters": {"preset": "default", "bins": 50,
+                                                                               "mu_values": None},
+           "cache_keys": ["f" * 64] * 3, "data_files": {}, "figures": {"a": {}, "b": {}},
+           "reproduce": "quadrons run notebooks/02_phi_prime.ipynb --preset default -y '{bins: 50}'"}
+    (gen / "02_phi_prime.provenance.json").write_text(json.dumps(rec))
+    nb = nbformat.v4.new_notebook()
+    nb.cells = [nbformat.v4.new_markdown_cell("# Quadron volumes\n\ntext")]
+    nbformat.write(nb, str(gen / "02_phi_prime.ipynb"))
+    md = write_reproduction(gen).read_text()
+    assert md.startswith("## Quadron volumes\n")
+    assert "$ quadrons run notebooks/02_phi_prime.ipynb --preset default -y '{bins: 50}'" in md
+    assert "| `bins` | `50` |" in md and "Left unset (the preset's values; the default cache): `mu_values`." in md
+    assert "It read 3 packings" in md and "2 figures" in md and "f" * 64 not in md  # no cache keys on the page

@@ -14,6 +14,14 @@ kept by the next ``make book`` (that is how the book shows it) until the code ch
 Execution writes a hidden partial file and renames it into place only on success, then writes the stamp: an
 interrupted or failed run leaves the previous executed copy and stamp as they were.
 
+**The article view** (:func:`article_view`): the executed copy is what the book shows, so after papermill has run a
+chapter its code cells are tagged for reading. A cell whose outputs the page shows (a figure, a table, Markdown)
+keeps them with its code folded behind a toggle (``hide-input``); a cell that shows nothing (it only computes,
+glues, records provenance, or prints) is removed from the page (``remove-cell``), its glued values still there for
+the text; plain-text reprs and printed streams are dropped from the outputs. A cell tagged ``show-input`` in the
+source keeps its code visible. The PDF carries no code at all (``make pdf`` builds with myst-nb's
+``nb_remove_code_source``).
+
 **Progress** (:func:`plan`): before it executes anything, ``make book`` says which chapters it will execute and why,
 how many of the preset's packings the cache lacks (the chapters compute them), and an estimate of the time left:
 each chapter's duration the last time it ran (kept in its stamp as ``wall_s``) and, for the missing packings, the
@@ -36,7 +44,11 @@ from .atomic import atomic_write
 from .provenance import GENERATED_DIR, canonical_json, notebook_fingerprint
 
 __all__ = ["chapters", "is_stale", "execute", "execute_file", "execute_stale", "cell_error", "BookPlan", "plan",
-           "packings_missing", "main"]
+           "packings_missing", "article_view", "RICH_MIMES", "pdf_config", "build_stamp", "main"]
+
+#: The output types a page shows as content; an output with only ``text/plain`` is a repr, not part of the article.
+RICH_MIMES = ("text/html", "text/markdown", "text/latex", "image/png", "image/svg+xml", "image/jpeg",
+              "application/pdf")
 
 NOTEBOOK_DIR = Path("notebooks")
 
@@ -133,9 +145,9 @@ def execute_file(src: str | os.PathLike, out: str | os.PathLike, parameters: dic
                  root: str | os.PathLike = ".", progress: bool = True, shown: str | None = None) -> Path:
     """Execute the notebook file ``src`` with ``parameters`` into ``out`` (papermill, working folder ``root``).
 
-    papermill writes a hidden partial file beside ``out``, renamed onto ``out`` only on success (then with the
-    umask's permissions, as papermill opens it like any new file): a failed run leaves ``out`` as it was. No stamp
-    (:func:`execute` adds it for a chapter).
+    papermill writes a hidden partial file beside ``out``, tagged for reading (:func:`article_view`) and renamed
+    onto ``out`` only on success: a failed run leaves ``out`` as it was. No stamp (:func:`execute` adds it for a
+    chapter).
 
     Raises
     ------
@@ -152,6 +164,11 @@ def execute_file(src: str | os.PathLike, out: str | os.PathLike, parameters: dic
             str(src), str(partial), parameters=dict(parameters), kernel_name="python3", cwd=str(root),
             progress_bar=progress,
         )
+        import nbformat
+
+        nb = article_view(nbformat.read(str(partial), as_version=4))
+        with atomic_write(partial, "w", encoding="utf-8") as fh:
+            nbformat.write(nb, fh)
         os.replace(partial, out)
     except papermill.PapermillExecutionError as exc:
         exc.notebook = shown or str(src)
@@ -159,6 +176,112 @@ def execute_file(src: str | os.PathLike, out: str | os.PathLike, parameters: dic
     finally:
         if partial.exists():
             partial.unlink()
+    return out
+
+
+def _is_glue(output: Any) -> bool:
+    return "scrapbook" in (output.get("metadata") or {})
+
+
+def _is_rich(output: Any) -> bool:
+    return output.get("output_type") in ("display_data", "execute_result") and any(
+        m in (output.get("data") or {}) for m in RICH_MIMES)
+
+
+def article_view(nb: Any) -> Any:
+    """Tag an executed notebook's code cells for reading, in place (see the module docstring); returns ``nb``.
+
+    Glued outputs (``myst_nb.glue``, metadata ``scrapbook``) are always kept, shown or not: the text reads them.
+    Of the others a cell keeps only the rich ones (:data:`RICH_MIMES`), none under ``remove-output`` and no image
+    that a glued output of the notebook holds too (the figure is shown once, where its caption is); with none left
+    it is tagged ``remove-cell``, otherwise ``hide-input`` (unless ``show-input``).
+    """
+    glued_images = {o["data"][k] for c in nb.cells if c.get("cell_type") == "code" for o in c.get("outputs", [])
+                    if _is_glue(o) for k in (o.get("data") or {}) if "image/" in k}
+    for cell in nb.cells:
+        if cell.get("cell_type") != "code":
+            continue
+        meta = cell.setdefault("metadata", {})
+        tags = list(meta.get("tags") or [])
+        hidden = "remove-output" in tags or "remove_output" in tags
+        # a figure shown by its captioned glue is not shown a second time as a cell's output
+        outputs = [o for o in cell.get("outputs", []) if _is_glue(o) or (
+            _is_rich(o) and not hidden and not any(v in glued_images for k, v in (o.get("data") or {}).items()
+                                                   if k.startswith("image/")))]
+        cell["outputs"] = outputs
+        shown = [o for o in outputs if not _is_glue(o) or not (o["metadata"]["scrapbook"].get("mime_prefix"))]
+        if not shown or "parameters" in tags or "injected-parameters" in tags:
+            new = "remove-cell"
+        elif "show-input" in tags:
+            new = None
+        else:
+            new = "hide-input"
+        if new and new not in tags:
+            tags.append(new)
+        meta["tags"] = tags
+    return nb
+
+
+def build_stamp(root: str | os.PathLike = ".") -> tuple[str, str]:
+    """(the commit, the build date) printed on the PDF's title page: ``git rev-parse --short=12 HEAD`` of ``root``
+    (with ``+changes`` when the work tree differs from it; ``"not a git checkout"`` otherwise) and the date, from
+    ``$SOURCE_DATE_EPOCH`` when set (reproducible builds), else today (UTC), as ``YYYY-MM-DD``."""
+    import datetime
+    import subprocess
+
+    try:
+        head = subprocess.run(["git", "rev-parse", "--short=12", "HEAD"], cwd=root, capture_output=True, text=True,
+                              timeout=30)
+        commit = head.stdout.strip() if head.returncode == 0 and head.stdout.strip() else "not a git checkout"
+        if head.returncode == 0:
+            dirty = subprocess.run(["git", "status", "--porcelain", "--untracked-files=no"], cwd=root,
+                                   capture_output=True, text=True, timeout=30)
+            if dirty.returncode == 0 and dirty.stdout.strip():
+                commit += "+changes"
+    except (OSError, subprocess.SubprocessError):
+        commit = "not a git checkout"
+    epoch = os.environ.get("SOURCE_DATE_EPOCH")
+    when = (datetime.datetime.fromtimestamp(int(epoch), datetime.timezone.utc) if epoch and epoch.isdigit()
+            else datetime.datetime.now(datetime.timezone.utc))
+    return commit, when.strftime("%Y-%m-%d")
+
+
+def pdf_config(root: str | os.PathLike = ".", out: str | os.PathLike | None = None) -> Path:
+    """Write the PDF build's configuration: ``_config.yml`` with no code in the output (myst-nb's
+    ``nb_remove_code_source``), the commit and build date on the title page (:func:`build_stamp`), and its local
+    extensions' paths made absolute (Jupyter Book resolves them against the configuration file's folder).
+
+    Parameters
+    ----------
+    root : path
+        The book's root (with ``_config.yml``).
+    out : path, optional
+        Where to write it; default ``<root>/_build/_config_pdf.yml``.
+
+    Returns
+    -------
+    Path
+        The file, for ``jupyter-book build ROOT --builder pdflatex --config FILE``.
+    """
+    import yaml
+
+    root = Path(root).resolve()
+    cfg = yaml.safe_load((root / "_config.yml").read_text(encoding="utf-8"))
+    sphinx = cfg.setdefault("sphinx", {})
+    local = sphinx.get("local_extensions") or {}
+    sphinx["local_extensions"] = {k: str((root / v).resolve()) for k, v in local.items()}
+    conf = sphinx.setdefault("config", {})
+    conf["nb_remove_code_source"] = True
+    commit, date = build_stamp(root)
+    conf["release"] = commit
+    conf["today"] = date
+    elements = conf.setdefault("latex_elements", {})
+    elements["releasename"] = "Commit"
+    out = Path(out) if out is not None else root / "_build" / "_config_pdf.yml"
+    out.parent.mkdir(parents=True, exist_ok=True)
+    with atomic_write(out, "w", encoding="utf-8") as fh:
+        fh.write("# Written by quadrons.book.pdf_config from _config.yml: edit that one.\n")
+        yaml.safe_dump(cfg, fh, sort_keys=False, allow_unicode=True, width=120)
     return out
 
 
@@ -313,12 +436,20 @@ def main(argv: Sequence[str] | None = None) -> int:
     ap.add_argument("--preset", default="default")
     ap.add_argument("--force", action="store_true")
     ap.add_argument("--root", default=".")
+    ap.add_argument("--pdf-config", metavar="FILE", default=None,
+                    help="only write the PDF build's configuration to FILE (pdf_config) and exit")
     ap.add_argument("names", nargs="*")
     args = ap.parse_args(argv)
+    if args.pdf_config:
+        print(pdf_config(args.root, args.pdf_config))
+        return 0
     from papermill import PapermillExecutionError
 
     try:
         execute_stale(args.preset, args.root, args.names or None, force=args.force)
+        from .provenance import generated_dir, write_reproduction
+
+        write_reproduction(generated_dir(args.root))  # the appendix "Reproducing this book"
     except ValueError as exc:
         print(f"quadrons.book: error: {exc}", file=sys.stderr)
         return 2

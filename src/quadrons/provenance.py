@@ -27,6 +27,8 @@ from typing import Any, Iterable, Sequence
 from .atomic import atomic_write
 
 __all__ = [
+    "reproduction_markdown",
+    "write_reproduction",
     "Provenance",
     "canonical_json",
     "param_hash",
@@ -348,8 +350,78 @@ def write_manifest(root: str | os.PathLike = ".", notebooks: Sequence[str] | Non
     return manifest
 
 
+def _chapter_title(gen: Path, name: str) -> str:
+    """The first heading of the executed chapter ``name`` (its name if it has none)."""
+    try:
+        nb = json.loads((gen / f"{name}.ipynb").read_text(encoding="utf-8"))
+    except (OSError, ValueError):
+        return name
+    for cell in nb.get("cells", []):
+        if cell.get("cell_type") == "markdown":
+            for line in "".join(cell.get("source", [])).splitlines():
+                if line.startswith("# "):
+                    return line[2:].strip()
+    return name
+
+
+def reproduction_markdown(gen: str | os.PathLike | None = None) -> str:
+    """The appendix *Reproducing this book*: per executed chapter (its provenance record), the parameters it ran
+    with, the packings and data it read, and the ``quadrons run`` command that executes it again.
+
+    Parameters
+    ----------
+    gen : path, optional
+        The folder of the executed chapters and their records (default :func:`generated_dir`).
+
+    Returns
+    -------
+    str
+        Markdown (MyST), one section per chapter; a line saying so when no chapter has been executed.
+    """
+    gen = Path(gen) if gen is not None else generated_dir()
+    records = sorted(gen.glob("*.provenance.json"))
+    if not records:
+        return "No chapter has been executed in this build (`make book` executes them).\n"
+    out = []
+    for path in records:
+        rec = json.loads(path.read_text(encoding="utf-8"))
+        name = rec["notebook"]
+        out.append(f"## {_chapter_title(gen, name)}\n")
+        given = {k: v for k, v in sorted(rec["parameters"].items()) if v is not None}
+        default = sorted(k for k, v in rec["parameters"].items() if v is None)
+        n_keys = len(rec.get("cache_keys", []))
+        lines = [f"Notebook `{rec['source']}`, executed at preset `{rec.get('preset')}` with quadrons "
+                 f"{rec.get('quadrons_version')} (parameter hash `{rec.get('parameters_hash')}`). "
+                 + (f"It read {n_keys:,} packings of the cache (their keys are in `book/_build/manifest.json`)"
+                    if n_keys else "It read no packing")
+                 + (f" and the data files {', '.join(f'`{f}`' for f in sorted(rec.get('data_files') or {}))}"
+                    if rec.get("data_files") else "")
+                 + f"; {len(rec.get('figures', {}))} figures.\n"]
+        if given:
+            lines.append("| parameter | value |\n|:---|:---|")
+            lines += [f"| `{k}` | `{canonical_json(v)}` |" for k, v in given.items()]
+            lines.append("")
+        if default:
+            lines.append("Left unset (the preset's values; the default cache): " + ", ".join(f"`{k}`" for k in default)
+                         + ".\n")
+        lines.append(f"```console\n$ {rec['reproduce']}\n```\n")
+        out.append("\n".join(lines))
+    return "\n".join(out)
+
+
+def write_reproduction(gen: str | os.PathLike | None = None) -> Path:
+    """Write :func:`reproduction_markdown` to ``<gen>/reproducing.md`` (atomically); returns the path. The
+    appendix page (``book/reproducing.md``) includes it."""
+    gen = Path(gen) if gen is not None else generated_dir()
+    gen.mkdir(parents=True, exist_ok=True)
+    out = gen / "reproducing.md"
+    with atomic_write(out, "w", encoding="utf-8") as fh:
+        fh.write(reproduction_markdown(gen))
+    return out
+
+
 def main(argv: Sequence[str] | None = None) -> int:
-    """``python -m quadrons.provenance manifest|fingerprint ...`` (used by the Makefile)."""
+    """``python -m quadrons.provenance manifest|fingerprint|reproduction ...`` (used by the Makefile)."""
     import argparse
 
     ap = argparse.ArgumentParser(prog="python -m quadrons.provenance")
@@ -361,11 +433,15 @@ def main(argv: Sequence[str] | None = None) -> int:
     f = sub.add_parser("fingerprint")
     f.add_argument("notebook")
     f.add_argument("--root", default=".")
+    r = sub.add_parser("reproduction")
+    r.add_argument("--root", default=".")
     args = ap.parse_args(argv)
     try:
         if args.cmd == "manifest":
             man = write_manifest(args.root, args.notebooks or None, args.out)
             print(f"manifest: {len(man['figures'])} figures from {len(man['notebooks'])} chapters")
+        elif args.cmd == "reproduction":
+            print(f"appendix: {write_reproduction(generated_dir(args.root))}")
         else:
             print(notebook_fingerprint(args.notebook, args.root))
     except ValueError as exc:
