@@ -340,3 +340,25 @@ def test_the_pdf_carries_no_code_and_keeps_to_its_page_budget(built_book):
     info = subprocess.run(["pdfinfo", str(pdf)], capture_output=True, text=True, check=True).stdout
     pages = int(re.search(r"^Pages:\s+(\d+)", info, flags=re.MULTILINE).group(1))
     assert pages <= PDF_PAGE_BUDGET, f"the PDF has {pages} pages (budget {PDF_PAGE_BUDGET})"
+
+
+def test_every_figure_is_legible_at_print_size(built_book):
+    """No text of a figure prints below 7 pt: a figure wider than the PDF's text column is scaled down to it, so
+    its smallest font (the style's, and none set smaller in a figure function) times that scale must stay >= 7."""
+    from PIL import Image
+
+    from quadrons.figures import PRINT_WIDTH, STYLE
+
+    site, _ = built_book
+    smallest = min(float(STYLE[k]) for k in ("font.size", "axes.labelsize", "axes.titlesize", "xtick.labelsize",
+                                             "ytick.labelsize", "legend.fontsize"))
+    code = (REPO / "src/quadrons/figures.py").read_text(encoding="utf8")
+    explicit = [float(x) for x in re.findall(r"fontsize=([0-9.]+)", code)]
+    smallest = min([smallest, *explicit])
+    pngs = sorted((site / GENERATED / "figures").rglob("*.png"))
+    assert len(pngs) >= 20
+    for png in pngs:
+        with Image.open(png) as im:
+            width_in = im.size[0] / float(im.info["dpi"][0])
+        printed = smallest * min(1.0, PRINT_WIDTH / width_in)
+        assert printed >= 7.0, f"{png.name}: {width_in:.2f} in wide, its {smallest:g} pt text prints at {printed:.1f} pt"

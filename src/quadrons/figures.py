@@ -64,6 +64,7 @@ from quadrons.packing import Packing, lattice_images, minimum_image_vectors
 __all__ = [
     "STYLE",
     "PALETTE",
+    "PRINT_WIDTH",
     "MU_COLOURS",
     "STATE_MARKERS",
     "PAPER_MU001",
@@ -194,6 +195,12 @@ def initial_state_name(initial_phi: float) -> str:
         if math.isclose(initial_phi, phi0, abs_tol=1e-9):
             return name
     return f"phi0={initial_phi:.3f}"
+
+
+#: Width of the PDF's text column (inches; Sphinx's LaTeX page: US letter, one-inch margins). A figure wider than
+#: this is scaled down to it, and its fonts with it: the multi-panel figures are sized to fit, so that no text of
+#: a figure prints below 7 pt (tested on the book's figures).
+PRINT_WIDTH = 6.5
 
 
 def _new_figure(figsize: tuple[float, float], layout: str | None = None) -> Figure:
@@ -1533,7 +1540,7 @@ def _empty_panel(ax: Any, order: int, min_quadrons: int) -> None:
 
 def fig_conditional_pdfs(systems: Any, orders: Any = (3, 4, 5), bins: int = 30, states: Sequence[str] | None = None,
                          n_boot: int = 0, seed: Any = 0, min_quadrons: int = 30, log: bool = False,
-                         size: float = 3.2) -> Figure:
+                         size: float = 2.1) -> Figure:
     """Conditional PDFs :math:`P(v\\mid e)`, one panel per cell order (the paper's Figs. 14, e = 3, 4, 5, and 15,
     e = 6, 8).
 
@@ -1557,7 +1564,8 @@ def fig_conditional_pdfs(systems: Any, orders: Any = (3, 4, 5), bins: int = 30, 
     log : bool
         Logarithmic y axes.
     size : float
-        Width in inches of each panel.
+        Width in inches of each panel (the default fits three panels in the printed page, :data:`PRINT_WIDTH`;
+        the legend goes below them).
 
     Returns
     -------
@@ -1587,7 +1595,7 @@ def fig_conditional_pdfs(systems: Any, orders: Any = (3, 4, 5), bins: int = 30, 
             raise ValueError(f"system {k}: v, cell_order and cell must have one entry per quadron")
         data.append((k, state, mu, v, e, g))
     with style():
-        fig = _new_figure((size * len(orders) + 1.9, size * 0.85 + 0.5), layout="constrained")
+        fig = _new_figure((size * len(orders) + 0.3, size * 0.85 + 1.3), layout="constrained")
         axes = fig.subplots(1, len(orders), squeeze=False)[0]
         for ax, order in zip(axes, orders):
             if binned[0]:  # digests: the stored P(v|e) on their own bins
@@ -1626,6 +1634,7 @@ def fig_conditional_pdfs(systems: Any, orders: Any = (3, 4, 5), bins: int = 30, 
                 ax.set_yscale("log")
         axes[0].set_ylabel(r"$P(v \mid e)$")
         _legend(axes[-1], *_states_mus(tagged), lines=True)
+        _figure_legend(fig, axes[-1], "bottom")
     return fig
 
 
@@ -1969,23 +1978,29 @@ def _check_ncols(ncols: Any, n_panels: int) -> int:
     return min(int(ncols), n_panels)
 
 
-def _panel_grid(n: int, ncols: int, width: float, height: float, extra_width: float = 0.0) -> tuple[Figure, list]:
+def _panel_grid(n: int, ncols: int, width: float, height: float, extra_width: float = 0.0,
+                extra_height: float = 0.0) -> tuple[Figure, list]:
     """A constrained-layout figure with ``n`` panels, ``ncols`` per row (unused cells of the grid switched off)."""
     nrows = -(-n // ncols)
-    fig = _new_figure((width * ncols + extra_width, height * nrows), layout="constrained")
+    fig = _new_figure((width * ncols + extra_width, height * nrows + extra_height), layout="constrained")
     grid = fig.subplots(nrows, ncols, squeeze=False).ravel()
     for ax in grid[n:]:
         ax.set_axis_off()
     return fig, list(grid[:n])
 
 
-def _figure_legend(fig: Figure, ax: Any) -> None:
-    """Move ``ax``'s legend to the right of the whole figure."""
+def _figure_legend(fig: Figure, ax: Any, where: str = "right") -> None:
+    """Move ``ax``'s legend to the right of the whole figure (``where="right"``) or below it (``"bottom"``, in up
+    to four columns: a row of panels then fits the printed page, :data:`PRINT_WIDTH`)."""
     legend = ax.get_legend()
     handles = list(legend.legend_handles)
     labels = [t.get_text() for t in legend.get_texts()]
     legend.remove()
-    fig.legend(handles=handles, labels=labels, loc="outside right center", frameon=False, handletextpad=0.4)
+    if where == "bottom":
+        fig.legend(handles=handles, labels=labels, loc="outside lower center", frameon=False, handletextpad=0.4,
+                   ncols=min(4, max(1, len(handles))))
+    else:
+        fig.legend(handles=handles, labels=labels, loc="outside right center", frameon=False, handletextpad=0.4)
 
 
 def fig_fcm_construction(radii: Any, angles: Any, ax: Any = None, size: float = 5.0,
@@ -2087,7 +2102,7 @@ def _check_free_cells(free_cells: Any, name: str = "free_cells") -> Any:
     return free_cells
 
 
-def fig_fcm_examples(free_cells: Any, n: int = 6, ncols: int = 3, size: float = 2.2) -> Figure:
+def fig_fcm_examples(free_cells: Any, n: int = 6, ncols: int = 3, size: float = 2.1) -> Figure:
     """Several accepted free cells of one order (the paper's Fig. 19, e = 6), one panel each, on one scale.
 
     Panel k shows cell k of the ensemble (the first ``n`` accepted, so a seed always shows the same ones): discs,
@@ -2167,7 +2182,7 @@ def _fcm_values(fcm: Any, e: int, k: str) -> np.ndarray:
 
 def fig_fcm_vs_dem(dem_systems: Any, fcm_by_order: Mapping[int, Any], orders: Any = (3, 4, 5, 6, 7, 8),
                    mu: float | None = 10.0, bins: int = 30, min_quadrons: int = 30, ncols: int = 3,
-                   size: float = 2.6) -> Figure:
+                   size: float = 2.1) -> Figure:
     """:math:`P(v\\mid e)` of the free cell model against the DEM's, one panel per order (the paper's Fig. 20,
     :math:`\\mu = 10`, e = 3..8).
 
@@ -2235,7 +2250,7 @@ def fig_fcm_vs_dem(dem_systems: Any, fcm_by_order: Mapping[int, Any], orders: An
             raise ValueError(f"system {k}: v and cell_order must have one entry per quadron")
         data.append((k, state, m, v, ce))
     with style():
-        fig, axes = _panel_grid(len(orders), ncols, size, size * 0.85 + 0.45, extra_width=1.9)
+        fig, axes = _panel_grid(len(orders), ncols, size, size * 0.85 + 0.45, extra_height=0.9)
         for ax, e in zip(axes, orders):
             chosen = [(k, st, m, v[ce == e]) for k, st, m, v, ce in data if np.count_nonzero(ce == e) >= min_quadrons]
             f = fcm[e]
@@ -2268,7 +2283,7 @@ def fig_fcm_vs_dem(dem_systems: Any, fcm_by_order: Mapping[int, Any], orders: An
             ax.set_ylabel(r"$P(v \mid e)$")
         fcm_handle = Line2D([], [], color=_FCM_COLOUR, linewidth=2.0, label="free cell model")
         _legend(axes[0], *_states_mus(tagged), extra=[fcm_handle], lines=True)
-        _figure_legend(fig, axes[0])
+        _figure_legend(fig, axes[0], "bottom")
     return fig
 
 
@@ -2367,7 +2382,7 @@ def _div_row(row: Mapping[str, Any], k: int) -> tuple[int, float, str, float, fl
     return int(e), mu, variable, values["js"], values["ci_low"], values["ci_high"], values["null_q95"]
 
 
-def fig_divergences(table: Any, size: float = 4.2) -> Figure:
+def fig_divergences(table: Any, size: float = 2.6) -> Figure:
     """Jensen-Shannon divergence of the DEM's distributions from the free cell model's, per order and friction
     (beyond the paper: its Section VI made quantitative, :mod:`quadrons.uniform_measure`).
 
@@ -2438,7 +2453,7 @@ def fig_divergences(table: Any, size: float = 4.2) -> Figure:
     return fig
 
 
-def fig_equal_volume(tests: Any, ncols: int = 3, size: float = 2.8) -> Figure:
+def fig_equal_volume(tests: Any, ncols: int = 3, size: float = 2.1) -> Figure:
     """At equal cell volume, the mean cell shape of the DEM against the free cell model's, per order (beyond the
     paper; :func:`quadrons.uniform_measure.equal_volume_test`).
 
