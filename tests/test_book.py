@@ -362,3 +362,29 @@ def test_every_figure_is_legible_at_print_size(built_book):
             width_in = im.size[0] / float(im.info["dpi"][0])
         printed = smallest * min(1.0, PRINT_WIDTH / width_in)
         assert printed >= 7.0, f"{png.name}: {width_in:.2f} in wide, its {smallest:g} pt text prints at {printed:.1f} pt"
+
+
+def test_every_figure_is_numbered_named_against_the_paper_and_referenced(built_book):
+    """Each captioned figure has a number, says which of the paper's figures it is (or that it is not one of
+    them), and is referred to from the text of some page."""
+    from bs4 import BeautifulSoup
+
+    site, _ = built_book
+    pages = sorted((site / "_build/html").rglob("*.html"))
+    links = " ".join(re.findall(r'href="[^"]*(#fig-[\w-]+)"', p.read_text(encoding="utf8")) for p in pages)
+    n = 0
+    for name in notebook_chapters():
+        soup = BeautifulSoup((site / f"_build/html/book/_generated/{name}.html").read_text(encoding="utf8"),
+                             "html.parser")
+        for fig in soup.select("figure"):
+            caption = fig.find("figcaption")
+            assert caption is not None, f"{name}: a figure without a caption"
+            text = re.sub(r"\s+", " ", caption.get_text(" "))
+            assert re.search(r"Fig(ure)?\.? ?\d+", text), f"{name}: an unnumbered figure: {text[:80]}"
+            assert re.search(r"paper's Figs?\. \d+|[Nn]ot in the paper", text), \
+                f"{name}: a caption that does not name the paper's figure: {text[:120]}"
+            ids = [i for i in [fig.get("id"), *(s.get("id") for s in fig.find_all(id=True))] if i]
+            ids += [s.get("id") for s in fig.find_previous_siblings("span", id=True)[:1]]
+            assert any(f"#{i}" in links for i in ids if i), f"{name}: figure {ids} is not referred to from the text"
+            n += 1
+    assert n >= 30

@@ -417,8 +417,9 @@ def execute_stale(preset: str, root: str | os.PathLike = ".", names: Sequence[st
     for name, run, why, last in p.steps:
         if run:
             left = p.seconds_left(done)
-            print(f"[{len(done) + 1}/{len(todo)}] execute {name} (preset {preset}): {why}; "
-                  f"last run {_duration(last)}, about {_duration(left)} left", flush=True)
+            print(f"[{len(done) + 1}/{len(todo)}] execute {name} (preset {preset}): {why}"
+                  + (f"; it took {_duration(last)} last time" if last is not None else "")
+                  + (f"; about {_duration(left)} left" if left is not None else ""), flush=True)
             execute(name, {"preset": preset}, root)
             done.append(name)
         else:
