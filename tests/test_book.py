@@ -343,11 +343,12 @@ def test_the_pdf_carries_no_code_and_keeps_to_its_page_budget(built_book):
 
 
 def test_every_figure_is_legible_at_print_size(built_book):
-    """No text of a figure prints below 7 pt: a figure wider than the PDF's text column is scaled down to it, so
-    its smallest font (the style's, and none set smaller in a figure function) times that scale must stay >= 7."""
+    """No text of a figure prints below 7 pt: the PDF prints a figure at PRINT_SCALE of its size, or at the text
+    width if that is smaller, so its smallest font (the style's, and none set smaller in a figure function) times
+    that scale must stay >= 7."""
     from PIL import Image
 
-    from quadrons.figures import PRINT_WIDTH, STYLE
+    from quadrons.figures import PRINT_SCALE, PRINT_WIDTH, STYLE
 
     site, _ = built_book
     smallest = min(float(STYLE[k]) for k in ("font.size", "axes.labelsize", "axes.titlesize", "xtick.labelsize",
@@ -360,7 +361,7 @@ def test_every_figure_is_legible_at_print_size(built_book):
     for png in pngs:
         with Image.open(png) as im:
             width_in = im.size[0] / float(im.info["dpi"][0])
-        printed = smallest * min(1.0, PRINT_WIDTH / width_in)
+        printed = smallest * min(PRINT_SCALE, PRINT_WIDTH / width_in)  # the PDF scales, capped at its width
         assert printed >= 7.0, f"{png.name}: {width_in:.2f} in wide, its {smallest:g} pt text prints at {printed:.1f} pt"
 
 
@@ -371,7 +372,7 @@ def test_every_figure_is_numbered_named_against_the_paper_and_referenced(built_b
 
     site, _ = built_book
     pages = sorted((site / "_build/html").rglob("*.html"))
-    links = " ".join(re.findall(r'href="[^"]*(#fig-[\w-]+)"', p.read_text(encoding="utf8")) for p in pages)
+    links = " ".join(link for p in pages for link in re.findall(r'href="[^"]*(#fig-[\w-]+)"', p.read_text(encoding="utf8")))
     n = 0
     for name in notebook_chapters():
         soup = BeautifulSoup((site / f"_build/html/book/_generated/{name}.html").read_text(encoding="utf8"),

@@ -56,3 +56,8 @@ def test_every_quantity_has_a_header_and_a_valid_format():
         assert header.strip(), key
         if fmt:
             format_value(1.0 if not fmt.endswith("d") else 1, fmt)  # raises on a bad specification
+
+
+def test_a_table_can_be_for_the_web_page_only():
+    md = article_table(pd.DataFrame({"mu": [0.1]}), ["mu"], html_only=True).data.splitlines()
+    assert md[0] == "```{only} html" and md[-1] == "```" and md[1] == r"| $\mu$ |"

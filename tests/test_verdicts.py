@@ -216,6 +216,11 @@ def test_every_rule_has_its_thresholds_in_the_table_and_the_book_prints_it():
     for r in RULES:
         for which in ("reproduced", "partly"):
             assert "{" not in r.criteria.text(which), (r.key, which)  # every placeholder names a value
+    listed = verdicts.thresholds_markdown("list").splitlines()
+    assert len(listed) == len(RULES) and all(line.startswith("- **`") for line in listed)
+    assert "|Δz̄| ≤ 0.01" in listed[0] and "*partly* if" in listed[0]  # no escaping outside a table
+    with pytest.raises(ValueError, match="style must be"):
+        verdicts.thresholds_markdown("prose")
 
 
 def test_as_json_lists_every_rule_with_its_effect_and_threshold():

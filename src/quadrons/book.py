@@ -277,6 +277,12 @@ def pdf_config(root: str | os.PathLike = ".", out: str | os.PathLike | None = No
     conf["today"] = date
     elements = conf.setdefault("latex_elements", {})
     elements["releasename"] = "Commit"
+    # an article, not a manual: chapters start on the next page, not the next odd one (no blank pages); figures
+    # at figures.PRINT_SCALE of their size (capped at the text width, as Sphinx does)
+    elements["extraclassoptions"] = "openany,oneside"
+    from .figures import PRINT_SCALE
+
+    elements["preamble"] = (elements.get("preamble") or "") + f"\n\\setkeys{{Gin}}{{scale={PRINT_SCALE:g}}}\n"
     out = Path(out) if out is not None else root / "_build" / "_config_pdf.yml"
     out.parent.mkdir(parents=True, exist_ok=True)
     with atomic_write(out, "w", encoding="utf-8") as fh:

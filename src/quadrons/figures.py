@@ -65,6 +65,7 @@ __all__ = [
     "STYLE",
     "PALETTE",
     "PRINT_WIDTH",
+    "PRINT_SCALE",
     "MU_COLOURS",
     "STATE_MARKERS",
     "PAPER_MU001",
@@ -201,6 +202,10 @@ def initial_state_name(initial_phi: float) -> str:
 #: this is scaled down to it, and its fonts with it: the multi-panel figures are sized to fit, so that no text of
 #: a figure prints below 7 pt (tested on the book's figures).
 PRINT_WIDTH = 6.5
+#: The PDF prints every figure at this fraction of its size (``\\setkeys{Gin}{scale=...}``, quadrons.book.pdf_config),
+#: capped at :data:`PRINT_WIDTH`: an article's figures, not a page each. With the style's smallest font, 9 pt, and no
+#: text set below 8.5 pt in a figure, nothing prints below 7 pt.
+PRINT_SCALE = 0.85
 
 
 def _new_figure(figsize: tuple[float, float], layout: str | None = None) -> Figure:
@@ -1901,7 +1906,7 @@ def fig_shape_gamma(systems: Any, correlation: Any = None, states: Sequence[str]
         for e, pts in sorted(at_e.items()):
             x, y = np.mean(pts, axis=0)
             ax.annotate(f"$e = {e}$", xy=(x, y), xytext=(0, 9), textcoords="offset points", ha="center",
-                        fontsize=8, color="0.25", gid=f"elabel:{e}")
+                        fontsize=8.5, color="0.25", gid=f"elabel:{e}")
         if correlation is not None:
             lo, hi = np.asarray(correlation.within_e_interval, dtype=float)
             interval = f" [{lo:.2f}, {hi:.2f}]" if np.isfinite(lo) and np.isfinite(hi) else ""
@@ -2275,7 +2280,7 @@ def fig_fcm_vs_dem(dem_systems: Any, fcm_by_order: Mapping[int, Any], orders: An
                 text += f"\nDEM {dem_pool.mean():.3f}"
             else:
                 text += f"\nno DEM system has\n{min_quadrons} quadrons"
-            ax.text(0.97, 0.97, text, transform=ax.transAxes, ha="right", va="top", fontsize=8, gid=f"means:{e}")
+            ax.text(0.97, 0.97, text, transform=ax.transAxes, ha="right", va="top", fontsize=8.5, gid=f"means:{e}")
             ax.set_title(f"$e = {e}$")
             ax.set_xlabel(r"$v$")
             ax.set_ylim(bottom=0)
@@ -2523,7 +2528,7 @@ def fig_equal_volume(tests: Any, ncols: int = 3, size: float = 2.1) -> Figure:
             ax.set_title(f"$e = {e}$")
             ax.set_xlabel("volume quantile (DEM)")
             ax.set_xlim(0, 1)
-            ax.legend(handles=handles, loc="best", fontsize=7, handlelength=1.2)
+            ax.legend(handles=handles, loc="best", fontsize=8.5, handlelength=1.2)
         for ax in axes[::ncols]:
             ax.set_ylabel("mean aspect ratio")
         fig.legend(handles=[Line2D([], [], color="0.3", marker="o", markersize=4, label="DEM"),

@@ -144,7 +144,7 @@ def markdown_table(headers: Sequence[str], rows: Sequence[Sequence[str]], align:
     return "\n".join(lines)
 
 
-def article_table(data: Any, columns: Sequence[str | Column], caption: str | None = None):
+def article_table(data: Any, columns: Sequence[str | Column], caption: str | None = None, html_only: bool = False):
     """A table for the book: the chosen ``columns`` of ``data``, headed by their symbols, formatted to their
     precision (:data:`QUANTITIES` or the :class:`Column` given).
 
@@ -156,6 +156,9 @@ def article_table(data: Any, columns: Sequence[str | Column], caption: str | Non
         What to show, in order; a name not in :data:`QUANTITIES` needs a :class:`Column`.
     caption : str, optional
         A line of Markdown put above the table.
+    html_only : bool
+        Shown on the web page only, not in the PDF (a MyST ``only`` directive around it): for the long tables of
+        per-run data that the text summarises, which would take pages of the printed article.
 
     Returns
     -------
@@ -186,4 +189,7 @@ def article_table(data: Any, columns: Sequence[str | Column], caption: str | Non
     body = [[format_value(r.get(c.key), c.fmt) for c in cols] for r in rows]
     numeric = [all(_is_number(r.get(c.key)) for r in rows) for c in cols]
     text = markdown_table([c.header for c in cols], body, ["r" if n else "l" for n in numeric])
-    return Markdown((caption.strip() + "\n\n" if caption else "") + text)
+    text = (caption.strip() + "\n\n" if caption else "") + text
+    if html_only:
+        text = "```{only} html\n" + text + "\n```"
+    return Markdown(text)

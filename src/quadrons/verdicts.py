@@ -616,8 +616,18 @@ def _finite_or_none(x):
     return None if x is None or not math.isfinite(x) else float(x)
 
 
-def thresholds_markdown() -> str:
-    """The table of :data:`THRESHOLDS` as Markdown (rule, claim, *reproduced* if, *partly* if, effect size)."""
+def thresholds_markdown(style: str = "table") -> str:
+    """:data:`THRESHOLDS` as Markdown: a table (rule, claim, *reproduced* if, *partly* if, effect size), or with
+    ``style="list"`` one paragraph per rule, which prints in far fewer pages than a five-column table (the book)."""
+    if style == "list":
+        items = []
+        for r in RULES:
+            c = r.criteria
+            items.append(f"- **`{r.key}`**, {r.claim}. *Reproduced* if {c.text('reproduced')}; *partly* if "
+                         f"{c.text('partly')}. Effect size: {c.effect}.")
+        return "\n".join(items)
+    if style != "table":
+        raise ValueError(f"style must be 'table' or 'list'; got {style!r}")
     rows = ["| Rule | Claim | *Reproduced* if | *Partly* if | Effect size reported |", "|---|---|---|---|---|"]
     def cell(text: str) -> str:
         return text.replace("|", "\\|")  # |x| inside a table cell
