@@ -68,6 +68,8 @@ sphinx:
     # of the static paths (all of MathJax's components) into every page.
     html_static_path:
       - book/_static
+    html_css_files:
+      - quadrons.css
     mathjax_path: mathjax/tex-mml-chtml.js
     # Markdown a cell displays (the tables of quadrons.tables) is MyST, so that $...$ is mathematics there too.
     nb_render_markdown_format: myst

@@ -122,7 +122,7 @@ def report(preset: str, baseline: str = "dem-5") -> None:
         if cand == baseline:
             continue
         worst = {"phi": 0.0, "z_mean": 0.0}
-        neutral = True
+        neutral, decided = True, False
         steps_b, steps_c, lines = [], [], []
         for a in sorted(by):
             base, other = by[a].get(baseline, []), by[a].get(cand, [])
@@ -140,6 +140,7 @@ def report(preset: str, baseline: str = "dem-5") -> None:
                 sd = math.sqrt((np.var(xb, ddof=1) + np.var(xc, ddof=1)) / len(seeds)) if len(seeds) > 1 else math.nan
                 if math.isfinite(sd):
                     neutral &= abs(d) <= 2 * sd
+                    decided = True
                 worst[q] = max(worst[q], abs(d))
                 parts.append(f"d{q} {d:+.5f} (2 se {2 * sd:.5f})")
             sb = [int(float(b[s]["steps"])) for s in seeds]
@@ -154,8 +155,10 @@ def report(preset: str, baseline: str = "dem-5") -> None:
             print(f"steps: total {sum(steps_b):,} -> {sum(steps_c):,} (x{sum(steps_b) / sum(steps_c):.2f} fewer); "
                   f"median {np.median(steps_b):,.0f} -> {np.median(steps_c):,.0f}; "
                   f"largest {max(steps_b):,} -> {max(steps_c):,}")
-            print(f"largest |dphi| {worst['phi']:.5f}, |dz| {worst['z_mean']:.4f}; "
-                  f"{'neutral' if neutral else 'NOT neutral'} (every mean difference within 2 standard errors)")
+            said = ("undecided: one seed gives no scatter" if not decided else
+                    "neutral" if neutral else "NOT neutral")
+            print(f"largest |dphi| {worst['phi']:.5f}, |dz| {worst['z_mean']:.4f}; {said} "
+                  "(neutral: every mean difference within 2 standard errors)")
 
 
 def main(argv: list[str] | None = None) -> int:

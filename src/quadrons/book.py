@@ -280,6 +280,9 @@ def pdf_config(root: str | os.PathLike = ".", out: str | os.PathLike | None = No
     # an article, not a manual: chapters start on the next page, not the next odd one (no blank pages); figures
     # at figures.PRINT_SCALE of their size (capped at the text width, as Sphinx does)
     elements["extraclassoptions"] = "openany,oneside"
+    # figures where the text puts them (the float package's H): a chapter's figures then share pages with its text
+    # instead of collecting on pages of their own
+    elements["figure_align"] = "H"
     from .figures import PRINT_SCALE
 
     elements["preamble"] = (elements.get("preamble") or "") + f"\n\\setkeys{{Gin}}{{scale={PRINT_SCALE:g}}}\n"
