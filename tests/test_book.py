@@ -14,11 +14,14 @@ import shutil
 import subprocess
 import sys
 from pathlib import Path
+from typing import Any
 
+import numpy as np
 import pytest
 import yaml
 
 from quadrons import book
+
 REPO = Path(__file__).resolve().parents[1]
 GENERATED = "book/_generated/"
 MATHJAX = Path("book/_static/mathjax/tex-mml-chtml.js")
@@ -249,6 +252,7 @@ try:
 except OSError:
     pass
 from quadrons import book
+
 os.makedirs("{site}/{GENERATED}", exist_ok=True)
 os.environ["QUADRONS_GENERATED"] = "{site}/{GENERATED}"
 book.execute_file("{REPO}/notebooks/01_packing.ipynb", "{site}/{GENERATED}01_packing.ipynb", {{"preset": "smoke"}},
@@ -284,6 +288,15 @@ def _visible_text(html: str) -> str:
     return re.sub(r"\s+", " ", main.get_text(" "))
 
 
+def _thumbnail(path: Path):
+    """A 48 x 32 grey thumbnail with values in [0, 1] (its aspect ratio class kept in the shape)."""
+    from PIL import Image
+
+    with Image.open(path) as im:
+        w, h = im.size
+        return np.asarray(im.convert("L").resize((48, max(8, round(48 * h / w)))), dtype=float) / 255.0
+
+
 def test_chapters_read_as_an_article(built_book):
     """Every chapter page as a reader sees it: code only behind a collapsed toggle, each image once, no cache keys,
     no nan or placeholder in the text, and every table without an index column of row numbers."""
@@ -300,6 +313,7 @@ def test_chapters_read_as_an_article(built_book):
         loose = [i for i in inputs if i.find_parent("details") is None]
         assert not loose, f"{name}: {len(loose)} code cells shown outside a collapsed toggle"
         seen: dict[str, str] = {}
+        thumbs: list[tuple[str, Any]] = []
         for img in soup.find_all("img"):
             src = img.get("src", "")
             if src.startswith("data:"):
@@ -307,6 +321,12 @@ def test_chapters_read_as_an_article(built_book):
             digest = hashlib.sha256((page.parent / src).resolve().read_bytes()).hexdigest()
             assert digest not in seen, f"{name}: the same image twice ({seen.get(digest)} and {src})"
             seen[digest] = src
+            # the same figure drawn twice need not give the same bytes: compare small grey thumbnails too
+            thumb = _thumbnail(page.parent / src)
+            for other, t in thumbs:
+                assert t.shape != thumb.shape or float(np.abs(t - thumb).mean()) > 0.01, \
+                    f"{name}: the same figure twice ({other} and {src})"
+            thumbs.append((src, thumb))
         text = _visible_text(html)
         assert not re.search(r"\b[0-9a-f]{64}\b", text), f"{name}: a 64-hex string (a cache key?) in the text"
         for bad in (r"\bnan\b", r"\bNaN\b", "not run yet"):

@@ -307,6 +307,8 @@ def test_executed_chapters_are_tagged_for_reading(tmp_path):
                   "fig.add_subplot().plot([0, 1])\nglue('fig', fig, display=False)\nfig",
         "shown": "x = 2\nx",
         "twice": "glue('fig2', fig, display=False)\nfig",
+        "redrawn": "fig3 = Figure()\nfig3.add_subplot().plot([1, 0])\nglue('fig3', fig3, display=False)\n"
+                   "fig3.axes[0].set_title('drawn again: other bytes')\nfig3",
         "html": "from IPython.display import HTML\nHTML('<b>kept</b>')",
     }
     for name, src in cells.items():
@@ -327,6 +329,8 @@ def test_executed_chapters_are_tagged_for_reading(tmp_path):
     assert tags["html"] == ["show-input"]
     # a figure also glued is not shown again as the cell's output: the cell goes, its glue stays
     assert "remove-cell" in tags["twice"] and [o.metadata["scrapbook"]["name"] for o in got["twice"].outputs] == ["fig2"]
+    # the same when the second drawing differs in its bytes: a cell that glues a figure shows no image of its own
+    assert "remove-cell" in tags["redrawn"] and len(got["redrawn"].outputs) == 1
     # the glued values survive in the removed cells (the text reads them)
     assert any(o.get("metadata", {}).get("scrapbook", {}).get("name") == "n" for o in got["glue"].outputs)
     assert any(o.get("metadata", {}).get("scrapbook", {}).get("name") == "fig" for o in got["figure"].outputs)

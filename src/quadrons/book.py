@@ -192,22 +192,30 @@ def article_view(nb: Any) -> Any:
     """Tag an executed notebook's code cells for reading, in place (see the module docstring); returns ``nb``.
 
     Glued outputs (``myst_nb.glue``, metadata ``scrapbook``) are always kept, shown or not: the text reads them.
-    Of the others a cell keeps only the rich ones (:data:`RICH_MIMES`), none under ``remove-output`` and no image
-    that a glued output of the notebook holds too (the figure is shown once, where its caption is); with none left
-    it is tagged ``remove-cell``, otherwise ``hide-input`` (unless ``show-input``).
+    Of the others a cell keeps only the rich ones (:data:`RICH_MIMES`), none under ``remove-output``, no image in
+    a cell that glues images, and no image that a glued output of the notebook holds too (the figure is shown once,
+    where its caption is); with none left it is tagged ``remove-cell``, otherwise ``hide-input`` (unless
+    ``show-input``).
     """
     glued_images = {o["data"][k] for c in nb.cells if c.get("cell_type") == "code" for o in c.get("outputs", [])
                     if _is_glue(o) for k in (o.get("data") or {}) if "image/" in k}
+
+    def image(o: Any) -> bool:
+        return any(k.startswith("image/") or k == "application/pdf" for k in (o.get("data") or {}))
+
     for cell in nb.cells:
         if cell.get("cell_type") != "code":
             continue
         meta = cell.setdefault("metadata", {})
         tags = list(meta.get("tags") or [])
         hidden = "remove-output" in tags or "remove_output" in tags
-        # a figure shown by its captioned glue is not shown a second time as a cell's output
+        # a figure shown by its captioned glue is not shown a second time as a cell's output: no image of a cell
+        # that glues images (a figure drawn twice need not give the same bytes: constrained layout may move a
+        # label by a pixel), and no image whose bytes a glued output of the notebook holds
+        glues_images = any(_is_glue(o) and image(o) for o in cell.get("outputs", []))
         outputs = [o for o in cell.get("outputs", []) if _is_glue(o) or (
-            _is_rich(o) and not hidden and not any(v in glued_images for k, v in (o.get("data") or {}).items()
-                                                   if k.startswith("image/")))]
+            _is_rich(o) and not hidden and not (glues_images and image(o))
+            and not any(v in glued_images for k, v in (o.get("data") or {}).items() if k.startswith("image/")))]
         cell["outputs"] = outputs
         shown = [o for o in outputs if not _is_glue(o) or not (o["metadata"]["scrapbook"].get("mime_prefix"))]
         if not shown or "parameters" in tags or "injected-parameters" in tags:
