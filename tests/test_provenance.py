@@ -303,7 +303,7 @@ def test_executed_chapters_are_tagged_for_reading(tmp_path):
         "glue": "from myst_nb import glue\nglue('n', 3, display=False)\n['a' * 64, 'b' * 64]",
         "table": "import pandas as pd\nfrom IPython.display import Markdown, display\nprint('chatter')\n"
                  "display(Markdown('| a |\\n|---|\\n| 1 |'))\npd.DataFrame({'x': [1]})",
-        "figure": "import matplotlib\nmatplotlib.use('Agg')\nfrom matplotlib.figure import Figure\nfig = Figure()\n"
+        "figure": "%matplotlib inline\nfrom matplotlib.figure import Figure\nfig = Figure()\n"
                   "fig.add_subplot().plot([0, 1])\nglue('fig', fig, display=False)\nfig",
         "shown": "x = 2\nx",
         "twice": "glue('fig2', fig, display=False)\nfig",
@@ -327,6 +327,8 @@ def test_executed_chapters_are_tagged_for_reading(tmp_path):
     assert "hide-input" in tags["table"] and "remove-cell" not in tags["table"]
     assert "remove-cell" in tags["shown"]  # a bare repr (text/plain) is not part of the article
     assert tags["html"] == ["show-input"]
+    # the figures are images (the inline backend, as in the chapters)
+    assert any("image/png" in k for o in got["figure"].outputs for k in o.data)
     # a figure also glued is not shown again as the cell's output: the cell goes, its glue stays
     assert "remove-cell" in tags["twice"] and [o.metadata["scrapbook"]["name"] for o in got["twice"].outputs] == ["fig2"]
     # the same when the second drawing differs in its bytes: a cell that glues a figure shows no image of its own

@@ -200,8 +200,8 @@ def article_view(nb: Any) -> Any:
     glued_images = {o["data"][k] for c in nb.cells if c.get("cell_type") == "code" for o in c.get("outputs", [])
                     if _is_glue(o) for k in (o.get("data") or {}) if "image/" in k}
 
-    def image(o: Any) -> bool:
-        return any(k.startswith("image/") or k == "application/pdf" for k in (o.get("data") or {}))
+    def image(o: Any) -> bool:  # a glued output's keys carry a prefix ("application/papermill.record/image/png")
+        return any("image/" in k or k.endswith("application/pdf") for k in (o.get("data") or {}))
 
     for cell in nb.cells:
         if cell.get("cell_type") != "code":
