@@ -377,9 +377,9 @@ def test_the_pdf_keeps_to_its_page_budget(built_book):
 
 
 def test_every_figure_is_legible_at_print_size(built_book):
-    """No text of a figure prints below 7 pt: the PDF prints a figure at PRINT_SCALE of its size, or at the text
-    width if that is smaller, so its smallest font (the style's, and none set smaller in a figure function) times
-    that scale must stay >= 7."""
+    """No text of a figure prints below 7 pt and no figure overflows the text column: the PDF prints a figure at
+    PRINT_SCALE of its size, so that must fit PRINT_WIDTH, and its smallest font (the style's, and none set smaller
+    in a figure function) times the scale must stay >= 7."""
     from PIL import Image
 
     from quadrons.figures import PRINT_SCALE, PRINT_WIDTH, STYLE
@@ -395,7 +395,8 @@ def test_every_figure_is_legible_at_print_size(built_book):
     for png in pngs:
         with Image.open(png) as im:
             width_in = im.size[0] / float(im.info["dpi"][0])
-        printed = smallest * min(PRINT_SCALE, PRINT_WIDTH / width_in)  # the PDF scales, capped at its width
+        assert width_in * PRINT_SCALE <= PRINT_WIDTH + 0.05, f"{png.name}: {width_in:.2f} in wide overflows the page"
+        printed = smallest * min(PRINT_SCALE, PRINT_WIDTH / width_in)
         assert printed >= 7.0, f"{png.name}: {width_in:.2f} in wide, its {smallest:g} pt text prints at {printed:.1f} pt"
 
 

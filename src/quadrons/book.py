@@ -293,7 +293,11 @@ def pdf_config(root: str | os.PathLike = ".", out: str | os.PathLike | None = No
     elements["figure_align"] = "H"
     from .figures import PRINT_SCALE
 
-    elements["preamble"] = (elements.get("preamble") or "") + f"\n\\setkeys{{Gin}}{{scale={PRINT_SCALE:g}}}\n"
+    # Sphinx's \sphinxincludegraphics sizes an image itself (graphicx's Gin defaults do not reach it): give it the
+    # scale; with a scale it no longer caps the width at the text width, which the figures keep to by themselves
+    elements["preamble"] = (elements.get("preamble") or "") + (
+        "\n\\let\\quadronsincludegraphics\\sphinxincludegraphics\n"
+        f"\\renewcommand*{{\\sphinxincludegraphics}}[2][]{{\\quadronsincludegraphics[scale={PRINT_SCALE:g},#1]{{#2}}}}\n")
     out = Path(out) if out is not None else root / "_build" / "_config_pdf.yml"
     out.parent.mkdir(parents=True, exist_ok=True)
     with atomic_write(out, "w", encoding="utf-8") as fh:

@@ -202,9 +202,9 @@ def initial_state_name(initial_phi: float) -> str:
 #: this is scaled down to it, and its fonts with it: the multi-panel figures are sized to fit, so that no text of
 #: a figure prints below 7 pt (tested on the book's figures).
 PRINT_WIDTH = 6.5
-#: The PDF prints every figure at this fraction of its size (``\\setkeys{Gin}{scale=...}``, quadrons.book.pdf_config),
-#: capped at :data:`PRINT_WIDTH`: an article's figures, not a page each. With the style's smallest font, 9 pt, and no
-#: text set below 8.5 pt in a figure, nothing prints below 7 pt.
+#: The PDF prints every figure at this fraction of its size (quadrons.book.pdf_config hands the scale to Sphinx's
+#: ``\\sphinxincludegraphics``), which must keep it inside :data:`PRINT_WIDTH`. With the style's smallest font, 9 pt,
+#: and no text set below 8.5 pt in a figure, nothing prints below 7 pt.
 PRINT_SCALE = 0.85
 
 
