@@ -361,7 +361,7 @@ def test_the_pdf_carries_no_code(built_book):
     assert pages > 20, f"the PDF has only {pages} pages"
 
 
-@pytest.mark.xfail(strict=True, reason="issue 19, open: the smoke PDF has 86 pages against a budget of 60 (the "
+@pytest.mark.xfail(strict=True, reason="issue 19, open: the smoke PDF has 85 pages against a budget of 60 (the "
                                        "figures at their size and the text as it is); strict, so that meeting the "
                                        "budget fails this marker and removes it")
 def test_the_pdf_keeps_to_its_page_budget(built_book):
