@@ -337,6 +337,11 @@ def test_chapters_read_as_an_article(built_book):
             assert head and head[0] != "", f"{name}: a table with an unnamed index column"
 
 
+def _pdf_pages(pdf: Path) -> int:
+    info = subprocess.run(["pdfinfo", str(pdf)], capture_output=True, text=True, check=True).stdout
+    return int(re.search(r"^Pages:\s+(\d+)", info, flags=re.MULTILINE).group(1))
+
+
 PDF_PAGE_BUDGET = 60  # pages at the default preset (issue 19); the smoke book has the same chapters and figures
 
 
@@ -356,8 +361,7 @@ def test_the_pdf_carries_no_code(built_book):
     assert not hits, f"Python source in the PDF: {hits[:5]}"
     assert "Commit" in text and "Reproducing this book" in text
     assert not re.search(r"\b[0-9a-f]{64}\b", text), "a 64-hex string (a cache key?) in the PDF"
-    info = subprocess.run(["pdfinfo", str(pdf)], capture_output=True, text=True, check=True).stdout
-    pages = int(re.search(r"^Pages:\s+(\d+)", info, flags=re.MULTILINE).group(1))
+    pages = _pdf_pages(pdf)
     assert pages > 20, f"the PDF has only {pages} pages"
 
 
@@ -371,8 +375,7 @@ def test_the_pdf_keeps_to_its_page_budget(built_book):
     pdf = site / "_build/latex/quadrons.pdf"
     if not pdf.is_file():
         _build_all(site, dict(os.environ))
-    info = subprocess.run(["pdfinfo", str(pdf)], capture_output=True, text=True, check=True).stdout
-    pages = int(re.search(r"^Pages:\s+(\d+)", info, flags=re.MULTILINE).group(1))
+    pages = _pdf_pages(pdf)
     assert pages <= PDF_PAGE_BUDGET, f"the PDF has {pages} pages (budget {PDF_PAGE_BUDGET})"
 
 

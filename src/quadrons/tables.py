@@ -92,11 +92,7 @@ def format_value(value: Any, fmt: str = "") -> str:
     integer format applied to an integral float; text with ``|`` escaped."""
     if value is None:
         return "–"
-    if hasattr(value, "item") and not isinstance(value, str):
-        try:
-            value = value.item()
-        except (TypeError, ValueError):
-            pass
+    value = _unwrap(value)
     if isinstance(value, bool):
         return "yes" if value else "no"
     if isinstance(value, (int, float)):
@@ -113,15 +109,19 @@ def format_value(value: Any, fmt: str = "") -> str:
     return text.replace("|", "\\|").replace("\n", " ")
 
 
-def _is_number(value: Any) -> bool:
-    if value is None:
-        return True
+def _unwrap(value: Any) -> Any:
+    """A numpy scalar as the Python number it holds; anything else as it is."""
     if hasattr(value, "item") and not isinstance(value, str):
         try:
-            value = value.item()
+            return value.item()
         except (TypeError, ValueError):
-            return False
-    return isinstance(value, (int, float)) and not isinstance(value, bool)
+            pass
+    return value
+
+
+def _is_number(value: Any) -> bool:
+    value = _unwrap(value)
+    return value is None or (isinstance(value, (int, float)) and not isinstance(value, bool))
 
 
 def _rows(data: Any) -> list[Mapping[str, Any]]:
