@@ -2,7 +2,8 @@
 force, preset by preset and seed by seed.
 
 Each candidate is a set of :class:`quadrons.dem.protocol.ProtocolParams` fields changed from the preset's
-(``dt0.2``: the time step 0.2 sqrt(m_min / kn) instead of 0.1). The runs go through
+(``dt0.2``: the time step 0.2 sqrt(m_min / kn) instead of 0.1; ``dt0.2+relax`` and ``dt0.2+dev10`` add the
+relaxation stage or the deviatoric servo gain to it, see :data:`CANDIDATES`). The runs go through
 :func:`quadrons.ensemble.run` with the packing cache, so they are resumable (Ctrl-C keeps a checkpoint of every
 running assembly; the same command goes on) and a run already made is read back, not repeated: the baseline at
 seed 0 of the ``default`` preset is the book's own packing. From the same initial states (the initial state does
@@ -20,6 +21,7 @@ Usage::
 
     NUMBA_NUM_THREADS=1 python benchmarks/protocol_candidates.py --candidates dem-5 dt0.2 --seeds 0 1 2 --workers 2
     python benchmarks/protocol_candidates.py --report             # the comparison of what is there, no runs
+    python benchmarks/protocol_candidates.py --report --baseline dt0.2   # the later candidates against dt0.2
 
 Rows are appended to ``benchmarks/out/protocol_candidates.csv`` (one per run, with the CPU model).
 """
@@ -43,6 +45,11 @@ OUT = Path(__file__).resolve().parent / "out" / "protocol_candidates.csv"
 CANDIDATES = {
     "dem-5": {},
     "dt0.2": {"dt_factor": 0.2},
+    # on top of dt0.2 (compare with --baseline dt0.2): the relaxation stage (Cundall's local damping, alpha = 0.7,
+    # PFC's customary value, on contact-carrying grains once the stress is within 1 % of the target) and the
+    # servo's own gain on the stress anisotropy (10 x the volumetric gain); both fixed before any run
+    "dt0.2+relax": {"dt_factor": 0.2, "relax_damping": 0.7},
+    "dt0.2+dev10": {"dt_factor": 0.2, "servo_gain_dev": 10.0},
 }
 
 COLUMNS = ("candidate", "preset", "seed", "initial_phi", "mu", "n_grains", "phi", "z_mean", "steps", "wall_s", "cpu")
@@ -169,6 +176,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--workers", type=int, default=1)
     ap.add_argument("--cache", default=None, help="cache folder (default: the package's)")
     ap.add_argument("--report", action="store_true", help="only compare the rows already in the CSV")
+    ap.add_argument("--baseline", default="dem-5", choices=sorted(CANDIDATES), help="what the others are compared with")
     args = ap.parse_args(argv)
     if not args.report:
         try:
@@ -176,7 +184,7 @@ def main(argv: list[str] | None = None) -> int:
         except KeyboardInterrupt:
             print("interrupted: the running assemblies are checkpointed; the same command goes on", file=sys.stderr)
             return 130
-    report(args.preset)
+    report(args.preset, baseline=args.baseline)
     return 0
 
 

@@ -328,3 +328,106 @@ def test_parallel_kernels_only_for_more_than_one_force_block():
             assert use_threads(FORCE_BLOCK + 1) and not use_threads(FORCE_BLOCK) and not use_threads(60)
     finally:
         numba.set_num_threads(saved)
+
+
+# ----------------------------------------------------------------------------- relaxation damping (issue 17)
+def _chain_turning_points(alpha, steps_per_period=200, n=10, spacing=0.99, amplitude=1e-3):
+    """Turning-point amplitudes of grain 0 in the zone-boundary mode of a compressed periodic chain.
+
+    n equal discs (D = 1, m = 1) on a line at ``spacing`` < D (every neighbour pair overlaps by 0.01 and stays in
+    contact: the displacements, +-``amplitude``, are below half the overlap), frictionless, no dashpot. Grain i is
+    displaced by (-1)^i A: each grain feels -4 kn u_i, an oscillator of omega^2 = 4 kn / m, and the local damping,
+    -alpha |F_i| sgn(v_i), keeps the mode's shape (it is proportional to each grain's amplitude), so every grain
+    follows m u'' = -m omega^2 (u + alpha |u| sgn(u')). Returns the amplitudes and omega dt.
+    """
+    r = np.full(n, 0.5)
+    u = amplitude * (-1.0) ** np.arange(n)
+    x = np.stack([spacing * np.arange(n) + 0.3 + u, np.full(n, 2.5)], axis=1)
+    sim = Simulation(x, r, np.array([spacing * n, 5.0]), mu=0.0, gamma_n=0.0, relax_damping=alpha)
+    omega = np.sqrt(4.0 / sim.m[0])
+    period = 2 * np.pi / omega
+    sim.set(dt=period / steps_per_period)
+    rest = x[0, 0] - u[0]
+    peaks, prev = [], 0.0
+    for _ in range(6 * steps_per_period):
+        sim.run(1)
+        v = sim.v[0, 0]
+        if prev != 0.0 and v != 0.0 and np.sign(v) != np.sign(prev):
+            peaks.append(abs(sim.x[0, 0] - rest))
+        prev = v
+    return np.array(peaks), omega * sim.dt
+
+
+@pytest.mark.parametrize("alpha", [0.0, 0.3, 0.7])
+def test_local_damping_removes_its_fraction_of_the_amplitude_every_half_period(alpha):
+    """Cundall's local damping on a harmonic oscillator: from a turning point A the grain moves towards the centre
+    against (1 - alpha) of the restoring force and away from it against (1 + alpha), so energy balance gives the
+    next turning point A' = A sqrt((1 - alpha) / (1 + alpha)), exactly. The bound on the measured ratio is the
+    method's, second order in omega dt: each turning point is sampled within dt/2 of its time (an amplitude error
+    below (omega dt)^2 / 8, twice in a ratio); the damping's sign is switched at a step boundary, up to a step late,
+    where the grain moves by v dt <= omega^2 A dt^2 against 2 alpha |F| = 2 alpha kn A of wrongly signed damping: an
+    energy error of 4 alpha (omega dt)^2 of the energy, 2 alpha (omega dt)^2 of the amplitude; velocity Verlet's own
+    error on a harmonic mode is (omega dt)^2 / 4 or less (module docstring). Together: (1 + 2 alpha) (omega dt)^2."""
+    peaks, wdt = _chain_turning_points(alpha)
+    assert peaks.size >= 5
+    ratios = peaks[1:] / peaks[:-1]
+    exact = np.sqrt((1 - alpha) / (1 + alpha))
+    assert np.all(np.abs(ratios / exact - 1) <= (1 + 2 * alpha) * wdt**2), (ratios, exact)
+
+
+def test_local_damping_leaves_a_contact_free_grain_to_the_drag_bit_for_bit():
+    """A grain without contact force keeps the global drag in the relaxation stage, with the same arithmetic."""
+    r = np.array([0.5, 0.5])
+    x = np.array([[1.0, 1.0], [4.0, 4.0]])
+    vel = np.array([[1e-3, -2e-3], [-5e-4, 1e-3]])
+    runs = []
+    for alpha in (0.0, 0.7):
+        sim = Simulation(x, r, np.array([8.0, 8.0]), mu=0.5, gamma_global=0.05, velocities=vel,
+                         spins=np.array([1e-3, -1e-3]), relax_damping=alpha)
+        sim.run(500)
+        runs.append(sim)
+    for k in ("x", "v", "w"):
+        assert getattr(runs[0], k).tobytes() == getattr(runs[1], k).tobytes(), k
+    assert np.all(np.abs(runs[1].v) < np.abs(vel))  # and the drag did act
+
+
+def test_relaxation_damping_does_not_depend_on_the_thread_count(many_blocks_state):
+    """The relaxation pass is a grain pass like the others: the same bits on one thread and on several."""
+    import numba
+
+    x, r, box, _ = many_blocks_state
+    v = np.random.default_rng(6).normal(0, 1e-3, (r.size, 2))
+    saved = numba.get_num_threads()
+    out = []
+    try:
+        for threads in (1, min(2, numba.config.NUMBA_NUM_THREADS)):
+            numba.set_num_threads(threads)
+            sim = Simulation(x, r, box, mu=0.5, velocities=v, gamma_global=0.005, relax_damping=0.7,
+                             sigma_c=1e-3, edot_max=2e-4, servo_gain_dev=3.0)
+            sim.run(300)
+            out.append(sim.state())
+    finally:
+        numba.set_num_threads(saved)
+    for k in out[0]:
+        assert np.array_equal(out[0][k], out[1][k]), k
+
+
+def test_a_state_saved_before_the_later_slots_resumes_with_them_off(dense_state):
+    """A checkpoint of dem-5 before the relaxation and deviatoric slots (``prm`` of 15 entries) resumes with them off,
+    bit-identical to a state that has them at zero."""
+    x, r, box, _ = dense_state
+    sim = Simulation(x, r, box, mu=0.5, sigma_c=1e-4, edot_max=1e-4)
+    state = sim.state()
+    old = dict(state, prm=state["prm"][:15].copy())
+    a, b = Simulation.from_state(state), Simulation.from_state(old)
+    assert b.prm.tobytes() == a.prm.tobytes()
+    a.run(200)
+    b.run(200)
+    assert a.x.tobytes() == b.x.tobytes() and a.box.tobytes() == b.box.tobytes()
+
+
+def test_relax_damping_must_lie_below_one(dense_state):
+    x, r, box, _ = dense_state
+    sim = Simulation(x, r, box, mu=0.5)
+    with pytest.raises(ValueError, match=r"relax_damping must lie in \[0, 1\); got 1.0"):
+        sim.set(relax_damping=1.0)

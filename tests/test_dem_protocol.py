@@ -518,3 +518,52 @@ def test_too_few_grains_for_the_box():
     # 16 grains of a very wide distribution: the box is smaller than 4 of the largest radius
     with pytest.raises(ValueError, match="too small for the box"):
         run_protocol(_small(n_grains=16, size_sigma=1.5, initial_phi=0.8), progress=False)
+
+
+# ----------------------------------------------------------------------------- protocol candidates (issue 17)
+def test_the_candidates_fields_stay_out_of_the_key_while_they_are_off():
+    """Fields added for the protocol candidates leave every earlier packing's key as it was: absent from
+    ``to_dict`` (the cache key's input) at the value that switches them off, present once on."""
+    base = _small()
+    d = base.to_dict()
+    assert not {"relax_damping", "relax_stress", "servo_gain_dev"} & set(d)
+    assert _small(relax_stress=0.05).to_dict() == d  # means nothing without the damping: the same packing
+    assert ensemble.cache_key(_small(relax_stress=0.05)) == ensemble.cache_key(base)
+    on = _small(relax_damping=0.7).to_dict()
+    assert on["relax_damping"] == 0.7 and on["relax_stress"] == 0.01
+    assert _small(servo_gain_dev=3.0).to_dict()["servo_gain_dev"] == 3.0
+    assert len({ensemble.cache_key(p) for p in (base, _small(relax_damping=0.7), _small(servo_gain_dev=3.0))}) == 3
+
+
+@pytest.mark.parametrize("kw, match", [
+    (dict(relax_damping=1.0), "relax_damping must be < 1.0"),
+    (dict(relax_damping=-0.1), "relax_damping must be >= 0"),
+    (dict(relax_stress=0.0), "relax_stress must be > 0"),
+    (dict(servo_gain_dev=-1.0), "servo_gain_dev must be >= 0"),
+    (dict(relax_damping=0.7, fire=True), "relax_damping and fire exclude each other"),
+])
+def test_bad_candidate_parameters_name_the_problem(kw, match):
+    with pytest.raises(ValueError, match=match):
+        _small(**kw)
+
+
+def test_the_relaxation_stage_starts_after_the_compaction_and_ends_static(tmp_path, monkeypatch):
+    """With ``relax_damping`` the local damping is switched on at the first window whose stress is within
+    ``relax_stress`` of the target; the run still meets the paper's criteria, the switch is recorded, and an
+    interrupted run resumes bit-identical (the switch is part of the saved state)."""
+    params = _small(mu=0.1, initial_phi=0.78, relax_damping=0.7)
+    ref = run_protocol(params, progress=False)
+    meta = ref.metadata
+    assert meta["converged"]
+    damping = meta["protocol"]["damping"]
+    assert damping["relax_damping"] == 0.7 and 0 < damping["relax_step"] < meta["steps"]
+    assert damping["relax_step"] % params.check_every == 0
+    force, torque, *_ = _static_residuals(ref)
+    assert force < 1e-3 and torque < 1e-3
+    ckpt = tmp_path / "run.ckpt"
+    at_call = damping["relax_step"] // params.check_every + 3  # interrupted after the switch
+    _interrupted_run(params, ckpt, monkeypatch, at_call=at_call)
+    resumed = run_protocol(params, checkpoint=ckpt, progress=False, checkpoint_every=2)
+    assert resumed.metadata["protocol"]["damping"]["relax_step"] == damping["relax_step"]
+    for k in ("positions", "radii", "box", "contacts", "forces"):
+        assert np.array_equal(getattr(resumed, k), getattr(ref, k)), k

@@ -19,7 +19,7 @@ import math
 import numpy as np
 from numba import njit
 
-__all__ = ["min_image", "wrap_positions", "servo_strain_rate", "max_strain_rate"]
+__all__ = ["min_image", "wrap_positions", "servo_strain_rate", "servo_strain_rates", "max_strain_rate"]
 
 
 @njit(cache=True, inline="always", error_model="numpy")
@@ -57,6 +57,38 @@ def servo_strain_rate(sigma_aa: float, sigma_c: float, edot_max: float, gain: fl
     elif e < -1.0:
         e = -1.0
     return edot_max * e
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def servo_strain_rates(stress, sigma_c: float, edot_max: float, gain: float, gain_dev: float, edot) -> None:
+    """Both box strain rates (1/time) from the stress ``stress`` (4,: xx, xy, yx, yy), written into ``edot`` (2,).
+
+    With ``gain_dev == 0`` each periodic length follows its own normal stress (:func:`servo_strain_rate` on
+    sigma_xx and on sigma_yy: the servo of the paper's protocol). With ``gain_dev > 0`` the servo acts on the
+    invariants instead: the volumetric rate follows the mean stress p = (sigma_xx + sigma_yy)/2 with ``gain``,
+    ``edot_v = edot_max clip(gain (p - sigma_c) / sigma_c, -1, 1)``, and the deviatoric rate the stress
+    anisotropy q = (sigma_xx - sigma_yy)/2 with its own gain, ``edot_d = edot_max clip(gain_dev q / sigma_c, -1,
+    1)``; ``edot_x = edot_v + edot_d``, ``edot_y = edot_v - edot_d``, each clipped to +-edot_max (the largest
+    inertial number stays that of :func:`max_strain_rate`). With ``gain_dev = gain`` and no clipping the two
+    forms agree; they differ in how fast the anisotropy is removed when it is small and the mean stress is not.
+    """
+    if gain_dev == 0.0:
+        edot[0] = servo_strain_rate(stress[0], sigma_c, edot_max, gain)
+        edot[1] = servo_strain_rate(stress[3], sigma_c, edot_max, gain)
+        return
+    p = 0.5 * (stress[0] + stress[3])
+    q = 0.5 * (stress[0] - stress[3])
+    ev = servo_strain_rate(p, sigma_c, edot_max, gain)
+    ed = gain_dev * q / sigma_c
+    if ed > 1.0:
+        ed = 1.0
+    elif ed < -1.0:
+        ed = -1.0
+    ed *= edot_max
+    ex = ev + ed
+    ey = ev - ed
+    edot[0] = min(max(ex, -edot_max), edot_max)
+    edot[1] = min(max(ey, -edot_max), edot_max)
 
 
 def max_strain_rate(inertial_number: float, mean_diameter: float, density: float, sigma_c: float) -> float:

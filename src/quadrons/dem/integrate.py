@@ -16,6 +16,16 @@ One step (``dt``):
 
 ``gamma_g`` is a weak global viscous drag on the peculiar (non-affine) velocities, in 1/time.
 
+**Relaxation damping** (``prm[PRM.RELAX] = alpha > 0``; off by default): Cundall's local non-viscous damping
+(Cundall & Strack 1979; the "local damping" of PFC) on the grains that carry contacts, in place of the drag: each
+half kick uses ``a - alpha |a| sgn(v)`` componentwise (likewise for the spin), with ``a = F/m`` and no ``gamma_g``
+term, while a grain with no contact force (net force and torque exactly zero) keeps the drag ``-gamma_g v`` (the
+local damping of a force-free grain is zero, so a rattler would otherwise never stop). The damping opposes the motion
+with a fixed fraction of the out-of-balance force, whatever the speed: a cluster pushed by a small residual force
+is not slowed to the creeping terminal speed F/(m gamma_g) of a drag, and an oscillation loses the same fraction of
+its energy per cycle at any frequency. The protocol switches it on once the compaction is over
+(:mod:`quadrons.dem.protocol`, ``relax_damping``).
+
 How the loop is laid out:
 
 - Without FIRE, step 6 of one step and steps 1-3 of the next touch each grain once, in one pass (the servo needs only
@@ -33,7 +43,7 @@ import math
 import numpy as np
 from numba import njit, prange
 
-from .box import servo_strain_rate
+from .box import servo_strain_rates
 from ._jit import parallel_and_serial
 from .forces import (BSUM_WIDTH, CROSS_WIDTH, FORCE_BLOCK, add_cross_share, block_forces, block_forces_serial,
                      cross_index,
@@ -44,7 +54,7 @@ __all__ = ["run_chunk", "PRM", "STAT", "FIRE", "GRAIN_BLOCK"]
 
 # integer constants (numba reads module-level ints as compile-time constants; the classes below mirror them)
 _KN, _KT, _MU, _GAMMA_N, _DT, _SKIN, _SIGMA_C, _EDOT_MAX, _GAMMA_G, _FIRE_ON, _SERVO_ON = range(11)
-_FIRE_ALPHA0, _FIRE_FALPHA, _FIRE_NMIN, _SERVO_GAIN = 11, 12, 13, 14
+_FIRE_ALPHA0, _FIRE_FALPHA, _FIRE_NMIN, _SERVO_GAIN, _RELAX, _SERVO_GAIN_DEV = 11, 12, 13, 14, 15, 16
 _F_ALPHA, _F_NPOS, _F_RESETS = 0, 1, 2
 (_S_MAX_STEP_DISP, _S_MAX_DFORCE, _S_REBUILDS, _S_N_CONTACTS, _S_SUM_FORCE, _S_ENERGY, _S_MAX_OVERLAP,
  _S_KINETIC, _S_N_SLIDING, _S_MAX_DFORCE_REL) = range(10)
@@ -56,8 +66,11 @@ class PRM:
     """Indices into the float parameter vector ``prm`` of :func:`run_chunk`."""
 
     KN, KT, MU, GAMMA_N, DT, SKIN, SIGMA_C, EDOT_MAX, GAMMA_G, FIRE_ON, SERVO_ON = range(11)
-    FIRE_ALPHA0, FIRE_FALPHA, FIRE_NMIN, SERVO_GAIN = 11, 12, 13, 14
-    SIZE = 15
+    FIRE_ALPHA0, FIRE_FALPHA, FIRE_NMIN, SERVO_GAIN, RELAX, SERVO_GAIN_DEV = 11, 12, 13, 14, 15, 16
+    SIZE = 17
+    #: Values of the slots added after a state was first saved (dem-5: ``RELAX``, ``SERVO_GAIN_DEV``), for a
+    #: checkpoint whose ``prm`` is shorter: each is the value that leaves the dynamics as they were.
+    LATER_DEFAULTS = {RELAX: 0.0, SERVO_GAIN_DEV: 0.0}
 
 
 class FIRE:
@@ -121,10 +134,24 @@ def _block_maxima(gstat):
 GRAIN_BLOCK = 512
 
 
+@njit(cache=True, inline="always", error_model="numpy")
+def _local_kick(vc, a, g, alpha, hdt):
+    """Half kick of one velocity component ``vc`` with acceleration ``a``, drag ``g`` and Cundall's local damping
+    ``alpha`` (``a - alpha |a| sgn(vc)``; sgn 0 = 0)."""
+    d = alpha * abs(a)
+    if vc > 0.0:
+        a -= d
+    elif vc < 0.0:
+        a += d
+    return vc + hdt * (a - g * vc)
+
+
 def _grains(gather, kick2, drift, x, v, w, f, tq, dsp, inv_m, inv_i, hdt, gamma_g, dt, gx, gy, lx, ly,
-            cross_start, cross_slots, cross, gstat):
+            cross_start, cross_slots, cross, gstat, alpha):
     """One pass over the grains, blocks of :data:`GRAIN_BLOCK` in parallel: add the cross pairs' shares to each
     grain's force (``gather``; see :mod:`quadrons.dem.forces`), second half kick (``kick2``), then (``drift``) the next step's first half kick and drift.
+
+    With ``alpha > 0`` the kicks use the relaxation damping (module docstring) instead of the drag alone.
 
     Returns the largest squared step displacement and the largest squared displacement since the last Verlet
     build (zeros without ``drift``). The body is written out rather than calling one per-grain helper: numba
@@ -140,14 +167,22 @@ def _grains(gather, kick2, drift, x, v, w, f, tq, dsp, inv_m, inv_i, hdt, gamma_
             if gather:
                 add_cross_share(i, f, tq, cross_start, cross_slots, cross)
             im = inv_m[i]
-            if kick2:
-                v[i, 0] += hdt * (f[i, 0] * im - gamma_g * v[i, 0])
-                v[i, 1] += hdt * (f[i, 1] * im - gamma_g * v[i, 1])
-                w[i] += hdt * (tq[i] * inv_i[i] - gamma_g * w[i])
+            if alpha > 0.0:
+                g = gamma_g if (f[i, 0] == 0.0 and f[i, 1] == 0.0 and tq[i] == 0.0) else 0.0
+                for _ in range(int(kick2) + int(drift)):
+                    v[i, 0] = _local_kick(v[i, 0], f[i, 0] * im, g, alpha, hdt)
+                    v[i, 1] = _local_kick(v[i, 1], f[i, 1] * im, g, alpha, hdt)
+                    w[i] = _local_kick(w[i], tq[i] * inv_i[i], g, alpha, hdt)
+            else:
+                if kick2:
+                    v[i, 0] += hdt * (f[i, 0] * im - gamma_g * v[i, 0])
+                    v[i, 1] += hdt * (f[i, 1] * im - gamma_g * v[i, 1])
+                    w[i] += hdt * (tq[i] * inv_i[i] - gamma_g * w[i])
+                if drift:
+                    v[i, 0] += hdt * (f[i, 0] * im - gamma_g * v[i, 0])
+                    v[i, 1] += hdt * (f[i, 1] * im - gamma_g * v[i, 1])
+                    w[i] += hdt * (tq[i] * inv_i[i] - gamma_g * w[i])
             if drift:
-                v[i, 0] += hdt * (f[i, 0] * im - gamma_g * v[i, 0])
-                v[i, 1] += hdt * (f[i, 1] * im - gamma_g * v[i, 1])
-                w[i] += hdt * (tq[i] * inv_i[i] - gamma_g * w[i])
                 ddx = v[i, 0] * dt
                 ddy = v[i, 1] * dt
                 xa = (x[i, 0] + ddx) * gx
@@ -221,8 +256,57 @@ def _fused(x, v, w, f, tq, dsp, inv_m, inv_i, hdt, gamma_g, dt, gx, gy, lx, ly, 
     return _block_maxima(gstat)
 
 
+def _fused_relax(x, v, w, f, tq, dsp, inv_m, inv_i, hdt, gamma_g, dt, gx, gy, lx, ly, cross_start, cross_slots,
+                 cross, gstat, alpha):
+    """:func:`_fused` with the relaxation damping ``alpha`` (module docstring): the same pass, each half kick by
+    :func:`_local_kick`. A separate function, so that the common pass keeps its code (and its speed) unchanged."""
+    n = x.shape[0]
+    nb = gstat.shape[0]
+    for b in prange(nb):
+        m1 = 0.0
+        m2 = 0.0
+        for i in range(b * GRAIN_BLOCK, min((b + 1) * GRAIN_BLOCK, n)):
+            add_cross_share(i, f, tq, cross_start, cross_slots, cross)
+            im = inv_m[i]
+            ax = f[i, 0] * im
+            ay = f[i, 1] * im
+            aw = tq[i] * inv_i[i]
+            g = gamma_g if (ax == 0.0 and ay == 0.0 and aw == 0.0) else 0.0
+            v0 = _local_kick(v[i, 0], ax, g, alpha, hdt)  # second half kick of this step
+            v1 = _local_kick(v[i, 1], ay, g, alpha, hdt)
+            wi = _local_kick(w[i], aw, g, alpha, hdt)
+            v0 = _local_kick(v0, ax, g, alpha, hdt)  # first half kick of the next
+            v1 = _local_kick(v1, ay, g, alpha, hdt)
+            wi = _local_kick(wi, aw, g, alpha, hdt)
+            v[i, 0] = v0
+            v[i, 1] = v1
+            w[i] = wi
+            ddx = v0 * dt
+            ddy = v1 * dt
+            xa = (x[i, 0] + ddx) * gx
+            ya = (x[i, 1] + ddy) * gy
+            xa = _into_box(xa, lx)
+            ya = _into_box(ya, ly)
+            x[i, 0] = xa
+            x[i, 1] = ya
+            da = (dsp[i, 0] + ddx) * gx
+            db = (dsp[i, 1] + ddy) * gy
+            dsp[i, 0] = da
+            dsp[i, 1] = db
+            s2 = ddx * ddx + ddy * ddy
+            if s2 > m1:
+                m1 = s2
+            d2 = da * da + db * db
+            if d2 > m2:
+                m2 = d2
+        gstat[b, 0] = m1
+        gstat[b, 1] = m2
+    return _block_maxima(gstat)
+
+
 _grains, _grains_serial = parallel_and_serial(_grains)
 _fused, _fused_serial = parallel_and_serial(_fused)
+_fused_relax, _fused_relax_serial = parallel_and_serial(_fused_relax)
 
 
 @njit(cache=True, error_model="numpy")
@@ -254,6 +338,8 @@ def run_chunk(x, v, w, r, m, inertia, box, box_ref, pi, pj, hist, f, tq, stress,
     falpha = prm[_FIRE_FALPHA]
     nmin = prm[_FIRE_NMIN]
     servo_gain = prm[_SERVO_GAIN]
+    alpha = prm[_RELAX]
+    gain_dev = prm[_SERVO_GAIN_DEV]
     cut = 2.0 * r.max() + skin
     hdt = 0.5 * dt
     inv_m = 1.0 / m
@@ -278,8 +364,7 @@ def run_chunk(x, v, w, r, m, inertia, box, box_ref, pi, pj, hist, f, tq, stress,
         if s == 0 or fire_on:
             # 1.-3. half kick, servo, drift (otherwise done in the previous step's grain pass)
             if servo_on:
-                edot[0] = servo_strain_rate(stress[0], sigma_c, edot_max, servo_gain)
-                edot[1] = servo_strain_rate(stress[3], sigma_c, edot_max, servo_gain)
+                servo_strain_rates(stress, sigma_c, edot_max, servo_gain, gain_dev, edot)
             else:
                 edot[0] = 0.0
                 edot[1] = 0.0
@@ -289,10 +374,10 @@ def run_chunk(x, v, w, r, m, inertia, box, box_ref, pi, pj, hist, f, tq, stress,
             ly = box[1] * gy
             if parallel:
                 s2, dsp_max2 = _grains(False, False, True, x, v, w, f, tq, dsp, inv_m, inv_i, hdt, gamma_g, dt, gx,
-                                       gy, lx, ly, cross_start, cross_slots, cross, gstat)
+                                       gy, lx, ly, cross_start, cross_slots, cross, gstat, alpha)
             else:
                 s2, dsp_max2 = _grains_serial(False, False, True, x, v, w, f, tq, dsp, inv_m, inv_i, hdt, gamma_g, dt,
-                                              gx, gy, lx, ly, cross_start, cross_slots, cross, gstat)
+                                              gx, gy, lx, ly, cross_start, cross_slots, cross, gstat, alpha)
             if s2 > max_step_disp2:
                 max_step_disp2 = s2
             box[0] = lx
@@ -335,8 +420,7 @@ def run_chunk(x, v, w, r, m, inertia, box, box_ref, pi, pj, hist, f, tq, stress,
         nxt = (not fire_on) and s < nsteps - 1
         if nxt:
             if servo_on:
-                edot[0] = servo_strain_rate(stress[0], sigma_c, edot_max, servo_gain)
-                edot[1] = servo_strain_rate(stress[3], sigma_c, edot_max, servo_gain)
+                servo_strain_rates(stress, sigma_c, edot_max, servo_gain, gain_dev, edot)
             else:
                 edot[0] = 0.0
                 edot[1] = 0.0
@@ -344,7 +428,13 @@ def run_chunk(x, v, w, r, m, inertia, box, box_ref, pi, pj, hist, f, tq, stress,
         gy = 1.0 + edot[1] * dt
         lx = box[0] * gx
         ly = box[1] * gy
-        if nxt and parallel:
+        if nxt and alpha > 0.0 and parallel:
+            s2, dsp_max2 = _fused_relax(x, v, w, f, tq, dsp, inv_m, inv_i, hdt, gamma_g, dt, gx, gy, lx, ly,
+                                        cross_start, cross_slots, cross, gstat, alpha)
+        elif nxt and alpha > 0.0:
+            s2, dsp_max2 = _fused_relax_serial(x, v, w, f, tq, dsp, inv_m, inv_i, hdt, gamma_g, dt, gx, gy, lx, ly,
+                                               cross_start, cross_slots, cross, gstat, alpha)
+        elif nxt and parallel:
             s2, dsp_max2 = _fused(x, v, w, f, tq, dsp, inv_m, inv_i, hdt, gamma_g, dt, gx, gy, lx, ly, cross_start,
                                   cross_slots, cross, gstat)
         elif nxt:
@@ -352,10 +442,10 @@ def run_chunk(x, v, w, r, m, inertia, box, box_ref, pi, pj, hist, f, tq, stress,
                                          cross_start, cross_slots, cross, gstat)
         elif parallel:
             s2, dsp_max2 = _grains(True, True, False, x, v, w, f, tq, dsp, inv_m, inv_i, hdt, gamma_g, dt, gx, gy,
-                                   lx, ly, cross_start, cross_slots, cross, gstat)
+                                   lx, ly, cross_start, cross_slots, cross, gstat, alpha)
         else:
             s2, dsp_max2 = _grains_serial(True, True, False, x, v, w, f, tq, dsp, inv_m, inv_i, hdt, gamma_g, dt, gx,
-                                          gy, lx, ly, cross_start, cross_slots, cross, gstat)
+                                          gy, lx, ly, cross_start, cross_slots, cross, gstat, alpha)
         if nxt:
             if s2 > max_step_disp2:
                 max_step_disp2 = s2

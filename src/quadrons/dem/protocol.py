@@ -45,6 +45,13 @@ One assembly (:func:`run_protocol`):
    - stress: max_a |sigma_aa / sigma_c - 1| < ``tol_stress`` = 1e-3.
 
    The figures reached, the steps and the wall time are recorded in the packing's metadata.
+7. **Candidates for fewer steps** (issue 17; off by default, and then absent from the cache key, so every packing
+   made before keeps its key): ``relax_damping`` = alpha > 0 switches on, at the end of the first window whose
+   stress is within ``relax_stress`` (1 %) of the target, Cundall's local damping on the grains that carry contacts
+   in place of the drag (:mod:`quadrons.dem.integrate`); the step of the switch is recorded
+   (``protocol.damping.relax_step``). ``servo_gain_dev`` > 0 drives the stress anisotropy with its own gain, the
+   volumetric gain kept (:func:`quadrons.dem.box.servo_strain_rates`). Whether they leave the final state unchanged
+   is measured by ``benchmarks/protocol_candidates.py`` before either is adopted.
 
 Checkpoints: with ``checkpoint=PATH`` the whole state (positions, velocities, spins, pair list with tangential springs
 and last forces, box, servo and FIRE state, step, and the generator state) is written there atomically every
@@ -75,6 +82,7 @@ from .box import max_strain_rate
 from .hard_discs import EVENT_GROWTH_RATE, grow_event_driven, min_gap
 from .neighbours import spatial_order
 from ._interrupts import DeferredSignals, RunInterrupted
+from .integrate import FIRE, PRM
 from .simulation import AREAL_DENSITY, Simulation
 
 __all__ = ["DEM_MODEL_VERSION", "INITIAL_STATES", "ProtocolParams", "run_protocol", "initial_state",
@@ -153,6 +161,10 @@ class ProtocolParams:
     dt_factor: float = 0.1         # dt = dt_factor sqrt(m_min / kn)
     skin: float = 0.3              # Verlet skin / D0
     check_every: int = 1000        # steps per convergence window
+    # Protocol candidates of issue 17 (off by default; left out of to_dict, so of the cache key, when off):
+    relax_damping: float = 0.0     # Cundall local damping of contact-carrying grains after the compaction (0: off)
+    relax_stress: float = 0.01     # the compaction is over once max_a |sigma_aa / sigma_c - 1| < this
+    servo_gain_dev: float = 0.0    # gain of the servo on the stress anisotropy (0: per-axis servo)
 
     def __post_init__(self):
         if isinstance(self.n_grains, bool) or int(self.n_grains) != self.n_grains:
@@ -169,6 +181,11 @@ class ProtocolParams:
         for name in ("tol_position", "tol_force", "tol_stress", "inertial_number", "dt_factor", "skin", "servo_gain"):
             _finite(name, getattr(self, name), lo=0.0, lo_open=True)
         _finite("gamma_n", self.gamma_n, lo=0.0)
+        _finite("relax_damping", self.relax_damping, lo=0.0, hi=1.0, hi_open=True)
+        _finite("relax_stress", self.relax_stress, lo=0.0, lo_open=True)
+        _finite("servo_gain_dev", self.servo_gain_dev, lo=0.0)
+        if self.relax_damping > 0 and self.fire:
+            raise ValueError("relax_damping and fire exclude each other (both control the relaxation); got both")
         _finite("gamma_global", self.gamma_global, lo=0.0)
         if self.dt_factor > 0.5:
             raise ValueError(f"dt_factor must be <= 0.5 (stability of the contact springs); got {self.dt_factor}")
@@ -189,9 +206,21 @@ class ProtocolParams:
         d["check_every"] = int(d["check_every"])
         d["fire"] = bool(d["fire"])
         for k in ("mu", "initial_phi", "size_sigma", "sigma_c", "kt_ratio", "tol_position", "tol_force",
-                  "tol_stress", "inertial_number", "servo_gain", "gamma_n", "gamma_global", "dt_factor", "skin"):
+                  "tol_stress", "inertial_number", "servo_gain", "gamma_n", "gamma_global", "dt_factor", "skin",
+                  "relax_damping", "relax_stress", "servo_gain_dev"):
             d[k] = float(d[k])
+        # fields added after packings were cached: absent when they change nothing, so every earlier key holds
+        for k, off in _OFF_UNLESS.items():
+            if d[k] == off:
+                for name in _ONLY_WITH.get(k, ()) + (k,):
+                    d.pop(name, None)
         return d
+
+
+#: Fields left out of :meth:`ProtocolParams.to_dict` (so of the cache key) at the value that switches them off.
+_OFF_UNLESS = {"relax_damping": 0.0, "servo_gain_dev": 0.0}
+#: Fields that mean something only with another: left out with it.
+_ONLY_WITH = {"relax_damping": ("relax_stress",)}
 
 
 # ----------------------------------------------------------------------------- initial state
@@ -465,7 +494,8 @@ def _make_simulation(params: ProtocolParams, x, radii, box) -> Simulation:
     edot_max = max_strain_rate(params.inertial_number, dmean, AREAL_DENSITY, params.sigma_c)
     return Simulation(x, radii, box, mu=params.mu, kn=1.0, kt_ratio=params.kt_ratio, gamma_n=params.gamma_n,
                       dt=dt, skin=params.skin, gamma_global=params.gamma_global, fire=params.fire,
-                      sigma_c=params.sigma_c, edot_max=edot_max, servo_gain=params.servo_gain)
+                      sigma_c=params.sigma_c, edot_max=edot_max, servo_gain=params.servo_gain,
+                      servo_gain_dev=params.servo_gain_dev)
 
 
 # ----------------------------------------------------------------------------- checkpoints
@@ -680,6 +710,10 @@ def run_protocol(params: ProtocolParams, checkpoint: str | Path | None = None, p
                 st = sim.run(n)
                 conv = _convergence(sim, st, params, dmean)
                 converged = _converged(conv, params)
+                if (params.relax_damping > 0 and sim.prm[PRM.RELAX] == 0.0 and not converged
+                        and conv["stress_error"] < params.relax_stress):
+                    sim.set(relax_damping=params.relax_damping)  # the compaction is over: the relaxation stage
+                    meta["relax_step"] = int(sim.step)
                 windows += 1
                 bar.update(n)
                 bar.set_postfix(dx=f"{conv['position_fluctuation']:.1e}", df=f"{conv['force_fluctuation']:.1e}",
@@ -710,14 +744,17 @@ def run_protocol(params: ProtocolParams, checkpoint: str | Path | None = None, p
         convergence=conv,
         protocol={
             "dt": sim.dt,
-            "edot_max": float(sim.prm[7]),
+            "edot_max": float(sim.prm[PRM.EDOT_MAX]),
             "inertial_number_max": float(params.inertial_number),
             "mean_diameter": dmean,
             "areal_density": AREAL_DENSITY,
             "mean_overlap_per_mean_diameter": float(np.mean(sim.overlaps()) / dmean) if pairs.size else 0.0,
-            "fire_resets": int(sim.fire[2]),
+            "fire_resets": int(sim.fire[FIRE.RESETS]),
             "damping": {"gamma_n": params.gamma_n, "gamma_t": 0.0, "gamma_global": params.gamma_global,
-                        "fire": params.fire},
+                        "fire": params.fire, **({"relax_damping": params.relax_damping,
+                                                 "relax_stress": params.relax_stress,
+                                                 "relax_step": meta.get("relax_step")}
+                                                if params.relax_damping > 0 else {})},
         },
     )
     packing = Packing(positions=sim.x.copy(), radii=sim.r.copy(), box=sim.box.copy(),

@@ -74,13 +74,21 @@ class Simulation:
     sigma_c, edot_max, servo_gain : float
         Servo target stress (force/length), largest box strain rate (1/time) and relative gain (see
         :func:`quadrons.dem.box.servo_strain_rate`); the servo is on only if ``edot_max > 0``.
+    servo_gain_dev : float
+        Gain of the servo on the stress anisotropy; 0 (default): each length follows its own normal stress (see
+        :func:`quadrons.dem.box.servo_strain_rates`).
+    relax_damping : float
+        Cundall's local damping coefficient alpha in [0, 1) of the relaxation stage on contact-carrying grains, in
+        place of the drag (see :mod:`quadrons.dem.integrate`); 0 (default): off. The protocol switches it on with
+        :meth:`set` once the compaction is over.
     velocities, spins : ndarray or None
         Initial (N, 2) and (N,) velocities and angular velocities (default zero).
     """
 
     def __init__(self, positions, radii, box, *, mu, kn=1.0, kt_ratio=0.25, gamma_n=0.5, dt=None, skin=0.3,
                  gamma_global=0.0, fire=False, sigma_c=1e-5, edot_max=0.0, velocities=None, spins=None,
-                 fire_alpha0=0.1, fire_falpha=0.99, fire_nmin=5, servo_gain=1.0):
+                 fire_alpha0=0.1, fire_falpha=0.99, fire_nmin=5, servo_gain=1.0, servo_gain_dev=0.0,
+                 relax_damping=0.0):
         self.r = np.ascontiguousarray(radii, dtype=np.float64).copy()
         n = self.r.shape[0]
         self.x = np.ascontiguousarray(positions, dtype=np.float64).reshape(n, 2).copy()
@@ -107,6 +115,8 @@ class Simulation:
         self.prm[PRM.FIRE_FALPHA] = fire_falpha
         self.prm[PRM.FIRE_NMIN] = fire_nmin
         self.prm[PRM.SERVO_GAIN] = servo_gain
+        self.prm[PRM.SERVO_GAIN_DEV] = servo_gain_dev
+        self.prm[PRM.RELAX] = relax_damping
         self.fire = np.array([fire_alpha0, 0.0, 0.0])
         self.edot = np.zeros(2)
         self.step = 0
@@ -135,14 +145,18 @@ class Simulation:
         return float(self.prm[PRM.DT])
 
     def set(self, **kw) -> None:
-        """Change control parameters between runs: mu, gamma_n, gamma_global, fire, sigma_c, edot_max, dt."""
+        """Change control parameters between runs: mu, gamma_n, gamma_global, fire, sigma_c, edot_max, dt,
+        servo_gain, servo_gain_dev, relax_damping."""
         keys = {"mu": PRM.MU, "gamma_n": PRM.GAMMA_N, "gamma_global": PRM.GAMMA_G, "sigma_c": PRM.SIGMA_C,
-                "edot_max": PRM.EDOT_MAX, "dt": PRM.DT, "servo_gain": PRM.SERVO_GAIN}
+                "edot_max": PRM.EDOT_MAX, "dt": PRM.DT, "servo_gain": PRM.SERVO_GAIN,
+                "servo_gain_dev": PRM.SERVO_GAIN_DEV, "relax_damping": PRM.RELAX}
         for k, val in kw.items():
             if k == "fire":
                 self.prm[PRM.FIRE_ON] = 1.0 if val else 0.0
                 self.fire[:] = (self.prm[PRM.FIRE_ALPHA0], 0.0, self.fire[FIRE.RESETS])
             elif k in keys:
+                if k == "relax_damping" and not 0.0 <= float(val) < 1.0:
+                    raise ValueError(f"relax_damping must lie in [0, 1); got {val!r}")
                 self.prm[keys[k]] = float(val)
                 if k == "edot_max":
                     self.prm[PRM.SERVO_ON] = 1.0 if val > 0 else 0.0
@@ -164,6 +178,13 @@ class Simulation:
         sim = cls.__new__(cls)
         for k in cls._STATE_ARRAYS:
             setattr(sim, k, np.array(d[k], copy=True))
+        if sim.prm.shape[0] < PRM.SIZE:  # a state saved before the later slots existed: they stay off
+            prm = np.zeros(PRM.SIZE)
+            prm[:sim.prm.shape[0]] = sim.prm
+            for slot, value in PRM.LATER_DEFAULTS.items():
+                if slot >= sim.prm.shape[0]:
+                    prm[slot] = value
+            sim.prm = prm
         sim.pi = sim.pi.astype(np.int64)
         sim.pj = sim.pj.astype(np.int64)
         sim.m, sim.inertia = disc_masses(sim.r)
