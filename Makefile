@@ -102,11 +102,12 @@ book: $(VENV_STAMP) $(MATHJAX_STAMP)
 
 # The PDF through Sphinx's pdflatex builder, with no code (quadrons.book.pdf_config: _config.yml plus
 # nb_remove_code_source and the commit and date for the title page); without TeX the HTML is still built and this
-# says how to get TeX.
+# says how to get TeX. _build/latex/ is made afresh each time: LaTeX's auxiliary files of another document class
+# (a build before the howto class) break the next run, and the whole run takes well under a minute.
 TEX_PACKAGES := latexmk texlive-latex-extra texlive-fonts-recommended tex-gyre
 pdf: $(VENV_STAMP)
 	@if command -v latexmk >/dev/null && command -v pdflatex >/dev/null; then \
-	  $(PY) -m quadrons.book --pdf-config _build/_config_pdf.yml >/dev/null && \
+	  $(PY) -m quadrons.book --pdf-config _build/_config_pdf.yml >/dev/null && rm -rf _build/latex && \
 	  $(VENV)/bin/jupyter-book build . --builder pdflatex --config _build/_config_pdf.yml $(JB_FLAGS) && \
 	  echo "PDF: _build/latex/quadrons.pdf"; \
 	else \

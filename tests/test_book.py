@@ -210,7 +210,7 @@ def test_pdf_has_every_chapter_and_builds_are_byte_identical(built_book):
         m = re.search(r"<h1>(.*?)<a class=\"headerlink\"", html, flags=re.S)
         assert m, f"no title in {name}.html"
         titles.append(re.sub(r"<[^>]+>", "", m.group(1)).strip())
-    n_chapters = toc.count("\\contentsline {chapter}")
+    n_chapters = toc.count("\\contentsline {section}")  # the howto class: a chapter is a top-level section
     assert n_chapters >= len(titles) - 1, (n_chapters, titles)  # the bibliography may be unnumbered
     shutil.rmtree(site / "_build")
     _build_all(site, env)

@@ -360,5 +360,5 @@ def test_the_reproduction_appendix_lists_each_chapter_and_its_command(tmp_path):
     md = write_reproduction(gen).read_text()
     assert md.startswith("## Quadron volumes\n")
     assert "$ quadrons run notebooks/02_phi_prime.ipynb --preset default -y '{bins: 50}'" in md
-    assert "| `bins` | `50` |" in md and "Left unset (the preset's values; the default cache): `mu_values`." in md
+    assert "Parameters: `bins` = `50`." in md and "Left unset (the preset's values; the default cache): `mu_values`." in md
     assert "It read 3 packings" in md and "2 figures" in md and "f" * 64 not in md  # no cache keys on the page

@@ -285,12 +285,27 @@ def pdf_config(root: str | os.PathLike = ".", out: str | os.PathLike | None = No
     conf["today"] = date
     elements = conf.setdefault("latex_elements", {})
     elements["releasename"] = "Commit"
-    # an article, not a manual: chapters start on the next page, not the next odd one (no blank pages); figures
-    # at figures.PRINT_SCALE of their size (capped at the text width, as Sphinx does)
-    elements["extraclassoptions"] = "openany,oneside"
-    # figures where the text puts them (the float package's H): a chapter's figures then share pages with its text
-    # instead of collecting on pages of their own
-    elements["figure_align"] = "H"
+    # An article, not a manual (issue 19's page budget: 89 pages at the default preset in the manual class, 63 so):
+    # - Sphinx's "howto" class: a chapter is a numbered section that follows the text before it, not a new page
+    #   under a half-page "Chapter N" heading;
+    cfg.setdefault("latex", {}).setdefault("latex_documents", {})["theme"] = "howto"
+    elements["extraclassoptions"] = "oneside"
+    # - figures float (top, bottom, or a page of floats) instead of standing where the text is (float's H), which
+    #   left the rest of a page empty whenever the next figure did not fit; the text refers to each by number;
+    elements["figure_align"] = "htbp"
+    #   and LaTeX's float parameters are an article's, not its cautious defaults: a figure may take up to 90 % of a
+    #   page's text area, so that a page with a figure keeps a few lines of text rather than becoming a float page
+    elements["preamble"] = (elements.get("preamble") or "") + (
+        "\n\\renewcommand{\\topfraction}{0.9}\\renewcommand{\\bottomfraction}{0.8}"
+        "\\renewcommand{\\textfraction}{0.07}\\renewcommand{\\floatpagefraction}{0.75}"
+        "\\setcounter{topnumber}{3}\\setcounter{bottomnumber}{2}\\setcounter{totalnumber}{4}\n")
+    # - the contents list the chapters only; the margins of a printed article (0.85 in by 0.8 in, not Sphinx's
+    #   one inch); tables in \footnotesize (the comparison chapter's table of claims: 5 pages in \small);
+    elements["tocdepth"] = "\\setcounter{tocdepth}{1}"
+    elements["geometry"] = "\\usepackage[hmargin=0.85in,vmargin=0.8in]{geometry}"
+    elements["preamble"] = (elements.get("preamble") or "") + (
+        "\n\\AtBeginEnvironment{longtable}{\\footnotesize}\n\\AtBeginEnvironment{tabulary}{\\footnotesize}\n")
+    # - figures at figures.PRINT_SCALE of their size (capped at the text width, as Sphinx does).
     from .figures import PRINT_SCALE
 
     # Sphinx's \sphinxincludegraphics sizes an image itself (graphicx's Gin defaults do not reach it): give it the

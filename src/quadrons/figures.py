@@ -198,9 +198,10 @@ def initial_state_name(initial_phi: float) -> str:
     return f"phi0={initial_phi:.3f}"
 
 
-#: Width of the PDF's text column (inches; Sphinx's LaTeX page: US letter, one-inch margins). A figure wider than
-#: this is scaled down to it, and its fonts with it: the multi-panel figures are sized to fit, so that no text of
-#: a figure prints below 7 pt (tested on the book's figures).
+#: Width a printed figure may take (inches): the PDF's text column is 6.8 in (US letter, the 0.85 in margins of
+#: :func:`quadrons.book.pdf_config`); 6.5 in leaves room. A figure wider than the column is scaled down to it, and
+#: its fonts with it: the multi-panel figures are sized to fit, so that no text of a figure prints below 7 pt
+#: (tested on the book's figures).
 PRINT_WIDTH = 6.5
 #: The PDF prints every figure at this fraction of its size (quadrons.book.pdf_config hands the scale to Sphinx's
 #: ``\\sphinxincludegraphics``), which must keep it inside :data:`PRINT_WIDTH`. With the style's smallest font, 9 pt,
@@ -208,8 +209,14 @@ PRINT_WIDTH = 6.5
 PRINT_SCALE = 0.85
 
 
-def _new_figure(figsize: tuple[float, float], layout: str | None = None) -> Figure:
-    fig = Figure(figsize=figsize, layout=layout)
+#: Pixels per inch of the pictures (packings, quadron windows, free-cell constructions): drawn smaller than the
+#: plots, so that the PDF prints two to a page, with more pixels per inch, so that the HTML, which shows a
+#: figure at its pixel size, shows them as large as before (about 600 pixels across).
+PICTURE_DPI = 130.0
+
+
+def _new_figure(figsize: tuple[float, float], layout: str | None = None, dpi: float | None = None) -> Figure:
+    fig = Figure(figsize=figsize, layout=layout, dpi=dpi)
     FigureCanvasAgg(fig)
     return fig
 
@@ -453,7 +460,7 @@ def _contact_segments(positions: np.ndarray, box: np.ndarray, contacts: np.ndarr
 
 
 def fig_assembly(packing: Packing, rattlers: Any = None, contacts: Any = None, forces: Any = None, ax: Any = None,
-                 title: str | None = None, force_width: float = 0.1, size: float = 6.0) -> Figure:
+                 title: str | None = None, force_width: float = 0.1, size: float = 4.6) -> Figure:
     """Picture of one assembly: discs to scale, force-carrying contacts, rattlers (the paper's Figs. 3-5).
 
     Discs are drawn in the periodic box, with the periodic images of the discs that cross an edge, everything clipped
@@ -540,7 +547,7 @@ def fig_assembly(packing: Packing, rattlers: Any = None, contacts: Any = None, f
     with style():
         if ax is None:
             aspect = box[1] / width
-            fig = _new_figure((size, size * aspect + (0.35 if title else 0.1)))
+            fig = _new_figure((size, size * aspect + (0.35 if title else 0.1)), dpi=PICTURE_DPI)
             top = 1.0 - (0.35 if title else 0.05) / (size * aspect + (0.35 if title else 0.1))
             ax = fig.add_axes((0.01, 0.01, 0.98, top - 0.01))
         else:
@@ -855,7 +862,7 @@ def _scalar_figure(systems: Any, xkey: str, ykey: str, xlabel: str, ylabel: str,
 
 
 def fig_quadrons(tessellation: Any, packing: Packing, centre: Any = None, width: float = 8.0, ax: Any = None,
-                 size: float = 5.0, title: str | None = None) -> Figure:
+                 size: float = 4.2, title: str | None = None) -> Figure:
     """A window of a real packing with its quadrons (the paper's Fig. 1).
 
     Each quadron q of grain g (the tessellation's conventions) is the quadrilateral :math:`(G, p_a, C, p_b)`:
@@ -945,7 +952,7 @@ def fig_quadrons(tessellation: Any, packing: Packing, centre: Any = None, width:
         if ax is None:  # a square window, a strip below it for the legend, room above for a title
             below, above = 0.4, (0.3 if title else 0.05)
             height = size + below + above
-            fig = _new_figure((size, height))
+            fig = _new_figure((size, height), dpi=PICTURE_DPI)
             ax = fig.add_axes((0.0, below / height, 1.0, size / height))
         else:
             fig = ax.figure
@@ -2008,7 +2015,7 @@ def _figure_legend(fig: Figure, ax: Any, where: str = "right") -> None:
         fig.legend(handles=handles, labels=labels, loc="outside right center", frameon=False, handletextpad=0.4)
 
 
-def fig_fcm_construction(radii: Any, angles: Any, ax: Any = None, size: float = 5.0,
+def fig_fcm_construction(radii: Any, angles: Any, ax: Any = None, size: float = 4.2,
                          title: str | None = None) -> Figure:
     """The construction of one free cell (the paper's Fig. 18, drawn for a cell of order 6).
 
@@ -2062,7 +2069,7 @@ def fig_fcm_construction(radii: Any, angles: Any, ax: Any = None, size: float = 
     with style():
         if ax is None:
             below, above = 0.45, (0.3 if title else 0.05)
-            fig = _new_figure((size, size + below + above))
+            fig = _new_figure((size, size + below + above), dpi=PICTURE_DPI)
             ax = fig.add_axes((0.0, below / (size + below + above), 1.0, size / (size + below + above)))
         else:
             fig = ax.figure

@@ -397,10 +397,11 @@ def reproduction_markdown(gen: str | os.PathLike | None = None) -> str:
                  + (f" and the data files {', '.join(f'`{f}`' for f in sorted(rec.get('data_files') or {}))}"
                     if rec.get("data_files") else "")
                  + f"; {len(rec.get('figures', {}))} figures.\n"]
+        # the parameters in one sentence each (a table per chapter took a third of the appendix's pages)
+        given.pop("preset", None)  # said above
         if given:
-            lines.append("| parameter | value |\n|:---|:---|")
-            lines += [f"| `{k}` | `{canonical_json(v)}` |" for k, v in given.items()]
-            lines.append("")
+            lines.append("Parameters: " + ", ".join(f"`{k}` = `{canonical_json(v)}`" for k, v in given.items())
+                         + ".\n")
         if default:
             lines.append("Left unset (the preset's values; the default cache): " + ", ".join(f"`{k}`" for k in default)
                          + ".\n")
