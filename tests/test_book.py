@@ -365,10 +365,8 @@ def test_the_pdf_carries_no_code(built_book):
     assert pages > 20, f"the PDF has only {pages} pages"
 
 
-@pytest.mark.xfail(strict=True, reason="issue 19, open: the smoke PDF has 85 pages against a budget of 60 (the "
-                                       "figures at their size and the text as it is); strict, so that meeting the "
-                                       "budget fails this marker and removes it")
 def test_the_pdf_keeps_to_its_page_budget(built_book):
+    """The article in at most 60 pages (issue 19; measured: 57 at the smoke preset, 60 at the default one)."""
     if not TEX or not shutil.which("pdfinfo"):
         pytest.skip("needs TeX and poppler-utils (pdfinfo)")
     site, _ = built_book
