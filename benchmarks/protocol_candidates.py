@@ -2,8 +2,9 @@
 force, preset by preset and seed by seed.
 
 Each candidate is a set of :class:`quadrons.dem.protocol.ProtocolParams` fields changed from the preset's
-(``dt0.2``: the time step 0.2 sqrt(m_min / kn) instead of 0.1; ``dt0.2+relax`` and ``dt0.2+dev10`` add the
-relaxation stage or the deviatoric servo gain to it, see :data:`CANDIDATES`). The runs go through
+(``dt0.2``: the time step 0.2 sqrt(m_min / kn) instead of 0.1; ``relax``: the relaxation stage; ``dev10``: the
+servo's own gain on the stress anisotropy; ``dt0.2+relax`` and ``dt0.2+dev10``: either on top of dt0.2; see
+:data:`CANDIDATES`). The runs go through
 :func:`quadrons.ensemble.run` with the packing cache, so they are resumable (Ctrl-C keeps a checkpoint of every
 running assembly; the same command goes on) and a run already made is read back, not repeated: the baseline at
 seed 0 of the ``default`` preset is the book's own packing. From the same initial states (the initial state does
@@ -45,9 +46,12 @@ OUT = Path(__file__).resolve().parent / "out" / "protocol_candidates.csv"
 CANDIDATES = {
     "dem-5": {},
     "dt0.2": {"dt_factor": 0.2},
-    # on top of dt0.2 (compare with --baseline dt0.2): the relaxation stage (Cundall's local damping, alpha = 0.7,
-    # PFC's customary value, on contact-carrying grains once the stress is within 1 % of the target) and the
-    # servo's own gain on the stress anisotropy (10 x the volumetric gain); both fixed before any run
+    # the relaxation stage (Cundall's local damping, alpha = 0.7, PFC's customary value, on contact-carrying grains
+    # once the stress is within 1 % of the target) and the servo's own gain on the stress anisotropy (10 x the
+    # volumetric gain), each against the protocol in force; both fixed before any run
+    "relax": {"relax_damping": 0.7},
+    "dev10": {"servo_gain_dev": 10.0},
+    # the same on top of dt0.2 (compare with --baseline dt0.2)
     "dt0.2+relax": {"dt_factor": 0.2, "relax_damping": 0.7},
     "dt0.2+dev10": {"dt_factor": 0.2, "servo_gain_dev": 10.0},
 }
