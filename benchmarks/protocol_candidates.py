@@ -14,9 +14,20 @@ not depend on the protocol's parameters) every assembly ends where it ends; the 
   the baseline's seed-to-seed scatter (the standard deviation over its seeds, and its standard error of a mean);
 - the steps to rest: the total, the median and the largest per assembly, and their ratios.
 
-A candidate is *neutral* where every assembly's mean differences of phi and z lie within two standard errors of
-the difference (baseline and candidate scatter combined), decided before the runs, as the issue asks ("phi and z
-within the seed-to-seed scatter").
+Two rules, each fixed before the data it judges:
+
+- **Rule A** (stop 17, before any seed but 0 was run): a candidate is *neutral* where every assembly's mean
+  differences of phi and z lie within two standard errors of the difference (baseline and candidate scatter
+  combined), as the issue asks ("phi and z within the seed-to-seed scatter"). Used for ``dt0.2``. Its flaw, seen in
+  ``dt0.2``'s numbers: it is 30 tests (15 assemblies, 2 quantities), each failing a truly neutral candidate with
+  probability about 0.12 at three seeds a side (Student's t with about 4 degrees of freedom, beyond 2), so a neutral
+  candidate passes all 30 with probability about 0.884^30 = 2.5 %: the rule cannot say "neutral".
+- **Rule B** (stop 18, 17 December 2026 23:15 UTC, before any run of ``relax`` or ``dev10``): neutral where (i) every
+  assembly's mean difference is small against what the paper resolves, |dphi| <= 1e-3 (it prints phi to three
+  decimals) and |dz| <= 0.02 (z's seed-to-seed scatter at N ~ 2,000), and (ii) there is no systematic shift: for each
+  friction coefficient, the mean difference over the three initial states and the seeds lies within three standard
+  errors (10 tests, about a 5 % family-wise error, Bonferroni). Used for every later candidate; reported for
+  ``dt0.2`` too, but not used to decide it.
 
 Usage::
 
@@ -119,6 +130,35 @@ def read() -> list[dict]:
         return list(csv.DictReader(fh))
 
 
+#: Rule B's equivalence margins (module docstring).
+RULE_B_DPHI = 1e-3
+RULE_B_DZ = 0.02
+#: Rule B's standard errors for a systematic shift per friction coefficient.
+RULE_B_SE = 3.0
+
+
+def rule_b(per_assembly: dict) -> tuple[bool, list[str]]:
+    """Rule B on ``{(phi0, mu): {"phi": (d, se), "z_mean": (d, se)}}`` (mean difference over the seeds and its
+    standard error, nan with one seed): (neutral, the lines that say why)."""
+    lines, ok = [], True
+    for a, q in sorted(per_assembly.items()):
+        for name, margin in (("phi", RULE_B_DPHI), ("z_mean", RULE_B_DZ)):
+            if abs(q[name][0]) > margin:
+                ok = False
+                lines.append(f"phi0 {a[0]:.2f} mu {a[1]:g}: |d{name}| {abs(q[name][0]):.5f} > {margin:g}")
+    for mu in sorted({a[1] for a in per_assembly}):
+        group = [q for a, q in per_assembly.items() if a[1] == mu]
+        for name in ("phi", "z_mean"):
+            d = float(np.mean([q[name][0] for q in group]))
+            se = math.sqrt(sum(q[name][1] ** 2 for q in group)) / len(group)
+            if not math.isfinite(se):
+                return False, ["undecided: one seed gives no scatter"]
+            if abs(d) > RULE_B_SE * se:
+                ok = False
+                lines.append(f"mu {mu:g}: mean d{name} {d:+.5f} beyond {RULE_B_SE:g} se ({RULE_B_SE * se:.5f})")
+    return ok, lines
+
+
 def report(preset: str, baseline: str = "dem-5") -> None:
     rows = [r for r in read() if r["preset"] == preset]
     if not rows:
@@ -135,6 +175,7 @@ def report(preset: str, baseline: str = "dem-5") -> None:
         worst = {"phi": 0.0, "z_mean": 0.0}
         neutral, decided = True, False
         steps_b, steps_c, lines = [], [], []
+        per_assembly = {}
         for a in sorted(by):
             base, other = by[a].get(baseline, []), by[a].get(cand, [])
             seeds = sorted({r["seed"] for r in base} & {r["seed"] for r in other})
@@ -153,6 +194,7 @@ def report(preset: str, baseline: str = "dem-5") -> None:
                     neutral &= abs(d) <= 2 * sd
                     decided = True
                 worst[q] = max(worst[q], abs(d))
+                per_assembly.setdefault(a, {})[q] = (d, sd)
                 parts.append(f"d{q} {d:+.5f} (2 se {2 * sd:.5f})")
             sb = [int(float(b[s]["steps"])) for s in seeds]
             sc = [int(float(c[s]["steps"])) for s in seeds]
@@ -168,8 +210,12 @@ def report(preset: str, baseline: str = "dem-5") -> None:
                   f"largest {max(steps_b):,} -> {max(steps_c):,}")
             said = ("undecided: one seed gives no scatter" if not decided else
                     "neutral" if neutral else "NOT neutral")
-            print(f"largest |dphi| {worst['phi']:.5f}, |dz| {worst['z_mean']:.4f}; {said} "
+            print(f"largest |dphi| {worst['phi']:.5f}, |dz| {worst['z_mean']:.4f}; rule A: {said} "
                   "(neutral: every mean difference within 2 standard errors)")
+            ok_b, why = rule_b(per_assembly)
+            print(f"rule B: {'neutral' if ok_b else 'NOT neutral'} (|dphi| <= {RULE_B_DPHI:g} and |dz| <= "
+                  f"{RULE_B_DZ:g} everywhere, no shift beyond {RULE_B_SE:g} se at any mu)"
+                  + "".join(f"\n  {w}" for w in why))
 
 
 def main(argv: list[str] | None = None) -> int:
