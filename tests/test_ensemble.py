@@ -101,11 +101,17 @@ def same_packing(a: Packing, b: Packing) -> bool:
 
 
 # ---------------------------------------------------------------- cache key
+#: Fields that change the packing only together with another (ProtocolParams.to_dict leaves them out otherwise):
+#: each is varied with its companion switched on.
+NEEDS = {"relax_stress": {"relax_damping": 0.7}}
+
+
 def test_cache_key_changes_with_every_parameter_and_the_model_version():
-    s = spec()
-    k0 = cache_key(s)
+    k0 = cache_key(spec())
     assert len(k0) == 64 and k0 == cache_key(spec())
     for f in dataclasses.fields(ProtocolParams):
+        s = dataclasses.replace(spec(), **NEEDS.get(f.name, {}))
+        k0 = cache_key(s)
         v = getattr(s, f.name)
         if isinstance(v, bool):
             new = not v
@@ -114,7 +120,10 @@ def test_cache_key_changes_with_every_parameter_and_the_model_version():
         else:
             new = v * 0.9 + 1e-3  # stays valid for every field
         assert cache_key(dataclasses.replace(s, **{f.name: new})) != k0, f.name
-    assert cache_key(s, model_version="dem-other") != k0
+    s = spec()
+    assert cache_key(s, model_version="dem-other") != cache_key(s)
+    # without its companion such a field makes the same packing, so the same key
+    assert cache_key(dataclasses.replace(s, relax_stress=0.05)) == cache_key(s)
 
 
 def test_cache_key_follows_the_module_model_version(monkeypatch):
