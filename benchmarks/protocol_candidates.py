@@ -137,9 +137,9 @@ RULE_B_DZ = 0.02
 RULE_B_SE = 3.0
 
 
-def rule_b(per_assembly: dict) -> tuple[bool, list[str]]:
+def rule_b(per_assembly: dict) -> tuple[bool | None, list[str]]:
     """Rule B on ``{(phi0, mu): {"phi": (d, se), "z_mean": (d, se)}}`` (mean difference over the seeds and its
-    standard error, nan with one seed): (neutral, the lines that say why)."""
+    standard error, nan with one seed): (neutral, or None when undecided; the lines that say why)."""
     lines, ok = [], True
     for a, q in sorted(per_assembly.items()):
         for name, margin in (("phi", RULE_B_DPHI), ("z_mean", RULE_B_DZ)):
@@ -152,7 +152,7 @@ def rule_b(per_assembly: dict) -> tuple[bool, list[str]]:
             d = float(np.mean([q[name][0] for q in group]))
             se = math.sqrt(sum(q[name][1] ** 2 for q in group)) / len(group)
             if not math.isfinite(se):
-                return False, ["undecided: one seed gives no scatter"]
+                return None, ["one seed gives no scatter"]
             if abs(d) > RULE_B_SE * se:
                 ok = False
                 lines.append(f"mu {mu:g}: mean d{name} {d:+.5f} beyond {RULE_B_SE:g} se ({RULE_B_SE * se:.5f})")
@@ -213,7 +213,7 @@ def report(preset: str, baseline: str = "dem-5") -> None:
             print(f"largest |dphi| {worst['phi']:.5f}, |dz| {worst['z_mean']:.4f}; rule A: {said} "
                   "(neutral: every mean difference within 2 standard errors)")
             ok_b, why = rule_b(per_assembly)
-            print(f"rule B: {'neutral' if ok_b else 'NOT neutral'} (|dphi| <= {RULE_B_DPHI:g} and |dz| <= "
+            print(f"rule B: {'undecided' if ok_b is None else 'neutral' if ok_b else 'NOT neutral'} (|dphi| <= {RULE_B_DPHI:g} and |dz| <= "
                   f"{RULE_B_DZ:g} everywhere, no shift beyond {RULE_B_SE:g} se at any mu)"
                   + "".join(f"\n  {w}" for w in why))
 
