@@ -44,7 +44,7 @@ import numpy as np
 from numba import njit, prange
 
 from .box import servo_strain_rates
-from ._jit import parallel_and_serial
+from ._jit import parallel_and_serial, renamed
 from .forces import (BSUM_WIDTH, CROSS_WIDTH, FORCE_BLOCK, add_cross_share, block_forces, block_forces_serial,
                      cross_index,
                      pair_masses, reduce_blocks)
@@ -206,10 +206,18 @@ def _grains(gather, kick2, drift, x, v, w, f, tq, dsp, inv_m, inv_i, hdt, gamma_
     return _block_maxima(gstat)
 
 
+#: Compile-time switch of :func:`_fused`: False in the common pass, True in its relaxation-damping twin.
+_RELAX_PASS = False
+
+
 def _fused(x, v, w, f, tq, dsp, inv_m, inv_i, hdt, gamma_g, dt, gx, gy, lx, ly, cross_start, cross_slots, cross,
-           gstat):
+           gstat, alpha):
     """The common grain pass of a step: :func:`_grains` with every flag on, written without flags (twice as fast:
-    LLVM keeps the flags' branches inside the loop). Same arithmetic in the same order, so the same bits."""
+    LLVM keeps the flags' branches inside the loop). Same arithmetic in the same order, so the same bits.
+
+    Compiled twice (:func:`quadrons.dem._jit.renamed`): ``_fused`` ignores ``alpha``; ``_fused_relax`` (the
+    compile-time constant ``_RELAX_PASS``) kicks with the relaxation damping ``alpha`` (module docstring) through
+    :func:`_local_kick`. The constant removes the other branch, so the common pass keeps its code and speed."""
     n = x.shape[0]
     nb = gstat.shape[0]
     for b in prange(nb):
@@ -224,60 +232,21 @@ def _fused(x, v, w, f, tq, dsp, inv_m, inv_i, hdt, gamma_g, dt, gx, gy, lx, ly, 
             v0 = v[i, 0]
             v1 = v[i, 1]
             wi = w[i]
-            v0 += hdt * (ax - gamma_g * v0)  # second half kick of this step
-            v1 += hdt * (ay - gamma_g * v1)
-            wi += hdt * (aw - gamma_g * wi)
-            v0 += hdt * (ax - gamma_g * v0)  # first half kick of the next
-            v1 += hdt * (ay - gamma_g * v1)
-            wi += hdt * (aw - gamma_g * wi)
-            v[i, 0] = v0
-            v[i, 1] = v1
-            w[i] = wi
-            ddx = v0 * dt
-            ddy = v1 * dt
-            xa = (x[i, 0] + ddx) * gx
-            ya = (x[i, 1] + ddy) * gy
-            xa = _into_box(xa, lx)
-            ya = _into_box(ya, ly)
-            x[i, 0] = xa
-            x[i, 1] = ya
-            da = (dsp[i, 0] + ddx) * gx
-            db = (dsp[i, 1] + ddy) * gy
-            dsp[i, 0] = da
-            dsp[i, 1] = db
-            s2 = ddx * ddx + ddy * ddy
-            if s2 > m1:
-                m1 = s2
-            d2 = da * da + db * db
-            if d2 > m2:
-                m2 = d2
-        gstat[b, 0] = m1
-        gstat[b, 1] = m2
-    return _block_maxima(gstat)
-
-
-def _fused_relax(x, v, w, f, tq, dsp, inv_m, inv_i, hdt, gamma_g, dt, gx, gy, lx, ly, cross_start, cross_slots,
-                 cross, gstat, alpha):
-    """:func:`_fused` with the relaxation damping ``alpha`` (module docstring): the same pass, each half kick by
-    :func:`_local_kick`. A separate function, so that the common pass keeps its code (and its speed) unchanged."""
-    n = x.shape[0]
-    nb = gstat.shape[0]
-    for b in prange(nb):
-        m1 = 0.0
-        m2 = 0.0
-        for i in range(b * GRAIN_BLOCK, min((b + 1) * GRAIN_BLOCK, n)):
-            add_cross_share(i, f, tq, cross_start, cross_slots, cross)
-            im = inv_m[i]
-            ax = f[i, 0] * im
-            ay = f[i, 1] * im
-            aw = tq[i] * inv_i[i]
-            g = gamma_g if (ax == 0.0 and ay == 0.0 and aw == 0.0) else 0.0
-            v0 = _local_kick(v[i, 0], ax, g, alpha, hdt)  # second half kick of this step
-            v1 = _local_kick(v[i, 1], ay, g, alpha, hdt)
-            wi = _local_kick(w[i], aw, g, alpha, hdt)
-            v0 = _local_kick(v0, ax, g, alpha, hdt)  # first half kick of the next
-            v1 = _local_kick(v1, ay, g, alpha, hdt)
-            wi = _local_kick(wi, aw, g, alpha, hdt)
+            if _RELAX_PASS:  # a compile-time constant
+                g = gamma_g if (ax == 0.0 and ay == 0.0 and aw == 0.0) else 0.0
+                v0 = _local_kick(v0, ax, g, alpha, hdt)  # second half kick of this step
+                v1 = _local_kick(v1, ay, g, alpha, hdt)
+                wi = _local_kick(wi, aw, g, alpha, hdt)
+                v0 = _local_kick(v0, ax, g, alpha, hdt)  # first half kick of the next
+                v1 = _local_kick(v1, ay, g, alpha, hdt)
+                wi = _local_kick(wi, aw, g, alpha, hdt)
+            else:
+                v0 += hdt * (ax - gamma_g * v0)  # second half kick of this step
+                v1 += hdt * (ay - gamma_g * v1)
+                wi += hdt * (aw - gamma_g * wi)
+                v0 += hdt * (ax - gamma_g * v0)  # first half kick of the next
+                v1 += hdt * (ay - gamma_g * v1)
+                wi += hdt * (aw - gamma_g * wi)
             v[i, 0] = v0
             v[i, 1] = v1
             w[i] = wi
@@ -305,8 +274,8 @@ def _fused_relax(x, v, w, f, tq, dsp, inv_m, inv_i, hdt, gamma_g, dt, gx, gy, lx
 
 
 _grains, _grains_serial = parallel_and_serial(_grains)
+_fused_relax, _fused_relax_serial = parallel_and_serial(renamed(_fused, "relax", {"_RELAX_PASS": True}))
 _fused, _fused_serial = parallel_and_serial(_fused)
-_fused_relax, _fused_relax_serial = parallel_and_serial(_fused_relax)
 
 
 @njit(cache=True, error_model="numpy")
@@ -436,10 +405,10 @@ def run_chunk(x, v, w, r, m, inertia, box, box_ref, pi, pj, hist, f, tq, stress,
                                                cross_start, cross_slots, cross, gstat, alpha)
         elif nxt and parallel:
             s2, dsp_max2 = _fused(x, v, w, f, tq, dsp, inv_m, inv_i, hdt, gamma_g, dt, gx, gy, lx, ly, cross_start,
-                                  cross_slots, cross, gstat)
+                                  cross_slots, cross, gstat, alpha)
         elif nxt:
             s2, dsp_max2 = _fused_serial(x, v, w, f, tq, dsp, inv_m, inv_i, hdt, gamma_g, dt, gx, gy, lx, ly,
-                                         cross_start, cross_slots, cross, gstat)
+                                         cross_start, cross_slots, cross, gstat, alpha)
         elif parallel:
             s2, dsp_max2 = _grains(True, True, False, x, v, w, f, tq, dsp, inv_m, inv_i, hdt, gamma_g, dt, gx, gy,
                                    lx, ly, cross_start, cross_slots, cross, gstat, alpha)
