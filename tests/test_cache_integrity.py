@@ -15,17 +15,17 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from test_ensemble import CALLS, fake, fake_initial_state, fake_packing, same_packing, spec  # noqa: F401 (fixture)
 
 import quadrons.dem.protocol as protocol
 from quadrons import ensemble, quarantine
+from quadrons.cache import Cache, cache_key
 from quadrons.cli import main
 from quadrons.dem.protocol import ProtocolParams
 from quadrons.dem.simulation import Simulation
-from quadrons.ensemble import cache_key, run, status
+from quadrons.ensemble import run, status
 from quadrons.packing import Packing
 from quadrons.presets import get_preset
-
-from test_ensemble import CALLS, fake, fake_initial_state, fake_packing, same_packing, spec  # noqa: F401 (fixture)
 
 
 def entry(cache: Path, params) -> Path:
@@ -171,7 +171,7 @@ def same_bits(a: Packing, b: Packing) -> bool:
 def test_an_unreadable_checkpoint_is_moved_aside_and_the_run_restarts_bit_identically(clean, tmp_path, damage,
                                                                                       reason):
     ref, good = clean
-    ckpt = ensemble.checkpoint_path(SMALL, tmp_path)
+    ckpt = Cache(tmp_path).checkpoint(SMALL)
     ckpt.parent.mkdir(parents=True)
     ckpt.write_bytes(good)
     damage(ckpt)
@@ -204,7 +204,7 @@ def test_the_cli_ensemble_warns_in_one_line_and_finishes_after_a_random_byte_che
     """What crashed `quadrons ensemble` with a 38-line traceback on every rerun: now one warning line, exit 0."""
     smoke = get_preset("smoke").specs(mu_values=[0.5], initial_phis=[0.82], seeds=[3], n_grains=60)
     assert len(smoke) == 1
-    ckpt = ensemble.checkpoint_path(smoke[0], tmp_path / "c")
+    ckpt = Cache(tmp_path / "c").checkpoint(smoke[0])
     ckpt.parent.mkdir(parents=True)
     random_bytes(ckpt)
     argv = ["ensemble", "--preset", "smoke", "--grains", "60", "--mu-values", "0.5", "--initial-phis", "0.82",
@@ -215,7 +215,7 @@ def test_the_cli_ensemble_warns_in_one_line_and_finishes_after_a_random_byte_che
     assert len(err) == 1 and err[0].startswith(f"quadrons: warning: ignoring checkpoint {ckpt}: it is not an .npz")
     assert "Warning" not in err[0] and ".py:" not in err[0]
     ref = run(smoke, cache_dir=tmp_path / "ref", progress=False)[0]
-    assert same_bits(Packing.load(ensemble.cached_packing_path(smoke[0], tmp_path / "c")), ref)
+    assert same_bits(Packing.load(Cache(tmp_path / "c").packing(smoke[0])), ref)
     assert main(argv) == 0 and capsys.readouterr().err == ""  # the rerun: from the cache, nothing to say
 
 
@@ -233,11 +233,11 @@ def _damaged_cache(cache: Path) -> list:
         x, radii, box, _ = fake_initial_state(specs[k])
         sim = protocol._make_simulation(specs[k], x, radii, box)
         sim.step = 1000 * k
-        protocol._save_checkpoint(ensemble.checkpoint_path(specs[k], cache), sim, {
+        protocol._save_checkpoint(Cache(cache).checkpoint(specs[k]), sim, {
             "params": specs[k].to_dict(), "model_version": protocol.DEM_MODEL_VERSION, "wall_s": 1.5})
-    truncate(ensemble.checkpoint_path(specs[5], cache))
-    random_bytes(ensemble.checkpoint_path(specs[6], cache))
-    shutil.copy(ensemble.checkpoint_path(specs[7], cache), ensemble.checkpoint_path(specs[8], cache))
+    truncate(Cache(cache).checkpoint(specs[5]))
+    random_bytes(Cache(cache).checkpoint(specs[6]))
+    shutil.copy(Cache(cache).checkpoint(specs[7]), Cache(cache).checkpoint(specs[8]))
     return specs
 
 

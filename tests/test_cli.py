@@ -13,13 +13,12 @@ import sys
 
 import numpy as np
 import pytest
+from test_ensemble import CALLS, fake_packing, fake_run_protocol
 
 import quadrons.dem.protocol as protocol
 from quadrons import ensemble
 from quadrons.cli import main
 from quadrons.packing import Packing, load_packing
-
-from test_ensemble import CALLS, fake_packing, fake_run_protocol
 
 
 @pytest.fixture
@@ -285,13 +284,11 @@ def test_analyze_without_contacts_and_from_a_lammps_dump(tmp_path, capsys, dem_p
     # geometric contacts of a DEM packing (overlap > -1e-6 D): the force-carrying ones, perhaps plus pairs closer
     # than 1e-6 D; at sigma_c / kn = 1e-5 every force-carrying contact overlaps by ~1e-5 D
     assert s_bare["n_contacts"] >= dem_packing.contacts.shape[0]
-    from quadrons.network import contact_network
-
     # the geometric network adds the force-free pairs closer than the tolerance: each adds 2 / n_live to z directly
     # and may turn its two grains from rattlers into network grains (a factor 3, generously, for that). How many
     # there are depends on the packing's bits (this one has one pair, at 9.2e-7 D, and z differs by 0.011; a
     # packing made on another CPU may have none or several), so they are counted here, not fitted
-    from quadrons.network import DEFAULT_TOL_FACTOR
+    from quadrons.network import DEFAULT_TOL_FACTOR, contact_network
 
     x, r, box = dem_packing.positions, dem_packing.radii, dem_packing.box
     i, j = np.triu_indices(r.size, k=1)

@@ -255,8 +255,14 @@ def _random_state(n, phi, seed, coincident=False):
 
 
 def _run_kernel(kernel, st, law, edot, calls):
-    from quadrons.dem.forces import (BSUM_WIDTH, CROSS_WIDTH, FORCE_BLOCK, add_cross_forces_serial, cross_index,
-                                     pair_masses)
+    from quadrons.dem.forces import (
+        BSUM_WIDTH,
+        CROSS_WIDTH,
+        FORCE_BLOCK,
+        add_cross_forces_serial,
+        cross_index,
+        pair_masses,
+    )
 
     n = st["r"].size
     start, slots, base = cross_index(st["pi"], st["pj"], n)

@@ -9,6 +9,7 @@ import numpy as np
 import pytest
 
 from quadrons import ensemble
+from quadrons.cache import cache_key, initial_state_key
 from quadrons.dem import protocol
 from quadrons.dem.protocol import ProtocolParams, run_protocol
 from quadrons.dem.simulation import Simulation
@@ -135,7 +136,7 @@ def test_initial_state_cache_is_shared_across_mu_and_gives_the_same_packing(tmp_
     # another seed or phi0 is another entry; a damaged or foreign file is recomputed, not used
     run_protocol(_small(seed=4), progress=False, initial_cache=cache)
     assert len(list(cache.glob("*.npz"))) == 2 and len(relaxations) == 3
-    path = cache / f"{protocol.initial_state_key(_small())}.npz"
+    path = cache / f"{initial_state_key(_small())}.npz"
     path.write_bytes(b"not an npz")
     with pytest.warns(RuntimeWarning, match=r"ignoring cached initial state initial/.*: not an .npz archive"):
         again = run_protocol(_small(mu=0.5), progress=False, initial_cache=cache)
@@ -167,7 +168,7 @@ def test_a_given_initial_state_gives_the_same_packing_and_a_foreign_one_is_refus
     # the cache file: written atomically, read back bit for bit; the mu does not enter its key
     assert protocol.cached_initial_state(params, tmp_path) is None
     path = protocol.store_initial_state(params, state, tmp_path)
-    assert path == tmp_path / f"{protocol.initial_state_key(_small(mu=0.01))}.npz"
+    assert path == tmp_path / f"{initial_state_key(_small(mu=0.01))}.npz"
     back = protocol.cached_initial_state(_small(mu=0.01), tmp_path)
     assert all(np.asarray(a).tobytes() == np.asarray(b).tobytes() for a, b in zip(back[:3], state[:3]))
     assert back[3] == json.loads(json.dumps(info))
@@ -355,7 +356,7 @@ def test_interrupts_are_left_alone_outside_the_main_thread():
     """A run in a worker thread (Dask, thread pools) cannot take signals: the handlers are not touched."""
     import threading
 
-    from quadrons.dem._interrupts import DeferredSignals
+    from quadrons.dem.interrupts import DeferredSignals
 
     seen = {}
 
@@ -528,11 +529,11 @@ def test_the_candidates_fields_stay_out_of_the_key_while_they_are_off():
     d = base.to_dict()
     assert not {"relax_damping", "relax_stress", "servo_gain_dev"} & set(d)
     assert _small(relax_stress=0.05).to_dict() == d  # means nothing without the damping: the same packing
-    assert ensemble.cache_key(_small(relax_stress=0.05)) == ensemble.cache_key(base)
+    assert cache_key(_small(relax_stress=0.05)) == cache_key(base)
     on = _small(relax_damping=0.7).to_dict()
     assert on["relax_damping"] == 0.7 and on["relax_stress"] == 0.01
     assert _small(servo_gain_dev=3.0).to_dict()["servo_gain_dev"] == 3.0
-    assert len({ensemble.cache_key(p) for p in (base, _small(relax_damping=0.7), _small(servo_gain_dev=3.0))}) == 3
+    assert len({cache_key(p) for p in (base, _small(relax_damping=0.7), _small(servo_gain_dev=3.0))}) == 3
 
 
 @pytest.mark.parametrize("kw, match", [

@@ -11,9 +11,8 @@ matplotlib.use("Agg")
 import numpy as np
 import pytest
 
-from quadrons import verdicts
-
-from quadrons import digest, ensemble, figures, statistics, structure
+from quadrons import digest, ensemble, figures, statistics, structure, verdicts
+from quadrons.cache import Cache, cache_key
 from quadrons.cli import main
 from quadrons.presets import get_preset
 
@@ -115,7 +114,7 @@ def test_partial_and_full_digests_agree_on_shared_assemblies(smoke):
     for name in one.assemblies[0].pdfs:
         assert np.array_equal(one.assemblies[0].pdf(name).density, three.assemblies[0].pdf(name).density)
     assert one.provenance["dem_model_version"] == three.assemblies[0].summary["model_version"]
-    assert three.assemblies[0].summary["cache_key"] == ensemble.cache_key(specs[0])
+    assert three.assemblies[0].summary["cache_key"] == cache_key(specs[0])
 
 
 def test_missing_packings_are_named_or_listed(smoke, tmp_path):
@@ -211,8 +210,8 @@ def test_a_damaged_cached_packing_is_named_or_listed_as_missing(smoke, tmp_path,
     cache = tmp_path / "cache"
     (cache / "packings").mkdir(parents=True)
     for s in specs:
-        shutil.copy(ensemble.cached_packing_path(s), ensemble.cached_packing_path(s, cache))
-    bad = ensemble.cached_packing_path(specs[1], cache)
+        shutil.copy(Cache().packing(s), Cache(cache).packing(s))
+    bad = Cache(cache).packing(specs[1])
     bad.write_bytes(bad.read_bytes()[: bad.stat().st_size // 2])
     damaged = bad.read_bytes()
     label = digest._label(specs[1])

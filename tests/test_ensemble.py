@@ -20,10 +20,10 @@ import pytest
 
 import quadrons.dem.protocol as protocol
 from quadrons import ensemble
+from quadrons.cache import Cache, cache_key, default_cache_dir, fcm_cache_key, fcm_params, initial_state_key
 from quadrons.dem.protocol import ProtocolParams
 from quadrons.ensemble import (
     SUMMARY_COLUMNS,
-    cache_key,
     check_protocol_params,
     run,
     summary_table,
@@ -128,7 +128,9 @@ def test_cache_key_changes_with_every_parameter_and_the_model_version():
 
 def test_cache_key_follows_the_module_model_version(monkeypatch):
     k0 = cache_key(spec())
-    monkeypatch.setattr(protocol, "DEM_MODEL_VERSION", protocol.DEM_MODEL_VERSION + "-bumped")
+    from quadrons.dem import params as dem_params
+
+    monkeypatch.setattr(dem_params, "DEM_MODEL_VERSION", dem_params.DEM_MODEL_VERSION + "-bumped")
     assert cache_key(spec()) != k0
 
 
@@ -179,7 +181,7 @@ def test_an_executor_relaxes_each_initial_state_once_and_hands_it_to_its_runs(fa
         assert {k: v for k, v in info.items() if k != "wall_s"} == {k: v for k, v in want[3].items() if k != "wall_s"}
     RELAXED.clear()
     files = sorted((fake / "initial").glob("*.npz"))
-    assert [f.stem for f in files] == sorted({protocol.initial_state_key(s) for s in specs})
+    assert [f.stem for f in files] == sorted({initial_state_key(s) for s in specs})
     with ThreadPoolExecutor(2) as pool:
         run([spec(initial_phi=0.82, mu=0.2), spec(initial_phi=0.82, mu=0.1)], executor=pool, progress=False)
     assert RELAXED == []  # both from the cached state, not relaxed again
@@ -201,7 +203,7 @@ def test_plan_sends_relaxations_then_resumed_runs_then_runs_with_a_cached_state(
     Path(ckpts[keys[5]]).write_bytes(b"state")  # DIS mu = 10 resumes
     protocol.store_initial_state(specs[2], fake_initial_state(specs[2]), fake / "initial")  # IIS is cached
     first, relax, groups, states = ensemble._plan(keys, unique, ckpts, fake / "initial")
-    lis, iis, dis = (protocol.initial_state_key(specs[i]) for i in (0, 2, 4))
+    lis, iis, dis = (initial_state_key(specs[i]) for i in (0, 2, 4))
     assert first == [(keys[5], None), (keys[2], iis), (keys[3], iis)]
     assert relax == [lis, dis] and groups[lis] == keys[:2] and groups[dis] == [keys[4]]
     assert list(states) == [iis] and states[iis][1].tobytes() == fake_initial_state(specs[2])[1].tobytes()
@@ -213,7 +215,7 @@ def test_the_progress_bar_shows_the_running_runs_steps_from_their_checkpoints(fa
     monkeypatch.setattr(ensemble, "PROGRESS_POLL_S", 0.05)
     go = threading.Event()
     stale = spec(mu=0.3)
-    old_ckpt = ensemble.checkpoint_path(stale, fake)
+    old_ckpt = Cache(fake).checkpoint(stale)
     old_ckpt.parent.mkdir(parents=True)
 
     def write_checkpoint(path, params, step):  # a real checkpoint (status reads it whole and checks its run)
@@ -307,11 +309,11 @@ def test_cache_dir_argument_beats_environment(fake, tmp_path):
 
 def test_default_cache_dir(monkeypatch, tmp_path):
     monkeypatch.setenv("QUADRONS_CACHE", str(tmp_path / "x"))
-    assert ensemble.default_cache_dir() == tmp_path / "x"
+    assert default_cache_dir() == tmp_path / "x"
     monkeypatch.delenv("QUADRONS_CACHE")
     root = Path(ensemble.__file__).resolve().parents[2]
     expected = root / "data" / "cache" if (root / "pyproject.toml").is_file() else Path.cwd() / "data" / "cache"
-    assert ensemble.default_cache_dir() == expected
+    assert default_cache_dir() == expected
 
 
 def test_local_process_pool(fake):
@@ -481,7 +483,7 @@ def test_real_protocol_tiny_assembly_through_the_cache(tmp_path):
     net = contact_network(first)
     assert 3.0 <= net.z_mean <= 4.2
     # the relaxed initial state went to the cache's initial/, keyed by what it depends on
-    assert [p.name for p in (tmp_path / "initial").glob("*.npz")] == [f"{protocol.initial_state_key(s)}.npz"]
+    assert [p.name for p in (tmp_path / "initial").glob("*.npz")] == [f"{initial_state_key(s)}.npz"]
 
 
 def test_real_protocol_on_the_own_pool_gives_the_inline_packings(tmp_path):
@@ -495,7 +497,7 @@ def test_real_protocol_on_the_own_pool_gives_the_inline_packings(tmp_path):
             assert getattr(a, name).tobytes() == getattr(b, name).tobytes(), name
         assert a.metadata["steps"] == b.metadata["steps"]
     assert sorted(p.name for p in (tmp_path / "pool" / "initial").iterdir()) == \
-        [f"{protocol.initial_state_key(specs[0])}.npz"]
+        [f"{initial_state_key(specs[0])}.npz"]
 
 
 # ---------------------------------------------------------------- free cells
@@ -512,7 +514,7 @@ def test_cached_free_cells_are_stored_once_and_read_back_bit_for_bit(tmp_path, m
     cache = tmp_path / "cache"
     direct = freecell.free_cells(5, 300, seed=3)
     first = ensemble.cached_free_cells(5, 300, seed=3, cache_dir=cache)
-    entry = ensemble.fcm_path(5, 300, seed=3, cache_dir=cache)
+    entry = Cache(cache).free_cells(5, 300, seed=3)
     assert entry.parent == cache / "fcm" and entry.is_file() and len(entry.stem) == 64
     assert [p.name for p in entry.parent.iterdir()] == [entry.name]  # no temporary file left behind
     assert same_free_cells(first, direct)
@@ -530,24 +532,24 @@ def test_cached_free_cells_are_stored_once_and_read_back_bit_for_bit(tmp_path, m
     assert other.vertex == "centroid" and other.parameters["vertex"] == "centroid"
     assert np.array_equal(other.v, np.abs(direct.area_centroid).ravel() / direct.mean_grain_area)
     # defaults spelled out, and numpy integers, are the same key
-    assert ensemble.fcm_path(5, 300, seed=3, cache_dir=cache, sigma=0.2, angles="simplex", solved="consecutive",
-                             vertex="centroid", progress=False) == entry
-    assert ensemble.fcm_path(np.int64(5), np.int64(300), seed=np.int64(3), cache_dir=cache) == entry
+    assert Cache(cache).free_cells(5, 300, seed=3, sigma=0.2, angles="simplex", solved="consecutive",
+                                   vertex="centroid", progress=False) == entry
+    assert Cache(cache).free_cells(np.int64(5), np.int64(300), seed=np.int64(3)) == entry
 
 
 def test_free_cell_cache_key_changes_with_every_parameter_and_the_model_version(monkeypatch):
     from quadrons import freecell
 
-    base = ensemble.fcm_params(6, 100, seed=1)
-    k0 = ensemble.fcm_cache_key(base)
+    base = fcm_params(6, 100, seed=1)
+    k0 = fcm_cache_key(base)
     changes = {"order": 7, "n_cells": 101, "seed": 2, "sigma": 0.25, "median": 1.1, "angles": "uniform",
                "solved": "spread"}
     assert set(changes) == set(base)
-    keys = {ensemble.fcm_cache_key({**base, name: value}) for name, value in changes.items()}
+    keys = {fcm_cache_key({**base, name: value}) for name, value in changes.items()}
     assert len(keys) == len(changes) and k0 not in keys
-    assert ensemble.fcm_cache_key(base, model_version="fcm-other") != k0
+    assert fcm_cache_key(base, model_version="fcm-other") != k0
     monkeypatch.setattr(freecell, "FCM_MODEL_VERSION", "fcm-bumped")
-    assert ensemble.fcm_cache_key(base) != k0
+    assert fcm_cache_key(base) != k0
 
 
 def test_cached_free_cells_a_different_parameter_is_a_different_entry(tmp_path):
@@ -561,7 +563,7 @@ def test_cached_free_cells_a_different_parameter_is_a_different_entry(tmp_path):
 def test_corrupt_free_cell_entry_is_recomputed(tmp_path):
     cache = tmp_path / "cache"
     good = ensemble.cached_free_cells(4, 50, seed=0, cache_dir=cache)
-    entry = ensemble.fcm_path(4, 50, seed=0, cache_dir=cache)
+    entry = Cache(cache).free_cells(4, 50, seed=0)
     entry.write_bytes(b"not an npz")
     with pytest.warns(RuntimeWarning, match="unreadable free-cell cache entry"):
         again = ensemble.cached_free_cells(4, 50, seed=0, cache_dir=cache)
@@ -750,7 +752,7 @@ def test_status_reports_done_checkpointed_and_not_started(tmp_path, monkeypatch,
     done, stopped, never = (ProtocolParams(n_grains=60, mu=0.5, initial_phi=0.82, seed=s, check_every=200)
                             for s in (1, 2, 3))
     ensemble.run([done], cache_dir=cache, progress=False)
-    ckpt = ensemble.checkpoint_path(stopped, cache)
+    ckpt = Cache(cache).checkpoint(stopped)
     ckpt.parent.mkdir(parents=True, exist_ok=True)
     real_run, calls = Simulation.run, {"n": 0}
 
@@ -767,7 +769,7 @@ def test_status_reports_done_checkpointed_and_not_started(tmp_path, monkeypatch,
 
     rows = ensemble.status([done, stopped, never], cache_dir=cache)
     assert [r.state for r in rows] == ["done", "checkpointed", "not started"]
-    finished = Packing.load(ensemble.cached_packing_path(done, cache))
+    finished = Packing.load(Cache(cache).packing(done))
     assert rows[0].steps == finished.metadata["steps"] and rows[0].converged is True
     assert all(v < 1 for v in rows[0].ratios().values()) and len(rows[0].ratios()) == 3  # converged: all below 1
     assert rows[1].steps == 4 * 200 and rows[1].wall_s > 0  # the last checkpoint: after window 4 of 200 steps

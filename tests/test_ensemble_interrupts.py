@@ -1,4 +1,4 @@
-"""Interrupting an ensemble loses nothing (:mod:`quadrons.ensemble`, Interrupts; :mod:`quadrons.dem._interrupts`).
+"""Interrupting an ensemble loses nothing (:mod:`quadrons.ensemble`, Interrupts; :mod:`quadrons.dem.interrupts`).
 
 The real protocol on a tiny grid: four frictions of one initial state, 64 discs, windows of 50 steps, no
 convergence (``tol_position`` out of reach), so every run ends at ``max_steps`` after the same number of steps
@@ -22,17 +22,16 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from test_ensemble import _pool_workers, fake_packing
 
 import quadrons.dem.protocol as protocol
 from quadrons import ensemble, presets
 from quadrons.cli import main
-from quadrons.dem._interrupts import DeferredSignals, RunInterrupted, StopRequests
+from quadrons.dem.interrupts import DeferredSignals, RunInterrupted, StopRequests
 from quadrons.dem.protocol import ProtocolError, ProtocolParams, run_protocol
 from quadrons.dem.simulation import Simulation
 from quadrons.ensemble import EnsembleError, EnsembleInterrupted, cache_key, run
 from quadrons.packing import Packing
-
-from test_ensemble import _pool_workers, fake_packing
 
 MAX_STEPS = 150_000
 WINDOWS = MAX_STEPS // 50  # windows per run

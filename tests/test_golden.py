@@ -158,7 +158,7 @@ def test_dem_numbers_are_those_of_the_model_version(make_golden):
     got = make_golden.compute_dem()
     problems = compare_dem(got, want)
     if problems:
-        _fail_changed(DEM_MODEL_VERSION, "quadrons.dem.protocol.DEM_MODEL_VERSION", problems)
+        _fail_changed(DEM_MODEL_VERSION, "quadrons.dem.params.DEM_MODEL_VERSION", problems)
 
 
 def test_dem_entry_initial_states_are_checked_hard_discs_and_its_contacts_are_safe():

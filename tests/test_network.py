@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from test_packing import shortest_image_distances
 
 from quadrons.network import (
     contact_geometry,
@@ -14,8 +15,6 @@ from quadrons.network import (
     rattler_mask,
 )
 from quadrons.packing import Packing
-
-from test_packing import shortest_image_distances
 
 
 def triangular_lattice(nx=8, ny=6, d=1.0, shift=(0.3, 0.1)):

@@ -6,7 +6,8 @@ import dataclasses
 
 import pytest
 
-from quadrons.dem.protocol import INITIAL_STATES, ProtocolParams
+from quadrons.assemblies import INITIAL_STATES
+from quadrons.dem.protocol import ProtocolParams
 from quadrons.ensemble import cache_key, check_protocol_params
 from quadrons.presets import MU_VALUES, PRESETS, get_preset, n_grains_for
 

@@ -5,8 +5,8 @@ import math
 import numpy as np
 import pytest
 
-from quadrons.sizes import (lognormal_diameters, parent_mean_diameter, parent_mode_diameter, portable_exp)
 from quadrons import sizes
+from quadrons.sizes import lognormal_diameters, parent_mean_diameter, parent_mode_diameter, portable_exp
 
 
 def _exp_scalar(x: float) -> float:

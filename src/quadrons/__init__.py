@@ -15,7 +15,8 @@ Public API (lazily imported, so ``import quadrons`` stays light: numpy only, no 
 from __future__ import annotations
 
 import importlib
-from importlib.metadata import PackageNotFoundError, version as _version
+from importlib.metadata import PackageNotFoundError
+from importlib.metadata import version as _version
 
 from .packing import Packing, lammps_frames, load_packing
 

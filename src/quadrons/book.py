@@ -403,14 +403,14 @@ def _duration(seconds: float | None) -> str:
 
 def packings_missing(preset: str, cache_dir: str | os.PathLike | None = None) -> tuple[int, int, float | None]:
     """(assemblies of ``preset``, how many the packing cache lacks, mean DEM wall seconds of the cached ones)."""
-    from .ensemble import cached_packing_path
+    from .cache import Cache
     from .packing import load_packing
     from .presets import get_preset
 
     specs = get_preset(preset).specs()
     missing, walls = 0, []
     for spec in specs:
-        path = cached_packing_path(spec, cache_dir)
+        path = Cache(cache_dir).packing(spec)
         if not path.is_file():
             missing += 1
             continue

@@ -272,8 +272,9 @@ def _assembly_arguments(parser, mu: bool, phi_help: str) -> None:
 
 
 def _cmd_pack(args) -> int:
+    from .cache import Cache
     from .dem.protocol import ProtocolParams
-    from .ensemble import check_protocol_params, compute_packing, packing_path, run
+    from .ensemble import check_protocol_params, compute_packing, run
     from .network import contact_network
 
     params = ProtocolParams(n_grains=args.grains, mu=args.mu, initial_phi=args.initial_phi, seed=args.seed)
@@ -284,15 +285,15 @@ def _cmd_pack(args) -> int:
     if os.path.isdir(args.out):
         raise ValueError(f"--out {args.out!r} is a folder; give the packing file to write (FILE.npz)")
     _check_writable(out_dir, args.out)  # before the simulation, not after it
-    if not args.no_cache and not packing_path(params, args.cache).is_file():
-        cached = packing_path(params, args.cache)
+    cached = Cache(args.cache).packing(params)
+    if not args.no_cache and not cached.is_file():
         _check_writable(_nearest_existing(cached.parent), cached)
     progress = not args.no_progress
     if args.no_cache:
         packing = compute_packing(params, progress=progress)
         source = "computed"
     else:
-        source = "cache" if packing_path(params, args.cache).is_file() else "computed (now cached)"
+        source = "cache" if cached.is_file() else "computed (now cached)"
         packing = run([params], cache_dir=args.cache, progress=progress)[0]
     packing.save(args.out)
     net = contact_network(packing)
@@ -314,8 +315,9 @@ def _cmd_pack(args) -> int:
 
 
 def _cmd_initial(args) -> int:
-    from .dem.protocol import ProtocolParams, initial_packing, initial_state_key
-    from .ensemble import _cache_dir, check_protocol_params
+    from .cache import Cache
+    from .dem.protocol import ProtocolParams, initial_packing
+    from .ensemble import check_protocol_params
 
     params = ProtocolParams(n_grains=args.grains, mu=0.0, initial_phi=args.initial_phi, seed=args.seed)
     check_protocol_params(params)
@@ -325,10 +327,10 @@ def _cmd_initial(args) -> int:
     if os.path.isdir(args.out):
         raise ValueError(f"--out {args.out!r} is a folder; give the packing file to write (FILE.npz)")
     _check_writable(out_dir, args.out)
-    cache = None if args.no_cache else _cache_dir(args.cache) / "initial"
+    cache = None if args.no_cache else Cache(args.cache).initial
     source = "computed"
     if cache is not None:
-        entry = cache / f"{initial_state_key(params)}.npz"
+        entry = Cache(args.cache).initial_state(params)
         source = "cache" if entry.is_file() else "computed (now cached)"
         if not entry.is_file():
             _check_writable(_nearest_existing(cache), entry)
@@ -364,11 +366,9 @@ def _cmd_ensemble(args) -> int:
     if not os.path.isdir(out_dir):
         raise ValueError(f"output folder {out_dir!r} does not exist")
     _check_writable(out_dir, args.out)  # before hours of DEM, not after
-    from pathlib import Path
+    from .cache import Cache
 
-    from .ensemble import default_cache_dir
-
-    cache_packings = (Path(args.cache).expanduser() if args.cache else default_cache_dir()) / "packings"
+    cache_packings = Cache(args.cache).packings
     _check_writable(_nearest_existing(cache_packings), cache_packings)
     specs = _grid_specs(preset, args)
     address = args.scheduler or os.environ.get("QUADRONS_SCHEDULER") or None

@@ -45,22 +45,21 @@ from typing import Any
 
 import numpy as np
 
+from .assemblies import assembly_key, assembly_label
 from .atomic import atomic_write
-from .statistics import ConditionalMeans, Pdf, conditional_means, histogram_pdf
+from .statistics import (  # the digest's fixed edges, re-exported
+    U_EDGES,
+    V_EDGES,
+    ConditionalMeans,
+    Pdf,
+    conditional_edges,
+    conditional_means,
+    histogram_pdf,
+)
 
 __all__ = ["AssemblyDigest", "EnsembleDigest", "digest_assembly", "digest_ensemble", "load", "V_EDGES", "U_EDGES",
            "MAX_ORDER", "DIGEST_FORMAT", "conditional_edges"]
 
-#: Edges of the histograms of v = V_q / (mean grain area): 160 bins on [0, 4] (beyond: counted in ``overflow``).
-V_EDGES = np.linspace(0.0, 4.0, 161)
-#: Edges of the histograms of u = V_q / (mean quadron area): 120 bins on [0, 6].
-U_EDGES = np.linspace(0.0, 6.0, 121)
-
-
-def conditional_edges(e: int) -> np.ndarray:
-    """Edges of the histogram of v in cells of order ``e``: 50 bins on [0, 0.15 e] (the mean is about 0.05 e to
-    0.08 e at every friction, so this spans the distribution with bins of 0.003 e)."""
-    return np.linspace(0.0, 0.15 * int(e), 51)
 #: Largest cell order with its own P(v|e) histogram.
 MAX_ORDER = 12
 #: Version of the on-disk layout (in ``provenance.json``).
@@ -71,10 +70,6 @@ _SUMMARY_KEYS = ("z_mean", "phi", "phi_prime", "rattler_fraction", "n_rattlers",
                  "euler_characteristic", "n_islands", "n_wrapping_cells", "signed_area_sum")
 _RUN_KEYS = ("steps", "wall_s", "cpu_s", "converged", "position_fluctuation", "force_fluctuation", "stress_error",
              "model_version", "cache_key")
-
-
-def _assembly_key(state: str, mu: float, seed: int) -> str:
-    return f"{state}-mu{mu:g}-s{seed}"
 
 
 @dataclass(frozen=True, eq=False)
@@ -197,7 +192,7 @@ def digest_assembly(system: Any, metadata: Mapping[str, Any] | None = None, n_bo
     summary = {k: system.summary[k] for k in _SUMMARY_KEYS if k in system.summary}
     summary.update(_run_numbers(metadata))
     return AssemblyDigest(
-        key=_assembly_key(system.initial_state, float(system.mu), int(system.seed)),
+        key=assembly_key(system.initial_state, system.mu, system.seed),
         initial_state=str(system.initial_state), initial_phi=float(system.initial_phi), mu=float(system.mu),
         seed=int(system.seed), n_grains=int(system.n_grains), summary=summary,
         order_counts={int(e): int(c) for e, c in zip(es, counts)}, pdfs=pdfs, conditional=means,
@@ -439,7 +434,7 @@ def digest_ensemble(specs: Sequence[Any], cache_dir: str | Path | None = None, p
     specs : sequence of ProtocolParams
         The ensemble (e.g. ``get_preset("paper").specs()``).
     cache_dir : path, optional
-        The cache (default :func:`quadrons.ensemble.default_cache_dir`).
+        The cache (default :func:`quadrons.cache.default_cache_dir`).
     preset : str, optional
         Recorded in the provenance.
     n_boot, seed
@@ -447,7 +442,7 @@ def digest_ensemble(specs: Sequence[Any], cache_dir: str | Path | None = None, p
     allow_missing : bool
         Digest what is there and list the rest under ``provenance["missing"]``; else a missing packing is an
         error that names it. A cached packing that cannot be used (unreadable, or not the run its key names:
-        :func:`quadrons.ensemble.check_cached_packing`, checked for every assembly before any is digested) counts
+        :func:`quadrons.cache.check_cached_packing`, checked for every assembly before any is digested) counts
         as missing, with its file and reason under ``provenance["damaged"]``; without ``allow_missing`` it is an
         error (one line) that names the assembly, the file and what is wrong. The digest never moves or rewrites
         a cache file (``quadrons ensemble`` does).
@@ -470,23 +465,23 @@ def digest_ensemble(specs: Sequence[Any], cache_dir: str | Path | None = None, p
     EnsembleDigest
     """
     from . import __version__
-    from .ensemble import DamagedEntry, cache_key, cached_packing_path, check_cached_packing
+    from .cache import Cache, DamagedEntry, cache_key, check_cached_packing
     from .dem.protocol import DEM_MODEL_VERSION
-    from .progress import progress_bar
     from .evidence import tessellate_runs
+    from .progress import progress_bar
     from .structure import structure_of
 
-    root = _cache_root(cache_dir)
+    cache = Cache(cache_dir)
     present, missing, damaged = [], [], {}
     for spec in specs:
-        path = cached_packing_path(spec, cache_dir)
+        path = cache.packing(spec)
         if not path.is_file():
             missing.append((spec, path))
             continue
         try:  # read it now: a damaged entry is named before hours of tessellation, not in the middle of them
             present.append((spec, path, check_cached_packing(path, spec)))
         except DamagedEntry as exc:
-            damaged[_label(spec)] = f"{_shown(path, root)}: {exc}"
+            damaged[assembly_label(spec.initial_phi, spec.mu, spec.seed)] = f"{cache.shown(path)}: {exc}"
             missing.append((spec, path))
     if with_evidence and int(n_boot) < 20:
         raise ValueError(f"n_boot = {n_boot}: the evidence needs n_boot >= 20 (its fits and collapse metrics, and "
@@ -498,7 +493,7 @@ def digest_ensemble(specs: Sequence[Any], cache_dir: str | Path | None = None, p
         fcm_cells = get_preset(preset).fcm_cells if preset is not None else 200_000
     if int(fcm_cells) < 2:
         raise ValueError(f"fcm_cells = {fcm_cells}: the free cell model needs at least 2 cells per order")
-    names = [_label(s) for s, _ in missing]
+    names = [assembly_label(s.initial_phi, s.mu, s.seed) for s, _ in missing]
     absent = [n for n in names if n not in damaged]
     if (absent or damaged) and not allow_missing:
         parts = [f"{len(absent)} packing(s) not in the cache: {', '.join(absent)}"] if absent else []
@@ -523,7 +518,8 @@ def digest_ensemble(specs: Sequence[Any], cache_dir: str | Path | None = None, p
         assemblies.append(digest_assembly(system, meta, n_boot=n_boot, seed=seed))
     evidence = {}
     if with_evidence:
-        from .evidence import evidence as compute_evidence, fcm_evidence
+        from .evidence import evidence as compute_evidence
+        from .evidence import fcm_evidence
 
         evidence = compute_evidence([r.record for r in runs], n_boot=n_boot)
         evidence.update(fcm_evidence(runs, int(fcm_cells), fcm_seed=fcm_seed, cache_dir=cache_dir, n_boot=n_boot,
@@ -541,28 +537,3 @@ def digest_ensemble(specs: Sequence[Any], cache_dir: str | Path | None = None, p
         "fcm_cells": int(fcm_cells) if with_evidence else None, "fcm_seed": int(fcm_seed) if with_evidence else None,
     }
     return EnsembleDigest(assemblies=assemblies, provenance=provenance, evidence=evidence)
-
-
-def _state(initial_phi: float) -> str:
-    from .structure import _state_name
-
-    return _state_name(initial_phi)
-
-
-def _label(params: Any) -> str:
-    """``"LIS-mu0.1-s0"``: the assembly key of a run's parameters."""
-    return _assembly_key(_state(params.initial_phi), float(params.mu), int(params.seed))
-
-
-def _cache_root(cache_dir: str | Path | None) -> Path:
-    from .ensemble import _cache_dir
-
-    return _cache_dir(cache_dir)
-
-
-def _shown(path: Path, root: Path) -> str:
-    """``path`` relative to the cache folder ``root`` where it lies in it (``packings/<key>.npz``), else whole."""
-    try:
-        return Path(path).relative_to(root).as_posix()
-    except ValueError:
-        return str(path)

@@ -2,28 +2,11 @@
 
 Cache
 -----
-One assembly is identified by its :class:`~quadrons.dem.protocol.ProtocolParams` and the engine's
-:data:`~quadrons.dem.protocol.DEM_MODEL_VERSION`: the key is the SHA-256 of the canonical JSON (sorted keys, no
-spaces) of ``{"model_version": ..., "params": params.to_dict()}``, with every field cast to its declared type (so
-``mu=10`` and ``mu=10.0`` are one run). Layout::
-
-    <cache>/packings/<key>.npz       the packing (DESIGN.md's .npz), written atomically: complete or absent
-    <cache>/checkpoints/<key>.ckpt   the run's checkpoint while it runs (deleted once the packing is cached)
-    <cache>/initial/<key>.npz        a grown initial state, shared by the runs of one N, phi0 and seed at every mu
-                                     (key: :func:`quadrons.dem.protocol.initial_state_key`), written atomically
-    <cache>/fcm/<key>.npz            an ensemble of free cells, radii and angles (:func:`cached_free_cells`; key: the
-                                     SHA-256 of the canonical free-cell parameters + ``FCM_MODEL_VERSION``)
-
-A cached entry is used only if it is the run its key names: a packing is read whole and its ``metadata`` must
-hold the parameters and model version that give its key (:func:`check_cached_packing`; one without metadata is
-refused), a checkpoint and an initial state likewise. A damaged entry (truncated, random bytes, filed under
-another key) is renamed ``<name>.bad-<UTC time>`` beside itself (:mod:`quadrons.quarantine`), with a one-line
-RuntimeWarning naming it and what is wrong, and recomputed; :func:`status` reports it as ``"damaged"``.
-
-The cache folder is, in order: the ``cache_dir`` argument; the ``QUADRONS_CACHE`` environment variable;
-``data/cache`` in the source checkout when the package is imported from one (``<repo>/src/quadrons`` next to
-``<repo>/pyproject.toml``, the editable install of this project), so notebooks executed from any folder share it;
-otherwise ``data/cache`` under the current working directory.
+Every run goes through the content-addressed cache of :mod:`quadrons.cache` (its layout, keys and the check of a
+cached packing, :func:`~quadrons.cache.check_cached_packing`). A damaged entry (truncated, random bytes, filed
+under another key) is renamed ``<name>.bad-<UTC time>`` beside itself (:mod:`quadrons.quarantine`), with a one-line
+RuntimeWarning naming it and what is wrong, and recomputed; :func:`status` reports it as ``"damaged"``; a
+checkpoint and an initial state likewise.
 
 Executors
 ---------
@@ -67,9 +50,7 @@ import contextlib
 import csv
 import dataclasses
 import functools
-import hashlib
 import io
-import json
 import math
 import multiprocessing
 import os
@@ -82,19 +63,23 @@ from concurrent.futures.process import BrokenProcessPool
 from pathlib import Path
 from typing import Any, Callable, Iterable, Sequence
 
+from .assemblies import assembly_label
 from .atomic import atomic_write
+from .cache import (
+    Cache,
+    DamagedEntry,
+    cache_key,
+    cached_free_cells,  # re-exported: the chapters call it from here
+    check_cached_packing,
+    initial_state_key,
+)
+from .checks import check_int
+from .dem.interrupts import RunInterrupted, StopRequests
 from .packing import Packing
-from .dem._interrupts import RunInterrupted, StopRequests
 
 __all__ = [
     "SUMMARY_COLUMNS",
-    "cache_key",
-    "cached_packing_path",
-    "canonical_params",
     "check_protocol_params",
-    "default_cache_dir",
-    "packing_path",
-    "checkpoint_path",
     "compute_packing",
     "relax_initial_state",
     "pool_threads",
@@ -102,15 +87,10 @@ __all__ = [
     "run",
     "summary_table",
     "write_summary_csv",
-    "fcm_params",
-    "fcm_cache_key",
-    "fcm_path",
     "cached_free_cells",
     "RunStatus",
     "EnsembleInterrupted",
     "EnsembleError",
-    "DamagedEntry",
-    "check_cached_packing",
     "status",
 ]
 
@@ -120,54 +100,6 @@ SUMMARY_COLUMNS = ("initial_phi", "mu", "seed", "n_grains", "phi", "z_mean", "ra
 
 
 # ---------------------------------------------------------------------- parameters
-def _field_kind(f: dataclasses.Field) -> str | None:
-    t = f.type if isinstance(f.type, str) else getattr(f.type, "__name__", "")
-    t = t.replace(" ", "")
-    if t in ("int",):
-        return "int"
-    if t in ("float",):
-        return "float"
-    return None
-
-
-def canonical_params(params) -> dict[str, Any]:
-    """``params.to_dict()`` with int and float fields cast to their declared types (numpy scalars too)."""
-    d = params.to_dict()
-    for f in dataclasses.fields(params):
-        if f.name not in d:
-            continue
-        kind = _field_kind(f)
-        v = d[f.name]
-        if kind == "int" and not isinstance(v, bool) and float(v) == int(v):
-            d[f.name] = int(v)
-        elif kind == "float" and not isinstance(v, bool):
-            d[f.name] = float(v)
-    return d
-
-
-def cache_key(params, model_version: str | None = None) -> str:
-    """SHA-256 hex digest naming one assembly: canonical parameters + DEM model version."""
-    if model_version is None:
-        from .dem.protocol import DEM_MODEL_VERSION as model_version
-    doc = {"model_version": str(model_version), "params": canonical_params(params)}
-    text = json.dumps(doc, sort_keys=True, separators=(",", ":"), allow_nan=False)
-    return hashlib.sha256(text.encode("utf-8")).hexdigest()
-
-
-def _check_int(name: str, value: Any, minimum: int) -> int:
-    if isinstance(value, bool):
-        raise ValueError(f"{name} must be an integer; got {value!r}")
-    try:
-        ok = float(value) == int(value)
-    except (TypeError, ValueError, OverflowError):
-        ok = False
-    if not ok:
-        raise ValueError(f"{name} must be an integer; got {value!r}")
-    if int(value) < minimum:
-        raise ValueError(f"{name} must be >= {minimum}; got {value!r}")
-    return int(value)
-
-
 def check_protocol_params(params) -> None:
     r"""Reject, before any computing, parameters the protocol cannot run (one-line ValueError naming the problem).
 
@@ -191,44 +123,6 @@ def check_protocol_params(params) -> None:
         )
 
 
-# ---------------------------------------------------------------------- cache layout
-def _repo_root() -> Path | None:
-    here = Path(__file__).resolve()
-    if here.parent.parent.name == "src":
-        root = here.parents[2]
-        if (root / "pyproject.toml").is_file():
-            return root
-    return None
-
-
-def cached_packing_path(params, cache_dir: str | os.PathLike | None = None) -> Path:
-    """Where the cache keeps (or would keep) the packing of ``params``: ``<cache>/packings/<key>.npz``."""
-    return _cache_dir(cache_dir) / "packings" / f"{cache_key(params)}.npz"
-
-
-def default_cache_dir() -> Path:
-    """``$QUADRONS_CACHE``, else ``<repo>/data/cache`` from a source checkout, else ``./data/cache``."""
-    env = os.environ.get("QUADRONS_CACHE")
-    if env:
-        return Path(env).expanduser()
-    root = _repo_root()
-    return (root if root is not None else Path.cwd()) / "data" / "cache"
-
-
-def _cache_dir(cache_dir: str | os.PathLike | None) -> Path:
-    return Path(cache_dir).expanduser() if cache_dir is not None else default_cache_dir()
-
-
-def packing_path(params, cache_dir: str | os.PathLike | None = None) -> Path:
-    """Where the cache keeps the packing of ``params``."""
-    return _cache_dir(cache_dir) / "packings" / f"{cache_key(params)}.npz"
-
-
-def checkpoint_path(params, cache_dir: str | os.PathLike | None = None) -> Path:
-    """Where the run of ``params`` keeps its checkpoint."""
-    return _cache_dir(cache_dir) / "checkpoints" / f"{cache_key(params)}.ckpt"
-
-
 # ---------------------------------------------------------------------- running
 def compute_packing(params, checkpoint: str | os.PathLike | None = None, progress: bool = False,
                     initial_cache: str | os.PathLike | None = None, initial: tuple | None = None, *,
@@ -240,7 +134,7 @@ def compute_packing(params, checkpoint: str | os.PathLike | None = None, progres
     (:func:`run` hands each fresh run the state it grew once, see :func:`relax_initial_state`).
     ``keep_checkpoint``: leave the finished run's state in its checkpoint, for the caller to remove once the
     packing is cached (:func:`run` does). ``stop``: asked before each window whether to stop there (with the
-    checkpoint saved, raising :class:`~quadrons.dem._interrupts.RunInterrupted`); in a worker of :func:`run`'s own
+    checkpoint saved, raising :class:`~quadrons.dem.interrupts.RunInterrupted`); in a worker of :func:`run`'s own
     pool it defaults to the pool's shared stop flag, and a run that finds the flag set before it begins raises
     RunInterrupted(``started=False``) at once, leaving nothing.
     """
@@ -266,7 +160,7 @@ def _worker_sigterm(signum: int, frame) -> None:
     of this worker), only the shared stop flag is set: the ensemble stops as if its caller had been signalled,
     the run saving its checkpoint at the end of its window and returning to the caller. If the caller is gone
     (the kernel's parent-death signal) or asked for it (a repeated interrupt), the worker ends by SIGTERM, after
-    the window's checkpoint when a run is in a window (:mod:`quadrons.dem._interrupts`)."""
+    the window's checkpoint when a run is in a window (:mod:`quadrons.dem.interrupts`)."""
     stop = _POOL_STOP
     if stop is not None and stop.value != _STOP_NOW and (_POOL_PARENT is None or os.getppid() == _POOL_PARENT):
         if not stop.value:
@@ -287,8 +181,6 @@ def _not_if_stopping(stop: Callable[[], object] | None) -> None:
         return
     why = stop()
     if why:
-        from .dem._interrupts import RunInterrupted
-
         signum = why if isinstance(why, int) and not isinstance(why, bool) and why in (signal.SIGINT,
                                                                                         signal.SIGTERM) else None
         raise RunInterrupted("not started: the ensemble is stopping", signum, started=False)
@@ -367,7 +259,7 @@ def pack(
     n_grains, mu, initial_phi, seed
         See :class:`~quadrons.dem.protocol.ProtocolParams`; further fields go in ``params``.
     cache : bool or path
-        False (default): compute directly. True: go through the default cache (:func:`default_cache_dir`); a path:
+        False (default): compute directly. True: go through the default cache (:func:`~quadrons.cache.default_cache_dir`); a path:
         through that cache folder.
     checkpoint : path, optional
         Checkpoint file for a direct computation (the cache uses its own).
@@ -429,7 +321,7 @@ def _init_worker(threads: int, parent: int | None = None, shared=None, ceiling: 
     flag ``stop``, ignore SIGINT (a Ctrl-C reaches the whole process group: the caller takes it and stops its runs
     through the flag, see :func:`run`); on Linux, have the kernel send the worker SIGTERM when the pool's parent
     process ``parent`` dies, so a worker whose caller is gone saves its run's checkpoint and ends (see
-    :mod:`quadrons.dem._interrupts`) instead of running on, orphaned, to a result nobody receives."""
+    :mod:`quadrons.dem.interrupts`) instead of running on, orphaned, to a result nobody receives."""
     global _POOL_THREADS, _POOL_STOP
     os.environ["NUMBA_NUM_THREADS"] = str(max(threads, ceiling or threads))
     for var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
@@ -453,101 +345,26 @@ def _init_worker(threads: int, parent: int | None = None, shared=None, ceiling: 
             os.kill(os.getpid(), signal.SIGTERM)
 
 
-class DamagedEntry(ValueError):
-    """A cache entry that cannot be used: unreadable, or not the run its key names. ``str()`` is the reason."""
-
-
-def _run_label(params) -> str:
-    from .digest import _assembly_key, _state
-
-    return _assembly_key(_state(params.initial_phi), float(params.mu), int(params.seed))
-
-
-def _mismatch(meta: dict, params) -> str | None:
-    """None if the metadata ``meta`` of a cached packing names the run of ``params`` (its stored parameters and
-    model version give the key of ``params``: :func:`cache_key` recomputed from them); else what differs."""
-    from .dem.protocol import DEM_MODEL_VERSION, ProtocolParams
-
-    stored, version = meta.get("params"), meta.get("model_version")
-    if not meta:
-        return "it has no metadata (its parameters and model version are unknown)"
-    if not isinstance(stored, dict) or not stored:
-        return "its metadata has no parameters"
-    if version is None:
-        return "its metadata has no model version"
-    try:
-        stored_params = ProtocolParams(**stored)
-    except (TypeError, ValueError):
-        stored_params = None
-    if stored_params is not None and cache_key(stored_params, str(version)) == cache_key(params):
-        return None
-    wanted = canonical_params(params)
-    have = canonical_params(stored_params) if stored_params is not None else stored
-    names = [k for k in sorted(set(have) | set(wanted)) if have.get(k, "?") != wanted.get(k, "?")]
-    parts = []
-    if names:
-        show = lambda d: ", ".join(f"{k}={d[k]!r}" if k in d else f"no {k}" for k in names)  # noqa: E731
-        parts.append(f"it holds {show(have)}, not {show(wanted)}")
-    if str(version) != str(DEM_MODEL_VERSION):
-        parts.append(f"{'its' if not parts else 'and'} model version is {version!r}, not {DEM_MODEL_VERSION!r}")
-    return " ".join(parts) or "its parameters do not give its key"
-
-
-def check_cached_packing(path: str | os.PathLike, params) -> Packing:
-    """The packing cached at ``path`` if it is the run of ``params``; else :class:`DamagedEntry` with the reason.
-
-    Checked: the file is a readable ``.npz`` with the arrays of a packing (:meth:`Packing.load`, every member read,
-    so a truncated or altered file fails its checksum), and its ``metadata`` holds the parameters and model version
-    that give the cache key of ``params`` (a packing filed under another key, or one without metadata, is refused).
-    Reads the file once; computes nothing else (no tessellation). A user's own packing without metadata is read
-    by :meth:`Packing.load` as always: only the cache is strict.
-    """
-    path = Path(path)
-    try:
-        with open(path, "rb") as fh:
-            head = fh.read(4)
-    except OSError as exc:
-        raise DamagedEntry(f"unreadable ({exc.strerror or exc})") from None
-    if not head:
-        raise DamagedEntry("empty")
-    if not head.startswith(b"PK"):
-        raise DamagedEntry("not an .npz archive (foreign or random bytes)")
-    try:
-        packing = Packing.load(path)
-    except ValueError as exc:
-        where = f"packing file {str(path)!r}"
-        msg = str(exc)
-        reason = msg[len(where):].strip(" :") if msg.startswith(where) else msg
-        raise DamagedEntry(reason[3:] if reason.startswith("is ") else reason) from None
-    problem = _mismatch(packing.metadata or {}, params)
-    if problem is not None:
-        raise DamagedEntry(problem)
-    return packing
-
-
-def _set_aside(path: Path, seen: os.stat_result, root: Path, params, reason: object, then: str) -> None:
+def _set_aside(path: Path, seen: os.stat_result, cache: Cache, params, reason: object, then: str) -> None:
     """Move the damaged cache entry ``path`` aside and warn in one line: which file, whose, what is wrong, ``then``."""
     from .quarantine import move_aside
 
     moved = move_aside(path, seen)
-    try:
-        shown = path.relative_to(root).as_posix()
-    except ValueError:
-        shown = str(path)
+    shown = cache.shown(path)
     where = f"moved aside to {moved.name}; " if moved is not None else ""
-    warnings.warn(f"ignoring cache entry {shown} ({_run_label(params)}): {reason}; {where}{then}", RuntimeWarning,
-                  stacklevel=3)
+    label = assembly_label(params.initial_phi, params.mu, params.seed)
+    warnings.warn(f"ignoring cache entry {shown} ({label}): {reason}; {where}{then}", RuntimeWarning, stacklevel=3)
 
 
-def _load_cached(root: Path, key: str, params) -> Packing | None:
-    """The cached packing of ``params`` (cache key ``key``) in the cache ``root``, or None if it must be computed.
+def _load_cached(cache: Cache, key: str, params) -> Packing | None:
+    """The cached packing of ``params`` (cache key ``key``) in ``cache``, or None if it must be computed.
 
     A damaged entry (unreadable, or not this run: :func:`check_cached_packing`) is moved aside with a one-line
     RuntimeWarning and recomputed. For a run to compute, its checkpoint is checked here too, in the caller (a
     worker would check it again): one that is unreadable or another run's is moved aside with a warning, so the run
     starts afresh rather than failing (:func:`quadrons.dem.protocol.usable_checkpoint`).
     """
-    path = root / "packings" / f"{key}.npz"
+    path = cache.packing(key)
     try:
         seen = path.stat()
     except FileNotFoundError:
@@ -556,10 +373,10 @@ def _load_cached(root: Path, key: str, params) -> Packing | None:
         try:
             return check_cached_packing(path, params)
         except DamagedEntry as exc:
-            _set_aside(path, seen, root, params, exc, "recomputing")
+            _set_aside(path, seen, cache, params, exc, "recomputing")
     from .dem import protocol
 
-    protocol.usable_checkpoint(root / "checkpoints" / f"{key}.ckpt", params)
+    protocol.usable_checkpoint(cache.checkpoint(key), params)
     return None
 
 
@@ -582,7 +399,7 @@ def run(
         Where missing runs are computed; it is not shut down. Default: inline when one run is missing or
         ``workers == 1``, else a local process pool of ``workers`` (default ``os.cpu_count()``) spawned processes.
     cache_dir : path, optional
-        Cache folder (default :func:`default_cache_dir`).
+        Cache folder (default :func:`~quadrons.cache.default_cache_dir`).
     progress : bool
         A tqdm bar over runs (and, for a single inline run, the run's own bar).
     workers : int, optional
@@ -613,11 +430,11 @@ def run(
     for spec in specs:
         check_protocol_params(spec)
     if workers is not None:
-        workers = _check_int("workers", workers, 1)
-    root = _cache_dir(cache_dir)
+        workers = check_int("workers", workers, 1)
+    cache = Cache(cache_dir)
     default_runner = runner is None
     if default_runner:  # the cache's grown initial states are shared by the runs of one state at several mu
-        runner = functools.partial(compute_packing, initial_cache=str(root / "initial"))
+        runner = functools.partial(compute_packing, initial_cache=str(cache.initial))
     keys = [cache_key(s) for s in specs]
     unique: dict[str, Any] = {}
     for key, spec in zip(keys, specs):
@@ -625,7 +442,7 @@ def run(
 
     results: dict[str, Packing] = {}
     for key in unique:
-        cached = _load_cached(root, key, unique[key])
+        cached = _load_cached(cache, key, unique[key])
         if cached is not None:
             results[key] = cached
     missing = [k for k in unique if k not in results]
@@ -637,10 +454,10 @@ def run(
         bar = progress_bar(total=len(unique), initial=len(results), desc="assemblies", unit="run")
 
     def store(key: str, packing: Packing) -> None:
-        target = root / "packings" / f"{key}.npz"
+        target = cache.packing(key)
         target.parent.mkdir(parents=True, exist_ok=True)
         packing.save(target)
-        ckpt = root / "checkpoints" / f"{key}.ckpt"
+        ckpt = cache.checkpoint(key)
         try:
             ckpt.unlink()
         except FileNotFoundError:
@@ -654,8 +471,8 @@ def run(
     left_running = 0  # tasks a given executor still runs when this call stops waiting for them
     try:
         if missing:
-            (root / "checkpoints").mkdir(parents=True, exist_ok=True)
-            ckpts = {k: str(root / "checkpoints" / f"{k}.ckpt") for k in missing}
+            cache.checkpoints.mkdir(parents=True, exist_ok=True)
+            ckpts = {k: str(cache.checkpoint(k)) for k in missing}
             own_pool = None
             client = None
             address = os.environ.get(SCHEDULER_ENV) if executor is None else None
@@ -737,7 +554,7 @@ def run(
                         if exc is None:
                             state = fut.result()  # keep it (a later ensemble at another mu reuses it), then run
                             try:
-                                protocol.store_initial_state(unique[groups[key][0]], state, root / "initial")
+                                protocol.store_initial_state(unique[groups[key][0]], state, cache.initial)
                             except ValueError as err:
                                 exc = err
                             else:
@@ -766,7 +583,7 @@ def run(
                         if default_runner:
                             from .dem import protocol
 
-                            first, relax, groups, states = _plan(missing, unique, ckpts, root / "initial")
+                            first, relax, groups, states = _plan(missing, unique, ckpts, cache.initial)
                             backlog += [("relax", ikey, None) for ikey in relax]
                             backlog += [("run", key, states.get(ikey)) for key, ikey in first]
                         else:
@@ -789,7 +606,7 @@ def run(
                             if bar is not None and (done or time.monotonic() - polled >= PROGRESS_POLL_S):
                                 polled = time.monotonic()
                                 running = [unique[key] for kind, key in futures.values() if kind == "run"]
-                                bar.set_postfix_str(_running_postfix(running, root, started), refresh=True)
+                                bar.set_postfix_str(_running_postfix(running, cache, started), refresh=True)
                             collect(done)
                             pump()
                     except BaseException:
@@ -807,9 +624,9 @@ def run(
         if bar is not None:
             bar.close()
     if stopping.signum:
-        raise EnsembleInterrupted(stopping.signum, _outcome(unique, results, failures, root, left_running))
+        raise EnsembleInterrupted(stopping.signum, _outcome(unique, results, failures, cache, left_running))
     if failures:
-        raise EnsembleError(_outcome(unique, results, failures, root)) from next(iter(failures.values()))
+        raise EnsembleError(_outcome(unique, results, failures, cache)) from next(iter(failures.values()))
     return [results[k] for k in keys]
 
 
@@ -829,7 +646,7 @@ def _stop_at_once(signum: int) -> None:
 
 def _end_workers(pool) -> None:
     """SIGTERM to each worker process of ``pool`` (from a signal handler): each running run saves its checkpoint
-    at the end of its window and the worker ends (see :mod:`quadrons.dem._interrupts`)."""
+    at the end of its window and the worker ends (see :mod:`quadrons.dem.interrupts`)."""
     try:
         procs = list((getattr(pool, "_processes", None) or {}).values())
     except RuntimeError:  # the pool changed its workers meanwhile
@@ -864,14 +681,15 @@ class _Outcome:
         return ", ".join(parts)
 
 
-def _outcome(unique: dict, results: dict, failures: dict, root: Path, left_running: int = 0) -> _Outcome:
+def _outcome(unique: dict, results: dict, failures: dict, cache: Cache, left_running: int = 0) -> _Outcome:
     failed = {}
     for key, exc in failures.items():
         text = str(exc).strip().splitlines()
-        failed[f"{_run_label(unique[key])} (N={unique[key].n_grains})"] = \
+        p = unique[key]
+        failed[f"{assembly_label(p.initial_phi, p.mu, p.seed)} (N={p.n_grains})"] = \
             f"{type(exc).__name__}: {text[0]}" if text else type(exc).__name__
     rest = [k for k in unique if k not in results and k not in failures]
-    ckpt = sum((root / "checkpoints" / f"{k}.ckpt").exists() for k in rest)
+    ckpt = sum(cache.checkpoint(k).exists() for k in rest)
     return _Outcome(total=len(unique), cached=sum(k in results for k in unique), checkpointed=ckpt,
                     not_started=len(rest) - ckpt, failed=failed, left_running=left_running)
 
@@ -886,7 +704,7 @@ class EnsembleInterrupted(KeyboardInterrupt):
     """
 
     def __init__(self, signum: int, outcome: _Outcome) -> None:
-        from .dem._interrupts import signal_name
+        from .dem.interrupts import signal_name
 
         self.signum = int(signum)
         self.total, self.cached, self.checkpointed = outcome.total, outcome.cached, outcome.checkpointed
@@ -918,10 +736,10 @@ class EnsembleError(RuntimeError):
 PROGRESS_POLL_S = 30.0
 
 
-def _running_postfix(specs: list, root: Path, since: float, shown: int = 3) -> str:
+def _running_postfix(specs: list, cache: Cache, since: float, shown: int = 3) -> str:
     """``"LIS-mu0.1-s0 506,000 steps, ..."``: the runs whose checkpoint was written since ``since`` (running, on a
     worker that shares the cache folder), furthest first, at most ``shown`` of them and how many more."""
-    live = [s for s in status(specs, root) if s.state == "checkpointed" and s.steps is not None
+    live = [s for s in status(specs, cache) if s.state == "checkpointed" and s.steps is not None
             and s.updated is not None and s.updated >= since]
     live.sort(key=lambda s: -s.steps)
     text = ", ".join(f"{s.label} {s.steps:,} steps" for s in live[:shown])
@@ -932,7 +750,7 @@ def _plan(missing: list[str], unique: dict[str, Any], ckpts: dict[str, str], ini
     """The order in which :func:`run` sends the missing runs to an executor.
 
     A run with a checkpoint resumes (it needs no initial state). The others are grouped by initial state
-    (:func:`quadrons.dem.protocol.initial_state_key`: the paper's five frictions of one N, phi0 and seed share one);
+    (:func:`quadrons.cache.initial_state_key`: the paper's five frictions of one N, phi0 and seed share one);
     a group whose state is in the caller's cache gets it with each run; for any other group one task relaxes the
     state first (:func:`relax_initial_state`) and its runs are sent when it is back, with it. So a state is relaxed
     once, not once per friction on as many workers at a time (200,000 FIRE iterations each for the paper's DIS),
@@ -955,7 +773,7 @@ def _plan(missing: list[str], unique: dict[str, Any], ckpts: dict[str, str], ini
     groups: dict[str, list[str]] = {}
     for k in missing:
         if k not in resumed:
-            groups.setdefault(protocol.initial_state_key(unique[k]), []).append(k)
+            groups.setdefault(initial_state_key(unique[k]), []).append(k)
     states: dict[str, tuple] = {}
     for ikey, members in groups.items():
         state = protocol.cached_initial_state(unique[members[0]], initial_dir)
@@ -1023,9 +841,7 @@ class RunStatus:
     @property
     def label(self) -> str:
         """``"LIS-mu0.01-s0"``: initial state, friction and seed."""
-        from .digest import _assembly_key, _state
-
-        return _assembly_key(_state(self.params.initial_phi), float(self.params.mu), int(self.params.seed))
+        return assembly_label(self.params.initial_phi, self.params.mu, self.params.seed)
 
     def ratios(self) -> dict[str, float]:
         """Each convergence figure over its tolerance (all below 1: converged); empty without figures."""
@@ -1053,21 +869,23 @@ def status(specs: Iterable[Any], cache_dir: str | os.PathLike | None = None) -> 
     ----------
     specs : iterable of ProtocolParams
     cache_dir : path, optional
-        The cache (default :func:`default_cache_dir`).
+        The cache (default :func:`~quadrons.cache.default_cache_dir`).
 
     Returns
     -------
     list of RunStatus
         In the order of ``specs``.
     """
-    from .dem.protocol import ProtocolParams, _initial_state_path, _read_initial_state, _read_checkpoint, initial_summary
+    from .dem.protocol import ProtocolParams, initial_summary, read_checkpoint, read_initial_state
+
+    cache = Cache(cache_dir)
 
     def cached_initial(spec):
-        path = _initial_state_path(spec, _cache_dir(cache_dir) / "initial")
+        path = cache.initial_state(spec)
         if not path.is_file():
             return None
         try:
-            return initial_summary({"initial_state": _read_initial_state(path)[3]})
+            return initial_summary({"initial_state": read_initial_state(path)[3]})
         except ValueError:  # damaged: the next run moves it aside and grows the state again
             return None
 
@@ -1075,7 +893,7 @@ def status(specs: Iterable[Any], cache_dir: str | os.PathLike | None = None) -> 
     for spec in specs:
         if not isinstance(spec, ProtocolParams):
             raise TypeError(f"specs must be ProtocolParams; got {type(spec).__name__}")
-        done, ckpt = cached_packing_path(spec, cache_dir), checkpoint_path(spec, cache_dir)
+        done, ckpt = cache.packing(spec), cache.checkpoint(spec)
         if done.is_file():
             updated = done.stat().st_mtime
             try:
@@ -1090,7 +908,7 @@ def status(specs: Iterable[Any], cache_dir: str | os.PathLike | None = None) -> 
         elif ckpt.is_file():
             updated = ckpt.stat().st_mtime
             try:
-                sim, meta = _read_checkpoint(ckpt, spec)
+                sim, meta = read_checkpoint(ckpt, spec)
             except ValueError as exc:
                 reason = str(exc)
                 reason = reason[3:] if reason.startswith("is ") else reason
@@ -1169,165 +987,3 @@ def write_summary_csv(rows: Iterable[dict[str, Any]] | Iterable[Packing], path: 
     return path
 
 
-# ---------------------------------------------------------------------- free cells
-#: Arrays of a cached :class:`~quadrons.freecell.FreeCells` (all float64, stored bit for bit).
-#: What the free-cell cache stores: radii and angles; the areas and residuals are recomputed on reading by the
-#: generating kernel (:func:`quadrons.freecell.cell_areas`), bit for bit, which halves the cache.
-_FCM_ARRAYS = ("radii", "angles")
-
-
-def fcm_params(order: int, n_cells: int, seed: int = 0, sigma: float | None = None, median: float = 1.0,
-               angles: str = "simplex", solved: str = "consecutive") -> dict[str, Any]:
-    """The canonical parameters naming one free-cell ensemble (the arguments of
-    :func:`quadrons.freecell.free_cells` that change its cells), checked and cast to their types.
-
-    ``vertex`` is not among them (both vertex choices' areas are stored; it only selects
-    :attr:`~quadrons.freecell.FreeCells.v`), nor are ``max_attempts`` and ``progress`` (they change whether a
-    request succeeds, not the cells it gives).
-
-    Returns
-    -------
-    dict
-        order, n_cells, seed (int), sigma, median (float), angles, solved (str).
-
-    Raises
-    ------
-    ValueError
-        A value :func:`~quadrons.freecell.free_cells` would refuse (one line naming it).
-    """
-    from .freecell import ANGLE_SCHEMES, SOLVED_SCHEMES
-    from .sizes import DEFAULT_SIGMA
-
-    sigma = DEFAULT_SIGMA if sigma is None else sigma
-    out = {
-        "order": _check_int("order (the cell order e)", order, 3),
-        "n_cells": _check_int("n_cells", n_cells, 1),
-        "seed": _check_int("seed", seed, 0),
-    }
-    for name, value, positive in (("sigma", sigma, False), ("median", median, True)):
-        try:
-            x = float(value)
-        except (TypeError, ValueError):
-            raise ValueError(f"{name} must be a number; got {value!r}") from None
-        if isinstance(value, bool) or not math.isfinite(x) or x < 0 or (positive and x == 0):
-            raise ValueError(f"{name} must be finite and {'> 0' if positive else '>= 0'}; got {value!r}")
-        out[name] = x
-    for name, value, allowed in (("angles", angles, ANGLE_SCHEMES), ("solved", solved, SOLVED_SCHEMES)):
-        if value not in allowed:
-            raise ValueError(f"{name} must be one of {', '.join(allowed)}; got {value!r}")
-        out[name] = str(value)
-    return out
-
-
-def fcm_cache_key(params: dict[str, Any], model_version: str | None = None) -> str:
-    """SHA-256 hex digest naming one free-cell ensemble: :func:`fcm_params` + the FCM model version
-    (default :data:`quadrons.freecell.FCM_MODEL_VERSION`)."""
-    if model_version is None:
-        from .freecell import FCM_MODEL_VERSION as model_version
-    doc = {"model_version": str(model_version), "params": fcm_params(**params)}
-    text = json.dumps(doc, sort_keys=True, separators=(",", ":"), allow_nan=False)
-    return hashlib.sha256(text.encode("utf-8")).hexdigest()
-
-
-def _split_fcm_kwargs(order, n_cells, seed, kwargs) -> tuple[dict[str, Any], dict[str, Any]]:
-    extra = dict(kwargs)
-    unknown = set(extra) - {"sigma", "median", "angles", "solved", "vertex", "max_attempts", "progress"}
-    if unknown:
-        raise ValueError(f"unknown free-cell parameter(s): {', '.join(sorted(unknown))}")
-    key_args = {k: extra.pop(k) for k in ("sigma", "median", "angles", "solved") if k in extra}
-    return fcm_params(order, n_cells, seed, **key_args), extra
-
-
-def fcm_path(order: int, n_cells: int, seed: int = 0, cache_dir: str | os.PathLike | None = None,
-             **kwargs: Any) -> Path:
-    """Where the cache keeps the free cells of these arguments (those of :func:`cached_free_cells`)."""
-    params, _ = _split_fcm_kwargs(order, n_cells, seed, kwargs)
-    return _cache_dir(cache_dir) / "fcm" / f"{fcm_cache_key(params)}.npz"
-
-
-def _save_free_cells(fc, params: dict[str, Any], path: Path) -> None:
-    from .freecell import FCM_MODEL_VERSION
-    import numpy as np
-
-    meta = {"model_version": FCM_MODEL_VERSION, "params": params, "order": int(fc.order),
-            "n_attempts": int(fc.n_attempts), "rejected": {k: int(v) for k, v in fc.rejected.items()},
-            "mean_grain_area": float(fc.mean_grain_area)}
-    arrays = {name: np.ascontiguousarray(getattr(fc, name), dtype=np.float64) for name in _FCM_ARRAYS}
-    path.parent.mkdir(parents=True, exist_ok=True)
-    with atomic_write(path, "wb") as fh:
-        np.savez(fh, metadata=np.array(json.dumps(meta, sort_keys=True, allow_nan=False)), **arrays)
-
-
-def _load_free_cells(path: Path, params: dict[str, Any], vertex: str):
-    """The cached FreeCells at ``path`` with ``vertex`` selected, or None if absent or unreadable."""
-    import numpy as np
-
-    from .freecell import FCM_MODEL_VERSION, FreeCells
-
-    if not path.is_file():
-        return None
-    try:
-        with np.load(path, allow_pickle=False) as data:
-            meta = json.loads(str(data["metadata"][()]))
-            arrays = {name: np.array(data[name]) for name in _FCM_ARRAYS}
-        if meta.get("model_version") != FCM_MODEL_VERSION or meta.get("params") != params:
-            raise ValueError("its parameters or model version do not match its key")
-        n, e = arrays["radii"].shape
-        if e != params["order"] or n != params["n_cells"]:
-            raise ValueError(f"it holds {n} cells of order {e}")
-    except (OSError, ValueError, KeyError, TypeError) as exc:
-        warnings.warn(f"ignoring unreadable free-cell cache entry {path.name} ({exc}); recomputing",
-                      RuntimeWarning, stacklevel=3)
-        return None
-    from .freecell import cell_areas
-
-    arrays["area_centre"], arrays["area_centroid"], arrays["closure_residual"] = cell_areas(
-        arrays["radii"], arrays["angles"])
-    for a in arrays.values():
-        a.setflags(write=False)
-    return FreeCells(order=int(meta["order"]), n_attempts=int(meta["n_attempts"]),
-                     rejected={k: int(v) for k, v in meta["rejected"].items()}, vertex=vertex,
-                     mean_grain_area=float(meta["mean_grain_area"]), parameters={**params, "vertex": vertex},
-                     **arrays)
-
-
-def cached_free_cells(order: int, n_cells: int, seed: int = 0, cache_dir: str | os.PathLike | None = None,
-                      **kwargs: Any):
-    """:func:`quadrons.freecell.free_cells` through the content-addressed cache.
-
-    The ensemble is stored as ``<cache>/fcm/<key>.npz`` (:func:`fcm_path`; ``key`` from :func:`fcm_params` and
-    :data:`~quadrons.freecell.FCM_MODEL_VERSION`), written atomically: the arrays ``radii`` and ``angles``
-    (float64) and ``metadata`` (a JSON string: model version, parameters, attempts, rejections by reason, the mean
-    grain area). Reading recomputes ``area_centre``, ``area_centroid`` and ``closure_residual`` with the kernel that
-    made them (:func:`quadrons.freecell.cell_areas`), bit for bit, so the cache holds half the bytes. A second call
-    with the same parameters reads the file; one with another ``vertex`` reads the same file (both vertices' areas
-    are recomputed). An unreadable entry is recomputed, with a warning.
-
-    Parameters
-    ----------
-    order, n_cells, seed
-        As in :func:`~quadrons.freecell.free_cells`.
-    cache_dir : path, optional
-        Cache folder (default :func:`default_cache_dir`).
-    **kwargs
-        The other arguments of :func:`~quadrons.freecell.free_cells`: ``sigma``, ``median``, ``angles``,
-        ``solved`` (part of the key), ``vertex``, ``max_attempts``, ``progress`` (not part of it).
-
-    Returns
-    -------
-    quadrons.freecell.FreeCells
-        Equal, array for array, to what ``free_cells(order, n_cells, seed, **kwargs)`` returns.
-    """
-    from . import freecell
-
-    params, extra = _split_fcm_kwargs(order, n_cells, seed, kwargs)
-    vertex = extra.pop("vertex", "centre")
-    if vertex not in freecell.VERTICES:
-        raise ValueError(f"vertex must be one of {', '.join(freecell.VERTICES)}; got {vertex!r}")
-    path = _cache_dir(cache_dir) / "fcm" / f"{fcm_cache_key(params)}.npz"
-    cached = _load_free_cells(path, params, vertex)
-    if cached is not None:
-        return cached
-    fc = freecell.free_cells(vertex=vertex, **params, **extra)
-    _save_free_cells(fc, params, path)
-    return fc

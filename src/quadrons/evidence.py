@@ -51,6 +51,7 @@ from typing import Any
 import numpy as np
 
 from . import statistics
+from .assemblies import INITIAL_STATES, PAPER_MU001, PAPER_STATES  # re-exported
 from .verdicts import THRESHOLDS
 
 __all__ = ["PAPER_MU001", "PAPER_STATES", "CHAPTERS", "packing_numbers", "z_phi_scatter", "PuEvidence",
@@ -62,16 +63,10 @@ __all__ = ["PAPER_MU001", "PAPER_STATES", "CHAPTERS", "packing_numbers", "z_phi_
            "tessellate_runs", "FreeCellEvidence", "free_cell_evidence", "UniformMeasureEvidence", "centre_cells",
            "uniform_measure_evidence", "fcm_evidence", "FreeCellMeans"]
 
-#: The paper's only printed (z_mean, phi) values: the three mu = 0.01 assemblies (Section III).
-PAPER_MU001 = {"LIS": (3.941, 0.840), "IIS": (3.944, 0.842), "DIS": (3.943, 0.843)}
-
-#: The paper's systems of Figs. 6, 10 and 11 ("all the 10 systems generated from LIS and DIS").
-PAPER_STATES = ("LIS", "DIS")
-
 #: The chapters whose numbers :func:`evidence` computes, in order.
 CHAPTERS = ("01_packing", "02_phi_prime", "03_cell_order", "04_conditional_pdfs")
 
-_STATES = ("LIS", "IIS", "DIS")
+_STATES = tuple(INITIAL_STATES)
 
 
 def _get(row: Any, key: str) -> Any:
@@ -243,9 +238,7 @@ def pu_evidence(assemblies: Sequence[Any], bins: Any = 50, n_boot: int = 200, pu
                "pu_ks": fit.ks, "ratio_u": m_u.ratio if m_u else math.nan, "ratio_v": m_v.ratio if m_v else math.nan,
                "ks_u": m_u.spread if m_u else math.nan, "ks_v": m_v.spread if m_v else math.nan,
                "ks_u_err": m_u.spread_error if m_u else math.nan, "ks_v_err": m_v.spread_error if m_v else math.nan}
-    from .digest import U_EDGES
-
-    numbers.update(pu_tail_numbers([statistics.histogram_pdf(s.u, U_EDGES, n_boot=0) for s in shown]))
+    numbers.update(pu_tail_numbers([statistics.histogram_pdf(s.u, statistics.U_EDGES, n_boot=0) for s in shown]))
     return PuEvidence(shown=shown, fits=fits, fit=fit, metric_u=m_u, metric_v=m_v, numbers=numbers)
 
 
@@ -903,7 +896,7 @@ def tessellate_runs(packings: Sequence[Any], specs: Sequence[Any] | None = None)
     -------
     list of TessellatedRun
     """
-    from .structure import _params_of, structure_of
+    from .structure import assembly_params, structure_of
     from .tessellation import tessellate
 
     packings = list(packings)
@@ -912,7 +905,7 @@ def tessellate_runs(packings: Sequence[Any], specs: Sequence[Any] | None = None)
         raise ValueError(f"{len(packings)} packings but {len(specs)} specs")
     out = []
     for p, s in zip(packings, specs):
-        mu, phi0, seed = _params_of(p, s)
+        mu, phi0, seed = assembly_params(p, s)
         t_centroid, t_centre = tessellate(p), tessellate(p, grain_vertex="centre")
         out.append(TessellatedRun(
             mu=mu, initial_phi=phi0, seed=seed, record=structure_of(p, s, tessellation=t_centroid),
@@ -1422,7 +1415,7 @@ def fcm_evidence(runs: Sequence[TessellatedRun], fcm_cells: int, fcm_seed: int =
     fcm_cells : int
         Accepted free cells per order (the chapters' ``fcm_cells``), drawn for the orders of :data:`FCM_ORDERS`
         with the chapters' sampling rule (simplex free angles, consecutive solved angles), through the cache
-        (:func:`quadrons.ensemble.cached_free_cells`; the chapters reuse them).
+        (:func:`quadrons.cache.cached_free_cells`; the chapters reuse them).
     fcm_seed : int
         Seed of the free cells.
     cache_dir : path, optional
@@ -1437,7 +1430,7 @@ def fcm_evidence(runs: Sequence[TessellatedRun], fcm_cells: int, fcm_seed: int =
     dict
         ``{chapter: {name: value}}`` for the chapters of :data:`FCM_CHAPTERS`.
     """
-    from .ensemble import cached_free_cells
+    from .cache import cached_free_cells
     from .progress import progress_bar
 
     free: dict[int, Any] = {}

@@ -57,8 +57,8 @@ from matplotlib.figure import Figure
 from matplotlib.lines import Line2D
 from matplotlib.patches import Polygon, Rectangle
 
-from quadrons.dem.protocol import INITIAL_STATES
-from quadrons.evidence import PAPER_MU001, PAPER_STATES  # the paper's printed values and its figures' states
+from quadrons.assemblies import INITIAL_STATES, PAPER_MU001, PAPER_STATES  # the paper's states and printed values
+from quadrons.assemblies import state_name as initial_state_name
 from quadrons.packing import Packing, lattice_images, minimum_image_vectors
 
 __all__ = [
@@ -186,16 +186,6 @@ def state_marker(state: str) -> str:
     if state in STATE_MARKERS:
         return STATE_MARKERS[state]
     return _EXTRA_MARKERS[sum(map(ord, str(state))) % len(_EXTRA_MARKERS)]
-
-
-def initial_state_name(initial_phi: float) -> str:
-    """Name of the initial state at packing fraction ``initial_phi``: ``"LIS"`` (0.76), ``"IIS"`` (0.82),
-    ``"DIS"`` (0.84) (:data:`quadrons.dem.protocol.INITIAL_STATES`); any other value is named ``"phi0=0.800"``."""
-    initial_phi = float(initial_phi)
-    for name, phi0 in INITIAL_STATES.items():
-        if math.isclose(initial_phi, phi0, abs_tol=1e-9):
-            return name
-    return f"phi0={initial_phi:.3f}"
 
 
 #: Width a printed figure may take (inches): the PDF's text column is 6.8 in (US letter, the 0.85 in margins of

@@ -16,12 +16,10 @@ import math
 from dataclasses import dataclass, replace
 from typing import Any, Iterable
 
-from .dem.protocol import INITIAL_STATES, ProtocolParams
+from .assemblies import INITIAL_STATES, MU_VALUES
+from .dem.params import ProtocolParams
 
 __all__ = ["MU_VALUES", "REFERENCE_PHI", "Preset", "PRESETS", "get_preset", "n_grains_for", "preset_names"]
-
-#: The paper's friction coefficients.
-MU_VALUES = (0.01, 0.1, 0.2, 0.5, 10.0)
 
 #: phi0 at which a preset's ``n_ref`` applies (the intermediate initial state, IIS).
 REFERENCE_PHI = INITIAL_STATES["IIS"]
@@ -44,7 +42,7 @@ class Preset:
     mu_values : tuple of float
         Friction coefficients.
     initial_states : tuple of str
-        Keys of :data:`quadrons.dem.protocol.INITIAL_STATES` ("LIS", "IIS", "DIS").
+        Keys of :data:`quadrons.assemblies.INITIAL_STATES` ("LIS", "IIS", "DIS").
     seeds : tuple of int
         Realisations per assembly.
     params_overrides : tuple of (str, value)

@@ -185,7 +185,7 @@ class Provenance:
 
     def packings(self, specs: Iterable[Any]) -> list[str]:
         """Record the cache keys of the runs (ProtocolParams) whose packings the chapter used; returns them."""
-        from .ensemble import cache_key
+        from .cache import cache_key
 
         keys = [cache_key(s) for s in specs]
         for k in keys:

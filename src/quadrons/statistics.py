@@ -43,6 +43,8 @@ from typing import Any, NamedTuple
 import numpy as np
 from scipy import integrate, optimize, special
 
+from .assemblies import PAPER_E_CUT, PAPER_SIGMA_R  # the paper's sigma_r and cut (Eq. 14), re-exported
+
 __all__ = [
     # results
     "Pdf",
@@ -66,6 +68,9 @@ __all__ = [
     "vbar_from_packing_fraction",
     # PDFs and means
     "histogram_pdf",
+    "V_EDGES",
+    "U_EDGES",
+    "conditional_edges",
     "bootstrap_mean",
     # cell orders
     "cell_order_distribution",
@@ -91,11 +96,6 @@ __all__ = [
     "vbar_prediction",
 ]
 
-#: The paper's fitted width of the Q(e) master curve (eq. ``gaussian``).
-PAPER_SIGMA_R = 0.082
-#: The cut of the truncated Gaussian. The paper prints :math:`e'_{min} = 0.076`; its normalisation is consistent
-#: only with a cut at :math:`e' = -0.076` (``NOTES.md`` item 5).
-PAPER_E_CUT = -0.076
 
 
 # ----------------------------------------------------------------------------------------------------------------
@@ -718,6 +718,19 @@ def vbar_from_packing_fraction(phi_prime: Any, z_mean: Any) -> np.ndarray | floa
 # ----------------------------------------------------------------------------------------------------------------
 # PDFs and means
 # ----------------------------------------------------------------------------------------------------------------
+
+
+#: Fixed edges of the histograms of v = V_q / (mean grain area) in digests (:mod:`quadrons.digest`) and evidence:
+#: 160 bins on [0, 4] (beyond: counted in ``overflow``).
+V_EDGES = np.linspace(0.0, 4.0, 161)
+#: Edges of the histograms of u = V_q / (mean quadron area): 120 bins on [0, 6].
+U_EDGES = np.linspace(0.0, 6.0, 121)
+
+
+def conditional_edges(e: int) -> np.ndarray:
+    """Edges of the histogram of v in cells of order ``e``: 50 bins on [0, 0.15 e] (the mean is about 0.05 e to
+    0.08 e at every friction, so this spans the distribution with bins of 0.003 e)."""
+    return np.linspace(0.0, 0.15 * int(e), 51)
 
 
 def histogram_pdf(

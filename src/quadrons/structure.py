@@ -46,18 +46,10 @@ from typing import Any
 
 import numpy as np
 
+from .assemblies import state_name
 from .packing import Packing
 
-__all__ = ["SystemStructure", "structure_of", "structures", "pool_seeds", "pooled", "records"]
-
-_STATES = {"LIS": 0.76, "IIS": 0.82, "DIS": 0.84}  # = quadrons.dem.protocol.INITIAL_STATES (not imported: no numba)
-
-
-def _state_name(initial_phi: float) -> str:
-    for name, phi0 in _STATES.items():
-        if math.isclose(float(initial_phi), phi0, abs_tol=1e-9):
-            return name
-    return f"phi0={float(initial_phi):.3f}"
+__all__ = ["SystemStructure", "assembly_params", "structure_of", "structures", "pool_seeds", "pooled", "records"]
 
 
 @dataclass(frozen=True, eq=False)
@@ -124,7 +116,7 @@ class SystemStructure:
     @property
     def initial_state(self) -> str:
         """``"LIS"``, ``"IIS"``, ``"DIS"`` (or ``"phi0=0.800"`` for another initial packing fraction)."""
-        return _state_name(self.initial_phi)
+        return state_name(self.initial_phi)
 
     @property
     def label(self) -> str:
@@ -155,7 +147,25 @@ class SystemStructure:
         return row
 
 
-def _params_of(packing: Packing, params: Any) -> tuple[float, float, int]:
+def assembly_params(packing: Packing, params: Any = None) -> tuple[float, float, int]:
+    """Which assembly ``packing`` is: its friction coefficient, initial packing fraction and seed.
+
+    Parameters
+    ----------
+    packing : Packing
+    params : ProtocolParams or any object with ``mu``, ``initial_phi`` and ``seed``, optional
+        Given, it names the assembly; default ``packing.metadata["params"]`` (our cached runs carry them; a
+        missing seed reads 0).
+
+    Returns
+    -------
+    (mu, initial_phi, seed) : (float, float, int)
+
+    Raises
+    ------
+    ValueError
+        ``params`` lacks one of the three, or neither it nor the metadata names the assembly.
+    """
     if params is not None:
         try:
             return float(params.mu), float(params.initial_phi), int(params.seed)
@@ -193,7 +203,7 @@ def structure_of(packing: Packing, params: Any = None, tessellation: Any = None)
     """
     from .tessellation import tessellate
 
-    mu, initial_phi, seed = _params_of(packing, params)
+    mu, initial_phi, seed = assembly_params(packing, params)
     tess = tessellate(packing) if tessellation is None else tessellation
     keep_cell = ~np.asarray(tess.wraps)
     new_id = np.cumsum(keep_cell) - 1
@@ -226,7 +236,7 @@ def structures(specs: Sequence[Any], progress: bool = False, cache_dir: Any = No
     progress : bool
         A progress bar over runs that must be computed.
     cache_dir : path, optional
-        The packing cache (default :func:`quadrons.ensemble.default_cache_dir`).
+        The packing cache (default :func:`quadrons.cache.default_cache_dir`).
     executor : concurrent.futures.Executor, optional
         Where missing runs are computed (see :func:`quadrons.ensemble.run`).
 

@@ -23,6 +23,8 @@ from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 from typing import Any
 
+from .assemblies import PAPER_E_CUT, PAPER_MU001, PAPER_SIGMA_R
+
 __all__ = ["REPRODUCED", "PARTLY", "NOT", "SUPPORTED", "ONE_MU", "Verdict", "Criteria", "THRESHOLDS", "Rule",
            "RULES", "judge", "assess", "count", "thresholds_markdown", "as_json", "calibration"]
 
@@ -104,7 +106,7 @@ class Criteria:
 
 
 #: Every rule's thresholds, fixed before the data they judge (the book prints this table). Paper values the rules
-#: compare with are in :mod:`quadrons.evidence` (``PAPER_MU001``) or named here (``sigma_r``, ``e_cut``).
+#: compare with are in :mod:`quadrons.assemblies` (``PAPER_MU001``, ``PAPER_SIGMA_R``, ``PAPER_E_CUT``).
 THRESHOLDS: dict[str, Criteria] = {
     "mu001": Criteria(
         {"dz": 0.01, "dphi": 0.002},
@@ -158,15 +160,15 @@ THRESHOLDS: dict[str, Criteria] = {
         partly="at some μ",
         effect="largest KS distance over the μ (with its cluster-bootstrap error)"),
     "sigma_r": Criteria(
-        {"paper": 0.082, "n_errors": 2.0, "close": 0.05, "partly": 0.15},
+        {"paper": PAPER_SIGMA_R, "n_errors": 2.0, "close": 0.05, "partly": 0.15},
         reproduced="|σ_r − {paper}| ≤ max({n_errors} standard errors, {close} × {paper})",
         partly="|σ_r − {paper}| ≤ {partly} × {paper}",
-        effect="|σ_r − 0.082|"),
+        effect=f"|σ_r − {PAPER_SIGMA_R:g}|"),
     "cut": Criteria(
-        {"e_cut": -0.076, "n_errors": 2.0, "partly": 0.3},
+        {"e_cut": PAPER_E_CUT, "n_errors": 2.0, "partly": 0.3},
         reproduced="the freely fitted cut e′_c within {n_errors} cluster-bootstrap errors of {e_cut}",
-        partly="within {partly} × 0.076 of it",
-        effect="|e′_c − (−0.076)|"),
+        partly=f"within {{partly}} × {abs(PAPER_E_CUT):g} of it",
+        effect=f"|e′_c − (−{abs(PAPER_E_CUT):g})|"),
     "pve_small": Criteria(
         {"ks": 0.05, "partly": 0.10},
         reproduced="the largest pairwise KS distance of P(v|e) ≤ {ks} at each of e = 3, 4, 5",
@@ -314,8 +316,6 @@ def _rule(key: str, claim: str, chapter: str, reads: tuple[str, ...], shows: tup
 @_rule("mu001", "final states at mu = 0.01", "01_packing",
        reads=("z_LIS_mu001", "phi_LIS_mu001", "z_IIS_mu001", "phi_IIS_mu001", "z_DIS_mu001", "phi_DIS_mu001"))
 def _mu001(p):
-    from .evidence import PAPER_MU001
-
     t = THRESHOLDS["mu001"]
     zs = [p[f"z_{s}_mu001"] for s in PAPER_MU001]
     ps = [p[f"phi_{s}_mu001"] for s in PAPER_MU001]

@@ -2,7 +2,7 @@
 
 Each model version has one small seeded result here, ``tests/golden/<version>.json`` (:data:`DEM_MODEL_VERSION`,
 :data:`FCM_MODEL_VERSION`), recomputed by ``tests/test_golden.py``. When a change of the arithmetic makes that test
-fail, bump the model version (``quadrons.dem.protocol.DEM_MODEL_VERSION`` or
+fail, bump the model version (``quadrons.dem.params.DEM_MODEL_VERSION`` or
 ``quadrons.freecell.FCM_MODEL_VERSION``: the cache keys then name new packings) and run this script to add the new
 version's entry. It refuses to overwrite an existing entry: an entry records what a version computed, so the
 files of older versions stay as a record (the test checks the current version only).

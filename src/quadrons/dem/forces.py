@@ -94,6 +94,10 @@ _NBUF = 28 * _TS
 #: limit inside the vectorised pass; otherwise the rare sliding contacts are redone one by one (same bits).
 _SLIDE_FRACTION = 0.0625
 
+#: Whether :func:`_contact_law` applies the Coulomb limit: rebound to a compile-time constant in each of its two
+#: compilations (``renamed``, below); the source itself is never compiled.
+_SLIP = True
+
 
 def _contact_law(buf, c0, c1, edx, edy, kn, kt, mu, gamma_n, dt):
     """The contact law on columns ``c0 .. c1 - 1`` of a tile's scratch array (every column a touching pair).

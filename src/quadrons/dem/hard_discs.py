@@ -344,7 +344,6 @@ def _grow(x, r, box, s, rate, ncx, ncy, members, count, cell_of, slot_of, state,
     raised by 1.5 after a success up to rate). Returns (status, s, sweeps, accepted, delta, pops, failures_total,
     g_min):
     status 0 reached, 1 too many consecutive failures, 2 sweep budget spent, 3 cell overflow."""
-    n = x.shape[0]
     backup = np.empty_like(x)
     sweeps = 0
     accepted = 0

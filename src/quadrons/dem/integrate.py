@@ -43,11 +43,19 @@ import math
 import numpy as np
 from numba import njit, prange
 
-from .box import servo_strain_rates
 from ._jit import parallel_and_serial, renamed
-from .forces import (BSUM_WIDTH, CROSS_WIDTH, FORCE_BLOCK, add_cross_share, block_forces, block_forces_serial,
-                     cross_index,
-                     pair_masses, reduce_blocks)
+from .box import servo_strain_rates
+from .forces import (
+    BSUM_WIDTH,
+    CROSS_WIDTH,
+    FORCE_BLOCK,
+    add_cross_share,
+    block_forces,
+    block_forces_serial,
+    cross_index,
+    pair_masses,
+    reduce_blocks,
+)
 from .neighbours import build_pairs, transfer_history
 
 __all__ = ["run_chunk", "PRM", "STAT", "FIRE", "GRAIN_BLOCK"]
@@ -86,23 +94,6 @@ class STAT:
     (MAX_STEP_DISP, MAX_DFORCE, REBUILDS, N_CONTACTS, SUM_FORCE, ENERGY, MAX_OVERLAP, KINETIC, N_SLIDING,
      MAX_DFORCE_REL) = range(10)
     SIZE = 10
-
-
-@njit(cache=True, error_model="numpy")
-def _needs_rebuild(dsp, box, box_ref, cut, skin):
-    """Whether a listed separation may have shrunk by more than the skin since the last build (see step 4)."""
-    n = dsp.shape[0]
-    m2 = 0.0
-    for i in range(n):
-        d2 = dsp[i, 0] * dsp[i, 0] + dsp[i, 1] * dsp[i, 1]
-        if d2 > m2:
-            m2 = d2
-    shrink = 0.0
-    for a in range(2):
-        s = 1.0 - box[a] / box_ref[a]
-        if s > shrink:
-            shrink = s
-    return 2.0 * math.sqrt(m2) + shrink * cut > skin
 
 
 @njit(cache=True, inline="always", error_model="numpy")

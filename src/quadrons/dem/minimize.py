@@ -12,11 +12,21 @@ import math
 import numpy as np
 from numba import njit
 
-from .forces import (BSUM_WIDTH, CROSS_WIDTH, FORCE_BLOCK, add_cross_forces, add_cross_forces_serial, block_forces,
-                     block_forces_serial, cross_index, pair_masses, reduce_blocks, use_threads)
-from .integrate import _needs_rebuild
 from .box import wrap_positions
-from .neighbours import HISTORY_WIDTH, build_pairs
+from .forces import (
+    BSUM_WIDTH,
+    CROSS_WIDTH,
+    FORCE_BLOCK,
+    add_cross_forces,
+    add_cross_forces_serial,
+    block_forces,
+    block_forces_serial,
+    cross_index,
+    pair_masses,
+    reduce_blocks,
+    use_threads,
+)
+from .neighbours import HISTORY_WIDTH, build_pairs, needs_rebuild
 
 __all__ = ["fire_relax"]
 
@@ -96,7 +106,7 @@ def _fire_loop(x, r, box, skin, dt0, max_iter, overlap_tol, force_tol, pi, pj, p
             dsp[i, 0] += dt * v[i, 0]
             dsp[i, 1] += dt * v[i, 1]
         wrap_positions(x, box)
-        if _needs_rebuild(dsp, box, box_ref, cut, skin):
+        if needs_rebuild(dsp, box, box_ref, cut, skin):
             pi, pj = build_pairs(x, r, box, skin)
             hist = np.zeros((pi.shape[0], HISTORY_WIDTH))
             cross_start, cross_slots, cross_base = cross_index(pi, pj, n)

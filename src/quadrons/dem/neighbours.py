@@ -8,12 +8,14 @@ contact unlisted. Each pair carries a history row (the tangential spring and the
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 from numba import njit, prange
 
 from .box import min_image
 
-__all__ = ["build_pairs", "transfer_history", "spatial_order", "HISTORY_WIDTH"]
+__all__ = ["build_pairs", "transfer_history", "spatial_order", "needs_rebuild", "HISTORY_WIDTH"]
 
 #: Columns of the per-pair history: tangential spring (sx, sy), force on i from j (fx, fy).
 HISTORY_WIDTH = 4
@@ -184,3 +186,36 @@ def spatial_order(x: np.ndarray, box: np.ndarray, cell: float) -> np.ndarray:
     cx = np.minimum((x[:, 0] / box[0] * ncx).astype(np.int64), ncx - 1)
     cy = np.minimum((x[:, 1] / box[1] * ncy).astype(np.int64), ncy - 1)
     return np.argsort(cy * ncx + cx, kind="stable").astype(np.int64)
+
+
+@njit(cache=True, error_model="numpy")
+def needs_rebuild(dsp, box, box_ref, cut, skin):
+    """Whether the Verlet list built ``skin`` beyond contact may have lost a pair that now touches.
+
+    Since the last build a listed separation shrank by at most twice the largest grain displacement plus the
+    affine shrink of the box, ``max_a (1 - L_a / L_a,ref)`` times the cut-off distance ``cut``; the list is
+    rebuilt when that bound exceeds the skin (:mod:`quadrons.dem.integrate`, step 4, applies the same bound).
+
+    Parameters
+    ----------
+    dsp : (N, 2) float64 array
+        Displacement of each grain since the last build (length units).
+    box, box_ref : (2,) float64 arrays
+        Box lengths now and at the last build.
+    cut : float
+        The largest listed separation, twice the largest radius plus the skin (length units).
+    skin : float
+        The list's skin beyond contact (length units).
+    """
+    n = dsp.shape[0]
+    m2 = 0.0
+    for i in range(n):
+        d2 = dsp[i, 0] * dsp[i, 0] + dsp[i, 1] * dsp[i, 1]
+        if d2 > m2:
+            m2 = d2
+    shrink = 0.0
+    for a in range(2):
+        s = 1.0 - box[a] / box_ref[a]
+        if s > shrink:
+            shrink = s
+    return 2.0 * math.sqrt(m2) + shrink * cut > skin

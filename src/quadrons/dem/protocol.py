@@ -63,41 +63,32 @@ damaged cached initial state, which is then grown again.
 
 from __future__ import annotations
 
-import hashlib
 import json
 import math
 import time
 import warnings
-from dataclasses import asdict, dataclass, fields
 from pathlib import Path
 from typing import Callable
 
 import numpy as np
 
 from ..atomic import atomic_write
+from ..cache import initial_state_path
 from ..packing import Packing
 from ..quarantine import move_aside
-from ..sizes import lognormal_diameters, parent_mean_diameter
+from ..sizes import lognormal_diameters
 from .box import max_strain_rate
 from .hard_discs import EVENT_GROWTH_RATE, grow_event_driven, min_gap
-from .neighbours import spatial_order
-from ._interrupts import DeferredSignals, RunInterrupted
 from .integrate import FIRE, PRM
+from .interrupts import DeferredSignals, RunInterrupted
+from .neighbours import spatial_order
+from .params import DEM_MODEL_VERSION, ProtocolParams  # re-exported: the parameters of a run
 from .simulation import AREAL_DENSITY, Simulation
 
-__all__ = ["DEM_MODEL_VERSION", "INITIAL_STATES", "ProtocolParams", "run_protocol", "initial_state",
-           "initial_state_key", "initial_packing", "initial_summary", "INITIAL_SUMMARY", "cached_initial_state", "store_initial_state", "check_initial_state",
+__all__ = ["DEM_MODEL_VERSION", "ProtocolParams", "run_protocol", "initial_state", "initial_packing",
+           "initial_summary", "INITIAL_SUMMARY", "cached_initial_state", "store_initial_state", "check_initial_state",
+           "read_initial_state", "read_checkpoint", "usable_checkpoint",
            "ProtocolError", "InitialStateError"]
-
-#: Bumped whenever a change of the engine or protocol changes the packings it makes (part of the cache key).
-DEM_MODEL_VERSION = "dem-5"  # dem-5: initial states grown as hard discs (event-driven), not quenched by FIRE
-# (dem-4: forces summed per grain block, thread-count independent; dem-5 keeps its force arithmetic)
-
-#: Named initial states of the paper: loose, intermediate and dense.
-INITIAL_STATES = {"LIS": 0.76, "IIS": 0.82, "DIS": 0.84}
-
-#: Fewest grains accepted (a periodic box must exceed four of the largest radii; sizes vary, so a floor is simpler).
-MIN_GRAINS = 16
 
 # The initial state's growth (module docstring, item 2). Not fields of ProtocolParams (they would change every cache
 # key); they are covered by the golden test instead (tests/test_golden.py recomputes a seeded initial state and
@@ -122,116 +113,7 @@ class ProtocolError(RuntimeError):
     """A run that cannot go on (e.g. a checkpoint of different parameters)."""
 
 
-def _finite(name, value, lo=None, hi=None, lo_open=False, hi_open=False):
-    if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)):
-        raise ValueError(f"{name} must be a number; got {value!r}")
-    value = float(value)
-    if not math.isfinite(value):
-        raise ValueError(f"{name} must be finite; got {value!r}")
-    if lo is not None and (value < lo or (lo_open and value == lo)):
-        raise ValueError(f"{name} must be {'>' if lo_open else '>='} {lo}; got {value!r}")
-    if hi is not None and (value > hi or (hi_open and value == hi)):
-        raise ValueError(f"{name} must be {'<' if hi_open else '<='} {hi}; got {value!r}")
-
-
-@dataclass(frozen=True)
-class ProtocolParams:
-    """Every parameter of one assembly. Units: D0 = 1 (median diameter), kn = 1, disc mass = D^2.
-
-    The fields are the cache key (with :data:`DEM_MODEL_VERSION`): anything that changes the packing is here.
-    See the module docstring for what each choice means and why.
-    """
-
-    n_grains: int
-    mu: float
-    initial_phi: float
-    seed: int = 0
-    size_sigma: float = 0.2
-    sigma_c: float = 1e-5          # target isotropic stress / kn
-    kt_ratio: float = 0.25         # ks / kn
-    tol_position: float = 1e-9     # max per-step non-affine displacement / mean diameter
-    tol_force: float = 1e-6        # max per-step contact-force change / mean contact force
-    tol_stress: float = 1e-3       # |sigma_aa / sigma_c - 1| for both axes
-    max_steps: int = 20_000_000
-    inertial_number: float = 1e-3  # largest inertial number of the compression
-    servo_gain: float = 1.0        # relative gain of the stress servo
-    gamma_n: float = 0.5           # normal dashpot, 1/time
-    gamma_global: float = 0.005    # global drag on peculiar velocities, 1/time
-    fire: bool = False             # FIRE velocity control (instead of, or with, the drag)
-    dt_factor: float = 0.1         # dt = dt_factor sqrt(m_min / kn)
-    skin: float = 0.3              # Verlet skin / D0
-    check_every: int = 1000        # steps per convergence window
-    # Protocol candidates of issue 17 (off by default; left out of to_dict, so of the cache key, when off):
-    relax_damping: float = 0.0     # Cundall local damping of contact-carrying grains after the compaction (0: off)
-    relax_stress: float = 0.01     # the compaction is over once max_a |sigma_aa / sigma_c - 1| < this
-    servo_gain_dev: float = 0.0    # gain of the servo on the stress anisotropy (0: per-axis servo)
-
-    def __post_init__(self):
-        if isinstance(self.n_grains, bool) or int(self.n_grains) != self.n_grains:
-            raise ValueError(f"n_grains must be an integer; got {self.n_grains!r}")
-        if self.n_grains < MIN_GRAINS:
-            raise ValueError(f"n_grains must be >= {MIN_GRAINS} (too small for a periodic box); got {self.n_grains}")
-        _finite("mu", self.mu, lo=0.0)
-        _finite("initial_phi", self.initial_phi, lo=0.0, hi=0.9, lo_open=True, hi_open=True)
-        if isinstance(self.seed, bool) or int(self.seed) != self.seed or self.seed < 0:
-            raise ValueError(f"seed must be a non-negative integer; got {self.seed!r}")
-        _finite("size_sigma", self.size_sigma, lo=0.0)
-        _finite("sigma_c", self.sigma_c, lo=0.0, lo_open=True)
-        _finite("kt_ratio", self.kt_ratio, lo=0.0)
-        for name in ("tol_position", "tol_force", "tol_stress", "inertial_number", "dt_factor", "skin", "servo_gain"):
-            _finite(name, getattr(self, name), lo=0.0, lo_open=True)
-        _finite("gamma_n", self.gamma_n, lo=0.0)
-        _finite("relax_damping", self.relax_damping, lo=0.0, hi=1.0, hi_open=True)
-        _finite("relax_stress", self.relax_stress, lo=0.0, lo_open=True)
-        _finite("servo_gain_dev", self.servo_gain_dev, lo=0.0)
-        if self.relax_damping > 0 and self.fire:
-            raise ValueError("relax_damping and fire exclude each other (both control the relaxation); got both")
-        _finite("gamma_global", self.gamma_global, lo=0.0)
-        if self.dt_factor > 0.5:
-            raise ValueError(f"dt_factor must be <= 0.5 (stability of the contact springs); got {self.dt_factor}")
-        for name in ("max_steps", "check_every"):
-            val = getattr(self, name)
-            if isinstance(val, bool) or int(val) != val or val < 1:
-                raise ValueError(f"{name} must be a positive integer; got {val!r}")
-
-    def to_dict(self) -> dict:
-        """Canonical plain-type dict (the cache key's input)."""
-        d = asdict(self)
-        for f in fields(self):
-            if f.type in ("int",) or isinstance(d[f.name], (np.integer,)):
-                d[f.name] = int(d[f.name])
-        d["n_grains"] = int(d["n_grains"])
-        d["seed"] = int(d["seed"])
-        d["max_steps"] = int(d["max_steps"])
-        d["check_every"] = int(d["check_every"])
-        d["fire"] = bool(d["fire"])
-        for k in ("mu", "initial_phi", "size_sigma", "sigma_c", "kt_ratio", "tol_position", "tol_force",
-                  "tol_stress", "inertial_number", "servo_gain", "gamma_n", "gamma_global", "dt_factor", "skin",
-                  "relax_damping", "relax_stress", "servo_gain_dev"):
-            d[k] = float(d[k])
-        # fields added after packings were cached: absent when they change nothing, so every earlier key holds
-        for k, off in _OFF_UNLESS.items():
-            if d[k] == off:
-                for name in _ONLY_WITH.get(k, ()) + (k,):
-                    d.pop(name, None)
-        return d
-
-
-#: Fields left out of :meth:`ProtocolParams.to_dict` (so of the cache key) at the value that switches them off.
-_OFF_UNLESS = {"relax_damping": 0.0, "servo_gain_dev": 0.0}
-#: Fields that mean something only with another: left out with it.
-_ONLY_WITH = {"relax_damping": ("relax_stress",)}
-
-
 # ----------------------------------------------------------------------------- initial state
-def initial_state_key(params: ProtocolParams) -> str:
-    """SHA-256 of what the initial state depends on: N, phi0, seed, the size distribution's sigma, the Verlet skin
-    and :data:`DEM_MODEL_VERSION` (not mu, nor anything of the compression)."""
-    ident = {"n_grains": int(params.n_grains), "initial_phi": float(params.initial_phi), "seed": int(params.seed),
-             "size_sigma": float(params.size_sigma), "skin": float(params.skin), "model_version": DEM_MODEL_VERSION}
-    return hashlib.sha256(json.dumps(ident, sort_keys=True).encode()).hexdigest()
-
-
 def _draw_sizes(params: ProtocolParams) -> tuple[np.random.Generator, np.ndarray, float]:
     """The seed's generator after drawing the radii (length units, shape (N,)), the radii, and the box side."""
     rng = np.random.default_rng(int(params.seed))
@@ -256,10 +138,6 @@ def _matching_state(state, params: ProtocolParams, fresh: np.ndarray, side: floa
     return x, radii, box, json.loads(json.dumps(info))  # a copy, as a file would give it back
 
 
-def _initial_state_path(params: ProtocolParams, cache_dir: str | Path) -> Path:
-    return Path(cache_dir) / f"{initial_state_key(params)}.npz"
-
-
 def _unreadable(path: Path, exc: BaseException) -> str:
     """Why the .npz at ``path`` could not be read (``exc``, what reading it raised), in a few words."""
     try:
@@ -277,7 +155,7 @@ def _unreadable(path: Path, exc: BaseException) -> str:
     return f"truncated or corrupt ({exc.__class__.__name__}: {text})"
 
 
-def _read_initial_state(path: Path):
+def read_initial_state(path: Path):
     """The arrays and info of a cached initial state; ValueError naming why it cannot be read."""
     try:
         with np.load(path, allow_pickle=False) as z:
@@ -291,14 +169,14 @@ def cached_initial_state(params: ProtocolParams, cache_dir: str | Path
     """The initial state of ``params`` kept in ``cache_dir`` (see :func:`initial_state`), or None if there
     is none, or the file is unreadable or not this state: then it is moved aside (renamed ``<key>.npz.bad-<time>``,
     :func:`quadrons.quarantine.move_aside`) with a one-line RuntimeWarning, and :func:`initial_state` recomputes it."""
-    path = _initial_state_path(params, cache_dir)
+    path = initial_state_path(params, cache_dir)
     try:
         seen = path.stat()
     except FileNotFoundError:
         return None
     _, radii, side = _draw_sizes(params)
     try:
-        state = _matching_state(_read_initial_state(path), params, radii, side)
+        state = _matching_state(read_initial_state(path), params, radii, side)
         if state is None:
             raise ValueError(f"not the initial state of N = {params.n_grains}, phi0 = {params.initial_phi}, "
                              f"seed = {params.seed} (other radii, box or positions)")
@@ -315,7 +193,7 @@ def cached_initial_state(params: ProtocolParams, cache_dir: str | Path
 def store_initial_state(params: ProtocolParams, state, cache_dir: str | Path) -> Path:
     """Write ``state`` (as :func:`initial_state` returns it) to ``cache_dir`` atomically, as :func:`initial_state`
     keeps it; return the file. ValueError if it is not the initial state of ``params``."""
-    path = _initial_state_path(params, cache_dir)
+    path = initial_state_path(params, cache_dir)
     _write_initial_state(path, _require_state(state, params, "state"))
     return path
 
@@ -399,7 +277,7 @@ def initial_state(params: ProtocolParams, cache_dir: str | Path | None = None
     ----------
     params : ProtocolParams
     cache_dir : path, optional
-        Keep the state in this folder (``<initial_state_key>.npz``, written atomically) and take it from there when
+        Keep the state in this folder (``<key>.npz``, :func:`quadrons.cache.initial_state_key`, written atomically) and take it from there when
         present: the assemblies of one initial state at several frictions (the paper's five) grow it once. A file
         is used only if its radii are those the seed gives, bit for bit; else the state is recomputed.
 
@@ -445,7 +323,7 @@ def initial_state(params: ProtocolParams, cache_dir: str | Path | None = None
     info["box"] = [float(side), float(side)]
     info["rng_state"] = rng.bit_generator.state
     if cache_dir is not None:
-        _write_initial_state(_initial_state_path(params, cache_dir), (x, radii, box, info))
+        _write_initial_state(initial_state_path(params, cache_dir), (x, radii, box, info))
     return x, radii, box, info
 
 
@@ -518,7 +396,7 @@ def _differences(stored: dict, wanted: dict) -> str:
     return f"{show(stored)}, not {show(wanted)}"
 
 
-def _read_checkpoint(path: Path, params: ProtocolParams) -> tuple[Simulation, dict]:
+def read_checkpoint(path: Path, params: ProtocolParams) -> tuple[Simulation, dict]:
     """The simulation and metadata of the checkpoint at ``path``; ValueError saying what is wrong with it
     (unreadable, or the checkpoint of other parameters or another model version), without the path."""
     try:
@@ -543,7 +421,7 @@ def _load_checkpoint(path: Path, params: ProtocolParams) -> tuple[Simulation, di
     """The simulation and metadata of a checkpoint; ProtocolError (one line, naming the file) if it is unreadable
     or another run's."""
     try:
-        return _read_checkpoint(path, params)
+        return read_checkpoint(path, params)
     except ValueError as exc:
         raise ProtocolError(f"checkpoint {path} {exc}") from None
 
@@ -562,7 +440,7 @@ def usable_checkpoint(path: str | Path, params: ProtocolParams) -> tuple[Simulat
     except FileNotFoundError:
         return None
     try:
-        return _read_checkpoint(path, params)
+        return read_checkpoint(path, params)
     except ValueError as exc:
         moved = move_aside(path, seen)
         where = f"moved aside to {moved.name}; " if moved is not None else ""
@@ -617,10 +495,10 @@ def run_protocol(params: ProtocolParams, checkpoint: str | Path | None = None, p
         ``params.check_every`` steps, and removed when the run ends). A run that finds it resumes from it (one
         that is unreadable or another run's is moved aside with a warning, and the run starts afresh). In a
         process's main thread, SIGINT (Ctrl-C) and SIGTERM stop the run at the end of the current window, after
-        writing the checkpoint; then the signal acts (:class:`~quadrons.dem._interrupts.RunInterrupted`, a
+        writing the checkpoint; then the signal acts (:class:`~quadrons.dem.interrupts.RunInterrupted`, a
         KeyboardInterrupt, or the previous SIGTERM handler: by default the process ends; a handler that only notes
         the signal, such as an ensemble's, gets RunInterrupted after it). So an interrupted run loses nothing; see
-        :mod:`quadrons.dem._interrupts`.
+        :mod:`quadrons.dem.interrupts`.
     progress : bool
         Show a tqdm bar (steps, with the current fluctuation figures).
     checkpoint_every : int
@@ -640,7 +518,7 @@ def run_protocol(params: ProtocolParams, checkpoint: str | Path | None = None, p
     stop : callable or None
         Called before each window (after the run's checkpoint of its starting state is written): a true value
         (the signal number, if any) stops the run there as a signal would: the checkpoint is saved and
-        :class:`~quadrons.dem._interrupts.RunInterrupted` raised (``signum`` the value, where it is an int). How
+        :class:`~quadrons.dem.interrupts.RunInterrupted` raised (``signum`` the value, where it is an int). How
         an ensemble's process pool stops its workers: the parent's Ctrl-C need not reach them.
     keep_checkpoint : bool
         Leave the checkpoint in place when the run ends, holding its final state (resumed, it returns this packing
