@@ -388,7 +388,7 @@ def test_every_figure_is_legible_at_print_size(built_book):
     site, _ = built_book
     smallest = min(float(STYLE[k]) for k in ("font.size", "axes.labelsize", "axes.titlesize", "xtick.labelsize",
                                              "ytick.labelsize", "legend.fontsize"))
-    code = (REPO / "src/quadrons/figures.py").read_text(encoding="utf8")
+    code = "\n".join(p.read_text(encoding="utf8") for p in sorted((REPO / "src/quadrons/figures").glob("*.py")))
     explicit = [float(x) for x in re.findall(r"fontsize=([0-9.]+)", code)]
     smallest = min([smallest, *explicit])
     pngs = sorted((site / GENERATED / "figures").rglob("*.png"))

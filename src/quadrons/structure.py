@@ -49,7 +49,8 @@ import numpy as np
 from .assemblies import state_name
 from .packing import Packing
 
-__all__ = ["SystemStructure", "assembly_params", "structure_of", "structures", "pool_seeds", "pooled", "records"]
+__all__ = ["SystemStructure", "assembly_params", "structure_of", "structures", "pool_seeds", "pooled", "records",
+           "system_list", "record_value", "record_scalar", "record_array", "record_state", "record_mu"]
 
 
 @dataclass(frozen=True, eq=False)
@@ -321,5 +322,222 @@ def pool_seeds(systems: Sequence[SystemStructure]) -> list[SystemStructure]:
 
 
 def records(systems: Sequence[SystemStructure]) -> list[dict[str, Any]]:
-    """The scalar rows of several records (:meth:`SystemStructure.record`), e.g. for ``pandas.DataFrame``."""
+    """The scalar rows of several records (:meth:`SystemStructure.record`), e.g. for ``pandas.DataFrame``.
+
+    Parameters
+    ----------
+    systems : sequence of SystemStructure
+        Anything with a ``record()`` method (an :class:`~quadrons.digest.AssemblyDigest` too).
+
+    Returns
+    -------
+    list of dict
+        One row per record, in order.
+    """
     return [s.record() for s in systems]
+
+
+# ------------------------------------------------------------------------------------------------ Reading a record
+#
+# The one way to read a system record: a SystemStructure, an AssemblyDigest (quadrons.digest) or any mapping with the
+# names of the table above. A scalar is looked up on the record itself, then in its ``summary``; an array is 1-D.
+# ``k``, the record's index in its list, only names the record in the error messages.
+
+
+def system_list(systems: Any) -> list[Any]:
+    """The system records of ``systems`` as a list, refusing a single record and an empty list.
+
+    Parameters
+    ----------
+    systems : sequence of records or pandas.DataFrame
+        System records (:class:`SystemStructure`, :class:`quadrons.digest.AssemblyDigest` or mappings), or a
+        DataFrame of scalar rows (one record per row).
+
+    Returns
+    -------
+    list
+        The records in order; a DataFrame gives one dict per row.
+
+    Raises
+    ------
+    ValueError
+        A single record (a mapping, an object with a ``summary``, a string), an object that is not iterable, or no
+        record at all.
+    """
+    if hasattr(systems, "to_dict") and hasattr(systems, "columns"):  # a DataFrame of scalar rows
+        return list(systems.to_dict("records"))
+    if isinstance(systems, Mapping) or hasattr(systems, "summary") or isinstance(systems, (str, bytes)):
+        raise ValueError("systems must be a list of system records, not a single record")
+    try:
+        out = list(systems)
+    except TypeError:
+        raise ValueError(f"systems must be a list of system records; got {type(systems).__name__}") from None
+    if not out:
+        raise ValueError("systems is empty: nothing to plot")
+    return out
+
+
+def record_value(system: Any, key: str, k: int) -> Any:
+    """``system.key`` or ``system[key]``, else ``system.summary[key]``; ValueError if absent.
+
+    Parameters
+    ----------
+    system : SystemStructure, AssemblyDigest or mapping
+        One record.
+    key : str
+        The name, e.g. ``"z_mean"`` (a scalar), ``"v"`` (an array) or ``"initial_state"``. A value of None counts as
+        absent. On an object only its dataclass fields and public attributes are read, never ``summary`` itself.
+    k : int
+        The record's index in its list (for the error message).
+
+    Returns
+    -------
+    object
+        The value as the record holds it (a number, a string, an ndarray, ...).
+
+    Raises
+    ------
+    ValueError
+        Neither the record nor its ``summary`` has ``key``.
+    """
+    if isinstance(system, Mapping):
+        if key in system and system[key] is not None:
+            return system[key]
+        summary = system.get("summary")
+    else:
+        if key in getattr(type(system), "__dataclass_fields__", {}) or (
+            not key.startswith("_") and key in dir(system) and key != "summary"
+        ):
+            value = getattr(system, key, None)
+            if value is not None:
+                return value
+        summary = getattr(system, "summary", None)
+    if isinstance(summary, Mapping) and summary.get(key) is not None:
+        return summary[key]
+    raise ValueError(f"system {k} has no {key!r}")
+
+
+def record_scalar(system: Any, key: str, k: int) -> float:
+    """A finite number of a record (:func:`record_value`), e.g. ``z_mean``, ``phi``, ``phi_prime``, ``e_mean``.
+
+    Parameters
+    ----------
+    system : SystemStructure, AssemblyDigest or mapping
+        One record.
+    key : str
+        The scalar's name.
+    k : int
+        The record's index in its list (for the error message).
+
+    Returns
+    -------
+    float
+
+    Raises
+    ------
+    ValueError
+        The record has no ``key``, or its value is not a number or not finite.
+    """
+    value = record_value(system, key, k)
+    try:
+        value = float(value)
+    except (TypeError, ValueError):
+        raise ValueError(f"system {k} has a non-numeric {key} = {value!r}") from None
+    if not math.isfinite(value):
+        raise ValueError(f"system {k} has non-finite {key} = {value!r}")
+    return value
+
+
+def record_array(system: Any, key: str, k: int, integer: bool = False) -> np.ndarray:
+    """A 1-D array of a record (:func:`record_value`): ``v``, ``u``, ``cell_order``, ``cell`` (Q,) or ``order``
+    (F,) (``aspect_ratio`` (F,) may hold nan: read it with :func:`record_value`).
+
+    Parameters
+    ----------
+    system : SystemStructure, AssemblyDigest or mapping
+        One record.
+    key : str
+        The array's name.
+    k : int
+        The record's index in its list (for the error message).
+    integer : bool
+        An array of integers (``cell_order``, ``cell``, ``order``) instead of finite floats.
+
+    Returns
+    -------
+    ndarray, shape (n,)
+        float64 with every value finite, or int64 when ``integer`` (no copy when already of that type).
+
+    Raises
+    ------
+    ValueError
+        The record has no ``key``, or its value is not 1-D, not integers (``integer``) or not finite.
+    """
+    arr = np.asarray(record_value(system, key, k))
+    if arr.ndim != 1:
+        raise ValueError(f"system {k}: {key} must be 1-D; got shape {arr.shape}")
+    if integer:
+        if arr.size and not np.issubdtype(arr.dtype, np.integer):
+            raise ValueError(f"system {k}: {key} must be integers; got {arr.dtype}")
+        return arr.astype(np.int64, copy=False)
+    arr = arr.astype(float, copy=False)
+    if not np.all(np.isfinite(arr)):
+        raise ValueError(f"system {k}: {key} has non-finite values")
+    return arr
+
+
+def record_state(system: Any, k: int) -> str:
+    """The initial state of a record: its ``initial_state``, else the name of its ``initial_phi``
+    (:func:`quadrons.assemblies.state_name`: ``"LIS"``, ``"IIS"``, ``"DIS"`` or ``"phi0=0.800"``).
+
+    Parameters
+    ----------
+    system : SystemStructure, AssemblyDigest or mapping
+        One record (an ``initial_state`` of nan, as a DataFrame gives for a missing label, counts as absent).
+    k : int
+        The record's index in its list (for the error message).
+
+    Returns
+    -------
+    str
+
+    Raises
+    ------
+    ValueError
+        The record has neither.
+    """
+    try:
+        state = record_value(system, "initial_state", k)
+        if not (isinstance(state, float) and math.isnan(state)):
+            return str(state)
+    except ValueError:
+        pass
+    try:
+        return state_name(record_scalar(system, "initial_phi", k))
+    except ValueError:
+        raise ValueError(f"system {k} has neither 'initial_state' nor 'initial_phi'") from None
+
+
+def record_mu(system: Any, k: int) -> float:
+    """The friction coefficient ``mu`` of a record (:func:`record_scalar`), checked to be >= 0.
+
+    Parameters
+    ----------
+    system : SystemStructure, AssemblyDigest or mapping
+        One record.
+    k : int
+        The record's index in its list (for the error message).
+
+    Returns
+    -------
+    float
+
+    Raises
+    ------
+    ValueError
+        No ``mu``, or a non-finite or negative one.
+    """
+    mu = record_scalar(system, "mu", k)
+    if mu < 0:
+        raise ValueError(f"system {k} has negative mu = {mu!r}")
+    return mu
