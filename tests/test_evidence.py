@@ -401,3 +401,167 @@ def test_sigma_r_per_assembly_fits_each_assembly_and_its_trend_with_z():
     n = evidence.sigma_r_per_assembly(rows)
     assert n["sigma_r_LIS_mu001"] == n["sigma_r_DIS_mu001"] and 0.03 < n["sigma_r_LIS_mu001"] < 0.2
     assert abs(n["sigma_r_z_slope"]) < 1e-9 and n["sigma_r_min"] == n["sigma_r_max"]
+
+
+# ------------------------------------------------------------------- the numbers the chapters' text quotes (chapters)
+def test_convergence_numbers_read_packing_metadata_and_digest_summaries():
+    metadata = [{"converged": True, "steps": 1200, "convergence": {"position_fluctuation": 1e-10,
+                                                                   "force_fluctuation": 3e-7, "stress_error": 2e-4}},
+                {"converged": False, "steps": 900, "convergence": {"position_fluctuation": 4e-10,
+                                                                    "force_fluctuation": None, "stress_error": 1e-4}},
+                {"converged": True, "steps": 5000}]  # no convergence figures
+    n = evidence.convergence_numbers(metadata)
+    assert n == {"n_converged": 2, "max_position_fluctuation": 4e-10, "max_force_fluctuation": 3e-7,
+                 "max_stress_error": 2e-4, "steps_min": 900, "steps_max": 5000}
+    assert type(n["n_converged"]) is int and type(n["steps_min"]) is int
+    # a digest's summary holds the same names, flat
+    flat = [{k: v for k, v in m.items() if k != "convergence"} | m.get("convergence", {}) for m in metadata]
+    assert evidence.convergence_numbers(flat) == n
+    only = evidence.convergence_numbers([{"steps": 3}])
+    assert only["n_converged"] == 0 and math.isnan(only["max_stress_error"]) and only["steps_max"] == 3
+    with pytest.raises(ValueError, match="no 'steps'"):
+        evidence.convergence_numbers([{"steps": 3}, {"converged": True}])
+    with pytest.raises(ValueError, match="metadata is empty"):
+        evidence.convergence_numbers([])
+
+
+def test_initial_state_table_has_one_row_per_state_and_seed():
+    def run(phi0, seed, mu, gap, pressure):
+        spec = SimpleNamespace(initial_phi=phi0, seed=seed, mu=mu)
+        packing = SimpleNamespace(n_grains=100, metadata={"initial_state": {
+            "events_per_disc": 50.0, "pressure_z": 8.0, "min_gap": gap, "contact_pressure": pressure}})
+        return spec, packing
+
+    runs = [run(0.76, 0, 0.01, 1e-3, 0.0), run(0.76, 0, 10.0, 9.0, 9.0),  # the same initial state: first row kept
+            run(0.84, 0, 0.01, 2e-4, -3e-12), run(0.84, 1, 0.01, 5e-4, 1e-12)]
+    table = evidence.initial_state_table(*zip(*runs))
+    assert list(table.columns) == ["state", "seed", *evidence.INITIAL_STATE_COLUMNS]
+    assert list(zip(table["state"], table["seed"])) == [("LIS", 0), ("DIS", 0), ("DIS", 1)]
+    assert table["smallest gap / D0"].tolist() == [1e-3, 2e-4, 5e-4]
+    n = evidence.initial_state_numbers(table)
+    assert n == {"initial_gap_min": 2e-4, "initial_pressure_max": 3e-12}  # the largest |pressure|
+    assert evidence.initial_state_numbers(table.to_dict("records")) == n
+    bare = evidence.initial_state_table([SimpleNamespace(initial_phi=0.82, seed=0)],
+                                        [SimpleNamespace(n_grains=10, metadata={})])
+    assert bare["state"].tolist() == ["IIS"] and math.isnan(evidence.initial_state_numbers(bare)["initial_gap_min"])
+    with pytest.raises(ValueError, match="2 specs but 1 packings"):
+        evidence.initial_state_table([runs[0][0], runs[1][0]], [runs[0][1]])
+
+
+def _volume_records(rattlers_smaller: bool):
+    """Runs whose mean volumes are the paper's prediction (all quadrons, off by 1 % in the second run) and the
+    exact one (the non-rattlers), with phi' above or below (1 - eta_r) phi."""
+    out = []
+    for k, (z, phi, eta) in enumerate([(3.9, 0.84, 0.05), (3.5, 0.82, 0.10), (3.2, 0.80, 0.15)]):
+        phi_prime = (1.0 - eta) * phi * (1.02 if rattlers_smaller else 0.97)
+        out.append(SimpleNamespace(summary={
+            "z_mean": z, "phi": phi, "rattler_fraction": eta, "phi_prime": phi_prime,
+            "v_mean": (1.01 if k == 1 else 1.0) / ((1.0 - eta) * phi * z), "v_mean_nonrattler": 1.0 / (phi_prime * z)}))
+    return out
+
+
+def test_vmean_numbers_measure_the_two_predictions_of_the_mean_volume():
+    n = evidence.vmean_numbers(_volume_records(rattlers_smaller=True))
+    assert n["dev_all"] == pytest.approx(0.01, rel=1e-12) and n["dev_nonrattler"] < 1e-14
+    assert n["gap_abs_mean"] == pytest.approx(0.02, rel=1e-12) and n["gap_max"] == pytest.approx(0.02, rel=1e-12)
+    assert (n["rattler_size"], n["phi_relation"]) == ("smaller", "below")
+    v = [s.summary["v_mean"] for s in _volume_records(True)]
+    assert (n["vmean_min"], n["vmean_max"]) == (min(v), max(v))
+    m = evidence.vmean_numbers(_volume_records(rattlers_smaller=False))
+    assert (m["rattler_size"], m["phi_relation"]) == ("larger", "above") and m["gap_max"] == pytest.approx(0.03)
+
+
+def test_phi_prime_numbers_are_the_ranges_over_the_runs():
+    rows = [{"phi": 0.84, "phi_prime": 0.80, "rattler_fraction": 0.05},
+            {"phi": 0.82, "phi_prime": 0.76, "rattler_fraction": 0.08}]
+    n = evidence.phi_prime_numbers(rows)
+    assert n["phi_gap_mean"] == pytest.approx(0.05) and (n["phi_prime_min"], n["phi_prime_max"]) == (0.76, 0.80)
+    assert (n["eta_min"], n["eta_max"]) == (0.05, 0.08)
+    with pytest.raises(ValueError, match="rattler_fraction"):
+        evidence.phi_prime_numbers([{"phi": 0.8, "phi_prime": 0.7}])
+
+
+def test_euler_numbers_measure_the_departure_from_euler():
+    z = np.array([4.0, 3.5, 3.0])
+    e = 2 * z / (z - 2)  # 4, 4.667, 6
+    rows = [{"z_mean": z[0], "e_mean": e[0], "euler_characteristic": 0, "n_islands": 0, "n_wrapping_cells": 0},
+            {"z_mean": z[1], "e_mean": e[1] + 0.003, "euler_characteristic": 1, "n_islands": 2, "n_wrapping_cells": 1},
+            {"z_mean": z[2], "e_mean": e[2] - 0.001, "euler_characteristic": -2, "n_islands": 1, "n_wrapping_cells": 0}]
+    n = evidence.euler_numbers(rows)
+    assert n["euler_max_dev"] == pytest.approx(0.003, rel=1e-9)
+    assert (n["n_nonzero_chi"], n["n_islands"], n["n_wrapping"]) == (2, 3, 1)
+    assert n["e_mean_min"] == 4.0 and n["e_mean_max"] == pytest.approx(5.999)
+    exact = evidence.euler_numbers([{**r, "e_mean": float(x)} for r, x in zip(rows, e)])
+    assert exact["euler_max_dev"] == 0.0
+
+
+def test_decomposition_numbers_hold_to_round_off_and_count_a_missing_quadron():
+    rng = np.random.default_rng(3)
+    order = rng.integers(3, 9, 200)  # per cell
+    cell_order = np.repeat(order, order)  # e quadrons per cell of order e
+    record = {"v": rng.gamma(4.0, 0.1, cell_order.size), "cell_order": cell_order, "order": order}
+    n = evidence.decomposition_numbers([record, record], bins=20)
+    assert n["decomposition_max"] < 1e-12 and n["decomposition_mismatch"] == 0
+    short = {"v": record["v"][1:], "cell_order": cell_order[1:], "order": order}  # one quadron of a cell lost
+    bad = evidence.decomposition_numbers([record, short], bins=20)
+    assert bad["decomposition_mismatch"] == 1 and bad["decomposition_max"] > 1e-6
+    with pytest.raises(ValueError, match="systems is empty"):
+        evidence.decomposition_numbers([])
+
+
+def test_scheme_differences_find_the_largest_and_the_top_order():
+    gamma = {"main": {3: 1.10, 4: 1.05, 5: 1.02, 6: 1.00, 7: 1.01},
+             "uniform": {3: 1.12, 4: 1.01, 5: 1.03},  # fewer orders: compared where both have them
+             "spread": {3: 1.10, 4: 1.05, 5: 1.02, 6: 1.00, 7: 1.04}}
+    acceptance = {"main": {e: 0.5 for e in range(3, 8)}, "uniform": {3: 0.4, 4: 0.2, 5: 0.05},
+                  "spread": {e: 0.3 for e in range(3, 8)}}
+    n = evidence.scheme_differences(gamma, "main", {"uniform": "u", "spread": "s"}, acceptance=acceptance)
+    assert n["d_u_max"] == pytest.approx(0.04) and n["d_u_argmax"] == 4
+    assert n["d_u_e_top"] == pytest.approx(0.01) and n["e_top_u"] == 5 and n["acc_u_top"] == 0.05
+    assert n["d_s_max"] == pytest.approx(0.03) and n["d_s_argmax"] == 7 and n["e_top_s"] == 7
+    assert n["d_s_e_top"] == pytest.approx(0.03) and n["acc_s_top"] == 0.3
+    assert "acc_u_top" not in evidence.scheme_differences(gamma, "main", {"uniform": "u"})
+    with pytest.raises(ValueError, match="no scheme 'other'"):
+        evidence.scheme_differences(gamma, "main", {"other": "o"})
+
+
+def test_fcm_vertex_numbers_are_the_centroid_gamma_and_its_ratio():
+    n = evidence.fcm_vertex_numbers({3: 1.2, 12: 1.0}, {3: 0.9, 12: 1.05}, (3, 12))
+    assert n == {"fcm_centroid_e3": 0.9, "fcm_vertex_ratio_e3": 0.9 / 1.2, "fcm_centroid_e12": 1.05,
+                 "fcm_vertex_ratio_e12": 1.05}
+
+
+def test_evidence_carries_the_numbers_the_text_quotes(smoke4):
+    """evidence() holds chapters 02's and 03's text numbers, computed as the chapters compute them (on the table of
+    the runs' records), and a digest's evidence completes them from its summary where it predates them."""
+    import pandas as pd
+
+    specs, systems = smoke4
+    ev = evidence.evidence(systems, n_boot=20)
+    table = pd.DataFrame(structure.records(systems))
+    p02, p03 = ev["02_phi_prime"], ev["03_cell_order"]
+    assert p02["vmean_min"] == table["v_mean"].min() and p02["eta_max"] == table["rattler_fraction"].max()
+    approx = 1.0 / ((1.0 - table["rattler_fraction"]) * table["phi"] * table["z_mean"])
+    assert p02["dev_all"] == float(np.max(np.abs(table["v_mean"] / approx - 1.0)))
+    assert p02["rattler_size"] in ("smaller", "larger") and p02["dev_nonrattler"] < 1e-9  # exact for non-rattlers
+    assert p03["n_islands"] == int(table["n_islands"].sum()) and p03["e_mean_max"] == table["e_mean"].max()
+    assert p03["euler_max_dev"] < 1e-9 and p03["decomposition_mismatch"] == 0 and p03["decomposition_max"] < 1e-9
+    assert evidence.decomposition_numbers(systems, bins=50) == {k: p03[k] for k in ("decomposition_max",
+                                                                                   "decomposition_mismatch")}
+    # an old digest (its evidence without these numbers) is completed from its own summary table
+    runs = [SimpleNamespace(summary={**s.summary, "steps": 10 * (k + 1), "converged": True})
+            for k, s in enumerate(systems)]
+    old = {"01_packing": {"z_LIS_mu001": 1.0}, "02_phi_prime": {"pu_tail_curvature": 0.0},
+           "03_cell_order": {"e_cut_free_err": 0.0, "ks_collapsed": 0.0, "qe_ks_x": 0.0}}
+
+    class Digest(list):
+        evidence = old
+
+    done = evidence.digest_evidence(Digest(runs))
+    assert done["01_packing"]["n_converged"] == len(runs) and done["01_packing"]["steps_max"] == 10 * len(runs)
+    assert all(done["02_phi_prime"][k] == p02[k] for k in ("dev_all", "gap_max", "phi_gap_mean", "eta_min"))
+    assert all(done["03_cell_order"][k] == p03[k] for k in ("euler_max_dev", "n_islands", "n_wrapping"))
+    assert "decomposition_max" not in done["03_cell_order"]  # a digest keeps no quadron volumes
+    assert old["02_phi_prime"] == {"pu_tail_curvature": 0.0}  # the digest itself is left as it was
+    Digest.evidence = {"02_phi_prime": {"pu_tail_curvature": 0.0, "dev_all": -1.0}}
+    assert evidence.digest_evidence(Digest(runs))["02_phi_prime"] == {"pu_tail_curvature": 0.0, "dev_all": -1.0}

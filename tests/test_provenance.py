@@ -239,29 +239,116 @@ def test_a_chapter_reading_the_others_is_stale_when_they_rerun(tmp_path):
     assert book.is_stale("ch", "smoke", root)[0] is False
 
 
-def test_glued_values_parse_numbers_strings_and_non_finite_floats(tmp_path):
-    """The verdicts read the chapters' glue back: numbers as numbers (numpy reprs and nan included), text as text."""
-    from quadrons.provenance import glued_values
+@pytest.fixture
+def glued(monkeypatch):
+    """myst_nb.glue replaced by a recorder: (name, value, display) of every call, in order."""
+    import myst_nb
 
-    nb = nbformat.v4.new_notebook()
-    cell = nbformat.v4.new_code_cell("")
-    records = {"n": "74", "x": "np.float64(0.25)", "missing": "nan", "big": "-inf", "word": "'reproduced'",
-               "flag": "np.True_", "bare": "not a literal"}
-    cell.outputs = [nbformat.v4.new_output("display_data", data={"application/papermill.record/text/plain": text},
-                                           metadata={"scrapbook": {"name": name,
-                                                                   "mime_prefix": "application/papermill.record/"}})
-                    for name, text in records.items()]
-    nb.cells = [cell]
-    path = tmp_path / "glued.ipynb"
-    nbformat.write(nb, str(path))
-    g = glued_values(path)
-    assert g["n"] == 74 and g["x"] == 0.25 and g["word"] == "reproduced" and g["flag"] is True
-    assert isinstance(g["missing"], float) and np.isnan(g["missing"]) and g["big"] == -np.inf
-    assert g["bare"] == "not a literal"
+    calls = []
+    monkeypatch.setattr(myst_nb, "glue", lambda name, value, display=True: calls.append((name, value, display)))
+    return calls
+
+
+def test_glue_records_the_numbers_and_not_the_figures(tmp_path, monkeypatch, glued):
+    """Numbers and strings are glued and recorded (numpy scalars as plain Python, nan kept); Markdown and figures
+    are glued only; the record and chapter_numbers give the numbers back."""
+    from IPython.display import Markdown
+    from matplotlib.figure import Figure
+
+    from quadrons.provenance import chapter_numbers, json_scalar
+
+    monkeypatch.setenv("QUADRONS_GENERATED", str(tmp_path / "gen"))
+    prov = Provenance("99_test", {"preset": "smoke"}, root=tmp_path)
+    x = np.float64(0.25)
+    assert prov.glue("x", x) is None  # a cell ending with it shows nothing
+    prov.glue("n", np.int64(74))
+    prov.glue("flag", np.True_)
+    prov.glue("missing", float("nan"))
+    prov.glue("big", -np.inf)
+    prov.glue("word", "reproduced")
+    prov.glue("none", None)
+    md = Markdown("*text*")
+    prov.glue("caption", md)
+    assert prov.glue_numbers({"a": 1, "b": np.float32(0.5)}) is None
+    prov.glue_numbers([("c", "three")])
+    fig = Figure(figsize=(2, 2))
+    fig.add_subplot().plot([0, 1])
+    assert prov.show("fig_a", fig) is fig
+    # glued as given (the book formats the value's own repr), never displayed
+    assert [(name, value) for name, value, _ in glued][:2] == [("x", x), ("n", np.int64(74))]
+    assert all(display is False for _, _, display in glued) and ("caption", md, False) in glued
+    assert glued[-1] == ("fig_a", fig, False) and (tmp_path / "gen/figures/99_test/fig_a.png").is_file()
+    assert set(prov.numbers) == {"x", "n", "flag", "missing", "big", "word", "none", "a", "b", "c"}
+    assert type(prov.numbers["x"]) is float and type(prov.numbers["n"]) is int and prov.numbers["flag"] is True
+    assert "fig_a" in prov.figures and "fig_a" not in prov.numbers and "caption" not in prov.numbers
+    prov.write()
+    back = chapter_numbers("99_test", tmp_path)
+    assert back.keys() == prov.numbers.keys()
+    assert back["x"] == 0.25 and back["n"] == 74 and back["flag"] is True and back["word"] == "reproduced"
+    assert np.isnan(back["missing"]) and back["big"] == -np.inf and back["none"] is None and back["b"] == 0.5
+    assert json.loads((tmp_path / "gen/99_test.provenance.json").read_text())["numbers"]["c"] == "three"
+    assert json_scalar(np.str_("s")) == (True, "s") and json_scalar([1, 2]) == (False, None)
+    assert json_scalar(md) == (False, None) and json_scalar(True) == (True, True)
+
+
+def test_a_name_glued_twice_with_another_value_is_an_error(tmp_path, glued):
+    prov = Provenance("99_test", {"preset": "smoke"}, root=tmp_path)
+    prov.glue("x", 0.5)
+    prov.glue("x", np.float64(0.5))  # the same value again: fine
+    prov.glue("gap", float("nan"))
+    prov.glue("gap", np.nan)  # nan is nan
+    with pytest.raises(ValueError, match="'x' is glued twice with different values: 0.5 and 0.6"):
+        prov.glue("x", 0.6)
+    with pytest.raises(ValueError, match="'x' is glued twice"):
+        prov.glue_numbers({"y": 1, "x": 1})
+    assert prov.numbers["x"] == 0.5 and prov.numbers["y"] == 1
+    with pytest.raises(ValueError, match="'gap' is glued twice"):
+        prov.glue("gap", 1.0)
+    with pytest.raises(ValueError, match="'y' is glued twice"):
+        prov.glue("y", "1")  # a number is not its text
+    from matplotlib.figure import Figure
+
+    with pytest.raises(ValueError, match="'x' is glued twice: first with the number 0.5"):
+        prov.show("x", Figure())
+    prov.glue("note", object())
+    with pytest.raises(ValueError, match="'note' is glued twice: first with a figure or Markdown"):
+        prov.glue("note", 3)
+    for bad in ("", None):
+        with pytest.raises(ValueError, match="non-empty string"):
+            prov.glue(bad, 1)
+    with pytest.raises(ValueError, match="plain identifier"):
+        prov.show("a b", Figure())
+
+
+def test_chapter_numbers_names_a_missing_or_old_record(tmp_path, monkeypatch):
+    from quadrons.provenance import chapter_numbers
+
+    monkeypatch.delenv("QUADRONS_GENERATED", raising=False)
+    with pytest.raises(ValueError, match=r"book/_generated/98_none\.provenance\.json is missing"):
+        chapter_numbers("98_none", tmp_path)
+    gen = tmp_path / "book/_generated"
+    gen.mkdir(parents=True)
+    (gen / "97_old.provenance.json").write_text(json.dumps({"notebook": "97_old", "figures": {}}))
+    with pytest.raises(ValueError, match="97_old.provenance.json records no numbers"):
+        chapter_numbers("97_old", tmp_path)
+    (gen / "96_bad.provenance.json").write_text("{not json")
+    with pytest.raises(ValueError, match="is not a provenance record"):
+        chapter_numbers("96_bad", tmp_path)
+
+
+def test_provenance_imports_without_myst_nb():
+    """The module (the build's face side) needs myst-nb only when a chapter glues."""
+    import subprocess
+    import sys
+
+    code = ("import sys; sys.modules['myst_nb'] = None; import quadrons.provenance as p; "
+            "print(p.Provenance('01_x', {}).record()['numbers'])")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert out.stdout.strip() == "{}"
 
 
 def test_the_book_says_what_it_will_execute_and_the_time_left(tmp_path, capsys):
-    from quadrons.ensemble import cached_packing_path
+    from quadrons.cache import Cache
     from quadrons.packing import Packing
     from quadrons.presets import get_preset
 
@@ -276,7 +363,7 @@ def test_the_book_says_what_it_will_execute_and_the_time_left(tmp_path, capsys):
     spec = get_preset("smoke").specs()[0]
     (cache / "packings").mkdir(parents=True)
     Packing(positions=np.array([[0.5, 0.5]]), radii=np.array([0.5]), box=np.array([4.0, 4.0]),
-            metadata={"wall_s": 40.0}).save(cached_packing_path(spec, cache))
+            metadata={"wall_s": 40.0}).save(Cache(cache).packing(spec))
     assert book.packings_missing("smoke", cache) == (n, n - 1, 40.0)
     # an executed chapter keeps its duration in its stamp; the next plan uses it
     assert book.execute_stale("smoke", root) == ["ch"]

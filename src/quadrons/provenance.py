@@ -1,17 +1,20 @@
 """Provenance of the book's figures: which notebook, preset, parameters, packings and package version made each one.
 
 Each chapter notebook opens a :class:`Provenance` with its name and its parameters (as papermill injected them),
-hands it every figure it shows (:meth:`Provenance.figure`: the figure is saved deterministically to
-``book/_generated/figures/<notebook>/<name>.png`` and its sha256 recorded) and the runs whose packings it used
-(:meth:`Provenance.packings`: their cache keys), and glues under each caption the line :meth:`Provenance.caption`
-returns: notebook, preset, a short hash of the parameters, the package version and the exact command that
-reproduces the chapter. :meth:`Provenance.write` stores ``book/_generated/<notebook>.provenance.json``; after the
-build, :func:`write_manifest` merges every chapter's record into ``book/_build/manifest.json``.
+hands it every figure it shows (:meth:`Provenance.show`: the figure is glued for its caption and saved
+deterministically to ``book/_generated/figures/<notebook>/<name>.png``, its sha256 recorded), every number its text
+quotes (:meth:`Provenance.glue`, :meth:`Provenance.glue_numbers`: glued for the text and recorded) and the runs
+whose packings it used (:meth:`Provenance.packings`: their cache keys), and glues under each caption the line
+:meth:`Provenance.caption` returns: notebook, preset, a short hash of the parameters, the package version and the
+exact command that reproduces the chapter. :meth:`Provenance.write` stores
+``book/_generated/<notebook>.provenance.json``, the chapter's numbers under ``"numbers"``: the verdicts chapter
+reads them there (:func:`chapter_numbers`). After the build, :func:`write_manifest` merges every chapter's record
+into ``book/_build/manifest.json``.
 
 :func:`notebook_fingerprint` is what ``make book`` compares (through :mod:`quadrons.book`) to decide whether a
 notebook must be re-executed: the SHA-256 of the notebook's cell sources, the library's source files and the lock.
 
-Face side (used by notebooks and the build): imports matplotlib lazily, nothing of the DEM.
+Face side (used by notebooks and the build): imports matplotlib and myst-nb lazily, nothing of the DEM.
 """
 
 from __future__ import annotations
@@ -38,7 +41,8 @@ __all__ = [
     "FIGURE_DIR",
     "GENERATED_ENV",
     "generated_dir",
-    "glued_values",
+    "chapter_numbers",
+    "json_scalar",
 ]
 
 #: Where papermill's executed notebooks and the provenance records live (relative to the repository root).
@@ -75,6 +79,41 @@ def canonical_json(obj: Any) -> str:
         raise TypeError(f"not JSON-serialisable: {type(o).__name__}")
 
     return json.dumps(obj, sort_keys=True, separators=(",", ":"), default=default, allow_nan=True)
+
+
+def json_scalar(value: Any) -> tuple[bool, Any]:
+    """Whether ``value`` is a number or a string that a chapter's record keeps, and the value as JSON writes it.
+
+    Parameters
+    ----------
+    value : object
+        A glued value.
+
+    Returns
+    -------
+    is_scalar : bool
+        True for None, a bool, an int, a float (nan and infinities included), a str, or a numpy scalar of one
+        of these kinds; False for anything else (a figure, Markdown, a list, ...).
+    scalar : object
+        The value as a plain Python None, bool, int, float or str (a numpy scalar converted); None when not a
+        scalar.
+    """
+    try:
+        import numpy as np
+
+        if isinstance(value, (np.bool_, np.integer, np.floating, np.str_)):
+            value = value.item()
+    except ImportError:  # pragma: no cover
+        pass
+    if value is None or isinstance(value, bool):
+        return True, value
+    if isinstance(value, int):
+        return True, int(value)
+    if isinstance(value, float):
+        return True, float(value)
+    if isinstance(value, str):
+        return True, str(value)
+    return False, None
 
 
 def param_hash(parameters: dict[str, Any], length: int = 10) -> str:
@@ -160,6 +199,17 @@ class Provenance:
         The notebook's parameters as executed (JSON-serialisable).
     root : path-like
         The repository root (the notebooks run from it).
+
+    Attributes
+    ----------
+    figures : dict
+        ``{name: {"file", "sha256", "bytes"}}`` of every figure saved (:meth:`figure`, :meth:`show`).
+    cache_keys : list of str
+        The cache keys of the packings read (:meth:`packings`).
+    data_files : dict
+        ``{file: sha256}`` of the committed data read (:meth:`data`).
+    numbers : dict
+        ``{name: value}`` of every number and string glued (:meth:`glue`), as plain Python values.
     """
 
     notebook: str
@@ -168,6 +218,10 @@ class Provenance:
     figures: dict[str, dict[str, Any]] = field(default_factory=dict)
     cache_keys: list[str] = field(default_factory=list)
     data_files: dict[str, str] = field(default_factory=dict)
+    numbers: dict[str, Any] = field(default_factory=dict)
+    #: the names glued with something that is not a number (figures, Markdown): not recorded, but not reusable
+    #: for a number either
+    glued_objects: set[str] = field(default_factory=set, init=False, repr=False)
 
     def __post_init__(self) -> None:
         self.root = Path(self.root)
@@ -225,6 +279,93 @@ class Provenance:
         }
         return path
 
+    def glue(self, name: str, value: Any) -> None:
+        """Glue ``value`` under ``name`` for the text (``myst_nb.glue``, not displayed) and, when it is a number or
+        a string (:func:`json_scalar`), record it in :attr:`numbers` (the provenance JSON's ``"numbers"``).
+
+        Figures and Markdown are glued, not recorded. The value glued is the one given (its repr is what the book
+        formats); the one recorded is its plain Python form. Nothing is returned, so that a cell ending with the
+        call shows nothing (a cell's last value is its output).
+
+        Parameters
+        ----------
+        name : str
+            The name the text cites (``{glue:text}`name```).
+        value : object
+            A number, a string, a bool or None (recorded), or anything myst-nb glues (a figure, Markdown).
+
+        Raises
+        ------
+        ValueError
+            ``name`` is not a non-empty string, or was glued already with another value (a number recorded
+            before, by another cell, under the same name; nan equals nan), or with a figure or Markdown.
+        """
+        if not isinstance(name, str) or not name:
+            raise ValueError(f"a glue name must be a non-empty string; got {name!r}")
+        scalar, plain = json_scalar(value)
+        if scalar:
+            if name in self.glued_objects:
+                raise ValueError(f"{name!r} is glued twice: first with a figure or Markdown, then with {value!r}")
+            if name in self.numbers and canonical_json(self.numbers[name]) != canonical_json(plain):
+                raise ValueError(f"{name!r} is glued twice with different values: {self.numbers[name]!r} and "
+                                 f"{plain!r}")
+        elif name in self.numbers:
+            raise ValueError(f"{name!r} is glued twice: first with the number {self.numbers[name]!r}, then with a "
+                             f"{type(value).__name__}")
+        from myst_nb import glue
+
+        glue(name, value, display=False)
+        if scalar:
+            self.numbers[name] = plain
+        else:
+            self.glued_objects.add(name)
+
+    def glue_numbers(self, numbers: Any) -> None:
+        """:meth:`glue` every item of ``numbers``, in order (nothing returned: a cell ending with the call shows
+        nothing).
+
+        Parameters
+        ----------
+        numbers : mapping or iterable of (str, object)
+            The names and values, e.g. the ``numbers`` dict of a :mod:`quadrons.evidence` result.
+
+        Raises
+        ------
+        ValueError
+            As :meth:`glue`, for the first name that fails (the names before it are glued).
+        """
+        for name, value in dict(numbers.items() if hasattr(numbers, "items") else numbers).items():
+            self.glue(name, value)
+
+    def show(self, name: str, fig: Any, dpi: int = 150) -> Any:
+        """Glue the figure ``fig`` under ``name`` for its caption (not displayed) and save and record it
+        (:meth:`figure`).
+
+        Parameters
+        ----------
+        name : str
+            The figure's name (a plain identifier: its caption's ``{glue:figure}`` and its file's stem).
+        fig : matplotlib.figure.Figure
+            The figure.
+        dpi : int
+            Resolution of the saved PNG.
+
+        Returns
+        -------
+        matplotlib.figure.Figure
+            ``fig``, so that a cell ending with the call shows it in Jupyter.
+
+        Raises
+        ------
+        ValueError
+            ``name`` is not a plain identifier, or was glued with a number.
+        """
+        if not name or any(c in name for c in "/\\ "):
+            raise ValueError(f"figure name must be a plain identifier; got {name!r}")
+        self.glue(name, fig)
+        self.figure(name, fig, dpi=dpi)
+        return fig
+
     def caption(self, name: str | None = None) -> str:
         """The provenance line under a caption (Markdown): notebook, preset, parameter hash, version, command."""
         cmd = _reproduce_command(self.notebook, self.parameters)
@@ -244,6 +385,7 @@ class Provenance:
             "cache_keys": list(self.cache_keys),
             "data_files": dict(self.data_files),
             "figures": dict(self.figures),
+            "numbers": dict(self.numbers),
             "reproduce": _reproduce_command(self.notebook, self.parameters),
         }
 
@@ -256,36 +398,41 @@ class Provenance:
         return path
 
 
-def glued_values(notebook: str | os.PathLike) -> dict[str, Any]:
-    """The values an executed notebook glued (myst-nb ``glue``), by name: numbers and strings, parsed back.
+def chapter_numbers(chapter: str, root: str | os.PathLike = ".") -> dict[str, Any]:
+    """The numbers an executed chapter recorded (:meth:`Provenance.glue`): the ``"numbers"`` of
+    ``<generated>/<chapter>.provenance.json`` (:func:`generated_dir` of ``root``).
 
-    Figures and other non-text outputs are left out. Used by the verdicts chapter, which reads the other chapters'
-    numbers rather than recomputing them.
+    Used by the verdicts chapter, which reads the other chapters' numbers rather than recomputing them.
+
+    Parameters
+    ----------
+    chapter : str
+        The chapter's name, e.g. ``"02_phi_prime"``.
+    root : path-like
+        The repository root.
+
+    Returns
+    -------
+    dict
+        ``{name: value}``: numbers (nan included), strings, booleans and None, as the chapter glued them.
+
+    Raises
+    ------
+    ValueError
+        The record is missing (the chapter was not executed), unreadable, or has no numbers (it was written before
+        chapters recorded them).
     """
-    import ast
-
-    import nbformat
-
-    nb = nbformat.read(str(notebook), as_version=4)
-    out: dict[str, Any] = {}
-    for cell in nb.cells:
-        for o in cell.get("outputs", []):
-            name = o.get("metadata", {}).get("scrapbook", {}).get("name")
-            text = o.get("data", {}).get("application/papermill.record/text/plain")
-            if name is None or text is None:
-                continue
-            try:
-                out[name] = ast.literal_eval(text)
-            except (ValueError, SyntaxError):
-                t = text.strip()
-                for prefix in ("np.float64(", "np.int64(", "np.True_", "np.False_"):
-                    if t.startswith(prefix):
-                        t = t[len(prefix):].rstrip(")") if "(" in prefix else ("True" if "True" in prefix else "False")
-                try:
-                    out[name] = ast.literal_eval(t)
-                except (ValueError, SyntaxError):
-                    out[name] = float(t) if t in ("nan", "inf", "-inf") else t  # repr of a non-finite float
-    return out
+    path = generated_dir(root) / f"{chapter}.provenance.json"
+    if not path.is_file():
+        raise ValueError(f"{path} is missing: the chapter {chapter} was not executed")
+    try:
+        rec = json.loads(path.read_text(encoding="utf-8"))
+    except ValueError as exc:
+        raise ValueError(f"{path} is not a provenance record: {exc}") from None
+    if not isinstance(rec, dict) or not isinstance(rec.get("numbers"), dict):
+        raise ValueError(f"{path} records no numbers: the chapter {chapter} was executed before chapters recorded "
+                         "them; execute it again")
+    return dict(rec["numbers"])
 
 
 def write_manifest(root: str | os.PathLike = ".", notebooks: Sequence[str] | None = None,
