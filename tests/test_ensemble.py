@@ -19,7 +19,7 @@ import numpy as np
 import pytest
 
 import quadrons.dem.protocol as protocol
-from quadrons import ensemble
+from quadrons import ensemble, workers
 from quadrons.cache import Cache, cache_key, default_cache_dir, fcm_cache_key, fcm_params, initial_state_key
 from quadrons.dem.protocol import ProtocolParams
 from quadrons.ensemble import (
@@ -384,12 +384,12 @@ def threads_seen_runner(params, checkpoint=None, progress=True):
     the short one has finished."""
     import time
 
-    seen = [ensemble.pool_threads()]
+    seen = [workers.pool_threads()]
     if params.mu == 0.5:
         deadline = time.time() + 60
-        while ensemble.pool_threads() == seen[0] and time.time() < deadline:
+        while workers.pool_threads() == seen[0] and time.time() < deadline:
             time.sleep(0.02)
-        seen.append(ensemble.pool_threads())
+        seen.append(workers.pool_threads())
     p = fake_packing(params)
     return dataclasses.replace(p, metadata={**p.metadata, "threads_seen": seen})
 
@@ -399,13 +399,13 @@ def test_the_last_run_of_a_pool_takes_the_cores_the_finished_ones_left(fake, mon
     the caller's environment caps them."""
     monkeypatch.setattr(os, "cpu_count", lambda: 4)
     monkeypatch.delenv("NUMBA_NUM_THREADS", raising=False)
-    assert ensemble.pool_threads() is None  # not in a pool worker
+    assert workers.pool_threads() is None  # not in a pool worker
     out = run([spec(mu=0.1), spec(mu=0.5)], runner=threads_seen_runner, workers=2, progress=False)
     assert out[0].metadata["threads_seen"] == [2]
     assert out[1].metadata["threads_seen"] == [2, 4]
-    assert [ensemble._threads_per_run(4, 2, k) for k in (5, 2, 1, 0)] == [2, 2, 4, 4]
+    assert [workers.threads_per_run(4, 2, k) for k in (5, 2, 1, 0)] == [2, 2, 4, 4]
     monkeypatch.setenv("NUMBA_NUM_THREADS", "3")
-    assert ensemble._thread_ceiling() == 3 and ensemble._threads_per_run(3, 2, 2) == 1
+    assert workers.thread_ceiling() == 3 and workers.threads_per_run(3, 2, 2) == 1
 
 
 def test_pack_direct_and_cached(fake):
@@ -629,21 +629,21 @@ def test_local_dask_cluster_gives_the_local_summary(tmp_path):
         # a run on a worker takes the nanny's OMP_NUM_THREADS (1), not a numba thread per core (unless the workers
         # inherit a NUMBA_NUM_THREADS, which rules); here, numba's own
         with distributed.Client(cluster) as client:
-            from quadrons.ensemble import _dask_worker_threads
+            from quadrons.workers import dask_worker_threads
 
             want = None if "NUMBA_NUM_THREADS" in os.environ else 1
-            assert client.submit(_dask_worker_threads, pure=False).result() == want
-        assert _dask_worker_threads() is None
+            assert client.submit(dask_worker_threads, pure=False).result() == want
+        assert dask_worker_threads() is None
 
 
-def test_dask_worker_threads_honour_numba_num_threads(monkeypatch):
+def testdask_worker_threads_honour_numba_num_threads(monkeypatch):
     """NUMBA_NUM_THREADS in a worker's environment rules; OMP_NUM_THREADS only caps numba inside a Dask task."""
-    from quadrons.ensemble import _dask_worker_threads
+    from quadrons.workers import dask_worker_threads
 
     monkeypatch.setenv("OMP_NUM_THREADS", "1")
-    assert _dask_worker_threads() is None  # not in a Dask task
+    assert dask_worker_threads() is None  # not in a Dask task
     monkeypatch.setenv("NUMBA_NUM_THREADS", "2")
-    assert _dask_worker_threads() is None
+    assert dask_worker_threads() is None
 
 
 def test_scheduler_and_worker_as_separate_processes(tmp_path, monkeypatch):

@@ -331,8 +331,10 @@ def test_a_task_handed_out_after_the_stop_does_not_begin(monkeypatch):
     RunInterrupted(started=False): no relaxation, no checkpoint."""
     from multiprocessing import RawValue
 
+    from quadrons import workers
+
     flag = RawValue("i", signal.SIGINT)
-    monkeypatch.setattr(ensemble, "_POOL_STOP", flag)
+    monkeypatch.setattr(workers, "_POOL_STOP", flag)
 
     def never(*a, **k):
         raise AssertionError("began")

@@ -5,19 +5,20 @@ Cache
 Every run goes through the content-addressed cache of :mod:`quadrons.cache` (its layout, keys and the check of a
 cached packing, :func:`~quadrons.cache.check_cached_packing`). A damaged entry (truncated, random bytes, filed
 under another key) is renamed ``<name>.bad-<UTC time>`` beside itself (:mod:`quadrons.quarantine`), with a one-line
-RuntimeWarning naming it and what is wrong, and recomputed; :func:`status` reports it as ``"damaged"``; a
+RuntimeWarning naming it and what is wrong, and recomputed; :func:`quadrons.status.status` reports it as ``"damaged"``; a
 checkpoint and an initial state likewise.
 
 Executors
 ---------
 ``run(specs, executor=None)`` accepts any :class:`concurrent.futures.Executor` (a Dask cluster through
 ``distributed.Client(address).get_executor()``). With no executor and ``QUADRONS_SCHEDULER`` set, the missing runs
-go to that Dask scheduler (:func:`dask_client`); a task lost with a worker is rerun by Dask on another one. Without one, a single missing run (or any number with
-``workers=1``) is computed inline and several go to a local :class:`~concurrent.futures.ProcessPoolExecutor`
+go to that Dask scheduler (:func:`dask_client`); a task lost with a worker is rerun by Dask on another one.
+Without one, a single missing run (or any number with ``workers=1``) is computed inline and several go to a local
+:class:`~concurrent.futures.ProcessPoolExecutor`
 (spawned processes; ``os.cpu_count()`` workers unless ``workers`` says otherwise; each worker gets
 ``cpu_count // workers`` numba/OpenMP threads, and when fewer tasks than workers are left, each takes a share of
-the cores left free, from its next window: :func:`pool_threads`; ``NUMBA_NUM_THREADS`` in the caller's environment
-caps a run's threads). Workers only compute and return the packing; the calling process
+the cores left free, from its next window: :func:`quadrons.workers.pool_threads`; ``NUMBA_NUM_THREADS`` in the
+caller's environment caps a run's threads). Workers only compute and return the packing; the calling process
 writes the cache, so results land in the caller's cache wherever the runs ran. On an executor, each initial state
 missing from the cache is grown once, by one task, before the runs that share it (the frictions of one N, phi0
 and seed), and goes into the caller's ``initial/`` with the packings; each fresh run gets its state with the task,
@@ -46,7 +47,6 @@ assemblies in one line.
 
 from __future__ import annotations
 
-import contextlib
 import csv
 import dataclasses
 import functools
@@ -55,7 +55,6 @@ import math
 import multiprocessing
 import os
 import signal
-import sys
 import time
 import warnings
 from concurrent.futures import FIRST_COMPLETED, Executor, ProcessPoolExecutor, wait
@@ -76,22 +75,34 @@ from .cache import (
 from .checks import check_int
 from .dem.interrupts import RunInterrupted, StopRequests
 from .packing import Packing
+from .status import RunStatus, status  # re-exported: `ensemble.status`, as before
+from .workers import (
+    STOP_FAILED,
+    STOP_NOW,
+    end_workers,
+    init_worker,
+    not_if_stopping,
+    own_pool_stop,
+    own_pool_threads,
+    thread_ceiling,
+    threads_per_run,
+    worker_threads,
+)
 
 __all__ = [
     "SUMMARY_COLUMNS",
     "check_protocol_params",
     "compute_packing",
     "relax_initial_state",
-    "pool_threads",
     "pack",
     "run",
     "summary_table",
     "write_summary_csv",
     "cached_free_cells",
     "RunStatus",
+    "status",
     "EnsembleInterrupted",
     "EnsembleError",
-    "status",
 ]
 
 #: Columns of the ensemble summary CSV.
@@ -109,6 +120,16 @@ def check_protocol_params(params) -> None:
     the seed's discs at ``initial_phi`` (side :math:`L = \sqrt{\sum \pi r^2 / \phi_0}`, the same draw as
     :func:`quadrons.dem.protocol.initial_state`) must be longer than 4 x the largest radius, else N is too small for
     the box.
+
+    Parameters
+    ----------
+    params : ProtocolParams
+        The run.
+
+    Raises
+    ------
+    ValueError
+        ``n_grains`` too small for its box.
     """
     d = params.to_dict()
     from .sizes import lognormal_diameters
@@ -137,108 +158,73 @@ def compute_packing(params, checkpoint: str | os.PathLike | None = None, progres
     checkpoint saved, raising :class:`~quadrons.dem.interrupts.RunInterrupted`); in a worker of :func:`run`'s own
     pool it defaults to the pool's shared stop flag, and a run that finds the flag set before it begins raises
     RunInterrupted(``started=False``) at once, leaving nothing.
+
+    Parameters
+    ----------
+    params : ProtocolParams
+        The run.
+    checkpoint : path-like, optional
+        The run's checkpoint file (its folder is created); see :func:`quadrons.dem.protocol.run_protocol`.
+    progress : bool
+        Show the run's tqdm bar.
+    initial_cache : path-like, optional
+        Folder of grown initial states.
+    initial : tuple, optional
+        ``(positions, radii, box, info)`` as :func:`quadrons.dem.protocol.initial_state` returns it for
+        ``params``.
+    keep_checkpoint : bool
+        Leave the final state in the checkpoint.
+    stop : callable, optional
+        Called before each window; a true value stops the run there.
+
+    Returns
+    -------
+    Packing
+        As :func:`quadrons.dem.protocol.run_protocol` returns it.
     """
     from .dem import protocol
 
-    if stop is None and _POOL_STOP is not None:
-        stop = _pool_stop
-    _not_if_stopping(stop)
+    if stop is None:
+        stop = own_pool_stop()
+    not_if_stopping(stop)
     if checkpoint is not None:
         Path(checkpoint).parent.mkdir(parents=True, exist_ok=True)
-    more: dict[str, Any] = {"threads": pool_threads} if _POOL_THREADS is not None else {}  # in run()'s own pool
+    threads = own_pool_threads()  # in run()'s own pool: its share of the cores, read at every window
+    more: dict[str, Any] = {"threads": threads} if threads is not None else {}
     if stop is not None:
         more["stop"] = stop
     if keep_checkpoint:
         more["keep_checkpoint"] = True
-    with _worker_threads():
+    with worker_threads():
         return protocol.run_protocol(params, checkpoint=checkpoint, progress=progress, initial_cache=initial_cache,
                                      initial=initial, **more)
-
-
-def _worker_sigterm(signum: int, frame) -> None:
-    """SIGTERM in a worker of :func:`run`'s own pool. While the caller lives (a ``kill`` of the process group, or
-    of this worker), only the shared stop flag is set: the ensemble stops as if its caller had been signalled,
-    the run saving its checkpoint at the end of its window and returning to the caller. If the caller is gone
-    (the kernel's parent-death signal) or asked for it (a repeated interrupt), the worker ends by SIGTERM, after
-    the window's checkpoint when a run is in a window (:mod:`quadrons.dem.interrupts`)."""
-    stop = _POOL_STOP
-    if stop is not None and stop.value != _STOP_NOW and (_POOL_PARENT is None or os.getppid() == _POOL_PARENT):
-        if not stop.value:
-            stop.value = int(signum)
-        return
-    signal.signal(signal.SIGTERM, signal.SIG_DFL)
-    os.kill(os.getpid(), signal.SIGTERM)
-
-
-def _pool_stop() -> int:
-    """In a worker of :func:`run`'s own pool: the signal that stops the ensemble (0: none; see :func:`run`)."""
-    return int(_POOL_STOP.value) if _POOL_STOP is not None else 0
-
-
-def _not_if_stopping(stop: Callable[[], object] | None) -> None:
-    """RunInterrupted(started=False) if ``stop`` says the ensemble is stopping: a task handed out, not begun."""
-    if stop is None:
-        return
-    why = stop()
-    if why:
-        signum = why if isinstance(why, int) and not isinstance(why, bool) and why in (signal.SIGINT,
-                                                                                        signal.SIGTERM) else None
-        raise RunInterrupted("not started: the ensemble is stopping", signum, started=False)
 
 
 def relax_initial_state(params) -> tuple:
     """The grown initial state of ``params`` (:func:`quadrons.dem.protocol.initial_state`, not cached where it
     runs: top-level, for process pools and Dask workers). :func:`run` computes it once for all the runs that share
-    it (the paper's five frictions of one initial state), keeps it in the caller's cache and hands it to them."""
+    it (the paper's five frictions of one initial state), keeps it in the caller's cache and hands it to them.
+
+    Parameters
+    ----------
+    params : ProtocolParams
+        Any of the runs that share the state (only what the state depends on is read).
+
+    Returns
+    -------
+    tuple
+        ``(positions (N, 2), radii (N,), box (2,), info)``, length units (D0 = 1).
+
+    Raises
+    ------
+    quadrons.dem.interrupts.RunInterrupted
+        In a worker of :func:`run`'s own pool whose stop flag is set: not started.
+    """
     from .dem import protocol
 
-    _not_if_stopping(_pool_stop if _POOL_STOP is not None else None)
-    with _worker_threads():
+    not_if_stopping(own_pool_stop())
+    with worker_threads():
         return protocol.initial_state(params)
-
-
-@contextlib.contextmanager
-def _worker_threads():
-    """numba's thread count for a task on a Dask worker (:func:`_dask_worker_threads`) or in :func:`run`'s own
-    pool (:func:`pool_threads`, at the start), restored afterwards."""
-    threads = _dask_worker_threads()
-    if threads is None:
-        threads = pool_threads()
-    if threads is None:
-        yield
-        return
-    import numba
-
-    saved = numba.get_num_threads()  # per calling thread: tasks in a worker's other threads are not affected
-    numba.set_num_threads(min(threads, numba.config.NUMBA_NUM_THREADS))
-    try:
-        yield
-    finally:
-        numba.set_num_threads(saved)
-
-
-def _dask_worker_threads() -> int | None:
-    """numba threads for a run on a Dask worker, None elsewhere (numba's own setting applies).
-
-    A Dask nanny starts each worker process with ``OMP_NUM_THREADS=1`` (``distributed.nanny.pre-spawn-environ``):
-    the convention that a task's compiled code runs on one core, the cluster's cores being shared out as worker
-    processes and threads (``dask worker --nworkers K --nthreads 1``). numba ignores that variable and would start
-    a thread per core in every worker process (four threads on two cores for two processes); a run on a worker
-    therefore uses ``OMP_NUM_THREADS`` threads, unless ``NUMBA_NUM_THREADS`` is set in the worker's environment,
-    which then rules as everywhere. The packing is the same bits for any number of threads.
-    """
-    if "NUMBA_NUM_THREADS" in os.environ or "distributed" not in sys.modules:
-        return None
-    try:
-        from distributed import get_worker
-
-        get_worker()
-    except (ImportError, ValueError):  # not inside a Dask task
-        return None
-    try:
-        return max(1, int(os.environ.get("OMP_NUM_THREADS", "")))
-    except ValueError:
-        return None
 
 
 def pack(
@@ -256,15 +242,23 @@ def pack(
 
     Parameters
     ----------
-    n_grains, mu, initial_phi, seed
-        See :class:`~quadrons.dem.protocol.ProtocolParams`; further fields go in ``params``.
+    n_grains : int
+        Number of discs N (>= 16, and enough for the box: :func:`check_protocol_params`).
+    mu : float
+        Friction coefficient (>= 0).
+    initial_phi : float
+        Packing fraction of the initial state, in (0, 0.9).
+    seed : int
+        Seed of the sizes and the initial state (>= 0).
     cache : bool or path
-        False (default): compute directly. True: go through the default cache (:func:`~quadrons.cache.default_cache_dir`); a path:
-        through that cache folder.
+        False (default): compute directly. True: go through the default cache
+        (:func:`~quadrons.cache.default_cache_dir`); a path: through that cache folder.
     checkpoint : path, optional
         Checkpoint file for a direct computation (the cache uses its own).
     progress : bool
         tqdm progress of the run.
+    **params
+        Further fields of :class:`~quadrons.dem.protocol.ProtocolParams` (``sigma_c``, ``kt_ratio``, ...).
 
     Returns
     -------
@@ -278,71 +272,6 @@ def pack(
         cache_dir = None if cache is True else cache
         return run([spec], cache_dir=cache_dir, progress=progress)[0]
     return compute_packing(spec, checkpoint=checkpoint, progress=progress)
-
-
-#: In a worker of :func:`run`'s own process pool: the shared count of numba threads each run may use now (the
-#: caller sets it to the cores over the tasks in progress, so the last runs of an ensemble take the cores the
-#: finished ones left); None elsewhere.
-_POOL_THREADS = None
-
-#: In a worker of :func:`run`'s own pool: the shared stop flag (a RawValue: 0, or the signal that stops the
-#: ensemble), read before each window of every run (:func:`compute_packing`); None elsewhere.
-_POOL_STOP = None
-_POOL_PARENT = None  # the pid of the pool's caller, in such a worker
-
-
-def pool_threads() -> int | None:
-    """The numba threads :func:`run`'s own pool grants each of its runs at this moment (read in its workers by
-    :func:`compute_packing` at every window of the protocol); None outside such a pool. The packing is the same
-    bits for any number of threads."""
-    shared = _POOL_THREADS
-    return None if shared is None else max(1, int(shared.value))
-
-
-def _thread_ceiling() -> int:
-    """Most numba threads one run of the own pool may take: the cores, or ``NUMBA_NUM_THREADS`` of the caller's
-    environment where it is set (it caps every run, as on Dask workers)."""
-    cores = os.cpu_count() or 1
-    try:
-        return max(1, min(cores, int(os.environ["NUMBA_NUM_THREADS"])))
-    except (KeyError, ValueError):
-        return cores
-
-
-def _threads_per_run(ceiling: int, workers: int, tasks: int) -> int:
-    """Threads for each of ``tasks`` tasks in progress on a pool of ``workers`` (the ceiling shared out)."""
-    return max(1, ceiling // max(1, min(workers, tasks)))
-
-
-def _init_worker(threads: int, parent: int | None = None, shared=None, ceiling: int | None = None,
-                 stop=None) -> None:
-    """Process-pool initializer: share the cores between workers (set before numba is imported: ``threads`` each,
-    up to ``ceiling`` later as the shared count ``shared`` grows, see :func:`pool_threads`); with the shared stop
-    flag ``stop``, ignore SIGINT (a Ctrl-C reaches the whole process group: the caller takes it and stops its runs
-    through the flag, see :func:`run`); on Linux, have the kernel send the worker SIGTERM when the pool's parent
-    process ``parent`` dies, so a worker whose caller is gone saves its run's checkpoint and ends (see
-    :mod:`quadrons.dem.interrupts`) instead of running on, orphaned, to a result nobody receives."""
-    global _POOL_THREADS, _POOL_STOP
-    os.environ["NUMBA_NUM_THREADS"] = str(max(threads, ceiling or threads))
-    for var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
-        os.environ[var] = str(threads)
-    _POOL_THREADS = shared
-    _POOL_STOP = stop
-    if stop is not None:
-        global _POOL_PARENT
-        _POOL_PARENT = parent
-        signal.signal(signal.SIGINT, signal.SIG_IGN)
-        signal.signal(signal.SIGTERM, _worker_sigterm)
-    if parent is not None and sys.platform.startswith("linux"):
-        import ctypes
-
-        PR_SET_PDEATHSIG = 1
-        try:
-            ctypes.CDLL(None, use_errno=True).prctl(PR_SET_PDEATHSIG, int(signal.SIGTERM), 0, 0, 0)
-        except (OSError, AttributeError):  # no prctl: the worker just outlives a killed parent, as elsewhere
-            return
-        if os.getppid() != parent:  # the parent died before the request was in place
-            os.kill(os.getpid(), signal.SIGTERM)
 
 
 def _set_aside(path: Path, seen: os.stat_result, cache: Cache, params, reason: object, then: str) -> None:
@@ -425,237 +354,270 @@ def run(
     EnsembleError
         Some runs failed (their errors named, one line); every other run went on to its end and is cached.
     """
-    started = time.time()
-    specs = list(specs)
-    for spec in specs:
-        check_protocol_params(spec)
-    if workers is not None:
-        workers = check_int("workers", workers, 1)
-    cache = Cache(cache_dir)
-    default_runner = runner is None
-    if default_runner:  # the cache's grown initial states are shared by the runs of one state at several mu
-        runner = functools.partial(compute_packing, initial_cache=str(cache.initial))
-    keys = [cache_key(s) for s in specs]
-    unique: dict[str, Any] = {}
-    for key, spec in zip(keys, specs):
-        unique.setdefault(key, spec)
+    call = _Call(specs, cache_dir, progress, workers, runner)
+    try:
+        if call.missing:
+            call.compute(executor)
+    finally:
+        if call.bar is not None:
+            call.bar.close()
+    return call.outcome()
 
-    results: dict[str, Packing] = {}
-    for key in unique:
-        cached = _load_cached(cache, key, unique[key])
-        if cached is not None:
-            results[key] = cached
-    missing = [k for k in unique if k not in results]
 
-    bar = None
-    if progress:
-        from .progress import progress_bar
+class _Call:
+    """One call of :func:`run`: what is asked (``unique``: cache key -> params), what is cached (``results``), what
+    failed (``failures``: cache key -> what its run, or its state's growth, raised) and how it stopped
+    (``stopping``), with the steps of the call as methods."""
 
-        bar = progress_bar(total=len(unique), initial=len(results), desc="assemblies", unit="run")
+    def __init__(self, specs, cache_dir, progress: bool, workers: int | None, runner) -> None:
+        self.started = time.time()
+        specs = list(specs)
+        for spec in specs:
+            check_protocol_params(spec)
+        self.workers = check_int("workers", workers, 1) if workers is not None else None
+        self.cache = Cache(cache_dir)
+        self.progress = progress
+        self.default_runner = runner is None
+        if self.default_runner:  # the cache's grown initial states are shared by the runs of one state at several mu
+            runner = functools.partial(compute_packing, initial_cache=str(self.cache.initial))
+        self.runner = runner
+        self.keys = [cache_key(s) for s in specs]
+        self.unique: dict[str, Any] = {}
+        for key, spec in zip(self.keys, specs):
+            self.unique.setdefault(key, spec)
+        self.results: dict[str, Packing] = {}
+        for key, spec in self.unique.items():
+            cached = _load_cached(self.cache, key, spec)
+            if cached is not None:
+                self.results[key] = cached
+        self.missing = [k for k in self.unique if k not in self.results]
+        self.bar = None
+        if progress:
+            from .progress import progress_bar
 
-    def store(key: str, packing: Packing) -> None:
-        target = cache.packing(key)
+            self.bar = progress_bar(total=len(self.unique), initial=len(self.results), desc="assemblies", unit="run")
+        self.failures: dict[str, BaseException] = {}
+        self.stopping = StopRequests()  # replaced by the one that takes the signals while runs are out
+        self.left_running = 0  # tasks a given executor still runs when this call stops waiting for them
+
+    def store(self, key: str, packing: Packing) -> None:
+        """Cache a finished run's packing, then remove its checkpoint (never before: a run loses nothing)."""
+        target = self.cache.packing(key)
         target.parent.mkdir(parents=True, exist_ok=True)
         packing.save(target)
-        ckpt = cache.checkpoint(key)
         try:
-            ckpt.unlink()
+            self.cache.checkpoint(key).unlink()
         except FileNotFoundError:
             pass
-        results[key] = packing
-        if bar is not None:
-            bar.update(1)
+        self.results[key] = packing
+        if self.bar is not None:
+            self.bar.update(1)
 
-    failures: dict[str, BaseException] = {}  # cache key -> what its run (or its state's relaxation) raised
-    stopping = StopRequests()  # replaced below by the one that takes the signals while runs are out
-    left_running = 0  # tasks a given executor still runs when this call stops waiting for them
-    try:
-        if missing:
-            cache.checkpoints.mkdir(parents=True, exist_ok=True)
-            ckpts = {k: str(cache.checkpoint(k)) for k in missing}
-            own_pool = None
-            client = None
-            address = os.environ.get(SCHEDULER_ENV) if executor is None else None
-            if address:
-                client = dask_client(address)
-                executor = client.get_executor()
-            n_workers = min(workers or os.cpu_count() or 1, len(missing))
+    def compute(self, executor: Executor | None) -> None:
+        """Compute the missing runs: inline (one run, or one worker), else on ``executor``, the Dask scheduler of
+        ``QUADRONS_SCHEDULER``, or an own process pool."""
+        self.cache.checkpoints.mkdir(parents=True, exist_ok=True)
+        self.ckpts = {k: str(self.cache.checkpoint(k)) for k in self.missing}
+        client = None
+        address = os.environ.get(SCHEDULER_ENV) if executor is None else None
+        if address:
+            client = dask_client(address)
+            executor = client.get_executor()
+        try:
+            n_workers = min(self.workers or os.cpu_count() or 1, len(self.missing))
             if executor is None and n_workers == 1:
-                # one run, or one worker: inline, in order (the run's own progress bar only for a single run)
-                with StopRequests(on_repeat=_stop_at_once) as stopping:
-                    try:
-                        for key in missing:
-                            if stopping.signum:
-                                break
-                            kw = {"keep_checkpoint": True, "stop": lambda: stopping.signum} if default_runner else {}
-                            try:
-                                packing = runner(unique[key], checkpoint=ckpts[key],
-                                                 progress=progress and len(missing) == 1, **kw)
-                            except RunInterrupted:
-                                raise
-                            except Exception as exc:  # noqa: BLE001 - the others go on; reported at the end
-                                failures[key] = exc
-                                continue
-                            store(key, packing)
-                    except RunInterrupted as exc:  # its checkpoint is saved; a given runner's Ctrl-C too
-                        if not stopping.signum:
-                            stopping.request(exc.signum or signal.SIGINT)
+                self.inline()
             else:
-                shared = stop_flag = None
-                if executor is None:
-                    ceiling = _thread_ceiling()
-                    threads = _threads_per_run(ceiling, n_workers, n_workers)
-                    context = multiprocessing.get_context("spawn")
-                    shared = context.RawValue("i", threads)
-                    stop_flag = context.RawValue("i", 0)  # the workers' runs read it before every window
-                    own_pool = ProcessPoolExecutor(
-                        max_workers=n_workers,
-                        mp_context=context,
-                        initializer=_init_worker,
-                        initargs=(threads, os.getpid(), shared, ceiling, stop_flag),
-                    )
-                    executor = own_pool
-                futures: dict = {}  # pending future -> ("run", cache key) or ("relax", initial-state key)
-                backlog: list[tuple[str, str, Any]] = []  # ("run", key, state or None) / ("relax", key, None)
-                groups: dict[str, list[str]] = {}
+                _Dispatch(self, executor, n_workers).run()
+        finally:
+            if client is not None:
+                client.close()
 
-                def submit(kind: str, key: str, initial: tuple | None = None) -> None:
-                    if kind == "relax":
-                        futures[executor.submit(relax_initial_state, unique[groups[key][0]])] = ("relax", key)
-                        return
-                    kw = {} if initial is None else {"initial": initial}
-                    if default_runner:
-                        kw["keep_checkpoint"] = True
-                    fut = executor.submit(runner, unique[key], checkpoint=ckpts[key], progress=False, **kw)
-                    futures[fut] = ("run", key)
-
-                def pump() -> None:
-                    """Hand out the backlog: to the own pool no more tasks than it has workers (a task queued in
-                    the pool could no longer be withdrawn), to a given executor all; none once stopping."""
-                    while backlog and not stopping.signum and (own_pool is None or len(futures) < n_workers):
-                        kind, key, initial = backlog.pop(0)
-                        try:
-                            submit(kind, key, initial)
-                        except BrokenProcessPool as exc:  # a worker died: nothing more can run here
-                            for k in ([key] if kind == "run" else groups[key]):
-                                failures[k] = exc
-                            backlog.clear()
-
-                def collect(done) -> None:
-                    # the finished runs are kept before a failed one is looked at
-                    for fut in sorted(done, key=lambda f: f.cancelled() or f.exception() is not None):
-                        kind, key = futures.pop(fut)
-                        if fut.cancelled():
-                            continue
-                        exc = fut.exception()
-                        if exc is None and kind == "run":
-                            store(key, fut.result())
-                            continue
-                        if exc is None:
-                            state = fut.result()  # keep it (a later ensemble at another mu reuses it), then run
-                            try:
-                                protocol.store_initial_state(unique[groups[key][0]], state, cache.initial)
-                            except ValueError as err:
-                                exc = err
-                            else:
-                                backlog.extend(("run", k, state) for k in groups[key])
-                                continue
-                        if isinstance(exc, RunInterrupted):  # stopped: its checkpoint, if it began, is kept
-                            if not stopping.signum:  # a worker was signalled (SIGTERM): the ensemble stops
-                                stopping.request(exc.signum if exc.signum in (signal.SIGINT, signal.SIGTERM)
-                                                 else signal.SIGTERM)
-                            continue
-                        if stopping.signum and isinstance(exc, BrokenProcessPool):
-                            continue  # its workers ended at once (a repeated interrupt)
-                        for k in ([key] if kind == "run" else groups[key]):
-                            failures[k] = exc
-
-                def on_first(signum: int) -> None:  # in the signal handler: only the flag
-                    if stop_flag is not None:
-                        stop_flag.value = int(signum)
-
-                def on_repeat(signum: int) -> None:  # a second signal: end the workers now
-                    stop_flag.value = _STOP_NOW
-                    _end_workers(own_pool)
-
-                with StopRequests(on_first, on_repeat if own_pool is not None else None) as stopping:
+    def inline(self) -> None:
+        """The missing runs one after the other in this process (the run's own progress bar for a single run)."""
+        with StopRequests(on_repeat=_stop_at_once) as self.stopping:
+            try:
+                for key in self.missing:
+                    if self.stopping.signum:
+                        break
+                    kw = {"keep_checkpoint": True, "stop": lambda: self.stopping.signum} if self.default_runner else {}
                     try:
-                        if default_runner:
-                            from .dem import protocol
-
-                            first, relax, groups, states = _plan(missing, unique, ckpts, cache.initial)
-                            backlog += [("relax", ikey, None) for ikey in relax]
-                            backlog += [("run", key, states.get(ikey)) for key, ikey in first]
-                        else:
-                            backlog += [("run", key, None) for key in missing]
-                        pump()
-                        polled = time.monotonic()
-                        while futures:
-                            if stopping.signum and own_pool is None:
-                                # a given executor's running tasks cannot be stopped from here: withdraw the
-                                # rest, keep what is done, stop waiting
-                                for fut in list(futures):
-                                    fut.cancel()
-                                collect([f for f in futures if f.done()])
-                                left_running = len(futures)
-                                break
-                            if shared is not None:  # fewer tasks than workers: each takes the cores left free
-                                shared.value = _threads_per_run(ceiling, n_workers, len(futures) + len(backlog))
-                            done, _ = wait(futures, timeout=min(_WAKE_S, PROGRESS_POLL_S),
-                                           return_when=FIRST_COMPLETED)
-                            if bar is not None and (done or time.monotonic() - polled >= PROGRESS_POLL_S):
-                                polled = time.monotonic()
-                                running = [unique[key] for kind, key in futures.values() if kind == "run"]
-                                bar.set_postfix_str(_running_postfix(running, cache, started), refresh=True)
-                            collect(done)
-                            pump()
-                    except BaseException:
-                        if stop_flag is not None:  # the caller fails: its workers stop at their next window
-                            stop_flag.value = stop_flag.value or _STOP_FAILED
-                        for fut in futures:
-                            fut.cancel()
+                        packing = self.runner(self.unique[key], checkpoint=self.ckpts[key],
+                                              progress=self.progress and len(self.missing) == 1, **kw)
+                    except RunInterrupted:
                         raise
-                    finally:
-                        if own_pool is not None:
-                            own_pool.shutdown(wait=True, cancel_futures=True)
-                        if client is not None:
-                            client.close()
-    finally:
-        if bar is not None:
-            bar.close()
-    if stopping.signum:
-        raise EnsembleInterrupted(stopping.signum, _outcome(unique, results, failures, cache, left_running))
-    if failures:
-        raise EnsembleError(_outcome(unique, results, failures, cache)) from next(iter(failures.values()))
-    return [results[k] for k in keys]
+                    except Exception as exc:  # noqa: BLE001 - the others go on; reported at the end
+                        self.failures[key] = exc
+                        continue
+                    self.store(key, packing)
+            except RunInterrupted as exc:  # its checkpoint is saved; a given runner's Ctrl-C too
+                if not self.stopping.signum:
+                    self.stopping.request(exc.signum or signal.SIGINT)
+
+    def outcome(self) -> list[Packing]:
+        """The packings in the order of the specs; or what the call saved, raised as EnsembleInterrupted (stopped)
+        or EnsembleError (some runs failed)."""
+        if self.stopping.signum:
+            raise EnsembleInterrupted(self.stopping.signum, _outcome(self.unique, self.results, self.failures,
+                                                                     self.cache, self.left_running))
+        if self.failures:
+            raise EnsembleError(_outcome(self.unique, self.results, self.failures, self.cache)) \
+                from next(iter(self.failures.values()))
+        return [self.results[k] for k in self.keys]
+
+
+class _Dispatch:
+    """The missing runs of a :class:`_Call` on an executor: the given one (Dask), or an own pool of ``n_workers``
+    spawned processes that share the cores and a stop flag (:mod:`quadrons.workers`).
+
+    Tasks wait in ``backlog`` as ``("run", cache key, grown state or None)`` or ``("relax", initial-state key,
+    None)``; ``futures`` maps each task handed out to its ``(kind, key)``. With the default runner each initial
+    state missing from the cache is grown once, by a "relax" task, before the runs that share it (:func:`_plan`).
+    """
+
+    def __init__(self, call: _Call, executor: Executor | None, n_workers: int) -> None:
+        self.call = call
+        self.n_workers = n_workers
+        self.own_pool = None
+        self.shared = self.stop_flag = None
+        if executor is None:
+            self.ceiling = thread_ceiling()
+            threads = threads_per_run(self.ceiling, n_workers, n_workers)
+            context = multiprocessing.get_context("spawn")
+            self.shared = context.RawValue("i", threads)
+            self.stop_flag = context.RawValue("i", 0)  # the workers' runs read it before every window
+            self.own_pool = ProcessPoolExecutor(max_workers=n_workers, mp_context=context, initializer=init_worker,
+                                                initargs=(threads, os.getpid(), self.shared, self.ceiling,
+                                                          self.stop_flag))
+            executor = self.own_pool
+        self.executor = executor
+        self.futures: dict = {}
+        self.backlog: list[tuple[str, str, Any]] = []
+        self.groups: dict[str, list[str]] = {}
+
+    def submit(self, kind: str, key: str, initial: tuple | None = None) -> None:
+        call = self.call
+        if kind == "relax":
+            self.futures[self.executor.submit(relax_initial_state, call.unique[self.groups[key][0]])] = ("relax", key)
+            return
+        kw = {} if initial is None else {"initial": initial}
+        if call.default_runner:
+            kw["keep_checkpoint"] = True
+        fut = self.executor.submit(call.runner, call.unique[key], checkpoint=call.ckpts[key], progress=False, **kw)
+        self.futures[fut] = ("run", key)
+
+    def pump(self) -> None:
+        """Hand out the backlog: to the own pool no more tasks than it has workers (a task queued in the pool could
+        no longer be withdrawn), to a given executor all; none once stopping."""
+        while (self.backlog and not self.call.stopping.signum
+               and (self.own_pool is None or len(self.futures) < self.n_workers)):
+            kind, key, initial = self.backlog.pop(0)
+            try:
+                self.submit(kind, key, initial)
+            except BrokenProcessPool as exc:  # a worker died: nothing more can run here
+                for k in ([key] if kind == "run" else self.groups[key]):
+                    self.call.failures[k] = exc
+                self.backlog.clear()
+
+    def collect(self, done) -> None:
+        """Take in finished tasks: cache packings, keep grown states (then queue their runs), note failures."""
+        call = self.call
+        # the finished runs are kept before a failed one is looked at
+        for fut in sorted(done, key=lambda f: f.cancelled() or f.exception() is not None):
+            kind, key = self.futures.pop(fut)
+            if fut.cancelled():
+                continue
+            exc = fut.exception()
+            if exc is None and kind == "run":
+                call.store(key, fut.result())
+                continue
+            if exc is None:
+                state = fut.result()  # keep it (a later ensemble at another mu reuses it), then run
+                try:
+                    from .dem import protocol
+
+                    protocol.store_initial_state(call.unique[self.groups[key][0]], state, call.cache.initial)
+                except ValueError as err:
+                    exc = err
+                else:
+                    self.backlog.extend(("run", k, state) for k in self.groups[key])
+                    continue
+            if isinstance(exc, RunInterrupted):  # stopped: its checkpoint, if it began, is kept
+                if not call.stopping.signum:  # a worker was signalled (SIGTERM): the ensemble stops
+                    call.stopping.request(exc.signum if exc.signum in (signal.SIGINT, signal.SIGTERM)
+                                          else signal.SIGTERM)
+                continue
+            if call.stopping.signum and isinstance(exc, BrokenProcessPool):
+                continue  # its workers ended at once (a repeated interrupt)
+            for k in ([key] if kind == "run" else self.groups[key]):
+                call.failures[k] = exc
+
+    def on_first(self, signum: int) -> None:
+        """The first SIGINT/SIGTERM (in the signal handler): only the flag, read by the runs before every window."""
+        if self.stop_flag is not None:
+            self.stop_flag.value = int(signum)
+
+    def on_repeat(self, signum: int) -> None:
+        """A second signal: end the own pool's workers now."""
+        self.stop_flag.value = STOP_NOW
+        end_workers(self.own_pool)
+
+    def run(self) -> None:
+        call = self.call
+        with StopRequests(self.on_first, self.on_repeat if self.own_pool is not None else None) as call.stopping:
+            try:
+                if call.default_runner:
+                    first, relax, self.groups, states = _plan(call.missing, call.unique, call.ckpts,
+                                                              call.cache.initial)
+                    self.backlog += [("relax", ikey, None) for ikey in relax]
+                    self.backlog += [("run", key, states.get(ikey)) for key, ikey in first]
+                else:
+                    self.backlog += [("run", key, None) for key in call.missing]
+                self.pump()
+                self.wait()
+            except BaseException:
+                if self.stop_flag is not None:  # the caller fails: its workers stop at their next window
+                    self.stop_flag.value = self.stop_flag.value or STOP_FAILED
+                for fut in self.futures:
+                    fut.cancel()
+                raise
+            finally:
+                if self.own_pool is not None:
+                    self.own_pool.shutdown(wait=True, cancel_futures=True)
+
+    def wait(self) -> None:
+        """Until every task is done, or a stop leaves a given executor's running tasks behind: collect what
+        finishes, hand out the backlog, share the cores left free, show the running runs' steps."""
+        call = self.call
+        polled = time.monotonic()
+        while self.futures:
+            if call.stopping.signum and self.own_pool is None:
+                # a given executor's running tasks cannot be stopped from here: withdraw the rest, keep what is
+                # done, stop waiting
+                for fut in list(self.futures):
+                    fut.cancel()
+                self.collect([f for f in self.futures if f.done()])
+                call.left_running = len(self.futures)
+                break
+            if self.shared is not None:  # fewer tasks than workers: each takes the cores left free
+                self.shared.value = threads_per_run(self.ceiling, self.n_workers,
+                                                    len(self.futures) + len(self.backlog))
+            done, _ = wait(self.futures, timeout=min(_WAKE_S, PROGRESS_POLL_S), return_when=FIRST_COMPLETED)
+            if call.bar is not None and (done or time.monotonic() - polled >= PROGRESS_POLL_S):
+                polled = time.monotonic()
+                running = [call.unique[key] for kind, key in self.futures.values() if kind == "run"]
+                call.bar.set_postfix_str(_running_postfix(running, call.cache, call.started), refresh=True)
+            self.collect(done)
+            self.pump()
 
 
 #: Seconds between looks of :func:`run` at its stop requests while it waits for an executor.
 _WAKE_S = 0.25
 
-#: The stop flag's value when the caller of a pool fails (not a signal): its workers stop at their next window.
-_STOP_FAILED = -2
-#: The stop flag's value after a repeated interrupt: a worker that gets SIGTERM then ends (:func:`_worker_sigterm`).
-_STOP_NOW = -1
-
 
 def _stop_at_once(signum: int) -> None:
     """A repeated signal during an inline run: stop now (a run in its window still ends the window first)."""
     raise RunInterrupted("stopped at once by a repeated signal", signum)
-
-
-def _end_workers(pool) -> None:
-    """SIGTERM to each worker process of ``pool`` (from a signal handler): each running run saves its checkpoint
-    at the end of its window and the worker ends (see :mod:`quadrons.dem.interrupts`)."""
-    try:
-        procs = list((getattr(pool, "_processes", None) or {}).values())
-    except RuntimeError:  # the pool changed its workers meanwhile
-        return
-    for proc in procs:
-        try:
-            os.kill(proc.pid, signal.SIGTERM)
-        except (ProcessLookupError, TypeError, AttributeError):
-            pass
 
 
 @dataclasses.dataclass(frozen=True)
@@ -701,6 +663,13 @@ class EnsembleInterrupted(KeyboardInterrupt):
     next run), 10 not started"``. Attributes: ``signum`` (the signal), ``cached``, ``checkpointed``,
     ``not_started``, ``total`` (counts over the call's distinct runs), ``failed`` (label -> error, for runs that
     had failed before the stop).
+
+    Parameters
+    ----------
+    signum : int
+        The signal that stopped the call.
+    outcome : _Outcome
+        What the call left in the cache (its counts and failed runs).
     """
 
     def __init__(self, signum: int, outcome: _Outcome) -> None:
@@ -720,6 +689,11 @@ class EnsembleError(RuntimeError):
 
     ``str()`` is one line naming each failed assembly and its error, then what the call cached; ``failed`` maps
     each label to its error; the first run's exception is the ``__cause__``.
+
+    Parameters
+    ----------
+    outcome : _Outcome
+        What the call left in the cache: its counts and the failed runs (label -> ``"Type: first line"``).
     """
 
     def __init__(self, outcome: _Outcome) -> None:
@@ -792,136 +766,6 @@ def _plan(missing: list[str], unique: dict[str, Any], ckpts: dict[str, str], ini
 SCHEDULER_ENV = "QUADRONS_SCHEDULER"
 
 
-@dataclasses.dataclass(frozen=True)
-class RunStatus:
-    """Where one assembly of an ensemble stands in the cache (:func:`status`).
-
-    Attributes
-    ----------
-    params : ProtocolParams
-    state : str
-        ``"done"`` (its packing is cached), ``"checkpointed"`` (a run has started and left a checkpoint: it runs
-        now, or resumes from there next time), ``"damaged"`` (its cached packing, or its checkpoint, cannot be
-        used: unreadable, or another run's; ``problem`` says why; the next ensemble moves it aside and recomputes)
-        or ``"not started"``.
-    steps : int or None
-        Steps run (at the last checkpoint, for a checkpointed run).
-    wall_s, cpu_s : float or None
-        Wall-clock and CPU seconds so far (summed over resumes; see
-        :func:`quadrons.dem.protocol.run_protocol`).
-    converged : bool or None
-        For a finished run: whether it met the tolerances (else it stopped at ``max_steps``).
-    convergence : dict or None
-        The last window's ``position_fluctuation``, ``force_fluctuation``, ``stress_error`` (the three figures
-        the protocol compares with ``tol_position``, ``tol_force``, ``tol_stress``).
-    updated : float or None
-        When the packing or checkpoint was written (seconds since the epoch).
-    problem : str or None
-        For a damaged entry: which file (``packing`` or ``checkpoint``) and what is wrong with it.
-    path : pathlib.Path or None
-        The packing or checkpoint file reported on (None when not started).
-    initial : dict or None
-        The initial state's check and record (:func:`quadrons.dem.protocol.initial_summary`: ``initial_min_gap``
-        in D0, ``initial_contact_pressure``, ``initial_sweeps``, ``initial_pressure_z``), from the packing, the
-        checkpoint, or, for a run not started, the cached initial state when there is one; None if unknown.
-    """
-
-    params: Any
-    state: str
-    steps: int | None = None
-    wall_s: float | None = None
-    cpu_s: float | None = None
-    converged: bool | None = None
-    convergence: dict | None = None
-    updated: float | None = None
-    problem: str | None = None
-    path: Path | None = None
-    initial: dict | None = None
-
-    @property
-    def label(self) -> str:
-        """``"LIS-mu0.01-s0"``: initial state, friction and seed."""
-        return assembly_label(self.params.initial_phi, self.params.mu, self.params.seed)
-
-    def ratios(self) -> dict[str, float]:
-        """Each convergence figure over its tolerance (all below 1: converged); empty without figures."""
-        c = self.convergence or {}
-        p = self.params
-        out = {}
-        for name, tol in (("position_fluctuation", p.tol_position), ("force_fluctuation", p.tol_force),
-                          ("stress_error", p.tol_stress)):
-            if isinstance(c.get(name), (int, float)):
-                out[name] = float(c[name]) / float(tol)
-        return out
-
-
-def status(specs: Iterable[Any], cache_dir: str | os.PathLike | None = None) -> list[RunStatus]:
-    """Where each run of ``specs`` stands: done, checkpointed (with its step and convergence figures), damaged, or
-    not started. Reads the cache; computes nothing, moves nothing.
-
-    What is reported as done is checked: the packing is opened as :func:`run` would use it
-    (:func:`check_cached_packing`: a readable ``.npz`` with a packing's arrays, every member's checksum, and metadata
-    whose parameters and model version give its key; no tessellation). A checkpoint is read whole and checked
-    against the run's parameters likewise (:func:`quadrons.dem.protocol.usable_checkpoint` would accept it). An
-    entry that fails is ``"damaged"``, with the reason in ``problem``.
-
-    Parameters
-    ----------
-    specs : iterable of ProtocolParams
-    cache_dir : path, optional
-        The cache (default :func:`~quadrons.cache.default_cache_dir`).
-
-    Returns
-    -------
-    list of RunStatus
-        In the order of ``specs``.
-    """
-    from .dem.protocol import ProtocolParams, initial_summary, read_checkpoint, read_initial_state
-
-    cache = Cache(cache_dir)
-
-    def cached_initial(spec):
-        path = cache.initial_state(spec)
-        if not path.is_file():
-            return None
-        try:
-            return initial_summary({"initial_state": read_initial_state(path)[3]})
-        except ValueError:  # damaged: the next run moves it aside and grows the state again
-            return None
-
-    out = []
-    for spec in specs:
-        if not isinstance(spec, ProtocolParams):
-            raise TypeError(f"specs must be ProtocolParams; got {type(spec).__name__}")
-        done, ckpt = cache.packing(spec), cache.checkpoint(spec)
-        if done.is_file():
-            updated = done.stat().st_mtime
-            try:
-                meta = check_cached_packing(done, spec).metadata
-            except DamagedEntry as exc:
-                out.append(RunStatus(spec, "damaged", updated=updated, problem=f"packing: {exc}", path=done))
-                continue
-            out.append(RunStatus(spec, "done", steps=meta.get("steps"), wall_s=meta.get("wall_s"),
-                                 cpu_s=meta.get("cpu_s"), converged=meta.get("converged"),
-                                 convergence=meta.get("convergence"), updated=updated, path=done,
-                                 initial=initial_summary(meta)))
-        elif ckpt.is_file():
-            updated = ckpt.stat().st_mtime
-            try:
-                sim, meta = read_checkpoint(ckpt, spec)
-            except ValueError as exc:
-                reason = str(exc)
-                reason = reason[3:] if reason.startswith("is ") else reason
-                out.append(RunStatus(spec, "damaged", updated=updated, problem=f"checkpoint: {reason}", path=ckpt))
-                continue
-            out.append(RunStatus(spec, "checkpointed", steps=int(sim.step), wall_s=meta.get("wall_s"),
-                                 cpu_s=meta.get("cpu_s"), convergence=meta.get("convergence"),
-                                 updated=updated, path=ckpt, initial=initial_summary(meta)))
-        else:
-            out.append(RunStatus(spec, "not started", initial=cached_initial(spec)))
-    return out
-
-
 def dask_client(address: str, timeout: str = "30s"):
     """A ``distributed.Client`` connected to ``address``; a one-line ValueError if it cannot be reached."""
     try:
@@ -942,6 +786,16 @@ def summary_table(packings: Iterable[Packing]) -> list[dict[str, Any]]:
     (None where absent); ``phi`` is total disc area / box area; ``z_mean`` and ``rattler_fraction`` are over the
     force-carrying network with rattlers removed iteratively (:func:`quadrons.network.contact_network`); the
     ``initial_*`` columns are the initial state's check and record (:func:`quadrons.dem.protocol.initial_summary`).
+
+    Parameters
+    ----------
+    packings : iterable of Packing
+        The packings (each one's contact network and rattlers are computed here).
+
+    Returns
+    -------
+    list of dict
+        One row per packing, in order.
     """
     from .dem.protocol import initial_summary
     from .network import contact_network
@@ -972,6 +826,19 @@ def write_summary_csv(rows: Iterable[dict[str, Any]] | Iterable[Packing], path: 
     """Write the summary CSV (header :data:`SUMMARY_COLUMNS`) atomically; accepts rows or packings.
 
     Floats are written with ``repr`` (shortest exact round trip); missing values as empty fields.
+
+    Parameters
+    ----------
+    rows : iterable of dict, or iterable of Packing
+        Rows as :func:`summary_table` makes them (keys beyond :data:`SUMMARY_COLUMNS` are ignored), or packings
+        (when the first item is a Packing), summarised by :func:`summary_table`.
+    path : path-like
+        The CSV file.
+
+    Returns
+    -------
+    Path
+        ``path``.
     """
     rows = list(rows)
     if rows and isinstance(rows[0], Packing):
