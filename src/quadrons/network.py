@@ -26,7 +26,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .packing import Packing, lattice_images, minimum_image_vectors
+from .box import minimum_image_vectors
+from .packing import Packing
 
 __all__ = [
     "DEFAULT_TOL_FACTOR",
@@ -46,7 +47,7 @@ __all__ = [
 DEFAULT_TOL_FACTOR = 1e-6
 
 
-#: Minimum-image separations, orthogonal, tilted or bounded box: :func:`quadrons.packing.minimum_image_vectors`
+#: Minimum-image separations, orthogonal, tilted or bounded box: :func:`quadrons.box.minimum_image_vectors`
 #: (kept here under its older name).
 minimum_image = minimum_image_vectors
 
@@ -112,7 +113,7 @@ def contacts_from_geometry(packing: Packing, tol: float | None = None) -> np.nda
 def _candidate_pairs_tilted(packing: Packing, cutoff: float) -> np.ndarray:
     """Pairs (i, j), i != j, of a tilted periodic packing with a lattice image of j within ``cutoff`` of i.
 
-    The grains and their images within ``cutoff`` of the cell (:func:`quadrons.packing.lattice_images`): every
+    The grains and their images within ``cutoff`` of the cell (:func:`quadrons.box.lattice_images`): every
     pair closer than the cut-off is then a pair of one grain and one grain or image of a plain
     :class:`scipy.spatial.cKDTree`.
     Each pair is returned once, unsorted.
@@ -120,7 +121,7 @@ def _candidate_pairs_tilted(packing: Packing, cutoff: float) -> np.ndarray:
     from scipy.spatial import cKDTree
 
     x = packing.positions
-    points, owner_all = lattice_images(x, packing.box, packing.tilt, cutoff)
+    points, owner_all = packing.periodic_box.images(x, cutoff)
     n_real = x.shape[0]
     pairs = cKDTree(points).query_pairs(r=cutoff, output_type="ndarray").astype(np.int64, copy=False)
     pairs = pairs[(pairs[:, 0] < n_real) | (pairs[:, 1] < n_real)]
@@ -329,7 +330,25 @@ class ContactGeometry:
 
 
 def contact_geometry(packing: Packing, contacts: np.ndarray) -> ContactGeometry:
-    """Branch vectors, overlaps, normals and contact points (paper, Section II) of the given contacts."""
+    """Branch vectors, overlaps, normals and contact points (paper, Section II) of the given contacts.
+
+    Parameters
+    ----------
+    packing : Packing
+        The packing (positions, radii, box).
+    contacts : array_like of int, shape (M, 2)
+        Grain pairs (i, j); the branch vector points from i to j.
+
+    Returns
+    -------
+    ContactGeometry
+        Arrays aligned with ``contacts``.
+
+    Raises
+    ------
+    ValueError
+        A contact joins two coincident centres.
+    """
     contacts = np.asarray(contacts, dtype=np.int64).reshape(-1, 2)
     i, j = contacts[:, 0], contacts[:, 1]
     branch = packing.minimum_image(packing.positions[j] - packing.positions[i])

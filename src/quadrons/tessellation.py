@@ -68,8 +68,9 @@ from typing import Any
 import numba as nb
 import numpy as np
 
+from .box import Box
 from .network import ContactNetwork, contact_geometry, contact_network, grain_centroids
-from .packing import Packing, wrap_into_box
+from .packing import Packing
 
 __all__ = ["Tessellation", "tessellate", "EPSILON", "DEFAULT_MAX_OVERLAP"]
 
@@ -434,6 +435,11 @@ class Tessellation:
         return 0 if self.n_outer_faces == 0 else 2 - self.n_outer_faces
 
     @property
+    def periodic_box(self) -> Box:
+        """The packing's box as one value (:class:`quadrons.box.Box`: lengths, tilt, periodic axes)."""
+        return Box(float(self.box[0]), float(self.box[1]), self.tilt, self.periodic)
+
+    @property
     def box_area(self) -> float:
         return float(self.box[0] * self.box[1])
 
@@ -652,6 +658,21 @@ def tessellate(
     ValueError
         If there are no contacts, if no grain survives rattler removal (no force-carrying network), if a contact
         overlaps by more than ``max_overlap``, or if two contacts of one grain point in the same direction.
+
+    Examples
+    --------
+    A triangular lattice of touching equal discs on a torus: every grain has six contacts, every cell is a triangle
+    of three quadrons, the quadrons tile the box and Euler's relation on the torus, V - E + F = 0, holds.
+
+    >>> import numpy as np
+    >>> from quadrons import Packing, tessellate
+    >>> x = np.array([[i + 0.5 * (j % 2), j * np.sqrt(3) / 2] for j in range(4) for i in range(4)])
+    >>> p = Packing(positions=x, radii=np.full(16, 0.5), box=np.array([4.0, 2 * np.sqrt(3)]))
+    >>> t = tessellate(p)
+    >>> t.n_quadrons, t.n_cells, sorted(set(t.order.tolist())), t.z_mean, t.euler_characteristic
+    (96, 32, [3], 6.0, 0)
+    >>> round(float(t.area.sum() / p.box_area), 12)
+    1.0
     """
     if network is None:
         network = contact_network(packing, tol=tol, from_geometry=from_geometry)
@@ -693,6 +714,7 @@ def tessellate(
     rad = packing.radii
     box = packing.box
     tilt = packing.tilt
+    pbox = packing.periodic_box
 
     m = contacts.shape[0]
     n_he = 2 * m
@@ -727,7 +749,7 @@ def tessellate(
         face, order_he, offset, ptr, next_he, src, dst, x, box, tilt, arm_src, arm_dst, c_off
     )
     order_cells = np.diff(ptr)
-    periodic = packing.periodic
+    periodic = pbox.periodic
     outer, boundary, edge_grains = _outer_faces(packing, face, dst, cell_area, wraps, n)
     if outer.any():
         euler = int(in_net.sum()) - m + int((~outer).sum())
@@ -756,8 +778,8 @@ def tessellate(
 
     e_q = order_cells[face]
     out_arrays = dict(
-        contact_points=wrap_into_box(geom.points, box, tilt, periodic),
-        grain_centroids=np.where(in_net[:, None], wrap_into_box(centroids, box, tilt, periodic), x),
+        contact_points=pbox.wrap(geom.points),
+        grain_centroids=np.where(in_net[:, None], pbox.wrap(centroids), x),
         grain=dst,
         cell=face,
         cell_order=e_q.astype(np.int64),
@@ -769,7 +791,7 @@ def tessellate(
         order=order_cells.astype(np.int64),
         cell_ptr=ptr.astype(np.int64),
         cell_quadrons=cell_quadrons,
-        cell_centroid=wrap_into_box(cell_c, box, tilt, periodic),
+        cell_centroid=pbox.wrap(cell_c),
         cell_area=cell_area,
         cell_distinct_grains=distinct,
         wraps=wraps,
