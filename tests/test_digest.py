@@ -12,6 +12,7 @@ import numpy as np
 import pytest
 
 from quadrons import digest, ensemble, figures, statistics, structure, verdicts
+from quadrons.assemblies import assembly_label
 from quadrons.cache import Cache, cache_key
 from quadrons.cli import main
 from quadrons.presets import get_preset
@@ -214,7 +215,7 @@ def test_a_damaged_cached_packing_is_named_or_listed_as_missing(smoke, tmp_path,
     bad = Cache(cache).packing(specs[1])
     bad.write_bytes(bad.read_bytes()[: bad.stat().st_size // 2])
     damaged = bad.read_bytes()
-    label = digest._label(specs[1])
+    label = assembly_label(specs[1].initial_phi, specs[1].mu, specs[1].seed)
     where = rf"{label} \(packings/{bad.name}: truncated or corrupt"
     with pytest.raises(ValueError, match=rf"^1 cached packing\(s\) damaged: {where}"):
         digest.digest_ensemble(specs, cache_dir=cache, n_boot=0, with_evidence=False)

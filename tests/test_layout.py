@@ -22,8 +22,7 @@ PACKAGE = SRC / "quadrons"
 #: Modules allowed past :data:`MAX_LINES`: the numba kernels of the engine, whose loops are long by nature.
 KERNELS = {"quadrons.dem.hard_discs"}
 #: Modules still to be split (issue 20, moves 2, 3 and 5); each must still exceed the limit, so the list shrinks.
-STILL_TO_SPLIT = {"quadrons.statistics", "quadrons.figures", "quadrons.evidence", "quadrons.cli",
-                  "quadrons.packing", "quadrons.ensemble"}
+STILL_TO_SPLIT: set[str] = set()
 MAX_LINES = 900
 
 

@@ -101,6 +101,20 @@ def assembly_key(state: str, mu: float, seed: int) -> str:
 def assembly_label(initial_phi: float, mu: float, seed: int) -> str:
     """:func:`assembly_key` of the assembly grown from the initial state at ``initial_phi``.
 
+    Parameters
+    ----------
+    initial_phi : float
+        Packing fraction of the initial state, named by :func:`state_name`.
+    mu : float
+        Friction coefficient.
+    seed : int
+        Realisation.
+
+    Returns
+    -------
+    str
+        ``"<state>-mu<mu>-s<seed>"``.
+
     Examples
     --------
     >>> assembly_label(0.76, 0.1, 2)

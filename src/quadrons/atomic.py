@@ -51,7 +51,23 @@ def current_umask() -> int:
 
 
 def write_error(exc: OSError, destination: str | os.PathLike) -> OSError:
-    """``exc`` as ``OSError(errno, "cannot write DESTINATION: reason")`` (same errno, so the same subclass)."""
+    """``exc`` as ``OSError(errno, "cannot write DESTINATION: reason")`` (same errno, so the same subclass).
+
+    Parameters
+    ----------
+    exc : OSError
+        The error a write raised. One that already names its destination (an ``exc.destination`` attribute set,
+        i.e. one this function made) is returned as it is.
+    destination : path-like
+        The file being written, named in the message.
+
+    Returns
+    -------
+    OSError
+        A new error, its ``destination`` attribute set to ``os.fspath(destination)``; the reason is
+        ``exc.strerror``, else ``str(exc)``, else the exception's class name. Without an errno on ``exc``, a plain
+        ``OSError(message)``.
+    """
     if getattr(exc, "destination", None) is not None:
         return exc
     dest = os.fspath(destination)

@@ -8,8 +8,9 @@ sources, the library's sources, the lock) and the parameters it ran with.
 **Staleness** (:func:`is_stale`): an executed copy is reused unless it is missing, its stamp is missing, the
 fingerprint changed (the notebook, the library or the lock changed), it ran with another preset than the one
 asked for, or (for a chapter that reads the others' numbers, such as the verdicts) one of those was re-executed.
-Chapters run in name order, so the verdicts (07) come after the chapters they read. A copy made by ``quadrons run NOTEBOOK -y ...`` with custom parameters at the same preset is therefore
-kept by the next ``make book`` (that is how the book shows it) until the code changes; ``make clean`` forgets it.
+Chapters run in name order, so the verdicts (07) come after the chapters they read. A copy made by
+``quadrons run NOTEBOOK -y ...`` with custom parameters at the same preset is therefore kept by the next
+``make book`` (that is how the book shows it) until the code changes; ``make clean`` forgets it.
 
 Execution writes a hidden partial file and renames it into place only on success, then writes the stamp: an
 interrupted or failed run leaves the previous executed copy and stamp as they were.
@@ -54,7 +55,18 @@ NOTEBOOK_DIR = Path("notebooks")
 
 
 def chapters(root: str | os.PathLike = ".") -> list[str]:
-    """The chapter notebooks' names (``01_packing``, ...), sorted."""
+    """The chapter notebooks' names (``01_packing``, ...), sorted.
+
+    Parameters
+    ----------
+    root : path-like
+        The repository root; the chapters are its ``notebooks/*.ipynb``.
+
+    Returns
+    -------
+    list of str
+        The notebooks' stems, sorted; empty if there are none.
+    """
     return sorted(p.stem for p in (Path(root) / NOTEBOOK_DIR).glob("*.ipynb"))
 
 
@@ -99,7 +111,30 @@ def _dependency_digest(name: str, root: Path) -> str | None:
 
 
 def is_stale(name: str, preset: str, root: str | os.PathLike = ".") -> tuple[bool, str]:
-    """Whether chapter ``name`` must be re-executed for ``preset``, and why (one line)."""
+    """Whether chapter ``name`` must be re-executed for ``preset``, and why (one line).
+
+    Parameters
+    ----------
+    name : str
+        The chapter (``notebooks/NAME.ipynb``).
+    preset : str
+        The preset it is to be executed at.
+    root : path-like
+        The repository root.
+
+    Returns
+    -------
+    stale : bool
+        True if the executed copy or its stamp is missing, the fingerprint changed, it ran at another preset, or
+        (for a chapter that reads the others) a chapter it reads was re-executed.
+    why : str
+        The reason, one line (``"up to date"`` when not stale).
+
+    Raises
+    ------
+    ValueError
+        No such notebook.
+    """
     root = Path(root)
     src, out, stamp = _paths(name, root)
     if not out.is_file():
@@ -118,6 +153,25 @@ def is_stale(name: str, preset: str, root: str | os.PathLike = ".") -> tuple[boo
 
 def execute(name: str, parameters: dict[str, Any], root: str | os.PathLike = ".", progress: bool = True) -> Path:
     """Execute chapter ``name`` with ``parameters`` (``preset`` included) into ``book/_generated/``; write its stamp.
+
+    The stamp records the notebook's fingerprint, ``parameters``, the digest of the chapters it reads (if any) and
+    the wall time of the run (``wall_s``, seconds).
+
+    Parameters
+    ----------
+    name : str
+        The chapter (``notebooks/NAME.ipynb``).
+    parameters : dict
+        The papermill parameters; must be canonical-JSON serialisable.
+    root : path-like
+        The repository root, also papermill's working folder.
+    progress : bool
+        Show papermill's progress bar.
+
+    Returns
+    -------
+    Path
+        The executed copy, ``book/_generated/NAME.ipynb``.
 
     Raises
     ------
@@ -148,6 +202,26 @@ def execute_file(src: str | os.PathLike, out: str | os.PathLike, parameters: dic
     papermill writes a hidden partial file beside ``out``, tagged for reading (:func:`article_view`) and renamed
     onto ``out`` only on success: a failed run leaves ``out`` as it was. No stamp (:func:`execute` adds it for a
     chapter).
+
+    Parameters
+    ----------
+    src : path-like
+        The notebook to execute.
+    out : path-like
+        The executed copy (its folder is created).
+    parameters : dict
+        The papermill parameters.
+    root : path-like
+        papermill's working folder.
+    progress : bool
+        Show papermill's progress bar.
+    shown : str, optional
+        How the notebook is named in an error (the ``notebook`` attribute); default ``str(src)``.
+
+    Returns
+    -------
+    Path
+        ``out``.
 
     Raises
     ------
@@ -195,7 +269,17 @@ def article_view(nb: Any) -> Any:
     Of the others a cell keeps only the rich ones (:data:`RICH_MIMES`), none under ``remove-output``, no image in
     a cell that glues images, and no image that a glued output of the notebook holds too (the figure is shown once,
     where its caption is); with none left it is tagged ``remove-cell``, otherwise ``hide-input`` (unless
-    ``show-input``).
+    ``show-input``). A cell tagged ``parameters`` or ``injected-parameters`` is always tagged ``remove-cell``.
+
+    Parameters
+    ----------
+    nb : nbformat.NotebookNode
+        The executed notebook (nbformat version 4).
+
+    Returns
+    -------
+    nbformat.NotebookNode
+        ``nb`` itself, modified.
     """
     glued_images = {o["data"][k] for c in nb.cells if c.get("cell_type") == "code" for o in c.get("outputs", [])
                     if _is_glue(o) for k in (o.get("data") or {}) if "image/" in k}
@@ -233,7 +317,20 @@ def article_view(nb: Any) -> Any:
 def build_stamp(root: str | os.PathLike = ".") -> tuple[str, str]:
     """(the commit, the build date) printed on the PDF's title page: ``git rev-parse --short=12 HEAD`` of ``root``
     (with ``+changes`` when the work tree differs from it; ``"not a git checkout"`` otherwise) and the date, from
-    ``$SOURCE_DATE_EPOCH`` when set (reproducible builds), else today (UTC), as ``YYYY-MM-DD``."""
+    ``$SOURCE_DATE_EPOCH`` when set (reproducible builds), else today (UTC), as ``YYYY-MM-DD``.
+
+    Parameters
+    ----------
+    root : path-like
+        The folder git is run in.
+
+    Returns
+    -------
+    commit : str
+        The short commit, possibly with ``+changes`` (tracked files only), or ``"not a git checkout"``.
+    date : str
+        ``YYYY-MM-DD``.
+    """
     import datetime
     import subprocess
 
@@ -322,7 +419,18 @@ def pdf_config(root: str | os.PathLike = ".", out: str | os.PathLike | None = No
 
 
 def cell_error(exc) -> str:
-    """The one line for a :class:`papermill.PapermillExecutionError`: the notebook, the cell, its error."""
+    """The one line for a :class:`papermill.PapermillExecutionError`: the notebook, the cell, its error.
+
+    Parameters
+    ----------
+    exc : papermill.PapermillExecutionError
+        The error; its ``notebook`` attribute (set by :func:`execute_file`) names the notebook, if present.
+
+    Returns
+    -------
+    str
+        ``"NOTEBOOK: cell [N] raised ENAME: first line of the message; the previous executed copy is unchanged"``.
+    """
     evalue = next((line.strip() for line in str(exc.evalue or "").splitlines() if line.strip()), "")
     where = getattr(exc, "notebook", None) or "the notebook"
     return (f"{where}: cell [{exc.exec_count}] raised {exc.ename}" + (f": {evalue}" if evalue else "")
@@ -359,7 +467,19 @@ class BookPlan:
     def seconds_left(self, done: Sequence[str] = ()) -> float | None:
         """Estimated seconds for the chapters not yet in ``done`` (their last durations) plus the missing
         packings (on one process per core, as :func:`quadrons.ensemble.run` computes them); None if any part has no
-        estimate."""
+        estimate.
+
+        Parameters
+        ----------
+        done : sequence of str
+            The chapters already executed. Once any is, the missing packings count as computed (the first chapter
+            computes them) and no longer add to the estimate.
+
+        Returns
+        -------
+        float or None
+            Seconds.
+        """
         total = 0.0
         for name, run, _, last in self.steps:
             if run and name not in done:
@@ -402,7 +522,30 @@ def _duration(seconds: float | None) -> str:
 
 
 def packings_missing(preset: str, cache_dir: str | os.PathLike | None = None) -> tuple[int, int, float | None]:
-    """(assemblies of ``preset``, how many the packing cache lacks, mean DEM wall seconds of the cached ones)."""
+    """(assemblies of ``preset``, how many the packing cache lacks, mean DEM wall seconds of the cached ones).
+
+    Parameters
+    ----------
+    preset : str
+        A preset's name (:func:`quadrons.presets.get_preset`).
+    cache_dir : path-like, optional
+        The packing cache; default the default cache (:class:`quadrons.cache.Cache`).
+
+    Returns
+    -------
+    total : int
+        The preset's assemblies.
+    missing : int
+        How many have no cached packing file.
+    wall_s : float or None
+        Mean of the ``wall_s`` metadata (seconds) of the cached packings that have one; None if none has. A cached
+        file that cannot be read is neither missing nor timed.
+
+    Raises
+    ------
+    ValueError
+        Unknown preset.
+    """
     from .cache import Cache
     from .packing import load_packing
     from .presets import get_preset
@@ -426,7 +569,25 @@ def packings_missing(preset: str, cache_dir: str | os.PathLike | None = None) ->
 def plan(preset: str, root: str | os.PathLike = ".", names: Sequence[str] | None = None, force: bool = False,
          cache_dir: str | os.PathLike | None = None) -> BookPlan:
     """What :func:`execute_stale` would do: the chapters to execute and why, the packings the cache lacks, the
-    estimated time (see :class:`BookPlan`)."""
+    estimated time (see :class:`BookPlan`).
+
+    Parameters
+    ----------
+    preset : str
+        The preset to execute at. An unknown one gives no packing counts (the chapters report it when they run).
+    root : path-like
+        The repository root.
+    names : sequence of str, optional
+        The chapters to consider, in this order; default all (:func:`chapters`).
+    force : bool
+        Execute every chapter, stale or not (the reason given is then ``"forced"``).
+    cache_dir : path-like, optional
+        The packing cache to count; default the default one, as the notebooks read.
+
+    Returns
+    -------
+    BookPlan
+    """
     root = Path(root)
     steps = []
     for name in names or chapters(root):
@@ -444,7 +605,26 @@ def plan(preset: str, root: str | os.PathLike = ".", names: Sequence[str] | None
 def execute_stale(preset: str, root: str | os.PathLike = ".", names: Sequence[str] | None = None,
                   force: bool = False) -> list[str]:
     """Execute every stale chapter (or all with ``force``) at ``preset``, saying first what it will do and, before
-    each chapter, its place and the time left (:func:`plan`); returns the names executed."""
+    each chapter, its place and the time left (:func:`plan`); returns the names executed.
+
+    Each chapter is executed with parameters ``{"preset": preset}``; the plan counts the default packing cache.
+
+    Parameters
+    ----------
+    preset : str
+        The preset to execute at.
+    root : path-like
+        The repository root.
+    names : sequence of str, optional
+        The chapters to consider; default all.
+    force : bool
+        Execute them all, stale or not.
+
+    Returns
+    -------
+    list of str
+        The chapters executed, in order.
+    """
     p = plan(preset, root, names, force)
     print(p.describe(), flush=True)
     todo = p.to_execute
@@ -466,7 +646,21 @@ def execute_stale(preset: str, root: str | os.PathLike = ".", names: Sequence[st
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    """``python -m quadrons.book [--preset P] [--force] [NAME ...]``: execute the stale chapters (the Makefile's step)."""
+    """``python -m quadrons.book [--preset P] [--force] [NAME ...]``: execute the stale chapters (the Makefile's step).
+
+    Then writes the appendix "Reproducing this book". ``--root DIR`` sets the repository root;
+    ``--pdf-config FILE`` only writes the PDF build's configuration (:func:`pdf_config`) and exits.
+
+    Parameters
+    ----------
+    argv : sequence of str, optional
+        The arguments; default ``sys.argv[1:]``.
+
+    Returns
+    -------
+    int
+        The exit status: 0, or 2 after a one-line error (a ValueError, or a cell that raised).
+    """
     import argparse
 
     ap = argparse.ArgumentParser(prog="python -m quadrons.book")

@@ -82,7 +82,19 @@ def _field_kind(f: dataclasses.Field) -> str | None:
 
 
 def canonical_params(params) -> dict[str, Any]:
-    """``params.to_dict()`` with int and float fields cast to their declared types (numpy scalars too)."""
+    """``params.to_dict()`` with int and float fields cast to their declared types (numpy scalars too).
+
+    Parameters
+    ----------
+    params : ProtocolParams
+        Any dataclass with a ``to_dict()`` method; a field annotated ``int`` holding an integral value becomes an
+        int, one annotated ``float`` a float (booleans are left as they are, as are fields ``to_dict`` leaves out).
+
+    Returns
+    -------
+    dict
+        The plain-type parameters, as :func:`cache_key` hashes them.
+    """
     d = params.to_dict()
     for f in dataclasses.fields(params):
         if f.name not in d:
@@ -97,14 +109,38 @@ def canonical_params(params) -> dict[str, Any]:
 
 
 def cache_key(params, model_version: str | None = None) -> str:
-    """SHA-256 hex digest naming one assembly: canonical parameters + DEM model version."""
+    """SHA-256 hex digest naming one assembly: canonical parameters + DEM model version.
+
+    Parameters
+    ----------
+    params : ProtocolParams
+        The run.
+    model_version : str, optional
+        Default :data:`quadrons.dem.params.DEM_MODEL_VERSION` (read at each call).
+
+    Returns
+    -------
+    str
+        64 hexadecimal digits: :func:`content_key` of ``{"model_version": ..., "params": canonical_params(params)}``.
+    """
     version = dem_params.DEM_MODEL_VERSION if model_version is None else model_version
     return content_key({"model_version": str(version), "params": canonical_params(params)})
 
 
 def initial_state_key(params) -> str:
     """SHA-256 of what the initial state depends on: N, phi0, seed, the size distribution's sigma, the Verlet skin
-    and :data:`~quadrons.dem.params.DEM_MODEL_VERSION` (not mu, nor anything of the compression)."""
+    and :data:`~quadrons.dem.params.DEM_MODEL_VERSION` (not mu, nor anything of the compression).
+
+    Parameters
+    ----------
+    params : ProtocolParams
+        The run; only ``n_grains``, ``initial_phi``, ``seed``, ``size_sigma`` and ``skin`` are read.
+
+    Returns
+    -------
+    str
+        64 hexadecimal digits (:func:`content_key` with ``compact=False``).
+    """
     ident = {"n_grains": int(params.n_grains), "initial_phi": float(params.initial_phi), "seed": int(params.seed),
              "size_sigma": float(params.size_sigma), "skin": float(params.skin),
              "model_version": dem_params.DEM_MODEL_VERSION}
@@ -180,25 +216,87 @@ class Cache:
         return self.root / "fcm"
 
     def packing(self, params) -> Path:
-        """Where the packing of ``params`` (a ProtocolParams, or its :func:`cache_key`) is, or would be, kept."""
+        """Where the packing of ``params`` (a ProtocolParams, or its :func:`cache_key`) is, or would be, kept.
+
+        Parameters
+        ----------
+        params : ProtocolParams or str
+            The run, or its key (used as given).
+
+        Returns
+        -------
+        Path
+            ``<cache>/packings/<key>.npz``.
+        """
         return self.packings / f"{_key(params)}.npz"
 
     def checkpoint(self, params) -> Path:
-        """Where the run of ``params`` (a ProtocolParams, or its :func:`cache_key`) keeps its checkpoint."""
+        """Where the run of ``params`` (a ProtocolParams, or its :func:`cache_key`) keeps its checkpoint.
+
+        Parameters
+        ----------
+        params : ProtocolParams or str
+            The run, or its key (used as given).
+
+        Returns
+        -------
+        Path
+            ``<cache>/checkpoints/<key>.ckpt``.
+        """
         return self.checkpoints / f"{_key(params)}.ckpt"
 
     def initial_state(self, params) -> Path:
-        """Where the initial state of ``params`` is kept (shared by the runs that differ only in friction)."""
+        """Where the initial state of ``params`` is kept (shared by the runs that differ only in friction).
+
+        Parameters
+        ----------
+        params : ProtocolParams
+            The run.
+
+        Returns
+        -------
+        Path
+            ``<cache>/initial/<key>.npz``, key :func:`initial_state_key`.
+        """
         return initial_state_path(params, self.initial)
 
     def free_cells(self, order: int, n_cells: int, seed: int = 0, **kwargs: Any) -> Path:
-        """Where the free cells of these arguments (those of :func:`cached_free_cells`) are kept."""
+        """Where the free cells of these arguments (those of :func:`cached_free_cells`) are kept.
+
+        Parameters
+        ----------
+        order : int
+            Cell order e (>= 3).
+        n_cells : int
+            Accepted cells (>= 1).
+        seed : int
+            Seed of the ensemble (>= 0).
+        **kwargs
+            ``sigma``, ``median``, ``angles``, ``solved`` (part of the key); ``vertex``, ``max_attempts``,
+            ``progress`` are accepted and ignored. Any other name is a ValueError.
+
+        Returns
+        -------
+        Path
+            ``<cache>/fcm/<key>.npz``, key :func:`fcm_cache_key`.
+        """
         params, _ = _split_fcm_kwargs(order, n_cells, seed, kwargs)
         return self.fcm / f"{fcm_cache_key(params)}.npz"
 
     def shown(self, path: str | os.PathLike) -> str:
         """``path`` relative to the cache folder where it lies in it (``packings/<key>.npz``), else whole: how
-        messages name an entry."""
+        messages name an entry.
+
+        Parameters
+        ----------
+        path : path-like
+            A file, compared with the cache folder as given (not resolved).
+
+        Returns
+        -------
+        str
+            The relative path in POSIX form, or ``str(path)``.
+        """
         try:
             return Path(path).relative_to(self.root).as_posix()
         except ValueError:
@@ -250,6 +348,24 @@ def check_cached_packing(path: str | os.PathLike, params) -> Packing:
     that give the cache key of ``params`` (a packing filed under another key, or one without metadata, is refused).
     Reads the file once; computes nothing else (no tessellation). A user's own packing without metadata is read
     by :meth:`Packing.load` as always: only the cache is strict.
+
+    Parameters
+    ----------
+    path : path-like
+        The cached file.
+    params : ProtocolParams
+        The run it is filed for.
+
+    Returns
+    -------
+    Packing
+        The packing read.
+
+    Raises
+    ------
+    DamagedEntry
+        Unreadable, empty, not an ``.npz`` archive, not a valid packing, or not the run of ``params``; ``str()`` is
+        the reason.
     """
     path = Path(path)
     try:
@@ -290,6 +406,23 @@ def fcm_params(order: int, n_cells: int, seed: int = 0, sigma: float | None = No
     :attr:`~quadrons.freecell.FreeCells.v`), nor are ``max_attempts`` and ``progress`` (they change whether a
     request succeeds, not the cells it gives).
 
+    Parameters
+    ----------
+    order : int
+        Cell order e (>= 3).
+    n_cells : int
+        Accepted cells (>= 1).
+    seed : int
+        Seed of the ensemble (>= 0).
+    sigma : float, optional
+        Width of the log-normal diameters (>= 0); default :data:`quadrons.sizes.DEFAULT_SIGMA`.
+    median : float
+        Median diameter (> 0; length units, D0 = 1).
+    angles : {"simplex", "uniform"}
+        How the free turning angles are drawn.
+    solved : {"consecutive", "spread"}
+        Which three angles Newton solves.
+
     Returns
     -------
     dict
@@ -326,7 +459,21 @@ def fcm_params(order: int, n_cells: int, seed: int = 0, sigma: float | None = No
 
 def fcm_cache_key(params: dict[str, Any], model_version: str | None = None) -> str:
     """SHA-256 hex digest naming one free-cell ensemble: :func:`fcm_params` + the FCM model version
-    (default :data:`quadrons.freecell.FCM_MODEL_VERSION`)."""
+    (default :data:`quadrons.freecell.FCM_MODEL_VERSION`).
+
+    Parameters
+    ----------
+    params : dict
+        Keyword arguments of :func:`fcm_params` (``order``, ``n_cells``, and any of ``seed``, ``sigma``,
+        ``median``, ``angles``, ``solved``); checked and made canonical again.
+    model_version : str, optional
+        Default :data:`quadrons.freecell.FCM_MODEL_VERSION`.
+
+    Returns
+    -------
+    str
+        64 hexadecimal digits.
+    """
     if model_version is None:
         from .freecell import FCM_MODEL_VERSION as model_version
     return content_key({"model_version": str(model_version), "params": fcm_params(**params)})
@@ -397,8 +544,12 @@ def cached_free_cells(order: int, n_cells: int, seed: int = 0, cache_dir: str | 
 
     Parameters
     ----------
-    order, n_cells, seed
-        As in :func:`~quadrons.freecell.free_cells`.
+    order : int
+        Cell order e (>= 3), as in :func:`~quadrons.freecell.free_cells`.
+    n_cells : int
+        Accepted cells wanted (>= 1).
+    seed : int
+        Seed of ``numpy.random.default_rng`` (>= 0).
     cache_dir : path, optional
         Cache folder (default :func:`default_cache_dir`).
     **kwargs

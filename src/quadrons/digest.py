@@ -8,8 +8,8 @@ them is small. A digest keeps, for every assembly (one :class:`~quadrons.structu
 - the number of cells of each order e: :math:`Q(e)`, its bootstrap errors (cells resampled) and the σ_r collapse
   are recomputed from these counts *exactly* (each cell is one unit of that bootstrap);
 - histograms on fixed edges (:data:`V_EDGES`, :data:`U_EDGES`, :func:`conditional_edges`) of :math:`v`, :math:`u`
-  and of :math:`v` in cells of each order (:math:`P(v\\mid e)`, e = 3 ... :data:`MAX_ORDER`), as counts with cluster-bootstrap standard errors of
-  the density (cells resampled, ``n_boot`` resamples, seeded);
+  and of :math:`v` in cells of each order (:math:`P(v\\mid e)`, e = 3 ... :data:`MAX_ORDER`), as counts with
+  cluster-bootstrap standard errors of the density (cells resampled, ``n_boot`` resamples, seeded);
 - the conditional means :math:`\\bar v(e)` with bootstrap errors (and the numbers of cells and quadrons per order).
 
 Beside the assemblies, the numbers the paper's claims are judged by, computed on the full records of the digested
@@ -123,7 +123,18 @@ class AssemblyDigest:
         return f"{self.initial_state}, μ = {self.mu:g}"
 
     def pdf(self, name: str) -> Pdf:
-        """The stored histogram ``name`` (``"v"``, ``"u"``, ``"v|3"``, ...); KeyError names the ones there are."""
+        """The stored histogram ``name`` (``"v"``, ``"u"``, ``"v|3"``, ...); KeyError names the ones there are.
+
+        Parameters
+        ----------
+        name : str
+            ``"v"``, ``"u"`` or ``"v|<e>"`` (an order with cells, e <= :data:`MAX_ORDER`).
+
+        Returns
+        -------
+        Pdf
+            The binned density on the digest's fixed edges, with its bootstrap errors.
+        """
         try:
             return self.pdfs[name]
         except KeyError:
@@ -260,7 +271,21 @@ class EnsembleDigest:
     # -------------------------------------------------------------------------------------------- writing
     def save(self, folder: str | Path) -> Path:
         """Write the five files (and ``evidence.json`` when there is evidence) into ``folder`` (created), each
-        atomically. Returns the folder."""
+        atomically. Returns the folder.
+
+        ``provenance.json`` is written last, so a digest is complete once it is there; without evidence an
+        ``evidence.json`` left in ``folder`` is removed.
+
+        Parameters
+        ----------
+        folder : path-like
+            The digest's folder.
+
+        Returns
+        -------
+        Path
+            ``folder``.
+        """
         folder = Path(folder)
         folder.mkdir(parents=True, exist_ok=True)
         rows = [a.record() for a in self.assemblies]
@@ -358,11 +383,21 @@ def _read_csv(path: Path, required: Sequence[str]) -> list[dict[str, Any]]:
 def load(folder: str | Path) -> EnsembleDigest:
     """Read a digest written by :meth:`EnsembleDigest.save`.
 
+    Parameters
+    ----------
+    folder : path-like
+        The digest's folder (with ``provenance.json`` of format :data:`DIGEST_FORMAT`).
+
+    Returns
+    -------
+    EnsembleDigest
+        Its assemblies, provenance and evidence (empty without ``evidence.json``; a null number read as NaN).
+
     Raises
     ------
     ValueError
-        A file or column is missing, or the tables disagree (a histogram or count of an assembly that is not in
-        ``summary.csv``, bins that do not join up).
+        No ``provenance.json`` or another format, a file or column is missing, or the tables disagree (a histogram
+        or count of an assembly that is not in ``summary.csv``, bins that do not join up).
     """
     folder = Path(folder)
     prov_path = folder / "provenance.json"
@@ -437,8 +472,10 @@ def digest_ensemble(specs: Sequence[Any], cache_dir: str | Path | None = None, p
         The cache (default :func:`quadrons.cache.default_cache_dir`).
     preset : str, optional
         Recorded in the provenance.
-    n_boot, seed
-        Bootstrap of the errors (see :func:`digest_assembly`).
+    n_boot : int
+        Bootstrap resamples of the errors (see :func:`digest_assembly`); at least 20 with ``with_evidence``.
+    seed : int
+        Seed of the bootstraps.
     allow_missing : bool
         Digest what is there and list the rest under ``provenance["missing"]``; else a missing packing is an
         error that names it. A cached packing that cannot be used (unreadable, or not the run its key names:

@@ -26,7 +26,25 @@ REFERENCE_PHI = INITIAL_STATES["IIS"]
 
 
 def n_grains_for(n_ref: int, initial_phi: float) -> int:
-    """Grain count at ``initial_phi`` in the box that holds ``n_ref`` grains at phi0 = 0.82 (rounded half up)."""
+    """Grain count at ``initial_phi`` in the box that holds ``n_ref`` grains at phi0 = 0.82 (rounded half up).
+
+    Parameters
+    ----------
+    n_ref : int
+        Grain count at :data:`REFERENCE_PHI` (IIS, phi0 = 0.82).
+    initial_phi : float
+        Packing fraction :math:`\\phi_0` of the initial state.
+
+    Returns
+    -------
+    int
+        :math:`\\lfloor n_\\mathrm{ref}\\,\\phi_0 / 0.82 + 1/2 \\rfloor` (the module docstring's N(phi0)).
+
+    Examples
+    --------
+    >>> n_grains_for(21400, 0.76), n_grains_for(21400, 0.84)
+    (19834, 21922)
+    """
     return int(math.floor(n_ref * float(initial_phi) / REFERENCE_PHI + 0.5))
 
 
@@ -67,7 +85,19 @@ class Preset:
         return tuple(INITIAL_STATES[s] for s in self.initial_states)
 
     def n_grains(self, initial_phi: float, n_ref: int | None = None) -> int:
-        """Grain count at ``initial_phi`` (see :func:`n_grains_for`)."""
+        """Grain count at ``initial_phi`` (see :func:`n_grains_for`).
+
+        Parameters
+        ----------
+        initial_phi : float
+            Packing fraction :math:`\\phi_0` of the initial state.
+        n_ref : int, optional
+            Grain count at phi0 = 0.82; default the preset's ``n_ref``.
+
+        Returns
+        -------
+        int
+        """
         return n_grains_for(self.n_ref if n_ref is None else n_ref, initial_phi)
 
     def specs(
@@ -113,7 +143,17 @@ class Preset:
         return out
 
     def with_(self, **changes: Any) -> "Preset":
-        """A copy with some fields changed."""
+        """A copy with some fields changed.
+
+        Parameters
+        ----------
+        **changes
+            New values of :class:`Preset` fields, by name (``dataclasses.replace``: TypeError for an unknown one).
+
+        Returns
+        -------
+        Preset
+        """
         return replace(self, **changes)
 
 
@@ -132,11 +172,26 @@ PRESETS: dict[str, Preset] = {
 
 
 def preset_names() -> list[str]:
+    """The names of :data:`PRESETS`, in their order (``smoke``, ``default``, ``paper``).
+
+    Returns
+    -------
+    list of str
+    """
     return list(PRESETS)
 
 
 def get_preset(name: str) -> Preset:
     """The preset called ``name`` (``smoke``, ``default`` or ``paper``).
+
+    Parameters
+    ----------
+    name : str
+        A key of :data:`PRESETS`.
+
+    Returns
+    -------
+    Preset
 
     Raises
     ------

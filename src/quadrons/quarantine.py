@@ -18,8 +18,21 @@ __all__ = ["move_aside", "same_file"]
 
 
 def same_file(path: str | os.PathLike, seen: os.stat_result | None) -> bool:
-    """Whether ``path`` is still the file ``seen`` described (inode, size, modification time): a concurrent
-    writer may have replaced a damaged entry with a good one since it was read."""
+    """Whether ``path`` is still the file ``seen`` described (inode, device, size, modification time): a concurrent
+    writer may have replaced a damaged entry with a good one since it was read.
+
+    Parameters
+    ----------
+    path : path-like
+        The file now.
+    seen : os.stat_result or None
+        Its ``os.stat`` when it was read; None: not compared (True).
+
+    Returns
+    -------
+    bool
+        False also if ``path`` cannot be stat'ed (gone).
+    """
     if seen is None:
         return True
     try:

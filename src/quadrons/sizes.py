@@ -111,15 +111,55 @@ def lognormal_diameters(
 
 
 def parent_mean_diameter(sigma: float = DEFAULT_SIGMA, median: float = 1.0) -> float:
-    """:math:`\\bar D = D_0 e^{\\sigma^2/2}` (1.020 for the paper's sigma)."""
+    """:math:`\\bar D = D_0 e^{\\sigma^2/2}` (1.020 for the paper's sigma).
+
+    Parameters
+    ----------
+    sigma : float
+        Standard deviation of :math:`\\ln D` (>= 0).
+    median : float
+        :math:`D_0`, the median diameter (length units).
+
+    Returns
+    -------
+    float
+        The mean diameter of the parent log-normal distribution (length units).
+    """
     return median * math.exp(_check_sigma(sigma) ** 2 / 2)
 
 
 def parent_mode_diameter(sigma: float = DEFAULT_SIGMA, median: float = 1.0) -> float:
-    """:math:`D_\\mathrm{mode} = D_0 e^{-\\sigma^2}` (0.961 for the paper's sigma)."""
+    """:math:`D_\\mathrm{mode} = D_0 e^{-\\sigma^2}` (0.961 for the paper's sigma).
+
+    Parameters
+    ----------
+    sigma : float
+        Standard deviation of :math:`\\ln D` (>= 0).
+    median : float
+        :math:`D_0`, the median diameter (length units).
+
+    Returns
+    -------
+    float
+        The most probable diameter of the parent log-normal distribution (length units).
+    """
     return median * math.exp(-(_check_sigma(sigma) ** 2))
 
 
 def parent_mean_grain_area(sigma: float = DEFAULT_SIGMA, median: float = 1.0) -> float:
-    """Mean disc area of the parent distribution, :math:`\\bar V_g = (\\pi/4) D_0^2 e^{2\\sigma^2}` (0.851 for sigma = 0.2)."""
+    """Mean disc area of the parent distribution, :math:`\\bar V_g = (\\pi/4) D_0^2 e^{2\\sigma^2}` (0.851 for
+    sigma = 0.2).
+
+    Parameters
+    ----------
+    sigma : float
+        Standard deviation of :math:`\\ln D` (>= 0).
+    median : float
+        :math:`D_0`, the median diameter (length units).
+
+    Returns
+    -------
+    float
+        :math:`\\bar V_g` (area units, :math:`D_0^2`).
+    """
     return math.pi / 4 * median**2 * math.exp(2 * _check_sigma(sigma) ** 2)

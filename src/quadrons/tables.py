@@ -89,7 +89,22 @@ QUANTITIES: dict[str, tuple[str, str]] = {
 
 def format_value(value: Any, fmt: str = "") -> str:
     """One table entry: ``value`` by ``fmt``; None, NaN and infinities as an en dash; booleans as yes/no; an
-    integer format applied to an integral float; text with ``|`` escaped."""
+    integer format applied to an integral float; text with ``|`` escaped.
+
+    Parameters
+    ----------
+    value : object
+        A number (numpy scalars too), a bool, None, or anything else (shown as ``str(value)``, ``|`` escaped and
+        newlines made spaces).
+    fmt : str
+        A :func:`format` spec for a number (``".3f"``, ``",d"``, ...); a number formatted by it has its minus sign
+        written as U+2212. A ``d`` spec given a float with a fraction formats it with ``f`` instead. Empty:
+        ``str(value)``.
+
+    Returns
+    -------
+    str
+    """
     if value is None:
         return "–"
     value = _unwrap(value)
@@ -134,7 +149,34 @@ def _rows(data: Any) -> list[Mapping[str, Any]]:
 
 
 def markdown_table(headers: Sequence[str], rows: Sequence[Sequence[str]], align: Sequence[str] | None = None) -> str:
-    """A pipe table from formatted ``rows``; ``align`` per column ``"l"`` or ``"r"`` (default right)."""
+    """A pipe table from formatted ``rows``; ``align`` per column ``"l"`` or ``"r"`` (default right).
+
+    Parameters
+    ----------
+    headers : sequence of str
+        The column headers.
+    rows : sequence of sequence of str
+        The entries, already formatted (:func:`format_value`), one per header.
+    align : sequence of str, optional
+        ``"r"`` (right) or anything else (left), one per column; default all right.
+
+    Returns
+    -------
+    str
+        The Markdown table, one line per row, no trailing newline.
+
+    Raises
+    ------
+    ValueError
+        ``align`` or a row of another length than ``headers``.
+
+    Examples
+    --------
+    >>> print(markdown_table(["a", "b"], [["1", "x"]], align="rl"))
+    | a | b |
+    |---:|:---|
+    | 1 | x |
+    """
     align = list(align) if align is not None else ["r"] * len(headers)
     if len(align) != len(headers) or any(len(r) != len(headers) for r in rows):
         raise ValueError(f"every row needs {len(headers)} entries (one per header)")

@@ -56,7 +56,26 @@ def _clean(x: Any, name: str) -> np.ndarray:
 
 
 def js_divergence(p: np.ndarray, q: np.ndarray) -> float:
-    """Jensen-Shannon divergence in bits between two histograms (counts or probabilities, same bins); in [0, 1]."""
+    """Jensen-Shannon divergence in bits between two histograms (counts or probabilities, same bins); in [0, 1].
+
+    :math:`JS = \\tfrac12 KL(p\\,\\|\\,m) + \\tfrac12 KL(q\\,\\|\\,m)`, :math:`m = (p + q)/2`, with logarithms to
+    base 2; each histogram is normalised to sum 1 first, and empty bins add nothing.
+
+    Parameters
+    ----------
+    p, q : ndarray
+        The two histograms, the same shape, non-negative, each with a positive sum.
+
+    Returns
+    -------
+    float
+        The divergence in bits (0: identical distributions; 1: disjoint supports).
+
+    Raises
+    ------
+    ValueError
+        Shapes that differ, or a histogram without positive mass.
+    """
     p = np.asarray(p, dtype=np.float64)
     q = np.asarray(q, dtype=np.float64)
     if p.shape != q.shape:
@@ -130,6 +149,12 @@ class Divergence:
     fcm_density: np.ndarray
 
     def to_dict(self) -> dict[str, Any]:
+        """The fields as a dict, the arrays as lists.
+
+        Returns
+        -------
+        dict
+        """
         d = asdict(self)
         for k in ("edges", "dem_density", "fcm_density"):
             d[k] = np.asarray(d[k]).tolist()
@@ -219,6 +244,12 @@ class EqualVolumeTest:
         return float(np.percentile(self.null, 95))
 
     def to_dict(self) -> dict[str, Any]:
+        """The fields as a dict, the arrays as lists, and :attr:`null_q95` added.
+
+        Returns
+        -------
+        dict
+        """
         d = asdict(self)
         for k, v in d.items():
             if isinstance(v, np.ndarray):

@@ -91,7 +91,19 @@ def _decided(verdict: str, effect=None, error=None, threshold=None) -> Verdict:
 
 @dataclass(frozen=True)
 class Criteria:
-    """A rule's thresholds and the rule in words (``{name}`` in the text stands for ``values[name]``)."""
+    """A rule's thresholds and the rule in words (``{name}`` in the text stands for ``values[name]``).
+
+    Parameters
+    ----------
+    values : mapping of str to float
+        The named thresholds (``criteria["dz"]`` reads one).
+    reproduced : str
+        When the claim counts as *reproduced*, in words, with ``{name}`` placeholders.
+    partly : str
+        When it counts as *partly* reproduced, likewise.
+    effect : str
+        What the effect size is (printed as it is, never formatted).
+    """
 
     values: Mapping[str, float] = field(default_factory=dict)
     reproduced: str = ""
@@ -102,6 +114,17 @@ class Criteria:
         return self.values[name]
 
     def text(self, which: str) -> str:
+        """The text of field ``which`` with each ``{name}`` replaced by ``values[name]`` (``%g``).
+
+        Parameters
+        ----------
+        which : {"reproduced", "partly"}
+            The field.
+
+        Returns
+        -------
+        str
+        """
         return getattr(self, which).format(**{k: f"{v:g}" for k, v in self.values.items()})
 
 
@@ -254,7 +277,7 @@ class Rule:
     chapter : str
         The chapter whose numbers decide it (``"01_packing"`` ...).
     decide : callable
-        ``decide(numbers) -> str``; reads the chapter's numbers by name.
+        ``decide(numbers) -> Verdict`` (or a verdict string); reads the chapter's numbers by name.
     reads : tuple of str
         The numbers it reads (``fcm_gamma`` also reads ``gamma_fcm_e<e_hi>``, named by a number it reads).
     shows : tuple of (chapter, name)
@@ -276,7 +299,17 @@ class Rule:
 
     def assess(self, numbers: Mapping[str, Any] | None) -> Verdict | None:
         """The :class:`Verdict` on ``numbers`` (the chapter's); ``"undetermined (no NAME)"`` if a number it needs is
-        missing or not finite; None without numbers."""
+        missing or not finite; None without numbers.
+
+        Parameters
+        ----------
+        numbers : mapping of str to number, or None
+            The numbers of :attr:`chapter`, by name.
+
+        Returns
+        -------
+        Verdict or None
+        """
         if numbers is None:
             return None
         try:
@@ -287,7 +320,18 @@ class Rule:
 
     def shown(self, numbers: Mapping[str, Mapping[str, Any] | None]) -> dict[str, Any]:
         """The numbers of :attr:`shows` in ``numbers`` (``{chapter: {name: value}}``), keyed ``"chapter/name"``;
-        None for one that is missing or not finite."""
+        None for one that is missing or not finite.
+
+        Parameters
+        ----------
+        numbers : mapping
+            ``{chapter: {name: value}}``, every chapter's numbers (a chapter missing or None: its values None).
+
+        Returns
+        -------
+        dict
+            ``{"chapter/name": value or None}``, in the order of :attr:`shows`.
+        """
         out = {}
         for chapter, name in self.shows:
             value = (numbers.get(chapter) or {}).get(name)
@@ -297,7 +341,18 @@ class Rule:
         return out
 
     def apply(self, numbers: Mapping[str, Any] | None) -> str | None:
-        """The verdict alone (:meth:`assess`)."""
+        """The verdict alone (:meth:`assess`).
+
+        Parameters
+        ----------
+        numbers : mapping of str to number, or None
+            The numbers of :attr:`chapter`, by name.
+
+        Returns
+        -------
+        str or None
+            The verdict string; None without numbers.
+        """
         v = self.assess(numbers)
         return None if v is None else v.verdict
 
@@ -572,14 +627,38 @@ def judge(numbers: Mapping[str, Mapping[str, Any] | None]) -> dict[str, str | No
 
 
 def assess(numbers: Mapping[str, Mapping[str, Any] | None]) -> dict[str, Verdict | None]:
-    """Every rule's :class:`Verdict` (as :func:`judge`, with the effect sizes, errors and thresholds)."""
+    """Every rule's :class:`Verdict` (as :func:`judge`, with the effect sizes, errors and thresholds).
+
+    Parameters
+    ----------
+    numbers : mapping
+        ``{chapter: {name: value}}``; a chapter left out (or None) leaves its rules unapplied (None).
+
+    Returns
+    -------
+    dict
+        ``{rule key: Verdict or None}``, in the order of :data:`RULES`.
+    """
     return {r.key: r.assess(numbers.get(r.chapter)) for r in RULES}
 
 
 def as_json(numbers: Mapping[str, Mapping[str, Any] | None], calibration: Mapping[str, Any] | None = None) -> dict:
     """The verdicts as one JSON-ready object: ``{"rules": [{"name", "claim", "chapter", "verdict", "effect",
     "error", "threshold", "borderline", "shown"}, ...], "calibration": {...}}`` (``quadrons verdicts --json``;
-    ``shown``: :meth:`Rule.shown`, numbers beside the verdict that do not decide it)."""
+    ``shown``: :meth:`Rule.shown`, numbers beside the verdict that do not decide it).
+
+    Parameters
+    ----------
+    numbers : mapping
+        ``{chapter: {name: value}}``, as for :func:`assess`.
+    calibration : mapping, optional
+        Put under ``"calibration"`` as given (e.g. :func:`calibration`'s result); default empty.
+
+    Returns
+    -------
+    dict
+        Non-finite effects, errors, thresholds and shown numbers as None.
+    """
     rules = []
     for r in RULES:
         v = r.assess(numbers.get(r.chapter))
@@ -595,7 +674,19 @@ def as_json(numbers: Mapping[str, Mapping[str, Any] | None], calibration: Mappin
 
 def calibration(numbers: Mapping[str, Mapping[str, Any] | None]) -> dict:
     """The calibration of the tests behind the verdicts: for ``uniform_measure``, the number of FCM-against-FCM
-    trials of the equal-volume test and the fraction rejected at nominal 5% (None where the numbers lack them)."""
+    trials of the equal-volume test and the fraction rejected at nominal 5% (None where the numbers lack them).
+
+    Parameters
+    ----------
+    numbers : mapping
+        ``{chapter: {name: value}}``; reads chapter ``06_uniform_measure``'s ``n_calib_trials`` and
+        ``false_rejection_rate``, or an older digest's ``n_tests`` and ``n_p05_calib``.
+
+    Returns
+    -------
+    dict
+        ``{"uniform_measure": {"trials": ..., "false_rejection_rate": ...}}``.
+    """
     um = numbers.get("06_uniform_measure") or {}
     if "n_calib_trials" in um:
         return {"uniform_measure": {"trials": um.get("n_calib_trials"),
@@ -618,7 +709,23 @@ def _finite_or_none(x):
 
 def thresholds_markdown(style: str = "table") -> str:
     """:data:`THRESHOLDS` as Markdown: a table (rule, claim, *reproduced* if, *partly* if, effect size), or with
-    ``style="list"`` one paragraph per rule, which prints in far fewer pages than a five-column table (the book)."""
+    ``style="list"`` one paragraph per rule, which prints in far fewer pages than a five-column table (the book).
+
+    Parameters
+    ----------
+    style : {"table", "list"}
+        The layout.
+
+    Returns
+    -------
+    str
+        The Markdown, rules in the order of :data:`RULES`.
+
+    Raises
+    ------
+    ValueError
+        Another ``style``.
+    """
     if style == "list":
         items = []
         for r in RULES:
@@ -640,7 +747,18 @@ def thresholds_markdown(style: str = "table") -> str:
 
 
 def count(verdicts: Mapping[str, str | None]) -> dict[str, int]:
-    """How many verdicts are *reproduced* (or *supported*), *partly*, and were applied at all."""
+    """How many verdicts are *reproduced* (or *supported*), *partly*, and were applied at all.
+
+    Parameters
+    ----------
+    verdicts : mapping of str to (str or None)
+        ``{rule key: verdict}`` as :func:`judge` returns it; None: not applied.
+
+    Returns
+    -------
+    dict
+        ``{"reproduced": int, "partly": int, "applied": int}``.
+    """
     applied = [v for v in verdicts.values() if v is not None]
     return {"reproduced": sum(v in (REPRODUCED, SUPPORTED) for v in applied),
             "partly": sum(v == PARTLY for v in applied), "applied": len(applied)}

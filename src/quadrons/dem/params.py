@@ -39,7 +39,61 @@ class ProtocolParams:
     """Every parameter of one assembly. Units: D0 = 1 (median diameter), kn = 1, disc mass = D^2.
 
     The fields are the cache key (with :data:`DEM_MODEL_VERSION`): anything that changes the packing is here.
-    :mod:`quadrons.dem.protocol`'s docstring says what each choice means and why.
+    :mod:`quadrons.dem.protocol`'s docstring says what each choice means and why. Every value is checked on
+    construction (ValueError naming the field).
+
+    Parameters
+    ----------
+    n_grains : int
+        Number of discs N (>= :data:`MIN_GRAINS`).
+    mu : float
+        Coulomb friction coefficient of every contact (>= 0).
+    initial_phi : float
+        Packing fraction :math:`\\phi_0` of the initial state, in (0, 0.9).
+    seed : int
+        Seed of the size draw and the initial state (>= 0).
+    size_sigma : float
+        Width of the log-normal diameters, ln D ~ N(0, size_sigma^2) (>= 0; the paper's 0.2).
+    sigma_c : float
+        Target isotropic stress, force per length in units of kn (> 0).
+    kt_ratio : float
+        Tangential to normal stiffness, ks / kn (>= 0; the paper's 1/4).
+    tol_position : float
+        Convergence: largest per-step non-affine displacement of any grain over a window, over the mean diameter
+        (> 0).
+    tol_force : float
+        Convergence: largest per-step change of any contact force over a window, over that step's mean contact
+        force (> 0).
+    tol_stress : float
+        Convergence: :math:`\\max_a |\\sigma_{aa}/\\sigma_c - 1|` (> 0).
+    max_steps : int
+        Step budget of the run (>= 1).
+    inertial_number : float
+        Largest inertial number of the compression at the target stress; it sets the servo's largest strain rate
+        (> 0).
+    servo_gain : float
+        Relative gain of the stress servo (> 0).
+    gamma_n : float
+        Normal contact dashpot, 1/time (force gamma_n m_eff v_n; >= 0).
+    gamma_global : float
+        Global viscous drag on the peculiar velocities and spins, 1/time (>= 0).
+    fire : bool
+        FIRE velocity control (instead of, or with, the drag); excludes ``relax_damping``.
+    dt_factor : float
+        Time step dt = dt_factor sqrt(m_min / kn), m_min the lightest disc's mass (in (0, 0.5]).
+    skin : float
+        Verlet skin, length units (D0 = 1; > 0).
+    check_every : int
+        Steps per convergence window (>= 1).
+    relax_damping : float
+        Cundall local damping alpha in [0, 1) of the contact-carrying grains once the compaction is over; 0: off
+        (then left out of :meth:`to_dict`, with ``relax_stress``).
+    relax_stress : float
+        The compaction is over once :math:`\\max_a |\\sigma_{aa}/\\sigma_c - 1|` is below this (> 0); used only with
+        ``relax_damping``.
+    servo_gain_dev : float
+        Gain of the servo on the stress anisotropy (>= 0); 0: each length follows its own normal stress (then left
+        out of :meth:`to_dict`).
     """
 
     n_grains: int
