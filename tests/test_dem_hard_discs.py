@@ -189,7 +189,7 @@ def test_event_growth_never_overlaps(seed, phi0, n, frac):
     x = _event_start(radii, box, s0, rng)
     v = hd._thermal_velocities(radii, rng)
     status, stats = hd._event_run(x, v, radii, box, s_ref=s0, gamma=1e-2, s_end=s_end, kt_target=1.0)
-    assert status == 0 and stats[8] == s_end
+    assert status == hd.RUN_DONE and stats[hd.EV_SCALE] == s_end
     assert _brute_min_relative_gap(x, s_end * radii, box) > -1e-12
 
 
@@ -199,7 +199,7 @@ def _event_start(radii, box, s0, rng):
     x = rng.uniform(0, 1, (n, 2)) * box
     cells = hd._Cells(x, radii, box)
     status, _ = hd._resolve(x, radii, s0, box, *cells.args(), hd._seed_state(rng), 0.05, 10_000)
-    assert status == 0
+    assert status == hd.RESOLVE_DONE
     return x
 
 
@@ -231,8 +231,8 @@ def test_event_collisions_conserve_energy_and_momentum():
     k0 = 0.5 * float(np.sum(m[:, None] * v * v))
     scale = float(np.sum(m * np.hypot(v[:, 0], v[:, 1])))
     status, st = hd._event_run(x, v, r, box, s_ref=1.0, gamma=0.0, collisions=50 * 200)
-    assert status == 0 and st[1] == 50 * 200
-    bound = 1e-13 * math.sqrt(st[1])
+    assert status == hd.RUN_DONE and st[hd.EV_COLLISIONS] == 50 * 200
+    bound = 1e-13 * math.sqrt(st[hd.EV_COLLISIONS])
     assert abs(0.5 * float(np.sum(m[:, None] * v * v)) / k0 - 1) < bound
     assert np.all(np.abs((m[:, None] * v).sum(axis=0) - p0) < bound * scale)
     assert hd.count_overlaps(x, r, box) == 0
@@ -242,9 +242,9 @@ def test_event_collisions_conserve_energy_and_momentum():
     k0 = 0.5 * float(np.sum(m[:, None] * v * v))
     x = _event_start(r, box, s0, rng)
     status, st = hd._event_run(x, v, r, box, s_ref=s0, gamma=1e-2, s_end=1.0, kt_target=0.0)
-    assert status == 0 and st[1] > 1000
+    assert status == hd.RUN_DONE and st[hd.EV_COLLISIONS] > 1000
     assert 0.5 * float(np.sum(m[:, None] * v * v)) > k0 * (1 + 1e-6)
-    assert np.all(np.abs((m[:, None] * v).sum(axis=0) - p0) < 1e-13 * math.sqrt(st[1]) * scale)
+    assert np.all(np.abs((m[:, None] * v).sum(axis=0) - p0) < 1e-13 * math.sqrt(st[hd.EV_COLLISIONS]) * scale)
 
 
 def test_event_unreachable_phi0_is_one_clear_error():

@@ -431,3 +431,30 @@ def test_relax_damping_must_lie_below_one(dense_state):
     sim = Simulation(x, r, box, mu=0.5)
     with pytest.raises(ValueError, match=r"relax_damping must lie in \[0, 1\); got 1.0"):
         sim.set(relax_damping=1.0)
+
+
+# ---------------------------------------------------------------- the slots of the kernels' vectors
+def test_slots_are_one_list_and_keep_their_numbers():
+    """``prm`` and ``fire`` are saved in checkpoints, ``hist`` and ``stress`` with them: their slots are part of the
+    file format and never move (a new slot goes at the end, with a value in ``PRM.LATER_DEFAULTS``). The classes
+    the Python side reads are the module ints the kernels read, name for name."""
+    from quadrons.dem import box, forces, integrate, neighbours
+
+    prm = ["KN", "KT", "MU", "GAMMA_N", "DT", "SKIN", "SIGMA_C", "EDOT_MAX", "GAMMA_G", "FIRE_ON", "SERVO_ON",
+           "FIRE_ALPHA0", "FIRE_FALPHA", "FIRE_NMIN", "SERVO_GAIN", "RELAX", "SERVO_GAIN_DEV", "SIZE"]
+    stat = ["MAX_STEP_DISP", "MAX_DFORCE", "REBUILDS", "N_CONTACTS", "SUM_FORCE", "ENERGY", "MAX_OVERLAP", "KINETIC",
+            "N_SLIDING", "MAX_DFORCE_REL", "SIZE"]
+    bsum = ["SXX", "SXY", "SYX", "SYY", "SUM_FORCE", "ENERGY", "MAX_DF2", "MAX_OVERLAP", "N_CONTACTS", "N_SLIDING",
+            "WIDTH"]
+    lists = [(integrate, "PRM", prm), (integrate, "FIRE", ["ALPHA", "NPOS", "RESETS", "SIZE"]),
+             (integrate, "STAT", stat), (forces, "BSUM", bsum), (forces, "CROSS", ["FX", "FY", "TJ", "WIDTH"])]
+    for module, cls, names in lists:
+        view = getattr(module, cls)
+        assert [getattr(view, n) for n in names] == list(range(len(names))), cls
+        assert {n: getattr(module, f"{cls}_{n}") for n in names} == {n: getattr(view, n) for n in names}
+        slots = {k for k, v in vars(view).items() if type(v) is int}
+        assert slots == set(names), cls
+    assert integrate.PRM.LATER_DEFAULTS == {15: 0.0, 16: 0.0}
+    assert [neighbours.HISTORY_SX, neighbours.HISTORY_SY, neighbours.HISTORY_FX, neighbours.HISTORY_FY,
+            neighbours.HISTORY_WIDTH] == [0, 1, 2, 3, 4]
+    assert [box.STRESS_XX, box.STRESS_XY, box.STRESS_YX, box.STRESS_YY, box.STRESS_SIZE] == [0, 1, 2, 3, 4]

@@ -194,3 +194,12 @@ def test_cell_areas_recompute_the_ensemble_bit_for_bit():
     assert np.array_equal(res, fc.closure_residual)
     with pytest.raises(ValueError, match="one shape"):
         cell_areas(fc.radii, fc.angles[:, :3])
+
+
+def test_status_codes_keep_their_numbers():
+    """The named codes the kernel writes are the values of ``STATUS`` (the cached cells' ``rejected`` keys)."""
+    from quadrons import freecell
+
+    assert STATUS == {"accepted": 0, "newton": 1, "winding": 2, "overlap": 3, "crossing": 4, "residual": 5,
+                      "no_root": 6}
+    assert {k: getattr(freecell, f"STATUS_{k.upper()}") for k in STATUS} == STATUS

@@ -69,6 +69,13 @@ __all__ = [
     "SOLVED_SCHEMES",
     "VERTICES",
     "STATUS",
+    "STATUS_ACCEPTED",
+    "STATUS_NEWTON",
+    "STATUS_WINDING",
+    "STATUS_OVERLAP",
+    "STATUS_CROSSING",
+    "STATUS_RESIDUAL",
+    "STATUS_NO_ROOT",
     "FCM_MODEL_VERSION",
 ]
 
@@ -80,8 +87,14 @@ ANGLE_SCHEMES = ("simplex", "uniform")
 SOLVED_SCHEMES = ("consecutive", "spread")
 VERTICES = ("centre", "centroid")
 
-#: Outcome codes of one attempt.
-STATUS = {"accepted": 0, "newton": 1, "winding": 2, "overlap": 3, "crossing": 4, "residual": 5, "no_root": 6}
+#: Outcome codes of one attempt (module-level ints: the compiled kernel reads them as constants): accepted, a Newton
+#: failure, a root winding more than once, non-neighbour discs touching or overlapping, the centre polygon crossing
+#: itself, the closure residual too large, no closing position of the free sides (no root to find).
+(STATUS_ACCEPTED, STATUS_NEWTON, STATUS_WINDING, STATUS_OVERLAP, STATUS_CROSSING, STATUS_RESIDUAL,
+ STATUS_NO_ROOT) = range(7)
+#: The codes by name (the keys of :attr:`FreeCells.rejected`, with ``"accepted"``).
+STATUS = {"accepted": STATUS_ACCEPTED, "newton": STATUS_NEWTON, "winding": STATUS_WINDING, "overlap": STATUS_OVERLAP,
+          "crossing": STATUS_CROSSING, "residual": STATUS_RESIDUAL, "no_root": STATUS_NO_ROOT}
 
 _MAX_ITER = 50
 _MAX_STEP = 0.5
@@ -245,7 +258,8 @@ def _geometry(r, theta, e, cxy, pxy, area_c, area_g):  # pragma: no cover - comp
 
 @nb.njit(cache=True)
 def _check(r, cxy, e):  # pragma: no cover - compiled
-    """0 if no non-neighbour discs touch or overlap and the centre polygon is simple; else a STATUS code."""
+    """``STATUS_ACCEPTED`` if no non-neighbour discs touch or overlap and the centre polygon is simple; else
+    ``STATUS_OVERLAP`` or ``STATUS_CROSSING``."""
     for i in range(e):
         for j in range(i + 2, e):
             if i == 0 and j == e - 1:
@@ -254,7 +268,7 @@ def _check(r, cxy, e):  # pragma: no cover - compiled
             dy = cxy[j, 1] - cxy[i, 1]
             s = (r[i] + r[j]) * (1.0 + _OVERLAP_TOL)
             if dx * dx + dy * dy <= s * s:
-                return 3
+                return STATUS_OVERLAP
     for i in range(e):
         i2 = (i + 1) % e
         for j in range(i + 2, e):
@@ -263,8 +277,8 @@ def _check(r, cxy, e):  # pragma: no cover - compiled
                 continue
             if _segments_cross(cxy[i, 0], cxy[i, 1], cxy[i2, 0], cxy[i2, 1],
                                cxy[j, 0], cxy[j, 1], cxy[j2, 0], cxy[j2, 1]):
-                return 4
-    return 0
+                return STATUS_CROSSING
+    return STATUS_ACCEPTED
 
 
 @nb.njit(cache=True, parallel=True)
@@ -325,12 +339,12 @@ def _attempt_range(lo, hi, e, radii, draws, uniform_free, ia, ib, ic, out_theta,
             theta[0] = two_pi - theta[1] - theta[2]
             ok = True
         elif consecutive and not _reachable(l, theta, e):
-            status[k] = 6  # no closing position of the two free sides exists: no root for Newton to find
+            status[k] = STATUS_NO_ROOT  # no closing position of the two free sides exists: no root for Newton
             continue
         else:
             ok, _ = _newton(l, theta, e, ia, ib, ic)
         if not ok:
-            status[k] = 1
+            status[k] = STATUS_NEWTON
             continue
         tot = 0.0
         for j in range(e):
@@ -342,7 +356,7 @@ def _attempt_range(lo, hi, e, radii, draws, uniform_free, ia, ib, ic, out_theta,
             theta[j] = t
             tot += t
         if abs(tot - two_pi) > 1e-9:
-            status[k] = 2
+            status[k] = STATUS_WINDING
             continue
         res = _geometry(r, theta, e, cxy, pxy, ac, ag)
         out_res[k] = res
@@ -351,7 +365,7 @@ def _attempt_range(lo, hi, e, radii, draws, uniform_free, ia, ib, ic, out_theta,
             out_ac[k, j] = ac[j]
             out_ag[k, j] = ag[j]
         if not (res < _RESIDUAL_TOL):
-            status[k] = 5
+            status[k] = STATUS_RESIDUAL
             continue
         status[k] = _check(r, cxy, e)
 
@@ -677,7 +691,7 @@ def free_cells(
             res = np.full(m, np.nan)
             status = np.zeros(m, dtype=np.int64)
             _attempts(e, radii, draws, angles == "uniform", ia, ib, ic, theta, ac, ag, res, status)
-            ok = np.flatnonzero(status == 0)
+            ok = np.flatnonzero(status == STATUS_ACCEPTED)
             need = n_cells - accepted
             if ok.size > need:  # stop exactly at the n_cells-th acceptance; later attempts are not counted
                 last = ok[need - 1]
@@ -698,7 +712,7 @@ def free_cells(
         if bar is not None:
             bar.close()
     names = {v: k for k, v in STATUS.items()}
-    rejected = {names[c]: int(counts[c]) for c in range(1, len(STATUS))}
+    rejected = {names[c]: int(counts[c]) for c in range(len(STATUS)) if c != STATUS_ACCEPTED}
     arrays = [np.concatenate(b) for b in (blocks_r, blocks_t, blocks_ac, blocks_ag, blocks_res)]
     for a in arrays:
         a.setflags(write=False)
@@ -753,7 +767,7 @@ def cell_geometry(radii: Any, angles: Any) -> dict[str, Any]:
     res = _geometry(r, t, e, cxy, pxy, ac, ag)
     status = _check(r, cxy, e)
     total = float(t.sum())
-    valid = bool(res < _RESIDUAL_TOL and abs(total - 2 * math.pi) < 1e-9 and status == 0)
+    valid = bool(res < _RESIDUAL_TOL and abs(total - 2 * math.pi) < 1e-9 and status == STATUS_ACCEPTED)
     return {
         "centres": cxy,
         "contact_points": pxy,
@@ -794,5 +808,5 @@ def solve_cell(radii: Any, angles: Any, solved: str = "consecutive") -> tuple[np
     t[idx] = t[idx] * (rest / given) if given != 0 else rest / 3
     draws = t[None, :] / (t.sum() / (2 * math.pi))
     _attempts(e, r[None, :], draws, False, ia, ib, ic, theta, ac, ag, res, status)
-    converged = status[0] not in (STATUS["newton"], STATUS["no_root"])
+    converged = status[0] not in (STATUS_NEWTON, STATUS_NO_ROOT)
     return theta[0], bool(converged)

@@ -9,7 +9,8 @@ Conventions (used throughout ``quadrons.dem``):
   through box rescaling.
 - Stress is the contact (Love-Weber) stress, compressive positive:
   :math:`\\sigma_{ab} = \\frac{1}{A}\\sum_c f^{c}_a l^{c}_b` with :math:`f^c` the force on grain j from grain i and
-  :math:`l^c = x_j - x_i` (minimum image). Stored flat as (xx, xy, yx, yy). Units: force / length (kn = 1).
+  :math:`l^c = x_j - x_i` (minimum image). Stored flat as (xx, xy, yx, yy), slots ``STRESS_XX`` ... ``STRESS_YY``
+  of a vector of ``STRESS_SIZE``. Units: force / length (kn = 1).
 """
 
 from __future__ import annotations
@@ -19,7 +20,11 @@ import math
 import numpy as np
 from numba import njit
 
-__all__ = ["min_image", "wrap_positions", "servo_strain_rate", "servo_strain_rates", "max_strain_rate"]
+__all__ = ["min_image", "wrap_positions", "servo_strain_rate", "servo_strain_rates", "max_strain_rate", "STRESS_XX",
+           "STRESS_XY", "STRESS_YX", "STRESS_YY", "STRESS_SIZE"]
+
+#: Slots of the flat stress vector (``STRESS_SIZE``,): sigma_xx, sigma_xy, sigma_yx, sigma_yy (force / length).
+STRESS_XX, STRESS_XY, STRESS_YX, STRESS_YY, STRESS_SIZE = range(5)
 
 
 @njit(cache=True, inline="always", error_model="numpy")
@@ -61,7 +66,7 @@ def servo_strain_rate(sigma_aa: float, sigma_c: float, edot_max: float, gain: fl
 
 @njit(cache=True, inline="always", error_model="numpy")
 def servo_strain_rates(stress, sigma_c: float, edot_max: float, gain: float, gain_dev: float, edot) -> None:
-    """Both box strain rates (1/time) from the stress ``stress`` (4,: xx, xy, yx, yy), written into ``edot`` (2,).
+    """Both box strain rates (1/time) from the stress ``stress`` (``STRESS_SIZE``,), written into ``edot`` (2,).
 
     With ``gain_dev == 0`` each periodic length follows its own normal stress (:func:`servo_strain_rate` on
     sigma_xx and on sigma_yy: the servo of the paper's protocol). With ``gain_dev > 0`` the servo acts on the
@@ -73,11 +78,11 @@ def servo_strain_rates(stress, sigma_c: float, edot_max: float, gain: float, gai
     forms agree; they differ in how fast the anisotropy is removed when it is small and the mean stress is not.
     """
     if gain_dev == 0.0:
-        edot[0] = servo_strain_rate(stress[0], sigma_c, edot_max, gain)
-        edot[1] = servo_strain_rate(stress[3], sigma_c, edot_max, gain)
+        edot[0] = servo_strain_rate(stress[STRESS_XX], sigma_c, edot_max, gain)
+        edot[1] = servo_strain_rate(stress[STRESS_YY], sigma_c, edot_max, gain)
         return
-    p = 0.5 * (stress[0] + stress[3])
-    q = 0.5 * (stress[0] - stress[3])
+    p = 0.5 * (stress[STRESS_XX] + stress[STRESS_YY])
+    q = 0.5 * (stress[STRESS_XX] - stress[STRESS_YY])
     ev = servo_strain_rate(p, sigma_c, edot_max, gain)
     ed = gain_dev * q / sigma_c
     if ed > 1.0:

@@ -53,21 +53,32 @@ import numba
 import numpy as np
 from numba import njit, prange
 
-from ._jit import parallel_and_serial, renamed
+from ._jit import parallel_and_serial, renamed, slot_class
 from ._stack import stack_f64, stack_i64
+from .box import STRESS_XX, STRESS_XY, STRESS_YX, STRESS_YY
+from .neighbours import HISTORY_FX, HISTORY_FY, HISTORY_SX, HISTORY_SY
 
-__all__ = ["contact_forces", "block_forces", "block_forces_serial", "add_cross_forces", "add_cross_forces_serial", "add_cross_share", "reduce_blocks", "cross_index", "pair_masses", "FORCE_BLOCK", "PAIR_TILE", "use_threads", "BSUM_WIDTH",
-           "CROSS_WIDTH"]
+__all__ = ["contact_forces", "block_forces", "block_forces_serial", "add_cross_forces", "add_cross_forces_serial",
+           "add_cross_share", "reduce_blocks", "cross_index", "pair_masses", "FORCE_BLOCK", "PAIR_TILE", "use_threads",
+           "BSUM", "BSUM_WIDTH", "CROSS", "CROSS_WIDTH"]
 
 #: Grains per block of the force evaluation. Fixed (never derived from the thread count), so that results are.
 FORCE_BLOCK = 1024
 
-#: Columns of the per-block sums ``bsum``: stress (xx, xy, yx, yy) times the area, sum of force magnitudes,
-#: elastic energy, largest squared force change, largest overlap, contacts, sliding contacts.
-BSUM_WIDTH = 10
+#: Columns of the per-block sums ``bsum`` (n_blocks, ``BSUM_WIDTH``; see :class:`BSUM`): the stress (xx, xy, yx,
+#: yy) times the area, the sum of the contact-force magnitudes, the elastic energy, the largest squared change of a
+#: contact force, the largest overlap, the contacts, the sliding contacts (the counts as floats).
+(BSUM_SXX, BSUM_SXY, BSUM_SYX, BSUM_SYY, BSUM_SUM_FORCE, BSUM_ENERGY, BSUM_MAX_DF2, BSUM_MAX_OVERLAP, BSUM_N_CONTACTS,
+ BSUM_N_SLIDING, BSUM_WIDTH) = range(11)
 
-#: Columns of the compact store ``cross`` of the cross pairs' shares: the force on i from j (x, y), the torque on j.
-CROSS_WIDTH = 3
+#: Columns of the compact store ``cross`` (n_cross, ``CROSS_WIDTH``) of the cross pairs' shares: the force on i
+#: from j (x, y), the torque on j.
+CROSS_FX, CROSS_FY, CROSS_TJ, CROSS_WIDTH = range(4)
+
+BSUM = slot_class("BSUM", "BSUM_", globals(), "Columns of the per-block sums ``bsum`` (the ints ``BSUM_*``), and "
+                  "``WIDTH``.")
+CROSS = slot_class("CROSS", "CROSS_", globals(), "Columns of the cross store ``cross`` (the ints ``CROSS_*``), and "
+                   "``WIDTH``.")
 
 
 def use_threads(n_grains: int) -> bool:
@@ -189,11 +200,13 @@ def block_forces(x, v, w, r, m, box, edot, pi, pj, meff, hist, kn, kt, mu, gamma
     """Evaluate every listed pair, the grain blocks in parallel; set the blocks' own forces and torques.
 
     ``meff`` (P,) holds the pairs' reduced masses (:func:`pair_masses`). ``hist`` (P, 4) is updated in place
-    (columns 0-1 the tangential spring, 2-3 the force on i from j). ``f`` (N, 2)
+    (columns ``HISTORY_SX``, ``HISTORY_SY`` the tangential spring, ``HISTORY_FX``, ``HISTORY_FY`` the force on i
+    from j; :mod:`quadrons.dem.neighbours`). ``f`` (N, 2)
     and ``tq`` (N,) get every pair's contribution except the share of a cross pair's ``j``, which goes to
-    ``cross`` (n_cross, 3), row = the pair's rank among the cross pairs (zeros for a cross pair not touching); block
-    ``b`` starts at row ``cross_base[b]`` (:func:`cross_index`). Add the shares with :func:`add_cross_forces`.
-    ``bsum`` (n_blocks, :data:`BSUM_WIDTH`) receives each block's sums. ``pi`` must be non-decreasing.
+    ``cross`` (n_cross, :data:`CROSS_WIDTH`), row = the pair's rank among the cross pairs (zeros for a cross pair
+    not touching); block ``b`` starts at row ``cross_base[b]`` (:func:`cross_index`). Add the shares with
+    :func:`add_cross_forces`. ``bsum`` (n_blocks, :data:`BSUM_WIDTH`) receives each block's sums (:class:`BSUM`).
+    ``pi`` must be non-decreasing.
 
     Each block takes its pairs in tiles of :data:`PAIR_TILE` (see the module docstring): (1) gather the touching
     pairs' data into a scratch array on the stack, a column each, and settle the pairs not touching; (2) the
@@ -256,8 +269,8 @@ def block_forces(x, v, w, r, m, box, edot, pi, pj, meff, hist, kn, kt, mu, gamma
                     dy += ly
                 rs = r[ui] + r[uj]
                 touching = not (dx * dx + dy * dy >= rs * rs)
-                h2 = hist[uk, 2]
-                h3 = hist[uk, 3]
+                h2 = hist[uk, HISTORY_FX]
+                h3 = hist[uk, HISTORY_FY]
                 buf[np.uint64(_DX * T + q)] = dx
                 buf[np.uint64(_DY * T + q)] = dy
                 buf[np.uint64(_RI * T + q)] = r[ui]
@@ -267,23 +280,23 @@ def block_forces(x, v, w, r, m, box, edot, pi, pj, meff, hist, kn, kt, mu, gamma
                 buf[np.uint64(_WI * T + q)] = w[ui]
                 buf[np.uint64(_WJ * T + q)] = w[uj]
                 buf[np.uint64(_ME * T + q)] = meff[uk]
-                buf[np.uint64(_H0 * T + q)] = hist[uk, 0]
-                buf[np.uint64(_H1 * T + q)] = hist[uk, 1]
+                buf[np.uint64(_H0 * T + q)] = hist[uk, HISTORY_SX]
+                buf[np.uint64(_H1 * T + q)] = hist[uk, HISTORY_SY]
                 buf[np.uint64(_H2 * T + q)] = h2
                 buf[np.uint64(_H3 * T + q)] = h3
                 kidx[np.uint64(q)] = k
                 df2 = 0.0 if touching else h2 * h2 + h3 * h3
                 if df2 > max_df2:
                     max_df2 = df2
-                hist[uk, 0] = 0.0  # rewritten in 3. if touching
-                hist[uk, 1] = 0.0
-                hist[uk, 2] = 0.0
-                hist[uk, 3] = 0.0
+                hist[uk, HISTORY_SX] = 0.0  # rewritten in 3. if touching
+                hist[uk, HISTORY_SY] = 0.0
+                hist[uk, HISTORY_FX] = 0.0
+                hist[uk, HISTORY_FY] = 0.0
                 if j >= g1:  # a cross pair (i < j, so j is this block's exactly when j < g1): zero unless touching
                     uc = np.uint64(c)
-                    cross[uc, 0] = 0.0
-                    cross[uc, 1] = 0.0
-                    cross[uc, 2] = 0.0
+                    cross[uc, CROSS_FX] = 0.0
+                    cross[uc, CROSS_FY] = 0.0
+                    cross[uc, CROSS_TJ] = 0.0
                     slot[np.uint64(q)] = c
                     c += 1
                 else:
@@ -315,9 +328,9 @@ def block_forces(x, v, w, r, m, box, edot, pi, pj, meff, hist, kn, kt, mu, gamma
                     tq[uj] += buf[np.uint64(_TJ * T + q)]
                 else:
                     us = np.uint64(s)
-                    cross[us, 0] = fix
-                    cross[us, 1] = fiy
-                    cross[us, 2] = buf[np.uint64(_TJ * T + q)]
+                    cross[us, CROSS_FX] = fix
+                    cross[us, CROSS_FY] = fiy
+                    cross[us, CROSS_TJ] = buf[np.uint64(_TJ * T + q)]
                 # stress: force on j from i (= -F_i) times branch vector l = (dx, dy)
                 sxx -= buf[np.uint64(_PXX * T + q)]
                 sxy -= buf[np.uint64(_PXY * T + q)]
@@ -332,23 +345,23 @@ def block_forces(x, v, w, r, m, box, edot, pi, pj, meff, hist, kn, kt, mu, gamma
                 sum_force += buf[np.uint64(_FMAG * T + q)]
                 energy += buf[np.uint64(_EN * T + q)]
                 tile_ns += 1 if buf[np.uint64(_SL * T + q)] != 0.0 else 0
-                hist[uk, 0] = buf[np.uint64(_N0 * T + q)]
-                hist[uk, 1] = buf[np.uint64(_N1 * T + q)]
-                hist[uk, 2] = fix
-                hist[uk, 3] = fiy
+                hist[uk, HISTORY_SX] = buf[np.uint64(_N0 * T + q)]
+                hist[uk, HISTORY_SY] = buf[np.uint64(_N1 * T + q)]
+                hist[uk, HISTORY_FX] = fix
+                hist[uk, HISTORY_FY] = fiy
             nc += cnt
             ns += tile_ns
             slip = tile_ns > _SLIDE_FRACTION * cnt
-        bsum[b, 0] = sxx
-        bsum[b, 1] = sxy
-        bsum[b, 2] = syx
-        bsum[b, 3] = syy
-        bsum[b, 4] = sum_force
-        bsum[b, 5] = energy
-        bsum[b, 6] = max_df2
-        bsum[b, 7] = max_overlap
-        bsum[b, 8] = nc
-        bsum[b, 9] = ns
+        bsum[b, BSUM_SXX] = sxx
+        bsum[b, BSUM_SXY] = sxy
+        bsum[b, BSUM_SYX] = syx
+        bsum[b, BSUM_SYY] = syy
+        bsum[b, BSUM_SUM_FORCE] = sum_force
+        bsum[b, BSUM_ENERGY] = energy
+        bsum[b, BSUM_MAX_DF2] = max_df2
+        bsum[b, BSUM_MAX_OVERLAP] = max_overlap
+        bsum[b, BSUM_N_CONTACTS] = nc
+        bsum[b, BSUM_N_SLIDING] = ns
 
 
 @njit(cache=True, inline="always", error_model="numpy")
@@ -364,9 +377,9 @@ def add_cross_share(g, f, tq, cross_start, cross_slots, cross):
     t = tq[g]
     for a in range(a0, a1):
         k = cross_slots[a]
-        fx -= cross[k, 0]
-        fy -= cross[k, 1]
-        t += cross[k, 2]
+        fx -= cross[k, CROSS_FX]
+        fy -= cross[k, CROSS_FY]
+        t += cross[k, CROSS_TJ]
     f[g, 0] = fx
     f[g, 1] = fy
     tq[g] = t
@@ -387,8 +400,9 @@ add_cross_forces, add_cross_forces_serial = parallel_and_serial(add_cross_forces
 
 @njit(cache=True, error_model="numpy")
 def reduce_blocks(bsum, box, stress):
-    """The stress (4,) from the blocks' sums, and ``(n_contacts, sum_force, max_dforce, energy, max_overlap,
-    n_sliding)`` over all pairs (see :func:`contact_forces`). Blocks in order: the sums have one fixed order."""
+    """The stress (``STRESS_SIZE``,; :mod:`quadrons.dem.box`) from the blocks' sums ``bsum`` (:class:`BSUM`), and
+    ``(n_contacts, sum_force, max_dforce, energy, max_overlap, n_sliding)`` over all pairs (see
+    :func:`contact_forces`). Blocks in order: the sums have one fixed order."""
     sxx = 0.0
     sxy = 0.0
     syx = 0.0
@@ -400,23 +414,23 @@ def reduce_blocks(bsum, box, stress):
     nc = 0
     ns = 0
     for b in range(bsum.shape[0]):
-        sxx += bsum[b, 0]
-        sxy += bsum[b, 1]
-        syx += bsum[b, 2]
-        syy += bsum[b, 3]
-        sum_force += bsum[b, 4]
-        energy += bsum[b, 5]
-        if bsum[b, 6] > max_df2:
-            max_df2 = bsum[b, 6]
-        if bsum[b, 7] > max_overlap:
-            max_overlap = bsum[b, 7]
-        nc += int(bsum[b, 8])
-        ns += int(bsum[b, 9])
+        sxx += bsum[b, BSUM_SXX]
+        sxy += bsum[b, BSUM_SXY]
+        syx += bsum[b, BSUM_SYX]
+        syy += bsum[b, BSUM_SYY]
+        sum_force += bsum[b, BSUM_SUM_FORCE]
+        energy += bsum[b, BSUM_ENERGY]
+        if bsum[b, BSUM_MAX_DF2] > max_df2:
+            max_df2 = bsum[b, BSUM_MAX_DF2]
+        if bsum[b, BSUM_MAX_OVERLAP] > max_overlap:
+            max_overlap = bsum[b, BSUM_MAX_OVERLAP]
+        nc += int(bsum[b, BSUM_N_CONTACTS])
+        ns += int(bsum[b, BSUM_N_SLIDING])
     area = box[0] * box[1]
-    stress[0] = sxx / area
-    stress[1] = sxy / area
-    stress[2] = syx / area
-    stress[3] = syy / area
+    stress[STRESS_XX] = sxx / area
+    stress[STRESS_XY] = sxy / area
+    stress[STRESS_YX] = syx / area
+    stress[STRESS_YY] = syy / area
     # sqrt is monotone and correctly rounded: the largest root is the root of the largest square, bit for bit
     return nc, sum_force, math.sqrt(max_df2), energy, max_overlap, ns
 
@@ -425,7 +439,8 @@ def reduce_blocks(bsum, box, stress):
 def contact_forces(x, v, w, r, m, box, edot, pi, pj, hist, kn, kt, mu, gamma_n, dt, f, tq, stress):
     """Evaluate every listed pair; set forces (N, 2), torques (N,) and the contact stress (4,).
 
-    ``hist`` (P, 4) is updated in place: columns 0-1 the tangential spring, 2-3 the force on i from j. The pair
+    ``hist`` (P, 4) is updated in place: columns ``HISTORY_SX``, ``HISTORY_SY`` the tangential spring,
+    ``HISTORY_FX``, ``HISTORY_FY`` the force on i from j (:mod:`quadrons.dem.neighbours`). The pair
     list must be grouped by ``i`` in increasing order (as :func:`quadrons.dem.neighbours.build_pairs` makes it).
     This convenience form builds the cross-pair index on every call; the time loop
     (:func:`quadrons.dem.integrate.run_chunk`) builds it once per Verlet list.

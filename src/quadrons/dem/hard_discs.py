@@ -106,6 +106,26 @@ OVERLAP_EPS = 1e-12
 _XMAX_CAP = 0.1
 _TWO53 = 1.0 / 9007199254740992.0
 
+# The kernels' slots and codes, each list defined once (module-level ints: numba reads them as compile-time
+# constants).
+#: Outcome of :func:`_resolve`: every overlap removed, the pop budget spent (locally jammed), a cell overflowed.
+RESOLVE_DONE, RESOLVE_STUCK, RESOLVE_OVERFLOW = range(3)
+#: Outcome of :func:`_grow`: s = 1 reached, too many consecutive failed growth steps, the sweep budget spent, a cell
+#: overflowed.
+GROW_DONE, GROW_JAMMED, GROW_SWEEPS, GROW_OVERFLOW = range(4)
+#: Outcome of :func:`_ed_run`: done, a window pressure above z_cap, the event budget spent (or no event left), a
+#: cell overflowed.
+RUN_DONE, RUN_PRESSURE, RUN_BUDGET, RUN_OVERFLOW = range(4)
+#: Slots of the statistics vector (``EV_SIZE``,) of :func:`_ed_run`: events, collisions, cell crossings, stale
+#: events, the virial sum (sum of sigma J), the elapsed time, the kinetic energy at the end, the last window's Z,
+#: the scale s at the end, the largest window Z, the collisions and the time since the last rescaling.
+(EV_EVENTS, EV_COLLISIONS, EV_CROSSINGS, EV_STALE, EV_VIRIAL, EV_ELAPSED, EV_KINETIC, EV_Z_LAST, EV_SCALE, EV_Z_MAX,
+ EV_WINDOW_COLLISIONS, EV_WINDOW_TIME, EV_SIZE) = range(13)
+#: The partner of a disc's pending event that is a cell crossing (a collision's partner is the disc, >= 0).
+_CROSS_X, _CROSS_Y = -1, -2
+#: Slots of the state (3,) of the projection's ring-buffer queue: head, tail, size.
+_Q_HEAD, _Q_TAIL, _Q_SIZE = range(3)
+
 
 # ----------------------------------------------------------------------------- random numbers (SplitMix64)
 @njit(cache=True, inline="always")
@@ -292,49 +312,49 @@ def _push_disc(i, x, r, s, box, ncx, ncy, members, count, cell_of, slot_of, stat
                     return moved, False
                 if not inq[j]:
                     inq[j] = True
-                    queue[qstate[1]] = j
-                    qstate[1] = (qstate[1] + 1) % n
-                    qstate[2] += 1
+                    queue[qstate[_Q_TAIL]] = j
+                    qstate[_Q_TAIL] = (qstate[_Q_TAIL] + 1) % n
+                    qstate[_Q_SIZE] += 1
     if moved:
         if not _move_cell(i, _cell(x[i, 0], x[i, 1], lx, ly, ncx, ncy), members, count, cell_of, slot_of):
             return moved, False
         if not inq[i]:
             inq[i] = True
-            queue[qstate[1]] = i
-            qstate[1] = (qstate[1] + 1) % n
-            qstate[2] += 1
+            queue[qstate[_Q_TAIL]] = i
+            qstate[_Q_TAIL] = (qstate[_Q_TAIL] + 1) % n
+            qstate[_Q_SIZE] += 1
     return moved, True
 
 
 @njit(cache=True)
 def _resolve(x, r, s, box, ncx, ncy, members, count, cell_of, slot_of, state, target, max_pops_per_disc):
-    """Remove every overlap at scale s by local projection. Returns (status, pops): 0 done, 1 not converged,
-    2 cell overflow."""
+    """Remove every overlap at scale s by local projection. Returns (status, pops): status ``RESOLVE_DONE``,
+    ``RESOLVE_STUCK`` (not converged) or ``RESOLVE_OVERFLOW`` (a cell overflowed)."""
     n = x.shape[0]
     queue = np.empty(n, dtype=np.int64)
     inq = np.zeros(n, dtype=np.bool_)
-    qstate = np.zeros(3, dtype=np.int64)  # head, tail, size
+    qstate = np.zeros(3, dtype=np.int64)  # _Q_HEAD, _Q_TAIL, _Q_SIZE
     for i in range(n):
         if _overlaps(i, x[i, 0], x[i, 1], x, r, s, box, ncx, ncy, members, count):
             inq[i] = True
-            queue[qstate[1]] = i
-            qstate[1] = (qstate[1] + 1) % n
-            qstate[2] += 1
-    budget = max_pops_per_disc * max(qstate[2], 1)
+            queue[qstate[_Q_TAIL]] = i
+            qstate[_Q_TAIL] = (qstate[_Q_TAIL] + 1) % n
+            qstate[_Q_SIZE] += 1
+    budget = max_pops_per_disc * max(qstate[_Q_SIZE], 1)
     pops = 0
-    while qstate[2] > 0:
+    while qstate[_Q_SIZE] > 0:
         if pops >= budget:
-            return 1, pops
-        i = queue[qstate[0]]
-        qstate[0] = (qstate[0] + 1) % n
-        qstate[2] -= 1
+            return RESOLVE_STUCK, pops
+        i = queue[qstate[_Q_HEAD]]
+        qstate[_Q_HEAD] = (qstate[_Q_HEAD] + 1) % n
+        qstate[_Q_SIZE] -= 1
         inq[i] = False
         pops += 1
         moved, ok = _push_disc(i, x, r, s, box, ncx, ncy, members, count, cell_of, slot_of, state, target, queue,
                                inq, qstate)
         if not ok:
-            return 2, pops
-    return 0, pops
+            return RESOLVE_OVERFLOW, pops
+    return RESOLVE_DONE, pops
 
 
 @njit(cache=True)
@@ -343,7 +363,8 @@ def _grow(x, r, box, s, rate, ncx, ncy, members, count, cell_of, slot_of, state,
     """Sweeps with growth up to s = 1 (step ``rate``, halved after a failed step down to ``min_step x rate``,
     raised by 1.5 after a success up to rate). Returns (status, s, sweeps, accepted, delta, pops, failures_total,
     g_min):
-    status 0 reached, 1 too many consecutive failures, 2 sweep budget spent, 3 cell overflow."""
+    status ``GROW_DONE`` (s = 1 reached), ``GROW_JAMMED`` (too many consecutive failures), ``GROW_SWEEPS`` (the sweep
+    budget spent) or ``GROW_OVERFLOW`` (a cell overflowed)."""
     backup = np.empty_like(x)
     sweeps = 0
     accepted = 0
@@ -354,18 +375,18 @@ def _grow(x, r, box, s, rate, ncx, ncy, members, count, cell_of, slot_of, state,
     g_min = rate
     while s < 1.0:
         if sweeps >= max_sweeps:
-            return 2, s, sweeps, accepted, delta, pops, failures_total, g_min
+            return GROW_SWEEPS, s, sweeps, accepted, delta, pops, failures_total, g_min
         a, delta, ok = _mc_sweeps(x, r, s, box, ncx, ncy, members, count, cell_of, slot_of, state, delta, 1, True)
         accepted += a
         sweeps += 1
         if not ok:
-            return 3, s, sweeps, accepted, delta, pops, failures_total, g_min
+            return GROW_OVERFLOW, s, sweeps, accepted, delta, pops, failures_total, g_min
         s_new = min(s * (1.0 + g), 1.0)
         backup[:, :] = x
         status, p = _resolve(x, r, s_new, box, ncx, ncy, members, count, cell_of, slot_of, state, 0.5 * g,
                              max_pops_per_disc)
         pops += p
-        if status == 0:
+        if status == RESOLVE_DONE:
             s = s_new
             failures = 0
             g = min(rate, 1.5 * g)
@@ -374,12 +395,12 @@ def _grow(x, r, box, s, rate, ncx, ncy, members, count, cell_of, slot_of, state,
             g_min = min(g_min, g)
             x[:, :] = backup
             if not _build_cells(x, box, ncx, ncy, members, count, cell_of, slot_of):
-                return 3, s, sweeps, accepted, delta, pops, failures_total, g_min
+                return GROW_OVERFLOW, s, sweeps, accepted, delta, pops, failures_total, g_min
             failures += 1
             failures_total += 1
             if failures >= max_failures:
-                return 1, s, sweeps, accepted, delta, pops, failures_total, g_min
-    return 0, s, sweeps, accepted, delta, pops, failures_total, g_min
+                return GROW_JAMMED, s, sweeps, accepted, delta, pops, failures_total, g_min
+    return GROW_DONE, s, sweeps, accepted, delta, pops, failures_total, g_min
 
 
 @njit(cache=True)
@@ -513,10 +534,10 @@ def _predict(i, t, x, v, tloc, r, s_ref, gamma, box, ncx, ncy, members, count, c
         ty = max((cy * wy - x[i, 1]) / v[i, 1], 0.0)
     if tx <= ty:
         best = tx
-        partner = -1
+        partner = _CROSS_X
     else:
         best = ty
-        partner = -2
+        partner = _CROSS_Y
     s_t = s_ref + gamma * t
     for oy in range(-1, 2):
         yy = (cy + oy) % ncy
@@ -549,10 +570,12 @@ def _ed_run(x, v, m, r, box, s_ref, gamma, s_end, ncx, ncy, members, count, cell
     contact). Every ``sync_every`` collisions all discs are brought to the current time (the time origin moves
     there) and, if ``kt_target > 0``, the velocities are rescaled to kT = kt_target (kT = kinetic energy / N, two
     degrees of freedom per disc); the reduced pressure of that window (collision virial) above ``z_cap`` stops
-    the run. Returns the status: 0 done, 1 pressure above z_cap, 2 event budget spent (or no event left), 3 cell
-    overflow (cannot happen: cells are moved one step at a time). ``stats`` (float64, 12): events, collisions,
-    crossings, stale events, virial sum (sum of sigma J), elapsed time, kinetic energy at the end, last window's
-    Z, s at the end, the largest window Z, collisions since the last rescaling, elapsed time since it."""
+    the run. Returns the status: ``RUN_DONE``, ``RUN_PRESSURE`` (pressure above z_cap), ``RUN_BUDGET`` (event
+    budget spent, or no event left), ``RUN_OVERFLOW`` (a cell overflowed: cannot happen, cells are moved one step
+    at a time). ``stats`` (float64, ``EV_SIZE``; slots ``EV_*``): events, collisions, crossings, stale events,
+    virial sum (sum of sigma J), elapsed time, kinetic energy at the end, last window's Z, s at the end, the
+    largest window Z, collisions since the last rescaling, elapsed time since it; the counts and sums are added
+    to, the rest set."""
     n = x.shape[0]
     lx = box[0]
     ly = box[1]
@@ -582,7 +605,7 @@ def _ed_run(x, v, m, r, box, s_ref, gamma, s_end, ncx, ncy, members, count, cell
         ke0 += 0.5 * m[i] * (v[i, 0] * v[i, 0] + v[i, 1] * v[i, 1])
     z_last = np.nan
     z_max = 0.0
-    status = 0
+    status = RUN_DONE
     while True:
         i = heap[0]
         te = ev_t[i]
@@ -596,13 +619,13 @@ def _ed_run(x, v, m, r, box, s_ref, gamma, s_end, ncx, ncy, members, count, cell
         elif events >= max_events or te == np.inf:  # budget spent, or nothing moves (no event ever)
             t_stop = t
             stop = True
-            status = 2
+            status = RUN_BUDGET
         if stop:
             for k in range(n):
                 x[k, 0] += v[k, 0] * (t_stop - tloc[k])
                 x[k, 1] += v[k, 1] * (t_stop - tloc[k])
             elapsed += t_stop
-            s_ref = s_end if (gamma > 0.0 and status == 0) else s_ref + gamma * t_stop
+            s_ref = s_end if (gamma > 0.0 and status == RUN_DONE) else s_ref + gamma * t_stop
             break
         events += 1
         t = te
@@ -671,7 +694,7 @@ def _ed_run(x, v, m, r, box, s_ref, gamma, s_end, ncx, ncy, members, count, cell
                     ke1 = kt_target * n
                 ke0 = ke1
                 if z_last > z_cap:
-                    status = 1
+                    status = RUN_PRESSURE
                     break
                 for k in range(n):
                     _predict(k, t, x, v, tloc, r, s_ref, gamma, box, ncx, ncy, members, count, cell_of, cnt, ev_t,
@@ -682,7 +705,7 @@ def _ed_run(x, v, m, r, box, s_ref, gamma, s_end, ncx, ncy, members, count, cell
             c = cell_of[i]
             cx = c % ncx
             cy = c // ncx
-            if p == -1:
+            if p == _CROSS_X:
                 if v[i, 0] > 0.0:
                     cx += 1
                     if cx == ncx:
@@ -705,7 +728,7 @@ def _ed_run(x, v, m, r, box, s_ref, gamma, s_end, ncx, ncy, members, count, cell
                         cy = ncy - 1
                         x[i, 1] += ly
             if not _move_cell(i, cy * ncx + cx, members, count, cell_of, slot_of):
-                status = 3
+                status = RUN_OVERFLOW
                 break
             cross += 1
             _predict(i, t, x, v, tloc, r, s_ref, gamma, box, ncx, ncy, members, count, cell_of, cnt, ev_t, ev_p,
@@ -714,18 +737,18 @@ def _ed_run(x, v, m, r, box, s_ref, gamma, s_end, ncx, ncy, members, count, cell
     ke = 0.0
     for k in range(n):
         ke += 0.5 * m[k] * (v[k, 0] * v[k, 0] + v[k, 1] * v[k, 1])
-    stats[0] += events
-    stats[1] += coll
-    stats[2] += cross
-    stats[3] += stale
-    stats[4] += vir
-    stats[5] += elapsed
-    stats[6] = ke
-    stats[7] = z_last
-    stats[8] = s_ref
-    stats[9] = max(stats[9], z_max)
-    stats[10] = win_coll
-    stats[11] = t
+    stats[EV_EVENTS] += events
+    stats[EV_COLLISIONS] += coll
+    stats[EV_CROSSINGS] += cross
+    stats[EV_STALE] += stale
+    stats[EV_VIRIAL] += vir
+    stats[EV_ELAPSED] += elapsed
+    stats[EV_KINETIC] = ke
+    stats[EV_Z_LAST] = z_last
+    stats[EV_SCALE] = s_ref
+    stats[EV_Z_MAX] = max(stats[EV_Z_MAX], z_max)
+    stats[EV_WINDOW_COLLISIONS] = win_coll
+    stats[EV_WINDOW_TIME] = t
     return status
 
 
@@ -921,7 +944,7 @@ def grow_hard_discs(radii, box, phi0: float, rng, *, rate: float = 1e-4, phi_sta
     cells = _Cells(x, r, b)
     s = math.sqrt(min(phi_start, phi0) / phi0)
     status, pops0 = _resolve(x, r, s, b, *cells.args(), state, 0.05, 10_000)
-    if status != 0:
+    if status != RESOLVE_DONE:
         raise ValueError(f"could not remove the overlaps of the random start at phi_start = {phi_start}")
     sweeps_ideal = math.log(1.0 / s) / math.log1p(rate)
     if max_sweeps is None:
@@ -930,9 +953,9 @@ def grow_hard_discs(radii, box, phi0: float, rng, *, rate: float = 1e-4, phi_sta
     status, s_end, sweeps, accepted, delta, pops, failures, g_min = _grow(
         x, r, b, s, rate, *cells.args(), state, delta, int(max_sweeps), int(max_failures), int(max_pops_per_disc),
         float(min_step))
-    if status != 0:
-        why = {1: f"{max_failures} consecutive growth steps could not remove their overlaps (the discs jam)",
-               2: f"the sweep budget ({max_sweeps}) is spent", 3: "a cell overflowed"}[status]
+    if status != GROW_DONE:
+        why = {GROW_JAMMED: f"{max_failures} consecutive growth steps could not remove their overlaps (the discs jam)",
+               GROW_SWEEPS: f"the sweep budget ({max_sweeps}) is spent", GROW_OVERFLOW: "a cell overflowed"}[status]
         raise ValueError(f"hard discs could not be grown to phi0 = {phi0} at rate {rate}: stopped at phi = "
                          f"{phi0 * s_end**2:.5f} after {sweeps} sweeps; {why}. Use a lower phi0 or a slower rate")
     acc2, delta, ok = _mc_sweeps(x, r, 1.0, b, *cells.args(), state, delta, int(final_sweeps), True)
@@ -1006,7 +1029,7 @@ def _event_run(x, v, r, b, *, s_ref, gamma, s_end=1.0, collisions=0, max_events=
     cells = _Cells(x, r, b)
     m = math.pi * r**2
     if stats is None:
-        stats = np.zeros(12)
+        stats = np.zeros(EV_SIZE)
     if sync_every is None:
         sync_every = 5 * r.shape[0]
     status = _ed_run(x, v, m, r, b, float(s_ref), float(gamma), float(s_end), *cells.args(), int(collisions),
@@ -1075,38 +1098,39 @@ def grow_event_driven(radii, box, phi0: float, rng, *, gamma: float = EVENT_GROW
     cells = _Cells(x, r, b)
     s0 = math.sqrt(min(phi_start, phi0) / phi0)
     status, pops0 = _resolve(x, r, s0, b, *cells.args(), state, 0.05, 10_000)
-    if status != 0:
+    if status != RESOLVE_DONE:
         raise ValueError(f"could not remove the overlaps of the random start at phi_start = {phi_start}")
     v = _thermal_velocities(r, rng)
-    stats = np.zeros(12)
+    stats = np.zeros(EV_SIZE)
     if s0 < 1.0:
         status, stats = _event_run(x, v, r, b, s_ref=s0, gamma=gamma, s_end=1.0,
                                    max_events=int(max_events_per_disc * n), kt_target=1.0, z_cap=z_cap, stats=stats)
-        if status != 0:
-            why = {1: f"the pressure exceeded Z = {z_cap:.3g} (the discs jam)",
-                   2: f"the event budget ({max_events_per_disc:.3g} per disc) is spent",
-                   3: "a cell overflowed"}[status]
+        if status != RUN_DONE:
+            why = {RUN_PRESSURE: f"the pressure exceeded Z = {z_cap:.3g} (the discs jam)",
+                   RUN_BUDGET: f"the event budget ({max_events_per_disc:.3g} per disc) is spent",
+                   RUN_OVERFLOW: "a cell overflowed"}[status]
             raise ValueError(f"hard discs could not be grown to phi0 = {phi0} at gamma = {gamma}: stopped at phi = "
-                             f"{phi0 * stats[8]**2:.5f} after {stats[0] / n:.4g} events per disc; {why}. Use a "
+                             f"{phi0 * stats[EV_SCALE]**2:.5f} after {stats[EV_EVENTS] / n:.4g} events per disc; "
+                             f"{why}. Use a "
                              "lower phi0 or a slower growth")
     growth = stats.copy()
     v *= math.sqrt(n / (0.5 * float(np.sum(math.pi * r[:, None] ** 2 * v * v))))  # kT = 1 again
     ke = 0.5 * float(np.sum(math.pi * r[:, None] ** 2 * v * v))
-    eq = np.zeros(12)
+    eq = np.zeros(EV_SIZE)
     _event_run(x, v, r, b, s_ref=1.0, gamma=0.0, collisions=int(final_collisions_per_disc * n), stats=eq)
-    z = 1.0 + eq[4] / (2.0 * eq[5] * ke) if eq[5] > 0 else float("nan")
+    z = 1.0 + eq[EV_VIRIAL] / (2.0 * eq[EV_ELAPSED] * ke) if eq[EV_ELAPSED] > 0 else float("nan")
     cells = _Cells(x, r, b)
     _, gmin, xmin, nover = _gap_scan(x, r, 1.0, b, cells.ncx, cells.ncy, cells.members, cells.count, 0.05, 1,
                                      OVERLAP_EPS)
     if nover != 0 or not xmin > 0:
         raise RuntimeError(f"internal error: the grown state has {nover} overlaps (min relative gap {xmin})")
-    events = growth[0] + eq[0]
-    colls = growth[1] + eq[1]
+    events = growth[EV_EVENTS] + eq[EV_EVENTS]
+    colls = growth[EV_COLLISIONS] + eq[EV_COLLISIONS]
     info = {"method": "event-driven-growth", "gamma": gamma, "phi_start": min(phi_start, phi0), "phi0": phi0,
             "n_grains": n, "events": int(events), "events_per_disc": float(events / n), "collisions": int(colls),
-            "collisions_per_disc": float(colls / n), "growth_events": int(growth[0]),
-            "growth_events_per_disc": float(growth[0] / n), "time": float(growth[5]),
-            "growth_z_max": float(growth[9]), "pressure_z": float(z),
+            "collisions_per_disc": float(colls / n), "growth_events": int(growth[EV_EVENTS]),
+            "growth_events_per_disc": float(growth[EV_EVENTS] / n), "time": float(growth[EV_ELAPSED]),
+            "growth_z_max": float(growth[EV_Z_MAX]), "pressure_z": float(z),
             "min_gap": float(gmin), "min_gap_relative": float(xmin), "overlaps": int(nover),
             "overlap_eps": OVERLAP_EPS, "projection_pops": int(pops0), "wall_s": time.perf_counter() - t0}
     return x, r.copy(), info
@@ -1137,9 +1161,9 @@ def event_pressure(positions, radii, box, rng, *, collisions_per_disc: float = 2
     per = int(collisions_per_disc * n / blocks)
     zs = []
     for _ in range(blocks):
-        st = np.zeros(12)
+        st = np.zeros(EV_SIZE)
         _event_run(x, v, r, b, s_ref=1.0, gamma=0.0, collisions=per, stats=st)
-        zs.append(1.0 + st[4] / (2.0 * st[5] * ke))
+        zs.append(1.0 + st[EV_VIRIAL] / (2.0 * st[EV_ELAPSED] * ke))
     zs = np.array(zs)
     return {"z": float(zs.mean()), "z_err": float(zs.std(ddof=1) / math.sqrt(blocks)), "z_blocks": zs,
             "collisions": per * blocks, "positions": x}

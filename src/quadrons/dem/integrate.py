@@ -43,7 +43,7 @@ import math
 import numpy as np
 from numba import njit, prange
 
-from ._jit import parallel_and_serial, renamed
+from ._jit import parallel_and_serial, renamed, slot_class
 from .box import servo_strain_rates
 from .forces import (
     BSUM_WIDTH,
@@ -60,40 +60,40 @@ from .neighbours import build_pairs, transfer_history
 
 __all__ = ["run_chunk", "PRM", "STAT", "FIRE", "GRAIN_BLOCK"]
 
-# integer constants (numba reads module-level ints as compile-time constants; the classes below mirror them)
-_KN, _KT, _MU, _GAMMA_N, _DT, _SKIN, _SIGMA_C, _EDOT_MAX, _GAMMA_G, _FIRE_ON, _SERVO_ON = range(11)
-_FIRE_ALPHA0, _FIRE_FALPHA, _FIRE_NMIN, _SERVO_GAIN, _RELAX, _SERVO_GAIN_DEV = 11, 12, 13, 14, 15, 16
-_F_ALPHA, _F_NPOS, _F_RESETS = 0, 1, 2
-(_S_MAX_STEP_DISP, _S_MAX_DFORCE, _S_REBUILDS, _S_N_CONTACTS, _S_SUM_FORCE, _S_ENERGY, _S_MAX_OVERLAP,
- _S_KINETIC, _S_N_SLIDING, _S_MAX_DFORCE_REL) = range(10)
-_S_SIZE = 10
+# The slots of the small vectors of :func:`run_chunk`, each list defined once, as module-level ints: numba reads
+# those as compile-time constants. The classes PRM, FIRE and STAT are made from them (:func:`slot_class`) for the
+# Python side. (An IntEnum member indexes as fast, the same machine code, but numba takes none where an int is
+# needed, e.g. ``np.zeros(STAT.SIZE)``, and a class of slots also carries SIZE and LATER_DEFAULTS.)
 
+#: Slots of the float parameter vector ``prm`` (see :class:`PRM`); ``PRM_SIZE`` is its length.
+(PRM_KN, PRM_KT, PRM_MU, PRM_GAMMA_N, PRM_DT, PRM_SKIN, PRM_SIGMA_C, PRM_EDOT_MAX, PRM_GAMMA_G, PRM_FIRE_ON,
+ PRM_SERVO_ON, PRM_FIRE_ALPHA0, PRM_FIRE_FALPHA, PRM_FIRE_NMIN, PRM_SERVO_GAIN, PRM_RELAX, PRM_SERVO_GAIN_DEV,
+ PRM_SIZE) = range(18)
+#: Slots of the FIRE state vector ``fire``: alpha, positive-step count, total resets; ``FIRE_SIZE`` its length.
+FIRE_ALPHA, FIRE_NPOS, FIRE_RESETS, FIRE_SIZE = range(4)
+#: Slots of the statistics vector returned by :func:`run_chunk` (see :class:`STAT`); ``STAT_SIZE`` its length.
+(STAT_MAX_STEP_DISP, STAT_MAX_DFORCE, STAT_REBUILDS, STAT_N_CONTACTS, STAT_SUM_FORCE, STAT_ENERGY, STAT_MAX_OVERLAP,
+ STAT_KINETIC, STAT_N_SLIDING, STAT_MAX_DFORCE_REL, STAT_SIZE) = range(11)
+#: Columns of the per-block maxima ``gstat`` of the grain passes: the largest squared step displacement, the
+#: largest squared displacement since the last Verlet build; ``_GSTAT_WIDTH`` columns.
+_GSTAT_STEP, _GSTAT_BUILD, _GSTAT_WIDTH = range(3)
 
+PRM = slot_class(
+    "PRM", "PRM_", globals(),
+    """Indices into the float parameter vector ``prm`` of :func:`run_chunk` (the ints ``PRM_*``), and ``SIZE``.
 
-class PRM:
-    """Indices into the float parameter vector ``prm`` of :func:`run_chunk`."""
-
-    KN, KT, MU, GAMMA_N, DT, SKIN, SIGMA_C, EDOT_MAX, GAMMA_G, FIRE_ON, SERVO_ON = range(11)
-    FIRE_ALPHA0, FIRE_FALPHA, FIRE_NMIN, SERVO_GAIN, RELAX, SERVO_GAIN_DEV = 11, 12, 13, 14, 15, 16
-    SIZE = 17
-    #: Values of the slots added after a state was first saved (dem-5: ``RELAX``, ``SERVO_GAIN_DEV``), for a
-    #: checkpoint whose ``prm`` is shorter: each is the value that leaves the dynamics as they were.
-    LATER_DEFAULTS = {RELAX: 0.0, SERVO_GAIN_DEV: 0.0}
-
-
-class FIRE:
-    """Indices into the FIRE state vector (alpha, positive-step count, total resets)."""
-
-    ALPHA, NPOS, RESETS = range(3)
-    SIZE = 3
-
-
-class STAT:
-    """Indices into the statistics vector returned by :func:`run_chunk` (over the chunk's steps)."""
-
-    (MAX_STEP_DISP, MAX_DFORCE, REBUILDS, N_CONTACTS, SUM_FORCE, ENERGY, MAX_OVERLAP, KINETIC, N_SLIDING,
-     MAX_DFORCE_REL) = range(10)
-    SIZE = 10
+    ``LATER_DEFAULTS`` holds the values of the slots added after a state was first saved (dem-5: ``RELAX``,
+    ``SERVO_GAIN_DEV``), for a checkpoint whose ``prm`` is shorter: each is the value that leaves the dynamics as
+    they were.""",
+    LATER_DEFAULTS={PRM_RELAX: 0.0, PRM_SERVO_GAIN_DEV: 0.0})
+FIRE = slot_class(
+    "FIRE", "FIRE_", globals(),
+    "Indices into the FIRE state vector (alpha, positive-step count, total resets; the ints ``FIRE_*``), and "
+    "``SIZE``.")
+STAT = slot_class(
+    "STAT", "STAT_", globals(),
+    "Indices into the statistics vector returned by :func:`run_chunk` (over the chunk's steps; the ints "
+    "``STAT_*``), and ``SIZE``.")
 
 
 @njit(cache=True, inline="always", error_model="numpy")
@@ -112,10 +112,10 @@ def _block_maxima(gstat):
     m1 = 0.0
     m2 = 0.0
     for b in range(gstat.shape[0]):
-        if gstat[b, 0] > m1:
-            m1 = gstat[b, 0]
-        if gstat[b, 1] > m2:
-            m2 = gstat[b, 1]
+        if gstat[b, _GSTAT_STEP] > m1:
+            m1 = gstat[b, _GSTAT_STEP]
+        if gstat[b, _GSTAT_BUILD] > m2:
+            m2 = gstat[b, _GSTAT_BUILD]
     return m1, m2
 
 
@@ -192,8 +192,8 @@ def _grains(gather, kick2, drift, x, v, w, f, tq, dsp, inv_m, inv_i, hdt, gamma_
                 d2 = da * da + db * db
                 if d2 > m2:
                     m2 = d2
-        gstat[b, 0] = m1
-        gstat[b, 1] = m2
+        gstat[b, _GSTAT_STEP] = m1
+        gstat[b, _GSTAT_BUILD] = m2
     return _block_maxima(gstat)
 
 
@@ -259,8 +259,8 @@ def _fused(x, v, w, f, tq, dsp, inv_m, inv_i, hdt, gamma_g, dt, gx, gy, lx, ly, 
             d2 = da * da + db * db
             if d2 > m2:
                 m2 = d2
-        gstat[b, 0] = m1
-        gstat[b, 1] = m2
+        gstat[b, _GSTAT_STEP] = m1
+        gstat[b, _GSTAT_BUILD] = m2
     return _block_maxima(gstat)
 
 
@@ -283,28 +283,28 @@ def run_chunk(x, v, w, r, m, inertia, box, box_ref, pi, pj, hist, f, tq, stress,
     (:mod:`quadrons.dem._jit`); the results are the same bits either way and for any number of threads.
     """
     n = x.shape[0]
-    kn = prm[_KN]
-    kt = prm[_KT]
-    mu = prm[_MU]
-    gamma_n = prm[_GAMMA_N]
-    dt = prm[_DT]
-    skin = prm[_SKIN]
-    sigma_c = prm[_SIGMA_C]
-    edot_max = prm[_EDOT_MAX]
-    gamma_g = prm[_GAMMA_G]
-    fire_on = prm[_FIRE_ON] != 0.0
-    servo_on = prm[_SERVO_ON] != 0.0
-    alpha0 = prm[_FIRE_ALPHA0]
-    falpha = prm[_FIRE_FALPHA]
-    nmin = prm[_FIRE_NMIN]
-    servo_gain = prm[_SERVO_GAIN]
-    alpha = prm[_RELAX]
-    gain_dev = prm[_SERVO_GAIN_DEV]
+    kn = prm[PRM_KN]
+    kt = prm[PRM_KT]
+    mu = prm[PRM_MU]
+    gamma_n = prm[PRM_GAMMA_N]
+    dt = prm[PRM_DT]
+    skin = prm[PRM_SKIN]
+    sigma_c = prm[PRM_SIGMA_C]
+    edot_max = prm[PRM_EDOT_MAX]
+    gamma_g = prm[PRM_GAMMA_G]
+    fire_on = prm[PRM_FIRE_ON] != 0.0
+    servo_on = prm[PRM_SERVO_ON] != 0.0
+    alpha0 = prm[PRM_FIRE_ALPHA0]
+    falpha = prm[PRM_FIRE_FALPHA]
+    nmin = prm[PRM_FIRE_NMIN]
+    servo_gain = prm[PRM_SERVO_GAIN]
+    alpha = prm[PRM_RELAX]
+    gain_dev = prm[PRM_SERVO_GAIN_DEV]
     cut = 2.0 * r.max() + skin
     hdt = 0.5 * dt
     inv_m = 1.0 / m
     inv_i = 1.0 / inertia
-    stats = np.zeros(_S_SIZE)
+    stats = np.zeros(STAT_SIZE)
     max_step_disp2 = 0.0
     max_df = 0.0
     max_df_rel = 0.0
@@ -314,7 +314,7 @@ def run_chunk(x, v, w, r, m, inertia, box, box_ref, pi, pj, hist, f, tq, stress,
     energy = 0.0
     max_overlap = 0.0
     n_sliding = 0
-    gstat = np.zeros(((n + GRAIN_BLOCK - 1) // GRAIN_BLOCK, 2))
+    gstat = np.zeros(((n + GRAIN_BLOCK - 1) // GRAIN_BLOCK, _GSTAT_WIDTH))
     cross_start, cross_slots, cross_base = cross_index(pi, pj, n)
     cross = np.empty((cross_start[n], CROSS_WIDTH))
     meff = pair_masses(m, pi, pj)
@@ -425,35 +425,35 @@ def run_chunk(x, v, w, r, m, inertia, box, box_ref, pi, pj, hist, f, tq, stress,
                 wn2 += w[i] * w[i]
                 tn2 += tq[i] * tq[i]
             if power > 0.0:
-                a = fire[_F_ALPHA]
+                a = fire[FIRE_ALPHA]
                 cv = a * math.sqrt(vn2 / fn2) if fn2 > 0.0 else 0.0
                 cw = a * math.sqrt(wn2 / tn2) if tn2 > 0.0 else 0.0
                 for i in range(n):
                     v[i, 0] = (1.0 - a) * v[i, 0] + cv * f[i, 0]
                     v[i, 1] = (1.0 - a) * v[i, 1] + cv * f[i, 1]
                     w[i] = (1.0 - a) * w[i] + cw * tq[i]
-                fire[_F_NPOS] += 1.0
-                if fire[_F_NPOS] > nmin:
-                    fire[_F_ALPHA] = a * falpha
+                fire[FIRE_NPOS] += 1.0
+                if fire[FIRE_NPOS] > nmin:
+                    fire[FIRE_ALPHA] = a * falpha
             else:
                 for i in range(n):
                     v[i, 0] = 0.0
                     v[i, 1] = 0.0
                     w[i] = 0.0
-                fire[_F_ALPHA] = alpha0
-                fire[_F_NPOS] = 0.0
-                fire[_F_RESETS] += 1.0
+                fire[FIRE_ALPHA] = alpha0
+                fire[FIRE_NPOS] = 0.0
+                fire[FIRE_RESETS] += 1.0
     kin = 0.0
     for i in range(n):
         kin += 0.5 * m[i] * (v[i, 0] * v[i, 0] + v[i, 1] * v[i, 1]) + 0.5 * inertia[i] * w[i] * w[i]
-    stats[_S_MAX_STEP_DISP] = math.sqrt(max_step_disp2)
-    stats[_S_MAX_DFORCE] = max_df
-    stats[_S_MAX_DFORCE_REL] = max_df_rel
-    stats[_S_REBUILDS] = rebuilds
-    stats[_S_N_CONTACTS] = n_contacts
-    stats[_S_SUM_FORCE] = sum_force
-    stats[_S_ENERGY] = energy
-    stats[_S_MAX_OVERLAP] = max_overlap
-    stats[_S_KINETIC] = kin
-    stats[_S_N_SLIDING] = n_sliding
+    stats[STAT_MAX_STEP_DISP] = math.sqrt(max_step_disp2)
+    stats[STAT_MAX_DFORCE] = max_df
+    stats[STAT_MAX_DFORCE_REL] = max_df_rel
+    stats[STAT_REBUILDS] = rebuilds
+    stats[STAT_N_CONTACTS] = n_contacts
+    stats[STAT_SUM_FORCE] = sum_force
+    stats[STAT_ENERGY] = energy
+    stats[STAT_MAX_OVERLAP] = max_overlap
+    stats[STAT_KINETIC] = kin
+    stats[STAT_N_SLIDING] = n_sliding
     return pi, pj, hist, stats

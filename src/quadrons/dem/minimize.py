@@ -12,7 +12,7 @@ import math
 import numpy as np
 from numba import njit
 
-from .box import wrap_positions
+from .box import STRESS_SIZE, wrap_positions
 from .forces import (
     BSUM_WIDTH,
     CROSS_WIDTH,
@@ -53,7 +53,7 @@ def _fire_loop(x, r, box, skin, dt0, max_iter, overlap_tol, force_tol, pi, pj, p
     m = np.ones(n)
     f = np.zeros((n, 2))
     tq = np.zeros(n)
-    stress = np.zeros(4)
+    stress = np.zeros(STRESS_SIZE)
     edot = np.zeros(2)
     dsp = np.zeros((n, 2))
     box_ref = box.copy()

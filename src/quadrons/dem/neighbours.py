@@ -15,10 +15,12 @@ from numba import njit, prange
 
 from .box import min_image
 
-__all__ = ["build_pairs", "transfer_history", "spatial_order", "needs_rebuild", "HISTORY_WIDTH"]
+__all__ = ["build_pairs", "transfer_history", "spatial_order", "needs_rebuild", "HISTORY_SX", "HISTORY_SY",
+           "HISTORY_FX", "HISTORY_FY", "HISTORY_WIDTH"]
 
-#: Columns of the per-pair history: tangential spring (sx, sy), force on i from j (fx, fy).
-HISTORY_WIDTH = 4
+#: Columns of the per-pair history ``hist`` (P, ``HISTORY_WIDTH``): the tangential spring (sx, sy; length units)
+#: and the force on i from j at the last evaluation (fx, fy; force units).
+HISTORY_SX, HISTORY_SY, HISTORY_FX, HISTORY_FY, HISTORY_WIDTH = range(5)
 
 
 @njit(cache=True, inline="always", error_model="numpy")

@@ -77,7 +77,7 @@ from ..cache import initial_state_path
 from ..packing import Packing
 from ..quarantine import move_aside
 from ..sizes import lognormal_diameters
-from .box import max_strain_rate
+from .box import STRESS_XX, STRESS_YY, max_strain_rate
 from .hard_discs import EVENT_GROWTH_RATE, grow_event_driven, min_gap
 from .integrate import FIRE, PRM
 from .interrupts import DeferredSignals, RunInterrupted
@@ -452,7 +452,7 @@ def usable_checkpoint(path: str | Path, params: ProtocolParams) -> tuple[Simulat
 # ----------------------------------------------------------------------------- the run
 def _convergence(sim: Simulation, st, params: ProtocolParams, dmean: float) -> dict:
     s = sim.stress
-    err = max(abs(s[0] / params.sigma_c - 1.0), abs(s[3] / params.sigma_c - 1.0))
+    err = max(abs(s[STRESS_XX] / params.sigma_c - 1.0), abs(s[STRESS_YY] / params.sigma_c - 1.0))
     return {
         "position_fluctuation": st.max_step_displacement / dmean,
         "force_fluctuation": st.max_force_change_relative,

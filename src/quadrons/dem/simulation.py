@@ -11,10 +11,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .box import wrap_positions
+from .box import STRESS_SIZE, STRESS_XX, STRESS_YY, wrap_positions
 from .forces import contact_forces, use_threads
 from .integrate import FIRE, PRM, STAT, run_chunk
-from .neighbours import HISTORY_WIDTH, build_pairs
+from .neighbours import HISTORY_FX, HISTORY_FY, HISTORY_SX, HISTORY_SY, HISTORY_WIDTH, build_pairs
 
 __all__ = ["Simulation", "ChunkStats", "AREAL_DENSITY", "disc_masses"]
 
@@ -117,7 +117,8 @@ class Simulation:
         self.prm[PRM.SERVO_GAIN] = servo_gain
         self.prm[PRM.SERVO_GAIN_DEV] = servo_gain_dev
         self.prm[PRM.RELAX] = relax_damping
-        self.fire = np.array([fire_alpha0, 0.0, 0.0])
+        self.fire = np.zeros(FIRE.SIZE)
+        self.fire[FIRE.ALPHA] = fire_alpha0
         self.edot = np.zeros(2)
         self.step = 0
         self.pi, self.pj = build_pairs(self.x, self.r, self.box, skin)
@@ -126,7 +127,7 @@ class Simulation:
         self.dsp = np.zeros((n, 2))
         self.f = np.zeros((n, 2))
         self.tq = np.zeros(n)
-        self.stress = np.zeros(4)
+        self.stress = np.zeros(STRESS_SIZE)
         self._evaluate_forces()
 
     # ------------------------------------------------------------------ state
@@ -153,7 +154,8 @@ class Simulation:
         for k, val in kw.items():
             if k == "fire":
                 self.prm[PRM.FIRE_ON] = 1.0 if val else 0.0
-                self.fire[:] = (self.prm[PRM.FIRE_ALPHA0], 0.0, self.fire[FIRE.RESETS])
+                self.fire[FIRE.ALPHA] = self.prm[PRM.FIRE_ALPHA0]  # a fresh start; the resets count on
+                self.fire[FIRE.NPOS] = 0.0
             elif k in keys:
                 if k == "relax_damping" and not 0.0 <= float(val) < 1.0:
                     raise ValueError(f"relax_damping must lie in [0, 1); got {val!r}")
@@ -225,7 +227,7 @@ class Simulation:
         dx -= self.box * np.floor(dx / self.box + 0.5)
         touching = np.hypot(dx[:, 0], dx[:, 1]) < self.r[self.pi] + self.r[self.pj]
         pairs = np.stack([self.pi[touching], self.pj[touching]], axis=1).astype(np.int64)
-        return pairs, self.hist[touching, 2:4].copy()
+        return pairs, self.hist[touching, HISTORY_FX:HISTORY_FY + 1].copy()
 
     def overlaps(self) -> np.ndarray:
         """Overlaps of the touching pairs, aligned with :meth:`contacts`."""
@@ -245,7 +247,7 @@ class Simulation:
         dx = self.x[self.pj] - self.x[self.pi]
         dx -= self.box * np.floor(dx / self.box + 0.5)
         touching = np.hypot(dx[:, 0], dx[:, 1]) < self.r[self.pi] + self.r[self.pj]
-        s2 = np.sum(self.hist[touching, :2] ** 2, axis=1)
+        s2 = np.sum(self.hist[touching, HISTORY_SX:HISTORY_SY + 1] ** 2, axis=1)
         return float(0.5 * kn * np.sum(dlt**2) + 0.5 * kt * np.sum(s2))
 
     def momentum(self) -> np.ndarray:
@@ -253,4 +255,4 @@ class Simulation:
 
     def mean_stress(self) -> float:
         """Isotropic contact stress (sigma_xx + sigma_yy) / 2 (force/length, compressive positive)."""
-        return float(0.5 * (self.stress[0] + self.stress[3]))
+        return float(0.5 * (self.stress[STRESS_XX] + self.stress[STRESS_YY]))
