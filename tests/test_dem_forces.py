@@ -272,8 +272,8 @@ def _run_kernel(kernel, st, law, edot, calls):
     bsum = np.zeros(((n + FORCE_BLOCK - 1) // FORCE_BLOCK, BSUM_WIDTH))
     meff = pair_masses(st["m"], st["pi"], st["pj"])
     for _ in range(calls):
-        kernel(st["x"], st["v"], st["w"], st["r"], st["m"], st["box"], edot, st["pi"], st["pj"], meff, hist, *law, f,
-               tq, cross, base, bsum)
+        kernel(st["x"], st["v"], st["w"], st["r"], st["box"], edot, st["pi"], st["pj"], meff, hist, *law, f, tq,
+               cross, base, bsum)
         add_cross_forces_serial(f, tq, start, slots, cross)
     return f, tq, hist, bsum
 

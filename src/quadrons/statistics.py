@@ -1536,7 +1536,7 @@ def _ks_sorted(a: np.ndarray, b: np.ndarray) -> float:
 class _System:
     """One system's data prepared for distances: sorted values, run ends, bins, bootstrap units."""
 
-    def __init__(self, x: np.ndarray, groups: Any, k: int, edges: np.ndarray | None):
+    def __init__(self, x: np.ndarray, groups: Any, edges: np.ndarray | None):
         self.x = x
         order = np.argsort(x, kind="stable")
         self.sorted = x[order]
@@ -1628,7 +1628,7 @@ def collapse_metric(
         if g is not None:
             g = _int_1d(g, f"groups[{i}]")
             _same_length(x, g, f"samples[{i}]", f"groups[{i}]")
-        systems.append(_System(x, g, i, edges))
+        systems.append(_System(x, g, edges))
 
     def l1(d1: np.ndarray, d2: np.ndarray) -> float:
         return float(np.sum(np.abs(d1 - d2) * widths))

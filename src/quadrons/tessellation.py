@@ -165,8 +165,7 @@ def _next_half_edge(by_src, start, src, dst):  # pragma: no cover - compiled
 
 
 @nb.njit(cache=True)
-def _quadron_geometry(face, order, offset, ptr, nxt, src, dst, x, box, tilt, arm_src, arm_dst,
-                      c_off):  # pragma: no cover
+def _quadron_geometry(order, offset, ptr, nxt, src, dst, x, box, tilt, arm_src, arm_dst, c_off):  # pragma: no cover
     """Per-quadron r, R, signed area and per-cell centroid, area, distinct grains, winding, second moments.
 
     Cell f's quadrons are ``order[ptr[f]:ptr[f+1]]``; quadron h (half-edge u -> g) has the contact points
@@ -724,7 +723,7 @@ def tessellate(
     if nf < 0:  # pragma: no cover - next_he is a permutation by construction
         raise RuntimeError("internal error: the face map is not a permutation")
     (r, R, signed, cell_c, cell_area, distinct, wraps, second, aspect) = _quadron_geometry(
-        face, order_he, offset, ptr, next_he, src, dst, x, box, tilt, arm_src, arm_dst, c_off
+        order_he, offset, ptr, next_he, src, dst, x, box, tilt, arm_src, arm_dst, c_off
     )
     order_cells = np.diff(ptr)
     periodic = packing.periodic

@@ -195,8 +195,7 @@ _contact_law_noslip = njit(cache=True, error_model="numpy")(renamed(_contact_law
 _contact_law_slip = njit(cache=True, error_model="numpy")(renamed(_contact_law, "slip", {"_SLIP": True}))
 
 
-def block_forces(x, v, w, r, m, box, edot, pi, pj, meff, hist, kn, kt, mu, gamma_n, dt, f, tq, cross, cross_base,
-                 bsum):
+def block_forces(x, v, w, r, box, edot, pi, pj, meff, hist, kn, kt, mu, gamma_n, dt, f, tq, cross, cross_base, bsum):
     """Evaluate every listed pair, the grain blocks in parallel; set the blocks' own forces and torques.
 
     ``meff`` (P,) holds the pairs' reduced masses (:func:`pair_masses`). ``hist`` (P, 4) is updated in place
@@ -466,8 +465,7 @@ def contact_forces(x, v, w, r, m, box, edot, pi, pj, hist, kn, kt, mu, gamma_n, 
     cross = np.empty((cross_start[n], CROSS_WIDTH))
     bsum = np.empty(((n + FORCE_BLOCK - 1) // FORCE_BLOCK, BSUM_WIDTH))
     meff = pair_masses(m, pi, pj)
-    block_forces(x, v, w, r, m, box, edot, pi, pj, meff, hist, kn, kt, mu, gamma_n, dt, f, tq, cross, cross_base,
-                 bsum)
+    block_forces(x, v, w, r, box, edot, pi, pj, meff, hist, kn, kt, mu, gamma_n, dt, f, tq, cross, cross_base, bsum)
     add_cross_forces(f, tq, cross_start, cross_slots, cross)
     return reduce_blocks(bsum, box, stress)
 

@@ -364,10 +364,10 @@ def run_chunk(x, v, w, r, m, inertia, box, box_ref, pi, pj, hist, f, tq, stress,
             meff = pair_masses(m, pi, pj)
         # 5. forces (the cross pairs' shares are added in the grain pass below)
         if parallel:
-            block_forces(x, v, w, r, m, box, edot, pi, pj, meff, hist, kn, kt, mu, gamma_n, dt, f, tq, cross,
+            block_forces(x, v, w, r, box, edot, pi, pj, meff, hist, kn, kt, mu, gamma_n, dt, f, tq, cross,
                          cross_base, bsum)
         else:
-            block_forces_serial(x, v, w, r, m, box, edot, pi, pj, meff, hist, kn, kt, mu, gamma_n, dt, f, tq, cross,
+            block_forces_serial(x, v, w, r, box, edot, pi, pj, meff, hist, kn, kt, mu, gamma_n, dt, f, tq, cross,
                                 cross_base, bsum)
         n_contacts, sum_force, dfc, energy, max_overlap, n_sliding = reduce_blocks(bsum, box, stress)
         if dfc > max_df:

@@ -32,15 +32,15 @@ __all__ = ["fire_relax"]
 
 
 @njit(cache=True, error_model="numpy")
-def _forces(x, v, w, r, m, box, edot, pi, pj, meff, hist, f, tq, cross, bsum, cross_start, cross_slots, cross_base,
+def _forces(x, v, w, r, box, edot, pi, pj, meff, hist, f, tq, cross, bsum, cross_start, cross_slots, cross_base,
             parallel):
     """Frictionless harmonic forces (kn = 1), parallel or serial (same bits)."""
     if parallel:
-        block_forces(x, v, w, r, m, box, edot, pi, pj, meff, hist, 1.0, 0.0, 0.0, 0.0, 0.0, f, tq, cross, cross_base,
+        block_forces(x, v, w, r, box, edot, pi, pj, meff, hist, 1.0, 0.0, 0.0, 0.0, 0.0, f, tq, cross, cross_base,
                      bsum)
         add_cross_forces(f, tq, cross_start, cross_slots, cross)
     else:
-        block_forces_serial(x, v, w, r, m, box, edot, pi, pj, meff, hist, 1.0, 0.0, 0.0, 0.0, 0.0, f, tq, cross,
+        block_forces_serial(x, v, w, r, box, edot, pi, pj, meff, hist, 1.0, 0.0, 0.0, 0.0, 0.0, f, tq, cross,
                             cross_base, bsum)
         add_cross_forces_serial(f, tq, cross_start, cross_slots, cross)
 
@@ -67,7 +67,7 @@ def _fire_loop(x, r, box, skin, dt0, max_iter, overlap_tol, force_tol, pi, pj, p
     cross = np.empty((cross_start[n], CROSS_WIDTH))
     meff = pair_masses(m, pi, pj)
     bsum = np.empty(((n + FORCE_BLOCK - 1) // FORCE_BLOCK, BSUM_WIDTH))
-    _forces(x, v, w, r, m, box, edot, pi, pj, meff, hist, f, tq, cross, bsum, cross_start, cross_slots, cross_base,
+    _forces(x, v, w, r, box, edot, pi, pj, meff, hist, f, tq, cross, bsum, cross_start, cross_slots, cross_base,
             parallel)
     nc, sf, dfc, energy, max_overlap, ns = reduce_blocks(bsum, box, stress)
     it = 0
@@ -115,7 +115,7 @@ def _fire_loop(x, r, box, skin, dt0, max_iter, overlap_tol, force_tol, pi, pj, p
             for i in range(n):
                 dsp[i, 0] = 0.0
                 dsp[i, 1] = 0.0
-        _forces(x, v, w, r, m, box, edot, pi, pj, meff, hist, f, tq, cross, bsum, cross_start, cross_slots, cross_base,
+        _forces(x, v, w, r, box, edot, pi, pj, meff, hist, f, tq, cross, bsum, cross_start, cross_slots, cross_base,
                 parallel)
         nc, sf, dfc, energy, max_overlap, ns = reduce_blocks(bsum, box, stress)
         fmax = 0.0
