@@ -119,6 +119,43 @@ def _block_maxima(gstat):
     return m1, m2
 
 
+@njit(cache=True, inline="always", error_model="numpy")
+def _servo(stress, servo_on, sigma_c, edot_max, gain, gain_dev, dt, box, edot):
+    """Step 2 of a step: the box strain rates from the stress, and the drift's growth of the box.
+
+    Parameters
+    ----------
+    stress : ndarray, shape (4,)
+        The contact stress (xx, xy, yx, yy; force / length) at the current positions.
+    servo_on : bool
+        Whether the servo drives the box; without it the box stays fixed (``edot = 0``).
+    sigma_c, edot_max, gain, gain_dev : float
+        The servo's target stress (force / length), largest rate (1/time) and gains (dimensionless); see
+        :func:`quadrons.dem.box.servo_strain_rates`.
+    dt : float
+        The time step.
+    box : ndarray, shape (2,)
+        The box lengths (read only).
+    edot : ndarray, shape (2,)
+        Receives the box strain rates (1/time).
+
+    Returns
+    -------
+    gx, gy : float
+        The growth factors ``1 + edot dt`` of the drift (dimensionless).
+    lx, ly : float
+        The box lengths after the drift, ``box * (gx, gy)``.
+    """
+    if servo_on:
+        servo_strain_rates(stress, sigma_c, edot_max, gain, gain_dev, edot)
+    else:
+        edot[0] = 0.0
+        edot[1] = 0.0
+    gx = 1.0 + edot[0] * dt
+    gy = 1.0 + edot[1] * dt
+    return gx, gy, box[0] * gx, box[1] * gy
+
+
 #: Grains per block of the parallel grain pass. Small enough for an even split over a few threads (numba hands each
 #: thread an equal run of blocks: 4,096 left one thread 3 of the 5 blocks at N = 20,000). Only the per-block maxima
 #: depend on it, and a maximum is exact in any order: the results never depend on it nor on the thread count.
@@ -320,18 +357,14 @@ def run_chunk(x, v, w, r, m, inertia, box, box_ref, pi, pj, hist, f, tq, stress,
     meff = pair_masses(m, pi, pj)
     bsum = np.empty(((n + FORCE_BLOCK - 1) // FORCE_BLOCK, BSUM_WIDTH))
     dsp_max2 = 0.0
+    gx = 1.0  # the drift's growth factors and new box lengths, set by _servo before any drift
+    gy = 1.0
+    lx = box[0]
+    ly = box[1]
     for s in range(nsteps):
         if s == 0 or fire_on:
             # 1.-3. half kick, servo, drift (otherwise done in the previous step's grain pass)
-            if servo_on:
-                servo_strain_rates(stress, sigma_c, edot_max, servo_gain, gain_dev, edot)
-            else:
-                edot[0] = 0.0
-                edot[1] = 0.0
-            gx = 1.0 + edot[0] * dt
-            gy = 1.0 + edot[1] * dt
-            lx = box[0] * gx
-            ly = box[1] * gy
+            gx, gy, lx, ly = _servo(stress, servo_on, sigma_c, edot_max, servo_gain, gain_dev, dt, box, edot)
             if parallel:
                 s2, dsp_max2 = _grains(False, False, True, x, v, w, f, tq, dsp, inv_m, inv_i, hdt, gamma_g, dt, gx,
                                        gy, lx, ly, cross_start, cross_slots, cross, gstat, alpha)
@@ -378,16 +411,8 @@ def run_chunk(x, v, w, r, m, inertia, box, box_ref, pi, pj, hist, f, tq, stress,
                 max_df_rel = rel
         # 6. second half kick, fused with the next step's 1.-3. when FIRE is off
         nxt = (not fire_on) and s < nsteps - 1
-        if nxt:
-            if servo_on:
-                servo_strain_rates(stress, sigma_c, edot_max, servo_gain, gain_dev, edot)
-            else:
-                edot[0] = 0.0
-                edot[1] = 0.0
-        gx = 1.0 + edot[0] * dt
-        gy = 1.0 + edot[1] * dt
-        lx = box[0] * gx
-        ly = box[1] * gy
+        if nxt:  # (otherwise the grain pass below does not drift, and reads none of gx, gy, lx, ly)
+            gx, gy, lx, ly = _servo(stress, servo_on, sigma_c, edot_max, servo_gain, gain_dev, dt, box, edot)
         if nxt and alpha > 0.0 and parallel:
             s2, dsp_max2 = _fused_relax(x, v, w, f, tq, dsp, inv_m, inv_i, hdt, gamma_g, dt, gx, gy, lx, ly,
                                         cross_start, cross_slots, cross, gstat, alpha)
