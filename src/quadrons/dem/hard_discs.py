@@ -123,8 +123,8 @@ RUN_DONE, RUN_PRESSURE, RUN_BUDGET, RUN_OVERFLOW = range(4)
  EV_WINDOW_COLLISIONS, EV_WINDOW_TIME, EV_SIZE) = range(13)
 #: The partner of a disc's pending event that is a cell crossing (a collision's partner is the disc, >= 0).
 _CROSS_X, _CROSS_Y = -1, -2
-#: Slots of the state (3,) of the projection's ring-buffer queue: head, tail, size.
-_Q_HEAD, _Q_TAIL, _Q_SIZE = range(3)
+#: Slots of the state (``_Q_WIDTH``,) of the projection's ring-buffer queue: head, tail, size (the discs queued).
+_Q_HEAD, _Q_TAIL, _Q_SIZE, _Q_WIDTH = range(4)
 
 
 # ----------------------------------------------------------------------------- random numbers (SplitMix64)
@@ -333,7 +333,7 @@ def _resolve(x, r, s, box, ncx, ncy, members, count, cell_of, slot_of, state, ta
     n = x.shape[0]
     queue = np.empty(n, dtype=np.int64)
     inq = np.zeros(n, dtype=np.bool_)
-    qstate = np.zeros(3, dtype=np.int64)  # _Q_HEAD, _Q_TAIL, _Q_SIZE
+    qstate = np.zeros(_Q_WIDTH, dtype=np.int64)
     for i in range(n):
         if _overlaps(i, x[i, 0], x[i, 1], x, r, s, box, ncx, ncy, members, count):
             inq[i] = True
