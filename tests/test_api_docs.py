@@ -24,11 +24,7 @@ CHECKED = {"GL08", "SS01", "PR01", "PR02", "PR04"}
 
 #: Modules whose docstrings are still to be brought to the checks (issue 20, move 7); each must still fail, so the
 #: list shrinks.
-PENDING: set[str] = {"quadrons.dem.box", "quadrons.dem.forces", "quadrons.dem.hard_discs", "quadrons.dem.integrate",
-                      "quadrons.dem.minimize", "quadrons.dem.neighbours", "quadrons.dem.protocol",
-                      "quadrons.dem.simulation", "quadrons.evidence", "quadrons.evidence.cell_order",
-                      "quadrons.evidence.conditional", "quadrons.evidence.free_cells", "quadrons.evidence.packing",
-                      "quadrons.evidence.uniform", "quadrons.freecell", "quadrons.provenance"}
+PENDING: set[str] = set()
 
 
 def _public_modules() -> list[str]:

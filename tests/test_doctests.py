@@ -28,5 +28,4 @@ def test_docstring_examples_run(name):
         runner.run(t)
     result = runner.summarize(verbose=False)
     assert result.failed == 0
-    if name != "quadrons.freecell":  # its example arrives with the free-cell module's next change
-        assert result.attempted > 0, f"{name} has no examples"
+    assert result.attempted > 0, f"{name} has no examples"

@@ -105,7 +105,23 @@ _BLOCK = 65536
 
 
 def v_rpc(e: int | np.ndarray) -> np.ndarray | float:
-    """v^RPC(e) = cot(π/e)/π: the quadron volume of a regular e-cell of equal touching discs over the disc area."""
+    """v^RPC(e) = cot(π/e)/π: the quadron volume of a regular e-cell of equal touching discs over the disc area.
+
+    Parameters
+    ----------
+    e : int or ndarray of int
+        Cell order(s), each >= 3.
+
+    Returns
+    -------
+    float or ndarray
+        v^RPC of each order (dimensionless); a float for a scalar ``e``, else an array of its shape.
+
+    Raises
+    ------
+    ValueError
+        An order below 3.
+    """
     e_arr = np.asarray(e, dtype=np.float64)
     if np.any(e_arr < 3):
         raise ValueError(f"cell order must be >= 3; got {e!r}")
@@ -395,6 +411,17 @@ def cell_areas(radii: np.ndarray, angles: np.ndarray) -> tuple[np.ndarray, np.nd
     Parameters
     ----------
     radii, angles : ndarray, shape (n, e)
+        The cells' disc radii (length units, D0 = 1) and turning angles (radians), as :attr:`FreeCells.radii` and
+        :attr:`FreeCells.angles`; e >= 3.
+
+    Returns
+    -------
+    area_centre : ndarray, shape (n, e)
+        Signed quadron areas with the disc centre as the grain vertex (D0^2).
+    area_centroid : ndarray, shape (n, e)
+        The same with the contact-point centroid as the grain vertex.
+    closure_residual : ndarray, shape (n,)
+        Distance from the last centre back to the first (length units).
     """
     r = np.ascontiguousarray(radii, dtype=np.float64)
     t = np.ascontiguousarray(angles, dtype=np.float64)
@@ -455,14 +482,17 @@ class FreeCells:
 
     @property
     def n_cells(self) -> int:
+        """Number of accepted cells."""
         return int(self.radii.shape[0])
 
     @property
     def acceptance_rate(self) -> float:
+        """Accepted cells over attempts (nan without attempts)."""
         return self.n_cells / self.n_attempts if self.n_attempts else float("nan")
 
     @property
     def n_newton_failures(self) -> int:
+        """Attempts rejected because Newton did not converge (``rejected["newton"]``)."""
         return int(self.rejected.get("newton", 0))
 
     @property
@@ -477,10 +507,12 @@ class FreeCells:
 
     @property
     def v_mean(self) -> float:
+        """Mean of :attr:`v`, v̄(e) (nan without cells)."""
         return float(self.v.mean()) if self.n_cells else float("nan")
 
     @property
     def v_rpc(self) -> float:
+        """v^RPC(e) of this order (:func:`v_rpc`)."""
         return float(v_rpc(self.order))
 
     @property
@@ -494,6 +526,21 @@ class FreeCells:
         Vertices alternate grain vertex G_j and contact point p_j (the union of the cell's quadrons, as in
         :mod:`quadrons.tessellation`): with ``vertex="centre"`` this is the polygon of disc centres (each p_j
         lies on the side c_j c_{j+1}), with ``"centroid"`` the polygon of contact points. Default: :attr:`vertex`.
+
+        Parameters
+        ----------
+        vertex : {"centre", "centroid"} or None
+            The grain vertex G_j; None: :attr:`vertex`.
+
+        Returns
+        -------
+        ndarray, shape (n_cells, 2e, 2)
+            The polygons' vertices, in order, in each cell's own frame (disc 0's centre at the origin).
+
+        Raises
+        ------
+        ValueError
+            An unknown ``vertex``.
         """
         vertex = self.vertex if vertex is None else _check_choice(vertex, "vertex", VERTICES)
         return _polygons(self.radii, self.angles, vertex)
@@ -504,6 +551,23 @@ class FreeCells:
         The same construction as :attr:`quadrons.tessellation.Tessellation.aspect_ratio`: the ellipse with the
         polygon's area second moments about its centroid, aspect ratio sqrt(lambda_max / lambda_min). Computed in
         blocks of cells, so memory stays at a few tens of MB whatever the ensemble's size.
+
+        Parameters
+        ----------
+        vertex : {"centre", "centroid"} or None
+            The grain vertex of the polygons; None: :attr:`vertex`.
+
+        Returns
+        -------
+        area : ndarray, shape (n_cells,)
+            Signed area of each cell's polygon (D0^2; positive anticlockwise).
+        aspect : ndarray, shape (n_cells,)
+            Its second-moment aspect ratio (>= 1; nan if degenerate).
+
+        Raises
+        ------
+        ValueError
+            An unknown ``vertex``.
         """
         vertex = self.vertex if vertex is None else _check_choice(vertex, "vertex", VERTICES)
         n = self.n_cells
@@ -516,11 +580,31 @@ class FreeCells:
         return area, aspect
 
     def centres(self, k: int) -> np.ndarray:
-        """Disc centres of accepted cell ``k``, shape (e, 2), the first at the origin, side e along +x."""
+        """Disc centres of accepted cell ``k``, shape (e, 2), the first at the origin, side e along +x.
+
+        Parameters
+        ----------
+        k : int
+            Index of the cell, in [0, n_cells).
+
+        Returns
+        -------
+        ndarray, shape (e, 2)
+            The centres c_j (length units, D0 = 1), in ring order.
+        """
         return cell_geometry(self.radii[k], self.angles[k])["centres"]
 
     def summary(self) -> dict[str, Any]:
-        """order, n_cells, acceptance_rate, v_mean, v_rpc, gamma, the other vertex's figures and the parameters."""
+        """order, n_cells, acceptance_rate, v_mean, v_rpc, gamma, the other vertex's figures and the parameters.
+
+        Returns
+        -------
+        dict
+            ``order``, ``n_cells``, ``n_attempts``, ``acceptance_rate``, ``n_newton_failures``, ``n_no_root``,
+            ``rejected``, ``vertex``, ``v_mean``, ``v_rpc``, ``gamma``, ``v_mean_<other>`` and ``gamma_<other>``
+            (the other grain vertex's), ``mean_grain_area``, ``max_closure_residual`` and the remaining
+            :attr:`parameters`.
+        """
         other = "centroid" if self.vertex == "centre" else "centre"
         alt = np.abs(self.area_centroid if other == "centroid" else self.area_centre) / self.mean_grain_area
         v_alt = float(alt.mean()) if self.n_cells else float("nan")
@@ -647,6 +731,39 @@ def free_cells(
     Returns
     -------
     FreeCells
+        Exactly ``n_cells`` accepted cells, their quadron areas for both grain vertices, and the counts of the
+        attempts and of the rejections by reason.
+
+    Raises
+    ------
+    ValueError
+        A bad argument, or fewer than ``n_cells`` cells accepted in ``max_attempts`` attempts.
+
+    Examples
+    --------
+    Two hundred free cells of order 6 from seed 1: each closes (eq. fcm02) and its turning angles sum to 2π
+    (eq. fcm01), and the disc-centre quadrons of a cell tile its polygon of centres, so their signed areas add up
+    to the polygon's area.
+
+    >>> import numpy as np
+    >>> fc = free_cells(6, 200, seed=1)
+    >>> fc.order, fc.n_cells, fc.radii.shape, fc.v.shape
+    (6, 200, (200, 6), (1200,))
+    >>> bool(np.all(fc.closure_residual < 1e-12))
+    True
+    >>> bool(np.allclose(fc.angles.sum(axis=1), 2 * np.pi, rtol=0, atol=1e-9))
+    True
+    >>> area, aspect = fc.cell_shapes()
+    >>> bool(np.allclose(fc.area_centre.sum(axis=1), area, rtol=1e-9, atol=0))
+    True
+    >>> round(fc.v_rpc, 4)  # the regular 6-cell: cot(π/6)/π
+    0.5513
+
+    Three touching discs always close (the triangle of their side lengths), so no attempt is rejected:
+
+    >>> fc3 = free_cells(3, 100, seed=0)
+    >>> sum(fc3.rejected.values()), float(fc3.acceptance_rate)
+    (0, 1.0)
     """
     e = _check_int(order, "order (the cell order e)", 3)
     n_cells = _check_int(n_cells, "n_cells", 1)
@@ -786,6 +903,28 @@ def solve_cell(radii: Any, angles: Any, solved: str = "consecutive") -> tuple[np
     Returns the angles (the free ones as given, the solved ones Newton's root, all reduced to (-π, π]) and whether
     Newton converged. The given solved angles, rescaled to make up 2π with the free ones, are the starting point.
     For e = 3 the angles follow from the radii alone (``angles`` is ignored).
+
+    Parameters
+    ----------
+    radii : array_like, shape (e,)
+        Disc radii (length units, D0 = 1), disc j touching disc j + 1 (mod e); e >= 3.
+    angles : array_like, shape (e,)
+        Turning angles θ_j (radians): the free ones are kept, the solved ones are Newton's start.
+    solved : {"consecutive", "spread"}
+        Which three angles Newton solves (module docstring).
+
+    Returns
+    -------
+    angles : ndarray, shape (e,)
+        The cell's turning angles (radians); all zero where Newton failed, no root exists, or the root winds more
+        than once (what :func:`free_cells` rejects as ``newton``, ``no_root`` and ``winding``).
+    converged : bool
+        Whether Newton converged (False also when no root exists, as decided before Newton runs).
+
+    Raises
+    ------
+    ValueError
+        Fewer than 3 radii, angles of another length, or an unknown ``solved``.
     """
     r = np.ascontiguousarray(radii, dtype=np.float64)
     t = np.array(angles, dtype=np.float64)

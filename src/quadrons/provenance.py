@@ -54,13 +54,41 @@ GENERATED_ENV = "QUADRONS_GENERATED"
 
 
 def generated_dir(root: str | os.PathLike = ".") -> Path:
-    """``$QUADRONS_GENERATED`` if set, else ``<root>/book/_generated``."""
+    """``$QUADRONS_GENERATED`` if set, else ``<root>/book/_generated``.
+
+    Parameters
+    ----------
+    root : str or path-like
+        The repository root (default the working directory); ignored when ``$QUADRONS_GENERATED`` is set.
+
+    Returns
+    -------
+    Path
+        The folder of the executed notebooks, their provenance records and figures (not created here).
+    """
     env = os.environ.get(GENERATED_ENV)
     return Path(env) if env else Path(root) / GENERATED_DIR
 
 
 def canonical_json(obj: Any) -> str:
-    """JSON with sorted keys, no spaces, floats by repr: the same object always gives the same text."""
+    """JSON with sorted keys, no spaces, floats by repr: the same object always gives the same text.
+
+    Parameters
+    ----------
+    obj : object
+        Anything ``json.dumps`` takes, and numpy scalars and arrays (as their Python values and lists), sets
+        (sorted) and paths (as strings); nan and infinities are written as JSON's ``NaN``, ``Infinity``.
+
+    Returns
+    -------
+    str
+        The canonical JSON text.
+
+    Raises
+    ------
+    TypeError
+        Some part of ``obj`` is none of these.
+    """
 
     def default(o: Any) -> Any:
         try:
@@ -117,7 +145,20 @@ def json_scalar(value: Any) -> tuple[bool, Any]:
 
 
 def param_hash(parameters: dict[str, Any], length: int = 10) -> str:
-    """Short SHA-256 of the canonical JSON of a notebook's parameters."""
+    """Short SHA-256 of the canonical JSON of a notebook's parameters.
+
+    Parameters
+    ----------
+    parameters : dict
+        The notebook's parameters (JSON-serialisable, :func:`canonical_json`).
+    length : int
+        Hexadecimal digits kept.
+
+    Returns
+    -------
+    str
+        The first ``length`` hexadecimal digits of the SHA-256 of :func:`canonical_json` of ``parameters``.
+    """
     return hashlib.sha256(canonical_json(parameters).encode()).hexdigest()[:length]
 
 
@@ -140,6 +181,19 @@ def notebook_fingerprint(notebook: str | os.PathLike, root: str | os.PathLike = 
     notebook's metadata lists in ``quadrons.reads_data`` (committed data such as ``book/data/paper``).
     :mod:`quadrons.book` stores it with the parameters in a stamp beside the executed copy; a changed fingerprint
     makes the copy stale.
+
+    Parameters
+    ----------
+    notebook : str or path-like
+        The notebook file (``.ipynb``), read with nbformat.
+    root : str or path-like
+        The repository root: the library's sources, ``environment.lock`` and the ``reads_data`` paths are found
+        under it.
+
+    Returns
+    -------
+    str
+        The SHA-256, 64 hexadecimal digits.
     """
     import nbformat
 
@@ -238,7 +292,19 @@ class Provenance:
         return str(self.parameters.get("preset", "default"))
 
     def packings(self, specs: Iterable[Any]) -> list[str]:
-        """Record the cache keys of the runs (ProtocolParams) whose packings the chapter used; returns them."""
+        """Record the cache keys of the runs (ProtocolParams) whose packings the chapter used; returns them.
+
+        Parameters
+        ----------
+        specs : iterable of ProtocolParams
+            The runs' parameters (:func:`quadrons.cache.cache_key` of each is recorded, once, in
+            :attr:`cache_keys`, in the order first seen).
+
+        Returns
+        -------
+        list of str
+            The cache key of each of ``specs``, in order (repeats included).
+        """
         from .cache import cache_key
 
         keys = [cache_key(s) for s in specs]
@@ -249,7 +315,20 @@ class Provenance:
 
     def data(self, path: str | os.PathLike) -> dict[str, str]:
         """Record the committed data files under ``path`` (relative to the root) that the chapter read, with their
-        sha256; returns ``{file: sha256}``."""
+        sha256; returns ``{file: sha256}``.
+
+        Parameters
+        ----------
+        path : str or path-like
+            A file or folder, relative to :attr:`root` (a folder: every file under it); a missing path records
+            nothing.
+
+        Returns
+        -------
+        dict
+            ``{file: sha256}`` of the files recorded (added to :attr:`data_files`), each file relative to the root
+            where it lies under it, else as found.
+        """
         def name(p: Path) -> str:  # relative to the root where it lies under it, else as given
             try:
                 return str(p.resolve().relative_to(self.root.resolve()))
@@ -261,7 +340,28 @@ class Provenance:
         return files
 
     def figure(self, name: str, fig: Any, dpi: int = 150) -> Path:
-        """Save ``fig`` as ``figures/<notebook>/<name>.png`` (deterministic bytes) and record it; returns the path."""
+        """Save ``fig`` as ``figures/<notebook>/<name>.png`` (deterministic bytes) and record it; returns the path.
+
+        Parameters
+        ----------
+        name : str
+            The figure's name, a plain identifier (no slash, backslash or space): the file's stem.
+        fig : matplotlib.figure.Figure
+            The figure (saved with no timestamp or software tag, so the same figure gives the same bytes).
+        dpi : int
+            Resolution of the saved PNG.
+
+        Returns
+        -------
+        Path
+            The saved file, under :func:`generated_dir` of the root; recorded in :attr:`figures` with its sha256
+            and size.
+
+        Raises
+        ------
+        ValueError
+            ``name`` is not a plain identifier.
+        """
         if not name or any(c in name for c in "/\\ "):
             raise ValueError(f"figure name must be a plain identifier; got {name!r}")
         gen = generated_dir(self.root)
@@ -366,8 +466,14 @@ class Provenance:
         self.figure(name, fig, dpi=dpi)
         return fig
 
-    def caption(self, name: str | None = None) -> str:
-        """The provenance line under a caption (Markdown): notebook, preset, parameter hash, version, command."""
+    def caption(self) -> str:
+        """The provenance line under a caption (Markdown): notebook, preset, parameter hash, version, command.
+
+        Returns
+        -------
+        str
+            One Markdown line, the same for every figure of the chapter (a chapter has one parameter set).
+        """
         cmd = _reproduce_command(self.notebook, self.parameters)
         return (
             f"*Made by* `notebooks/{self.notebook}.ipynb`, preset `{self.preset}`, parameters `{self.hash}`, "
@@ -375,6 +481,15 @@ class Provenance:
         )
 
     def record(self) -> dict[str, Any]:
+        """The chapter's provenance record, as :meth:`write` stores it.
+
+        Returns
+        -------
+        dict
+            ``notebook``, ``source`` (the notebook's path), ``preset``, ``parameters``, ``parameters_hash``
+            (:func:`param_hash`), ``quadrons_version``, ``cache_keys``, ``data_files``, ``figures``, ``numbers``
+            (copies of the attributes) and ``reproduce`` (the ``quadrons run`` command that executes it again).
+        """
         return {
             "notebook": self.notebook,
             "source": f"notebooks/{self.notebook}.ipynb",
@@ -559,7 +674,19 @@ def reproduction_markdown(gen: str | os.PathLike | None = None) -> str:
 
 def write_reproduction(gen: str | os.PathLike | None = None) -> Path:
     """Write :func:`reproduction_markdown` to ``<gen>/reproducing.md`` (atomically); returns the path. The
-    appendix page (``book/reproducing.md``) includes it."""
+    appendix page (``book/reproducing.md``) includes it.
+
+    Parameters
+    ----------
+    gen : str or path-like, optional
+        The folder of the executed chapters and their records, where the file is written (created if missing;
+        default :func:`generated_dir`).
+
+    Returns
+    -------
+    Path
+        ``<gen>/reproducing.md``.
+    """
     gen = Path(gen) if gen is not None else generated_dir()
     gen.mkdir(parents=True, exist_ok=True)
     out = gen / "reproducing.md"

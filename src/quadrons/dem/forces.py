@@ -85,7 +85,18 @@ def use_threads(n_grains: int) -> bool:
     """Whether a system of ``n_grains`` runs the parallel kernels: numba has more than one thread and there is more
     than one force block (a single block has nothing to share out, and its parallel regions would only pay for
     starting and joining the threads: ten times the cost of a step at N = 60). The results are the same bits
-    either way."""
+    either way.
+
+    Parameters
+    ----------
+    n_grains : int
+        Number of grains N of the system.
+
+    Returns
+    -------
+    bool
+        True when ``numba.get_num_threads() > 1`` and ``n_grains > FORCE_BLOCK``.
+    """
     return numba.get_num_threads() > 1 and n_grains > FORCE_BLOCK
 
 
@@ -210,6 +221,55 @@ def block_forces(x, v, w, r, box, edot, pi, pj, meff, hist, kn, kt, mu, gamma_n,
     Each block takes its pairs in tiles of :data:`PAIR_TILE` (see the module docstring): (1) gather the touching
     pairs' data into a scratch array on the stack, a column each, and settle the pairs not touching; (2) the
     contact law on the columns (:func:`_contact_law`, vectorised); (3) add the results in pair order.
+
+    ``block_forces_serial`` is the same kernel compiled without ``prange`` (:mod:`quadrons.dem._jit`): same
+    arguments, same bits.
+
+    Parameters
+    ----------
+    x : (N, 2) float array
+        Positions, wrapped into [0, Lx) x [0, Ly) (length units; the minimum image is one conditional shift).
+    v : (N, 2) float array
+        Peculiar (non-affine) velocities (length / time).
+    w : (N,) float array
+        Angular velocities, counterclockwise positive (1/time).
+    r : (N,) float array
+        Radii (length units).
+    box : (2,) float array
+        The periodic lengths (Lx, Ly) (length units).
+    edot : (2,) float array
+        The box strain rates (edot_x, edot_y) (1/time): the affine flow ``edot * l`` of a pair's branch vector.
+    pi, pj : (P,) int64 arrays
+        The listed pairs, ``pi < pj``, grouped by ``pi`` in non-decreasing order.
+    meff : (P,) float array
+        The pairs' reduced masses :math:`m_i m_j / (m_i + m_j)` (:func:`pair_masses`).
+    hist : (P, HISTORY_WIDTH) float array
+        The pairs' history rows (tangential spring, last force on i from j); updated in place.
+    kn : float
+        Normal stiffness (force / length).
+    kt : float
+        Tangential stiffness :math:`k_s` (force / length).
+    mu : float
+        Coulomb friction coefficient (>= 0).
+    gamma_n : float
+        Normal dashpot (1/time): the damping force is ``gamma_n * meff * v_n``.
+    dt : float
+        The time step (time units): the tangential spring grows by ``v_t dt``.
+    f : (N, 2) float array
+        Output: the forces on the grains (force units), overwritten, less the cross pairs' shares of their ``j``.
+    tq : (N,) float array
+        Output: the torques on the grains (force x length), overwritten, less the cross pairs' shares.
+    cross : (n_cross, CROSS_WIDTH) float array
+        Output: the cross pairs' shares (force on i from j, torque on j), a row per cross pair.
+    cross_base : (n_blocks + 1,) int64 array
+        The first row of ``cross`` of each block's cross pairs (:func:`cross_index`).
+    bsum : (n_blocks, BSUM_WIDTH) float array
+        Output: each block's sums (:class:`BSUM`), overwritten; :func:`reduce_blocks` adds them up.
+
+    Returns
+    -------
+    None
+        The results are written into ``f``, ``tq``, ``cross``, ``bsum`` and ``hist``.
     """
     n = x.shape[0]
     lx = box[0]
@@ -366,7 +426,28 @@ def block_forces(x, v, w, r, box, edot, pi, pj, meff, hist, kn, kt, mu, gamma_n,
 @njit(cache=True, inline="always", error_model="numpy")
 def add_cross_share(g, f, tq, cross_start, cross_slots, cross):
     """Add grain ``g``'s cross-pair shares to ``f[g]`` and ``tq[g]``, in increasing pair order (see
-    :func:`cross_index`); nothing for a grain without cross pairs."""
+    :func:`cross_index`); nothing for a grain without cross pairs.
+
+    Parameters
+    ----------
+    g : int
+        The grain's index.
+    f : (N, 2) float array
+        The forces (force units); row ``g`` is updated in place (the force on ``j`` is minus that on ``i``).
+    tq : (N,) float array
+        The torques (force x length); entry ``g`` is updated in place.
+    cross_start : (N + 1,) int64 array
+        Grain ``g``'s cross pairs are entries ``cross_start[g]:cross_start[g + 1]`` of ``cross_slots``.
+    cross_slots : (n_cross,) int64 array
+        Their rows of ``cross``, each grain's in increasing pair order.
+    cross : (n_cross, CROSS_WIDTH) float array
+        The cross pairs' shares, as :func:`block_forces` stores them.
+
+    Returns
+    -------
+    None
+        ``f[g]`` and ``tq[g]`` are changed in place.
+    """
     a0 = cross_start[g]
     a1 = cross_start[g + 1]
     if a0 == a1:
@@ -387,7 +468,26 @@ def add_cross_share(g, f, tq, cross_start, cross_slots, cross):
 def add_cross_forces(f, tq, cross_start, cross_slots, cross):
     """Add the cross pairs' shares to their ``j`` grains, each grain's in increasing pair order (parallel).
 
-    ``cross_start`` (N + 1,) and ``cross_slots`` come from :func:`cross_index`.
+    ``cross_start`` (N + 1,) and ``cross_slots`` come from :func:`cross_index`. ``add_cross_forces_serial`` is
+    the same kernel compiled without ``prange`` (:mod:`quadrons.dem._jit`): same arguments, same bits.
+
+    Parameters
+    ----------
+    f : (N, 2) float array
+        The forces (force units) that :func:`block_forces` set; updated in place.
+    tq : (N,) float array
+        The torques (force x length) that :func:`block_forces` set; updated in place.
+    cross_start : (N + 1,) int64 array
+        Grain ``g``'s cross pairs are entries ``cross_start[g]:cross_start[g + 1]`` of ``cross_slots``.
+    cross_slots : (n_cross,) int64 array
+        Their rows of ``cross``, each grain's in increasing pair order.
+    cross : (n_cross, CROSS_WIDTH) float array
+        The cross pairs' shares, as :func:`block_forces` stores them.
+
+    Returns
+    -------
+    None
+        ``f`` and ``tq`` are changed in place.
     """
     for g in prange(f.shape[0]):
         add_cross_share(g, f, tq, cross_start, cross_slots, cross)
@@ -401,7 +501,32 @@ add_cross_forces, add_cross_forces_serial = parallel_and_serial(add_cross_forces
 def reduce_blocks(bsum, box, stress):
     """The stress (``STRESS_SIZE``,; :mod:`quadrons.dem.box`) from the blocks' sums ``bsum`` (:class:`BSUM`), and
     ``(n_contacts, sum_force, max_dforce, energy, max_overlap, n_sliding)`` over all pairs (see
-    :func:`contact_forces`). Blocks in order: the sums have one fixed order."""
+    :func:`contact_forces`). Blocks in order: the sums have one fixed order.
+
+    Parameters
+    ----------
+    bsum : (n_blocks, BSUM_WIDTH) float array
+        The blocks' sums, as :func:`block_forces` sets them.
+    box : (2,) float array
+        The periodic lengths (Lx, Ly) (length units): the stress is the sum over the area Lx Ly.
+    stress : (STRESS_SIZE,) float array
+        Output: the contact stress (xx, xy, yx, yy) (force / length), overwritten.
+
+    Returns
+    -------
+    n_contacts : int
+        Pairs with overlap > 0.
+    sum_force : float
+        Sum of contact-force magnitudes.
+    max_dforce : float
+        Largest change of a pair's contact-force vector since the previous evaluation.
+    energy : float
+        Elastic energy of the contacts.
+    max_overlap : float
+        Largest overlap (length units).
+    n_sliding : int
+        Contacts at the Coulomb limit.
+    """
     sxx = 0.0
     sxy = 0.0
     syx = 0.0
@@ -444,6 +569,43 @@ def contact_forces(x, v, w, r, m, box, edot, pi, pj, hist, kn, kt, mu, gamma_n, 
     This convenience form builds the cross-pair index on every call; the time loop
     (:func:`quadrons.dem.integrate.run_chunk`) builds it once per Verlet list.
 
+    Parameters
+    ----------
+    x : (N, 2) float array
+        Positions, wrapped into [0, Lx) x [0, Ly) (length units).
+    v : (N, 2) float array
+        Peculiar (non-affine) velocities (length / time).
+    w : (N,) float array
+        Angular velocities, counterclockwise positive (1/time).
+    r : (N,) float array
+        Radii (length units).
+    m : (N,) float array
+        Masses (mass units; the protocol's disc mass is D^2); they set the pairs' reduced masses.
+    box : (2,) float array
+        The periodic lengths (Lx, Ly) (length units).
+    edot : (2,) float array
+        The box strain rates (edot_x, edot_y) (1/time).
+    pi, pj : (P,) int64 arrays
+        The listed pairs, ``pi < pj``, grouped by ``pi`` in non-decreasing order.
+    hist : (P, HISTORY_WIDTH) float array
+        The pairs' history rows; updated in place.
+    kn : float
+        Normal stiffness (force / length).
+    kt : float
+        Tangential stiffness :math:`k_s` (force / length).
+    mu : float
+        Coulomb friction coefficient (>= 0).
+    gamma_n : float
+        Normal dashpot (1/time).
+    dt : float
+        The time step (time units).
+    f : (N, 2) float array
+        Output: the forces on the grains (force units), overwritten.
+    tq : (N,) float array
+        Output: the torques on the grains (force x length), overwritten.
+    stress : (STRESS_SIZE,) float array
+        Output: the contact stress (xx, xy, yx, yy) (force / length), overwritten.
+
     Returns
     -------
     n_contacts : int
@@ -477,6 +639,13 @@ def cross_index(pi, pj, n):
     Cross pairs have ``i`` and ``j`` in different :data:`FORCE_BLOCK` blocks; each has a row of the cross store,
     its rank among the cross pairs in pair order.
 
+    Parameters
+    ----------
+    pi, pj : (P,) int64 arrays
+        The listed pairs, ``pi < pj``, grouped by ``pi`` in non-decreasing order.
+    n : int
+        Number of grains N.
+
     Returns
     -------
     cross_start : ndarray of int64, shape (N + 1,)
@@ -487,7 +656,11 @@ def cross_index(pi, pj, n):
     cross_base : ndarray of int64, shape (n_blocks + 1,)
         The first row of each block's cross pairs (the cross pairs whose ``i`` lies in an earlier block).
 
-    Raises if ``pi`` decreases anywhere."""
+    Raises
+    ------
+    ValueError
+        If ``pi`` decreases anywhere (the pair list must be grouped by i in increasing order).
+    """
     p = pi.shape[0]
     nb = (n + FORCE_BLOCK - 1) // FORCE_BLOCK
     start = np.zeros(n + 1, dtype=np.int64)
@@ -516,7 +689,20 @@ def cross_index(pi, pj, n):
 
 @njit(cache=True, parallel=True, error_model="numpy")
 def pair_masses(m, pi, pj):
-    """Reduced masses :math:`m_i m_j / (m_i + m_j)` of the listed pairs (P,), once per Verlet list."""
+    """Reduced masses :math:`m_i m_j / (m_i + m_j)` of the listed pairs (P,), once per Verlet list.
+
+    Parameters
+    ----------
+    m : (N,) float array
+        The grains' masses (mass units).
+    pi, pj : (P,) int64 arrays
+        The listed pairs.
+
+    Returns
+    -------
+    (P,) float array
+        The reduced mass of each pair.
+    """
     out = np.empty(pi.shape[0])
     for k in prange(pi.shape[0]):
         out[k] = m[pi[k]] * m[pj[k]] / (m[pi[k]] + m[pj[k]])

@@ -805,13 +805,35 @@ def _seed_state(rng) -> np.ndarray:
 
 
 def henderson_z(phi: float) -> float:
-    """Henderson's equation of state of hard discs, Z = (1 + phi^2/8) / (1 - phi)^2 (Mol. Phys. 30, 971, 1975)."""
+    """Henderson's equation of state of hard discs, Z = (1 + phi^2/8) / (1 - phi)^2 (Mol. Phys. 30, 971, 1975).
+
+    Parameters
+    ----------
+    phi : float
+        Packing fraction, in [0, 1).
+
+    Returns
+    -------
+    float
+        The reduced pressure Z = P A / (N kT) (dimensionless).
+    """
     return (1.0 + phi**2 / 8.0) / (1.0 - phi) ** 2
 
 
 def liu_z(phi: float) -> float:
     """Liu's fluid equation of state of hard discs, (1 + phi^2/8 + phi^4/18 - 4 phi^4/21) / (1 - phi)^2
-    (H. Liu, arXiv:2010.10624, Eq. 1), a refit of Henderson's form to accurate simulation data."""
+    (H. Liu, arXiv:2010.10624, Eq. 1), a refit of Henderson's form to accurate simulation data.
+
+    Parameters
+    ----------
+    phi : float
+        Packing fraction, in [0, 1).
+
+    Returns
+    -------
+    float
+        The reduced pressure Z = P A / (N kT) (dimensionless).
+    """
     return (1.0 + phi**2 / 8.0 + phi**4 / 18.0 - 4.0 * phi**4 / 21.0) / (1.0 - phi) ** 2
 
 
@@ -831,7 +853,29 @@ def _fit_contact(hist: np.ndarray, xmax: float, n: int) -> float:
 def contact_pressure(positions, radii, box, *, nbins: int = 20) -> float:
     """Reduced pressure Z = P A / (N kT) of one hard-disc configuration from the contact value of the pair
     distribution (virtual compression; see the module docstring). Two passes: a window x_max = 0.05, then
-    x_max = min(0.1, 1 / (2 Z)) from the first estimate. Dimensionless; a single configuration is noisy."""
+    x_max = min(0.1, 1 / (2 Z)) from the first estimate. Dimensionless; a single configuration is noisy.
+
+    Parameters
+    ----------
+    positions : (N, 2) float array
+        Disc centres (length units, D0 = 1); wrapped into the box (a copy: the input is not changed).
+    radii : (N,) float array
+        Disc radii (length units, > 0).
+    box : (2,) float array
+        The periodic lengths (Lx, Ly) (length units).
+    nbins : int
+        Bins of the gap histogram on [0, x_max).
+
+    Returns
+    -------
+    float
+        Z; NaN when fewer than 3 bins of the histogram are filled.
+
+    Raises
+    ------
+    ValueError
+        Bad positions, radii or box.
+    """
     x, r, b = _as_state(positions, radii, box)
     cells = _Cells(x, r, b)
     z = float("nan")
@@ -848,7 +892,29 @@ def contact_pressure(positions, radii, box, *, nbins: int = 20) -> float:
 
 def count_overlaps(positions, radii, box, eps: float = OVERLAP_EPS) -> int:
     """Number of pairs with d_ij < (r_i + r_j)(1 - eps) (minimum image; eps relative, OVERLAP_EPS by default,
-    in [0, 0.1])."""
+    in [0, 0.1]).
+
+    Parameters
+    ----------
+    positions : (N, 2) float array
+        Disc centres (length units, D0 = 1); wrapped into the box (a copy: the input is not changed).
+    radii : (N,) float array
+        Disc radii (length units, > 0).
+    box : (2,) float array
+        The periodic lengths (Lx, Ly) (length units).
+    eps : float
+        Relative tolerance, in [0, 0.1].
+
+    Returns
+    -------
+    int
+        The number of overlapping pairs.
+
+    Raises
+    ------
+    ValueError
+        ``eps`` out of range, or bad positions, radii or box.
+    """
     if not 0.0 <= eps <= _XMAX_CAP:
         raise ValueError(f"eps must be in [0, {_XMAX_CAP}]; got {eps!r}")
     x, r, b = _as_state(positions, radii, box)
@@ -859,7 +925,24 @@ def count_overlaps(positions, radii, box, eps: float = OVERLAP_EPS) -> int:
 def min_gap(positions, radii, box) -> tuple[float, float]:
     """Smallest gap d_ij - (r_i + r_j) over all pairs (length units: D0 = 1) and smallest relative gap
     d_ij / (r_i + r_j) - 1 (negative: an overlap). Pairs beyond the cell stencil (gaps > 0.2 r_max) are not
-    seen; inf if no pair is that close."""
+    seen; inf if no pair is that close.
+
+    Parameters
+    ----------
+    positions : (N, 2) float array
+        Disc centres (length units, D0 = 1); wrapped into the box (a copy: the input is not changed).
+    radii : (N,) float array
+        Disc radii (length units, > 0).
+    box : (2,) float array
+        The periodic lengths (Lx, Ly) (length units).
+
+    Returns
+    -------
+    gap : float
+        The smallest gap d_ij - (r_i + r_j) (length units).
+    gap_relative : float
+        The smallest relative gap d_ij / (r_i + r_j) - 1.
+    """
     x, r, b = _as_state(positions, radii, box)
     cells = _Cells(x, r, b)
     _, g, xr, _ = _gap_scan(x, r, 1.0, b, cells.ncx, cells.ncy, cells.members, cells.count, 0.05, 1, OVERLAP_EPS)
@@ -1047,8 +1130,16 @@ def grow_event_driven(radii, box, phi0: float, rng, *, gamma: float = EVENT_GROW
 
     Parameters
     ----------
-    radii, box, phi0, rng
-        As :func:`grow_hard_discs` (the box made from phi0; the radii are returned unchanged).
+    radii : (N,) float array
+        The final radii (length units, D0 = 1), as :func:`grow_hard_discs`; returned unchanged.
+    box : (2,) float array
+        Periodic lengths (Lx, Ly), made from phi0: ``pi sum(r^2) / (Lx Ly) == phi0`` to 1e-12 relative, as
+        :func:`grow_hard_discs`.
+    phi0 : float
+        Target packing fraction, in (0, 0.9069).
+    rng : numpy.random.Generator or int
+        The stream the centres, the Monte Carlo seed and the velocities are drawn from (a seed for
+        ``default_rng`` if an int).
     gamma : float
         Growth rate ``ds/dt`` of the common scale of the radii (``r_i(t) = s(t) r_i``), in units of D0 per unit
         time (masses pi r_i^2, kT = 1, so thermal speeds are ~1 D0 per unit time): the knob that sets how close
@@ -1146,6 +1237,35 @@ def event_pressure(positions, radii, box, rng, *, collisions_per_disc: float = 2
     distance ``sigma_c``), so with ``N kT = K``: ``Z = P A / (N kT) = 1 + sum_c sigma_c J_c / (2 t K)``.
     Returns ``z`` (mean of the blocks), ``z_err`` (their standard error), ``z_blocks``, ``collisions``,
     ``positions``.
+
+    Parameters
+    ----------
+    positions : (N, 2) float array
+        The start state's disc centres, no pair overlapping (length units, D0 = 1); wrapped into the box (a copy:
+        the input is not changed).
+    radii : (N,) float array
+        Disc radii (length units, > 0).
+    box : (2,) float array
+        The periodic lengths (Lx, Ly) (length units).
+    rng : numpy.random.Generator or int
+        The stream the thermal velocities are drawn from (a seed for ``default_rng`` if an int).
+    collisions_per_disc : float
+        Collisions per disc of the measurement, shared out over the blocks.
+    equilibration_per_disc : float
+        Collisions per disc run first, not measured.
+    blocks : int
+        Number of blocks of the block average (>= 2).
+
+    Returns
+    -------
+    dict
+        ``z`` (float), ``z_err`` (float), ``z_blocks`` ((blocks,) float array, the blocks' Z), ``collisions``
+        (int, the collisions measured) and ``positions`` ((N, 2) float array, the final state).
+
+    Raises
+    ------
+    ValueError
+        The start state has overlaps, ``blocks < 2``, or bad positions, radii or box.
     """
     x, r, b = _as_state(positions, radii, box)
     if count_overlaps(x, r, b) != 0:
@@ -1178,6 +1298,39 @@ def equilibrium_pressure(positions, radii, box, rng, *, sweeps: int = 4000, equi
     :func:`contact_pressure`'s fit (window ``min(0.1, 1/(2 Z))`` from a pilot estimate at the end of the
     equilibration). Returns ``z`` (mean of the blocks), ``z_err`` (their standard error), ``z_blocks``,
     ``acceptance``, ``xmax``, ``positions`` (the final state).
+
+    Parameters
+    ----------
+    positions : (N, 2) float array
+        The start state's disc centres, no pair overlapping (length units, D0 = 1); wrapped into the box (a copy:
+        the input is not changed).
+    radii : (N,) float array
+        Disc radii (length units, > 0).
+    box : (2,) float array
+        The periodic lengths (Lx, Ly) (length units).
+    rng : numpy.random.Generator or int
+        The stream the Monte Carlo seed is drawn from (a seed for ``default_rng`` if an int).
+    sweeps : int
+        Measured sweeps at the fixed step (>= ``blocks``; ``sweeps // blocks`` per block).
+    equilibration : int
+        Sweeps first, the step adapted, not measured.
+    blocks : int
+        Number of blocks of the block average (>= 2).
+    nbins : int
+        Bins of each block's gap histogram on [0, xmax).
+
+    Returns
+    -------
+    dict
+        ``z`` (float), ``z_err`` (float), ``z_blocks`` ((blocks,) float array), ``acceptance`` (float, accepted /
+        attempted trials), ``xmax`` (float, the gap window), ``delta`` (float, the step, length units) and
+        ``positions`` ((N, 2) float array, the final state).
+
+    Raises
+    ------
+    ValueError
+        The start state has overlaps, fewer than 2 blocks or than one sweep per block, or bad positions, radii or
+        box.
     """
     x, r, b = _as_state(positions, radii, box)
     if count_overlaps(x, r, b) != 0:
@@ -1214,6 +1367,25 @@ def jamming_density(positions, radii, box, *, dphi: float = 1e-3, tol: float = 2
     minimize.fire_relax`) from the last unjammed minimum; the state is jammed when the minimised energy per grain
     exceeds ``energy_tol`` (kn D0^2). The first jammed step is then bracketed by bisection to ``tol`` in phi.
 
+    Parameters
+    ----------
+    positions : (N, 2) float array
+        Disc centres (length units, D0 = 1); wrapped into the box (a copy: the input is not changed).
+    radii : (N,) float array
+        Disc radii (length units, > 0).
+    box : (2,) float array
+        The periodic lengths (Lx, Ly) (length units).
+    dphi : float
+        Step in phi of the compressions before the bisection.
+    tol : float
+        Width in phi of the final bracket.
+    energy_tol : float
+        A minimised energy per grain above this (kn D0^2) counts as jammed.
+    max_iter : int
+        FIRE iteration budget of each minimisation.
+    overlap_tol : float
+        A minimisation stops once the largest overlap is below this (length units): an unjammed minimum.
+
     Returns
     -------
     phi_j : float
@@ -1221,6 +1393,11 @@ def jamming_density(positions, radii, box, *, dphi: float = 1e-3, tol: float = 2
     info : dict
         ``phi_lo``, ``phi_hi``, ``relaxations``, ``fire_iterations``, ``energy_hi`` (per grain at phi_hi),
         ``wall_s``.
+
+    Raises
+    ------
+    ValueError
+        The state is already jammed at its own phi, or no jamming is found below hexagonal close packing.
     """
     t0 = time.perf_counter()
     x, r, b = _as_state(positions, radii, box)

@@ -177,7 +177,8 @@ def _local_kick(vc, a, g, alpha, hdt):
 def _grains(gather, kick2, drift, x, v, w, f, tq, dsp, inv_m, inv_i, hdt, gamma_g, dt, gx, gy, lx, ly,
             cross_start, cross_slots, cross, gstat, alpha):
     """One pass over the grains, blocks of :data:`GRAIN_BLOCK` in parallel: add the cross pairs' shares to each
-    grain's force (``gather``; see :mod:`quadrons.dem.forces`), second half kick (``kick2``), then (``drift``) the next step's first half kick and drift.
+    grain's force (``gather``; see :mod:`quadrons.dem.forces`), second half kick (``kick2``), then (``drift``) the
+    next step's first half kick and drift.
 
     With ``alpha > 0`` the kicks use the relaxation damping (module docstring) instead of the drag alone.
 
@@ -318,6 +319,60 @@ def run_chunk(x, v, w, r, m, inertia, box, box_ref, pi, pj, hist, f, tq, stress,
     any contact force; ``MAX_DFORCE_REL`` divides each step's largest change by that step's mean contact force.
     ``parallel`` picks the multi-threaded kernels (on ``numba.get_num_threads()`` threads) or their serial twins
     (:mod:`quadrons.dem._jit`); the results are the same bits either way and for any number of threads.
+
+    Parameters
+    ----------
+    x : (N, 2) float array
+        Positions, wrapped into [0, Lx) x [0, Ly) (length units); updated in place.
+    v : (N, 2) float array
+        Peculiar (non-affine) velocities (length / time); updated in place.
+    w : (N,) float array
+        Angular velocities, counterclockwise positive (1/time); updated in place.
+    r : (N,) float array
+        Radii (length units).
+    m : (N,) float array
+        Masses (mass units).
+    inertia : (N,) float array
+        Moments of inertia (mass x length^2).
+    box : (2,) float array
+        The periodic lengths (Lx, Ly) (length units); updated in place when the servo moves the box.
+    box_ref : (2,) float array
+        The box lengths at the last Verlet build; updated in place at a rebuild.
+    pi, pj : (P,) int64 arrays
+        The Verlet list (:func:`quadrons.dem.neighbours.build_pairs`), grouped by ``pi`` in increasing order.
+    hist : (P, HISTORY_WIDTH) float array
+        The pairs' history rows (:mod:`quadrons.dem.neighbours`), aligned with ``pi, pj``; updated in place.
+    f : (N, 2) float array
+        The forces (force units) of the current state; updated in place.
+    tq : (N,) float array
+        The torques (force x length) of the current state; updated in place.
+    stress : (STRESS_SIZE,) float array
+        The contact stress (xx, xy, yx, yy) (force / length) of the current state; updated in place.
+    dsp : (N, 2) float array
+        Each grain's displacement since the last Verlet build (length units; carried along by the affine
+        deformation, reset at a rebuild); updated in place.
+    edot : (2,) float array
+        Receives the box strain rates (1/time) of the servo (zero when it is off).
+    prm : (PRM.SIZE,) float array
+        The parameters, by slot (:class:`PRM`): stiffnesses, friction, dashpot, time step, skin, servo, drag,
+        FIRE, relaxation damping.
+    fire : (FIRE.SIZE,) float array
+        The FIRE state (:class:`FIRE`: alpha, positive-step count, resets); updated in place when FIRE is on.
+    nsteps : int
+        Number of steps to take.
+    parallel : bool
+        Whether to run the multi-threaded kernels (True) or their serial twins (False): same bits.
+
+    Returns
+    -------
+    pi, pj : (P',) int64 arrays
+        The pair list at the end (a new one if the list was rebuilt).
+    hist : (P', HISTORY_WIDTH) float array
+        Its history rows.
+    stats : (STAT.SIZE,) float array
+        The chunk's statistics, by slot (:class:`STAT`): largest step displacement, largest force change (and
+        relative to the mean contact force), rebuilds, and, at the last step, contacts, sum of the contact-force
+        magnitudes, elastic and kinetic energy, largest overlap, sliding contacts.
     """
     n = x.shape[0]
     kn = prm[PRM_KN]

@@ -138,21 +138,28 @@ def fire_relax(positions: np.ndarray, radii: np.ndarray, box: np.ndarray, *, ove
     Parameters
     ----------
     positions : ndarray (N, 2)
+        Disc centres (length units); not changed (the relaxation works on a wrapped copy).
     radii : ndarray (N,)
+        Disc radii (length units).
     box : ndarray (2,)
+        The periodic lengths (Lx, Ly) (length units).
     overlap_tol : float
         Stop when max overlap <= this (length units).
     force_tol : float
         Stop at a jammed minimum when max_i (|F_x| + |F_y|) / mean contact force <= this.
     max_iter : int
         Give up after this many FIRE iterations (dense states at the edge of jamming): the residual is reported.
+    skin : float
+        Verlet skin of the pair list (length units): a larger one is rebuilt less often but lists more pairs.
 
     Returns
     -------
     positions : ndarray (N, 2)
         Relaxed, wrapped positions (a new array).
     info : dict
-        ``iterations``, ``energy`` (kn = 1), ``max_overlap``, ``overlap_free`` (bool).
+        ``iterations``, ``energy`` (kn = 1), ``max_overlap``, ``overlap_free`` (bool), ``max_net_force_relative``
+        (the last max_i (|F_x| + |F_y|) / mean contact force), ``jammed_minimum`` (bool: stopped by ``force_tol``
+        with overlaps left).
     """
     x = np.array(positions, dtype=np.float64, copy=True)
     r = np.asarray(radii, dtype=np.float64)

@@ -1,9 +1,9 @@
 """Neighbour search: a cell list builds a Verlet list of pairs within ``r_i + r_j + skin``.
 
 The Verlet list is rebuilt only when a grain's non-affine displacement since the last build, doubled, plus the
-largest affine shrink of any listed separation, exceeds the skin (see :func:`quadrons.dem.integrate.run_chunk`), so no pair can come into
-contact unlisted. Each pair carries a history row (the tangential spring and the last contact force);
-:func:`transfer_history` carries it across a rebuild, so a contact's tangential history survives.
+largest affine shrink of any listed separation, exceeds the skin (see :func:`quadrons.dem.integrate.run_chunk`),
+so no pair can come into contact unlisted. Each pair carries a history row (the tangential spring and the last
+contact force); :func:`transfer_history` carries it across a rebuild, so a contact's tangential history survives.
 """
 
 from __future__ import annotations
@@ -145,6 +145,22 @@ def transfer_history(old_i, old_j, old_hist, new_i, new_j, n):
 
     The old rows are grouped by ``i`` (a stable counting sort, so any order of the old list is accepted); each
     new pair looks for its ``j`` among the few old pairs of its ``i``: linear in the number of pairs, and parallel.
+
+    Parameters
+    ----------
+    old_i, old_j : (P_old,) int64 arrays
+        The old pair list (any order).
+    old_hist : (P_old, W) float array
+        Its history rows (W = ``HISTORY_WIDTH`` in the engine; any width is copied).
+    new_i, new_j : (P_new,) int64 arrays
+        The new pair list.
+    n : int
+        Number of grains N (every index is below it).
+
+    Returns
+    -------
+    (P_new, W) float array
+        The history rows of the new pairs, a new array.
     """
     width = old_hist.shape[1]
     new_hist = np.zeros((new_i.shape[0], width))
@@ -175,6 +191,7 @@ def spatial_order(x: np.ndarray, box: np.ndarray, cell: float) -> np.ndarray:
     x : ndarray (N, 2)
         Wrapped positions.
     box : ndarray (2,)
+        Periodic lengths (Lx, Ly) (length units).
     cell : float
         Cell side (length units), e.g. the mean diameter.
 

@@ -156,7 +156,30 @@ def _unreadable(path: Path, exc: BaseException) -> str:
 
 
 def read_initial_state(path: Path):
-    """The arrays and info of a cached initial state; ValueError naming why it cannot be read."""
+    """The arrays and info of a cached initial state; ValueError naming why it cannot be read.
+
+    Parameters
+    ----------
+    path : pathlib.Path
+        The ``.npz`` file, as :func:`store_initial_state` writes it.
+
+    Returns
+    -------
+    positions : (N, 2) float array
+        The disc centres, in [0, L) x [0, L) (length units, D0 = 1).
+    radii : (N,) float array
+        The radii (length units).
+    box : (2,) float array
+        The periodic lengths (L, L).
+    info : dict
+        The generator's record, the check of :func:`check_initial_state`, ``phi0``, ``box``, ``wall_s`` and the
+        generator state (``rng_state``).
+
+    Raises
+    ------
+    ValueError
+        The file cannot be read (empty, not an .npz archive, incomplete, truncated or corrupt), saying which.
+    """
     try:
         with np.load(path, allow_pickle=False) as z:
             return z["positions"], z["radii"], z["box"], json.loads(str(z["info"]))
@@ -168,7 +191,21 @@ def cached_initial_state(params: ProtocolParams, cache_dir: str | Path
                          ) -> tuple[np.ndarray, np.ndarray, np.ndarray, dict] | None:
     """The initial state of ``params`` kept in ``cache_dir`` (see :func:`initial_state`), or None if there
     is none, or the file is unreadable or not this state: then it is moved aside (renamed ``<key>.npz.bad-<time>``,
-    :func:`quadrons.quarantine.move_aside`) with a one-line RuntimeWarning, and :func:`initial_state` recomputes it."""
+    :func:`quadrons.quarantine.move_aside`) with a one-line RuntimeWarning, and :func:`initial_state` recomputes it.
+
+    Parameters
+    ----------
+    params : ProtocolParams
+        The assembly's parameters (its ``n_grains``, ``initial_phi``, ``seed`` and ``size_sigma`` name the state).
+    cache_dir : str or pathlib.Path
+        The folder of initial states.
+
+    Returns
+    -------
+    tuple or None
+        ``(positions, radii, box, info)`` as :func:`initial_state` returns them, once read and checked; None when
+        there is no usable file.
+    """
     path = initial_state_path(params, cache_dir)
     try:
         seen = path.stat()
@@ -192,7 +229,28 @@ def cached_initial_state(params: ProtocolParams, cache_dir: str | Path
 
 def store_initial_state(params: ProtocolParams, state, cache_dir: str | Path) -> Path:
     """Write ``state`` (as :func:`initial_state` returns it) to ``cache_dir`` atomically, as :func:`initial_state`
-    keeps it; return the file. ValueError if it is not the initial state of ``params``."""
+    keeps it; return the file. ValueError if it is not the initial state of ``params``.
+
+    Parameters
+    ----------
+    params : ProtocolParams
+        The assembly's parameters (they name the file, :func:`quadrons.cache.initial_state_path`).
+    state : tuple
+        ``(positions, radii, box, info)``, the initial state of ``params``.
+    cache_dir : str or pathlib.Path
+        The folder of initial states.
+
+    Returns
+    -------
+    pathlib.Path
+        The file written.
+
+    Raises
+    ------
+    ValueError
+        ``state`` is not the initial state of ``params`` (other radii, box or positions), or it fails
+        :func:`check_initial_state` (:class:`InitialStateError`).
+    """
     path = initial_state_path(params, cache_dir)
     _write_initial_state(path, _require_state(state, params, "state"))
     return path
@@ -229,6 +287,7 @@ def check_initial_state(positions, radii, box, phi0: float) -> dict:
     Parameters
     ----------
     positions : ndarray (N, 2)
+        The disc centres (length units, D0 = 1).
     radii : ndarray (N,)
         Length units (D0 = 1).
     box : ndarray (2,)
@@ -276,15 +335,24 @@ def initial_state(params: ProtocolParams, cache_dir: str | Path | None = None
     Parameters
     ----------
     params : ProtocolParams
+        The assembly's parameters (the state depends on ``n_grains``, ``initial_phi``, ``seed``, ``size_sigma``).
     cache_dir : path, optional
-        Keep the state in this folder (``<key>.npz``, :func:`quadrons.cache.initial_state_key`, written atomically) and take it from there when
-        present: the assemblies of one initial state at several frictions (the paper's five) grow it once. A file
-        is used only if its radii are those the seed gives, bit for bit; else the state is recomputed.
+        Keep the state in this folder (``<key>.npz``, :func:`quadrons.cache.initial_state_key`, written atomically)
+        and take it from there when present: the assemblies of one initial state at several frictions (the paper's
+        five) grow it once. A file is used only if its radii are those the seed gives, bit for bit; else the state
+        is recomputed.
 
     Returns
     -------
-    positions (N, 2), radii (N,), box (2,), info (dict: the generator's record, the check of
-    :func:`check_initial_state`, ``phi0``, ``box``, ``wall_s`` and the generator state)
+    positions : (N, 2) float array
+        The disc centres, in [0, L) x [0, L) (length units, D0 = 1).
+    radii : (N,) float array
+        The radii (length units).
+    box : (2,) float array
+        The periodic lengths (L, L).
+    info : dict
+        The generator's record, the check of :func:`check_initial_state`, ``phi0``, ``box``, ``wall_s`` and the
+        generator state (``rng_state``).
 
     Raises
     ------
@@ -340,6 +408,16 @@ def initial_summary(metadata) -> dict:
     the state (kn / length; zero); ``initial_sweeps``: the generator's work per disc (events per disc of the
     event-driven growth, its analogue of Monte Carlo sweeps); ``initial_pressure_z``: the generator's reduced
     pressure Z = PA/(N kT) at phi0 (collision virial).
+
+    Parameters
+    ----------
+    metadata : dict or None
+        A packing's metadata; its ``initial_state`` entry is read (none: every column None).
+
+    Returns
+    -------
+    dict
+        The columns of :data:`INITIAL_SUMMARY`, each a float or None.
     """
     info = (metadata or {}).get("initial_state") or {}
     out = {}
@@ -355,6 +433,19 @@ def initial_packing(params: ProtocolParams, cache_dir: str | Path | None = None)
 
     The metadata hold ``model_version``, ``initial_state`` (the generator's record and the check's figures) and
     ``params`` (what the state depends on: ``n_grains``, ``initial_phi``, ``seed``, ``size_sigma``).
+
+    Parameters
+    ----------
+    params : ProtocolParams
+        The assembly's parameters.
+    cache_dir : str or pathlib.Path, optional
+        Folder of initial states, as :func:`initial_state`'s.
+
+    Returns
+    -------
+    Packing
+        The initial positions, radii and box, no contacts (``contacts`` (0, 2), ``forces`` (0, 2)), and the
+        metadata above.
     """
     x, radii, box, info = initial_state(params, cache_dir=cache_dir)
     info = {k: v for k, v in info.items() if k != "rng_state"}
@@ -398,7 +489,28 @@ def _differences(stored: dict, wanted: dict) -> str:
 
 def read_checkpoint(path: Path, params: ProtocolParams) -> tuple[Simulation, dict]:
     """The simulation and metadata of the checkpoint at ``path``; ValueError saying what is wrong with it
-    (unreadable, or the checkpoint of other parameters or another model version), without the path."""
+    (unreadable, or the checkpoint of other parameters or another model version), without the path.
+
+    Parameters
+    ----------
+    path : pathlib.Path
+        The checkpoint file (``.npz``, as :func:`run_protocol` writes it).
+    params : ProtocolParams
+        The run's parameters: the checkpoint's must be these (``to_dict`` equal) and its model version
+        :data:`DEM_MODEL_VERSION`.
+
+    Returns
+    -------
+    sim : Simulation
+        The simulation in the checkpoint's state.
+    meta : dict
+        The checkpoint's metadata (``params``, ``model_version``, ``wall_s``, ...).
+
+    Raises
+    ------
+    ValueError
+        The checkpoint is unreadable, or another model version's or other parameters'.
+    """
     try:
         with np.load(path, allow_pickle=False) as z:
             d = {k: z[k] for k in z.files}  # reads every member: a truncated or altered file fails its CRC here
@@ -433,6 +545,19 @@ def usable_checkpoint(path: str | Path, params: ProtocolParams) -> tuple[Simulat
     moved aside (renamed ``<name>.bad-<time>``, :func:`quadrons.quarantine.move_aside`, kept for inspection) with
     a one-line RuntimeWarning naming it and what is wrong, so the run starts afresh from its initial state instead
     of failing on every attempt; a fresh run ends bit-identical to any other.
+
+    Parameters
+    ----------
+    path : str or pathlib.Path
+        The checkpoint file.
+    params : ProtocolParams
+        The run's parameters.
+
+    Returns
+    -------
+    tuple of (Simulation, dict) or None
+        The simulation and metadata (:func:`read_checkpoint`), or None when there is no file or it was moved
+        aside.
     """
     path = Path(path)
     try:
@@ -490,6 +615,7 @@ def run_protocol(params: ProtocolParams, checkpoint: str | Path | None = None, p
     Parameters
     ----------
     params : ProtocolParams
+        The assembly's parameters (the cache key of the packing, with :data:`DEM_MODEL_VERSION`).
     checkpoint : path or None
         Where to keep the resumable state (written atomically every ``checkpoint_every`` windows of
         ``params.check_every`` steps, and removed when the run ends). A run that finds it resumes from it (one

@@ -23,14 +23,52 @@ AREAL_DENSITY = 4.0 / math.pi
 
 
 def disc_masses(radii: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Masses m = D^2 = 4 r^2 and moments of inertia I = m r^2 / 2 of discs with radii ``radii`` (N,)."""
+    """Masses m = D^2 = 4 r^2 and moments of inertia I = m r^2 / 2 of discs with radii ``radii`` (N,).
+
+    Parameters
+    ----------
+    radii : (N,) float array
+        Disc radii (length units, D0 = 1).
+
+    Returns
+    -------
+    m : (N,) float array
+        The masses, :data:`AREAL_DENSITY` times the disc areas.
+    inertia : (N,) float array
+        The moments of inertia about the centres, m r^2 / 2.
+    """
     m = AREAL_DENSITY * math.pi * radii**2
     return m, 0.5 * m * radii**2
 
 
 @dataclass(frozen=True)
 class ChunkStats:
-    """What happened during one call of :meth:`Simulation.run` (maxima over its steps, the rest at its end)."""
+    """What happened during one call of :meth:`Simulation.run` (maxima over its steps, the rest at its end).
+
+    Attributes
+    ----------
+    max_step_displacement : float
+        Largest per-step non-affine displacement of any grain, over the steps (length units).
+    max_force_change : float
+        Largest per-step change of any contact-force vector, over the steps (force units; a contact that forms or
+        breaks counts with its whole force).
+    max_force_change_relative : float
+        The same, each step's change divided by that step's mean contact force, the largest over the steps.
+    rebuilds : int
+        Verlet-list rebuilds during the call.
+    n_contacts : int
+        Touching pairs at the last step.
+    mean_force : float
+        Mean contact-force magnitude at the last step (force units; 0 without contacts).
+    elastic_energy : float
+        Spring energy of the contacts at the last step, normal plus tangential.
+    kinetic_energy : float
+        Translational plus rotational kinetic energy at the end.
+    max_overlap : float
+        Largest overlap at the last step (length units).
+    n_sliding : int
+        Contacts at the Coulomb limit at the last step.
+    """
 
     max_step_displacement: float  # largest per-step non-affine displacement of any grain (length units)
     max_force_change: float  # largest per-step change of any contact-force vector (force units)
@@ -83,6 +121,12 @@ class Simulation:
         :meth:`set` once the compaction is over.
     velocities, spins : ndarray or None
         Initial (N, 2) and (N,) velocities and angular velocities (default zero).
+    fire_alpha0 : float
+        FIRE's starting (and reset) mixing coefficient alpha_0.
+    fire_falpha : float
+        FIRE's factor f_alpha by which alpha shrinks on each positive-power step after ``fire_nmin`` of them.
+    fire_nmin : int
+        FIRE's N_min: positive-power steps before alpha starts to shrink.
     """
 
     def __init__(self, positions, radii, box, *, mu, kn=1.0, kt_ratio=0.25, gamma_n=0.5, dt=None, skin=0.3,
@@ -139,15 +183,30 @@ class Simulation:
 
     @property
     def n(self) -> int:
+        """Number of grains N."""
         return int(self.r.shape[0])
 
     @property
     def dt(self) -> float:
+        """The time step (time units)."""
         return float(self.prm[PRM.DT])
 
     def set(self, **kw) -> None:
         """Change control parameters between runs: mu, gamma_n, gamma_global, fire, sigma_c, edot_max, dt,
-        servo_gain, servo_gain_dev, relax_damping."""
+        servo_gain, servo_gain_dev, relax_damping.
+
+        Parameters
+        ----------
+        **kw : float or bool
+            The parameters to change, by name, in the units of the constructor's; ``fire`` (bool) switches FIRE on
+            or off and restarts its alpha and positive-step count, ``edot_max > 0`` switches the servo on,
+            ``relax_damping`` must lie in [0, 1).
+
+        Raises
+        ------
+        ValueError
+            An unknown name, or ``relax_damping`` outside [0, 1).
+        """
         keys = {"mu": PRM.MU, "gamma_n": PRM.GAMMA_N, "gamma_global": PRM.GAMMA_G, "sigma_c": PRM.SIGMA_C,
                 "edot_max": PRM.EDOT_MAX, "dt": PRM.DT, "servo_gain": PRM.SERVO_GAIN,
                 "servo_gain_dev": PRM.SERVO_GAIN_DEV, "relax_damping": PRM.RELAX}
@@ -169,14 +228,34 @@ class Simulation:
                      "edot", "prm", "fire")
 
     def state(self) -> dict[str, np.ndarray]:
-        """Every array that determines the future (copies), plus the step counter: enough to resume exactly."""
+        """Every array that determines the future (copies), plus the step counter: enough to resume exactly.
+
+        Returns
+        -------
+        dict of str to ndarray
+            ``x``, ``v``, ``w``, ``r``, ``box``, ``box_ref``, ``pi``, ``pj``, ``hist``, ``f``, ``tq``, ``stress``,
+            ``dsp``, ``edot``, ``prm``, ``fire`` and ``step`` (a 0-d int64 array): :meth:`from_state`'s input.
+        """
         d = {k: np.array(getattr(self, k), copy=True) for k in self._STATE_ARRAYS}
         d["step"] = np.array(self.step, dtype=np.int64)
         return d
 
     @classmethod
     def from_state(cls, d: dict[str, np.ndarray]) -> "Simulation":
-        """Rebuild a simulation from :meth:`state` exactly (no force re-evaluation)."""
+        """Rebuild a simulation from :meth:`state` exactly (no force re-evaluation).
+
+        Parameters
+        ----------
+        d : dict of str to ndarray
+            The arrays of :meth:`state` (``x``, ``v``, ``w``, ``r``, ``box``, ``box_ref``, ``pi``, ``pj``, ``hist``,
+            ``f``, ``tq``, ``stress``, ``dsp``, ``edot``, ``prm``, ``fire``) and ``step``; a ``prm`` saved before
+            later slots existed is extended with :attr:`PRM.LATER_DEFAULTS`.
+
+        Returns
+        -------
+        Simulation
+            The simulation in that state (copies of the arrays; masses and inertia recomputed from the radii).
+        """
         sim = cls.__new__(cls)
         for k in cls._STATE_ARRAYS:
             setattr(sim, k, np.array(d[k], copy=True))
@@ -197,7 +276,23 @@ class Simulation:
     def run(self, n_steps: int) -> ChunkStats:
         """Advance ``n_steps`` steps (compiled loop, on ``numba.get_num_threads()`` threads if the system has more
         than one force block, see :func:`quadrons.dem.forces.use_threads`); return the chunk's statistics. The
-        trajectory is the same, bit for bit, for any number of threads."""
+        trajectory is the same, bit for bit, for any number of threads.
+
+        Parameters
+        ----------
+        n_steps : int
+            Number of time steps (>= 0).
+
+        Returns
+        -------
+        ChunkStats
+            What happened during these steps.
+
+        Raises
+        ------
+        ValueError
+            ``n_steps < 0``.
+        """
         n_steps = int(n_steps)
         if n_steps < 0:
             raise ValueError(f"n_steps must be >= 0; got {n_steps}")
@@ -222,7 +317,15 @@ class Simulation:
 
     # ------------------------------------------------------------ diagnostics
     def contacts(self) -> tuple[np.ndarray, np.ndarray]:
-        """Touching pairs (M, 2) with i < j and the force on i from j (M, 2) at the last force evaluation."""
+        """Touching pairs (M, 2) with i < j and the force on i from j (M, 2) at the last force evaluation.
+
+        Returns
+        -------
+        pairs : (M, 2) int64 array
+            The listed pairs closer than r_i + r_j (minimum image), i < j.
+        forces : (M, 2) float array
+            The force on i from j of each (force units; a copy).
+        """
         dx = self.x[self.pj] - self.x[self.pi]
         dx -= self.box * np.floor(dx / self.box + 0.5)
         touching = np.hypot(dx[:, 0], dx[:, 1]) < self.r[self.pi] + self.r[self.pj]
@@ -230,17 +333,36 @@ class Simulation:
         return pairs, self.hist[touching, HISTORY_FX:HISTORY_FY + 1].copy()
 
     def overlaps(self) -> np.ndarray:
-        """Overlaps of the touching pairs, aligned with :meth:`contacts`."""
+        """Overlaps of the touching pairs, aligned with :meth:`contacts`.
+
+        Returns
+        -------
+        (M,) float array
+            r_i + r_j - d_ij of each touching pair (length units, > 0).
+        """
         dx = self.x[self.pj] - self.x[self.pi]
         dx -= self.box * np.floor(dx / self.box + 0.5)
         d = self.r[self.pi] + self.r[self.pj] - np.hypot(dx[:, 0], dx[:, 1])
         return d[d > 0]
 
     def kinetic_energy(self) -> float:
+        """Translational plus rotational kinetic energy of the peculiar velocities and spins.
+
+        Returns
+        -------
+        float
+            :math:`\\sum_i \\tfrac12 m_i |v_i|^2 + \\tfrac12 I_i \\omega_i^2`.
+        """
         return float(0.5 * np.sum(self.m * np.sum(self.v**2, axis=1)) + 0.5 * np.sum(self.inertia * self.w**2))
 
     def elastic_energy(self) -> float:
-        """Normal plus tangential spring energy of the current contacts."""
+        """Normal plus tangential spring energy of the current contacts.
+
+        Returns
+        -------
+        float
+            :math:`\\sum \\tfrac12 k_n\\delta^2 + \\tfrac12 k_s |s|^2` over the touching pairs.
+        """
         kn, kt = self.prm[PRM.KN], self.prm[PRM.KT]
         dlt = self.overlaps()
         pairs, _ = self.contacts()
@@ -251,8 +373,21 @@ class Simulation:
         return float(0.5 * kn * np.sum(dlt**2) + 0.5 * kt * np.sum(s2))
 
     def momentum(self) -> np.ndarray:
+        """Total momentum of the peculiar velocities.
+
+        Returns
+        -------
+        (2,) float array
+            :math:`\\sum_i m_i v_i`.
+        """
         return (self.m[:, None] * self.v).sum(axis=0)
 
     def mean_stress(self) -> float:
-        """Isotropic contact stress (sigma_xx + sigma_yy) / 2 (force/length, compressive positive)."""
+        """Isotropic contact stress (sigma_xx + sigma_yy) / 2 (force/length, compressive positive).
+
+        Returns
+        -------
+        float
+            The mean of the two normal stresses of the last force evaluation.
+        """
         return float(0.5 * (self.stress[STRESS_XX] + self.stress[STRESS_YY]))

@@ -26,12 +26,14 @@ The keys, by chapter:
 - ``03_cell_order`` (:func:`cell_order_evidence`, :func:`euler_numbers`, :func:`decomposition_numbers`):
   ``mu_low``, ``mu_high``, ``large_low``, ``large_high``,
   ``sigma_r``, ``sigma_r_err``, ``sigma_chi2``, ``sigma_r_free``, ``e_cut_free``, ``n_below_cut``,
-  ``ratio_collapsed``, ``ratio_raw``, ``ks_collapsed``, ``ks_raw`` (+ ``_err``); ``qe_ks_<mu>``, ``qe_ks_err_<mu>`` (:func:`qe_initial_state_ks`);
+  ``ratio_collapsed``, ``ratio_raw``, ``ks_collapsed``, ``ks_raw`` (+ ``_err``); ``qe_ks_<mu>``, ``qe_ks_err_<mu>``
+  (:func:`qe_initial_state_ks`);
   ``euler_max_dev``, ``n_nonzero_chi``, ``n_islands``, ``n_wrapping``, ``e_mean_min``, ``e_mean_max``;
   ``decomposition_max``, ``decomposition_mismatch`` (not in a digest made before them: it keeps no quadron);
 - ``04_conditional_pdfs`` (:func:`conditional_evidence`): ``n_points``, ``n_above_rpc``, ``mu_low``, ``mu_high``,
   ``gamma_low_e<e>``/``gamma_high_e<e>`` (e = 4, 5, 6), ``argmin_low``, ``argmin_high``, ``ratio_e<e>``
-  and ``ks_e<e>`` (+ ``_err``) (e = 3 ... 10), ``ratio_u``, ``ratio_eq``, ``r_within``, ``r_within_lo``, ``r_within_hi``, ``r_pooled``.
+  and ``ks_e<e>`` (+ ``_err``) (e = 3 ... 10), ``ratio_u``, ``ratio_eq``, ``r_within``, ``r_within_lo``,
+  ``r_within_hi``, ``r_pooled``.
 
 Chapters 05 and 06 compare the packings with the free cell model (:data:`FCM_CHAPTERS`). Their numbers need what
 the records do not keep: each packing tessellated with both grain vertices (:func:`tessellate_runs`) and the free
@@ -135,7 +137,24 @@ def digest_evidence(d: Any, n_boot: int = 200) -> dict:
     The same for the numbers the chapters' text quotes that its summary table decides (the runs' convergence,
     chapter 02's mean volumes and rattlers, chapter 03's Euler relation: :func:`convergence_numbers`,
     :func:`vmean_numbers`, :func:`phi_prime_numbers`, :func:`euler_numbers`).
-    A digest that already has them is left as it is."""
+    A digest that already has them is left as it is.
+
+    Parameters
+    ----------
+    d : EnsembleDigest
+        The digest (:class:`quadrons.digest.EnsembleDigest`): its ``evidence`` (``{chapter: {name: value}}``, or
+        None) and its assemblies (iterating over it), with their ``summary``, ``order`` (each cell's order),
+        ``conditional`` means, ``initial_state`` and P(u) (``pdf("u")``). Not modified.
+    n_boot : int
+        Bootstrap resamples of the numbers added (the cut's error, the collapse metrics of Q(e), the KS distances
+        of Q(e) between initial states).
+
+    Returns
+    -------
+    dict
+        ``{chapter: {name: value}}``: a copy of ``d.evidence`` with the missing numbers added to the chapters it
+        has (a chapter it lacks is not added).
+    """
     ev = {k: dict(v) for k, v in (d.evidence or {}).items()}
     runs = list(d)
     if "01_packing" in ev and "n_converged" not in ev["01_packing"] and all("steps" in a.summary for a in runs):
@@ -186,13 +205,28 @@ def evidence(systems: Sequence[Any], n_boot: int = 200, pu_bins: Any = 50, pu_fo
              min_cells: int = 5, min_quadrons: int = 30, decomposition_bins: Any = 50) -> dict[str, dict[str, Any]]:
     """Every number of :data:`CHAPTERS`, as the chapters compute them with their default parameters.
 
+    The parameters are the chapters' of the same names (``pu_bins`` is chapter 02's ``bins``,
+    ``decomposition_bins`` chapter 03's).
+
     Parameters
     ----------
     systems : sequence of SystemStructure
         One per run (seeds are pooled here, as the chapters pool them).
-    n_boot, pu_bins, pu_form, min_cells, min_quadrons, decomposition_bins
-        The chapters' parameters of the same names (``pu_bins`` is chapter 02's ``bins``, ``decomposition_bins``
-        chapter 03's).
+    n_boot : int
+        Bootstrap resamples (cells resampled) of every chapter's errors and collapse metrics.
+    pu_bins : int or array_like
+        Chapter 02's ``bins``: the histogram bins of the fit of P(u), a number of equal bins or their edges
+        (:func:`pu_evidence`).
+    pu_form : str, optional
+        Chapter 02's ``pu_form``: a key of :data:`~quadrons.statistics.PU_FORMS`; None tries them all and keeps the
+        best.
+    min_cells : int
+        Chapter 04's ``min_cells``: fewest cells of an order for a point of γ(e) (:func:`conditional_evidence`).
+    min_quadrons : int
+        Chapter 04's ``min_quadrons``: fewest quadrons of an order in an assembly for it to enter the collapse
+        metric of P(v|e).
+    decomposition_bins : int or array_like
+        Chapter 03's ``bins``: the histograms' bins of the decomposition check (:func:`decomposition_numbers`).
 
     Returns
     -------

@@ -21,6 +21,21 @@ def spread_orders(s: Any, rescale: bool, rng: np.random.Generator) -> np.ndarray
 
     A sample then has the step density ē e Q(e) (or e Q(e)) rather than atoms at positions that differ between
     assemblies: the Kolmogorov-Smirnov distance between two shifted lattices measures the shift, not the shapes.
+
+    Parameters
+    ----------
+    s : SystemStructure
+        A record with ``order`` (each cell's order, for ē) and ``cell_order`` (the order of each quadron's cell).
+    rescale : bool
+        True: spread in e′ = (e - ē)/ē² (the collapse variable, intervals of width 1/ē²); False: in e itself
+        (width 1).
+    rng : numpy.random.Generator
+        The source of the uniform offsets (advanced by one draw per quadron).
+
+    Returns
+    -------
+    (n_quadrons,) float array
+        Each quadron's e′ (or e) plus a uniform offset in [-width/2, width/2).
     """
     e_mean = s.order.mean()
     width = 1.0 / e_mean**2 if rescale else 1.0
@@ -63,20 +78,27 @@ def _collapsed_points(orders: Sequence[np.ndarray]) -> tuple[np.ndarray, np.ndar
     return np.concatenate(xs), np.concatenate(ys)
 
 
-def fit_order_collapse(assemblies: Sequence[Any], n_boot: int = 200) -> tuple[Any, Any, bool, np.ndarray]:
+def fit_order_collapse(assemblies: Sequence[Any]) -> tuple[Any, Any, bool, np.ndarray]:
     """The truncated Gaussian (Eq. 14) fitted to the collapsed ē e Q(e) of every assembly, cut fixed at the paper's
     e′ = -0.076 and free. Reads only each record's cell orders (``order``), so digests serve as well as records.
 
     The fits are **unweighted** (issue 18): weighted by the bootstrap errors of 10^5-10^6 cells, σ_r would be
     decided by the best-sampled orders to a statistical precision far below the model's own systematics (at the
     paper's size 0.0761 weighted, 0.0795 unweighted); the paper fits by eye. The covariance is scaled by the
-    residual variance.
+    residual variance. No bootstrap here (the fits need no errors of the points): the error of the free cut is
+    :func:`free_cut_bootstrap`'s.
+
+    Parameters
+    ----------
+    assemblies : sequence of SystemStructure or digest assemblies
+        One per assembly (seeds pooled); only ``order`` is read.
 
     Returns
     -------
     sigma_fit, free_fit : FitResult
+        The fit with the cut fixed at :data:`~quadrons.assemblies.PAPER_E_CUT`, and with the cut free.
     weighted : bool
-        False (the fits are unweighted; kept for the callers that report it).
+        Always False (the fits are unweighted); :class:`CellOrderEvidence` and chapter 03 report it.
     e_prime : ndarray
         The points' e′, all assemblies.
     """
@@ -138,6 +160,12 @@ def sigma_r_per_assembly(assemblies: Sequence[Any]) -> dict[str, float]:
     its trend with z̄: the slope and correlation of σ_r against z̄ over the assemblies (issue 18: the pooled value
     hides a dependence on the packing if there is one).
 
+    Parameters
+    ----------
+    assemblies : sequence of SystemStructure or digest assemblies
+        One per assembly (seeds pooled); only ``order``, ``mu``, the initial state and ``summary["z_mean"]`` are
+        read (:func:`sigma_r_points`, without bootstrap).
+
     Returns
     -------
     dict
@@ -161,7 +189,22 @@ def sigma_r_per_assembly(assemblies: Sequence[Any]) -> dict[str, float]:
 def free_cut_bootstrap(assemblies: Sequence[Any], n_boot: int = 200, seed: int = 0) -> float:
     """Cluster-bootstrap standard error of the freely fitted cut e′_c: each assembly's cells resampled (a
     multinomial draw of its order counts), the collapse recomputed and the free fit repeated; nan below 2
-    resamples or when no resample could be fitted twice."""
+    resamples or when no resample could be fitted twice.
+
+    Parameters
+    ----------
+    assemblies : sequence of SystemStructure or digest assemblies
+        One per assembly (seeds pooled); only ``order`` is read.
+    n_boot : int
+        Bootstrap resamples (below 2: nan); a resample whose fit does not converge is left out.
+    seed : int
+        Seed of the resampling (``numpy.random.default_rng``).
+
+    Returns
+    -------
+    float
+        The standard deviation (ddof 1) of the resampled fits' e′_c, dimensionless like e′.
+    """
     if n_boot < 2:
         return math.nan
     rng = np.random.default_rng(seed)
@@ -181,7 +224,18 @@ def free_cut_bootstrap(assemblies: Sequence[Any], n_boot: int = 200, seed: int =
 
 
 def mu_tag(mu: float) -> str:
-    """The number-name tag of a friction coefficient: 0.01 -> ``mu001``, 0.5 -> ``mu05``, 10 -> ``mu10``."""
+    """The number-name tag of a friction coefficient: 0.01 -> ``mu001``, 0.5 -> ``mu05``, 10 -> ``mu10``.
+
+    Parameters
+    ----------
+    mu : float
+        The friction coefficient.
+
+    Returns
+    -------
+    str
+        ``"mu"`` followed by ``mu`` in ``%g`` form without its decimal point.
+    """
     return "mu" + f"{float(mu):g}".replace(".", "")
 
 #: The friction coefficients whose Q(e) the initial states are compared at (the paper's five).
@@ -201,6 +255,16 @@ def qe_initial_state_ks(assemblies: Sequence[Any], n_boot: int = 200, seed: int 
     Q(e) is the fraction of cells of order e (cells are the sampling units, so the cluster bootstrap resamples each
     assembly's cells: a multinomial draw of its order counts). The KS distance of two discrete distributions is
     the largest difference of their cumulative sums over the orders.
+
+    Parameters
+    ----------
+    assemblies : sequence of SystemStructure or digest assemblies
+        One per run or assembly; only ``order``, ``mu`` and the initial state are read (orders below 3 are left
+        out of Q(e)).
+    n_boot : int
+        Bootstrap resamples of the errors (below 2: the errors are nan).
+    seed : int
+        Seed of the resampling (``numpy.random.default_rng``), one stream over all the mu.
 
     Returns
     -------
@@ -236,8 +300,28 @@ def qe_initial_state_ks(assemblies: Sequence[Any], n_boot: int = 200, seed: int 
 
 
 def cut_and_sigma_numbers(assemblies: Sequence[Any], n_boot: int) -> tuple[dict[str, Any], Any, Any, bool]:
-    """Chapter 03's σ_r and cut numbers from the cell orders alone (records or digests alike)."""
-    sigma_fit, free_fit, weighted, x = fit_order_collapse(assemblies, n_boot=n_boot)
+    """Chapter 03's σ_r and cut numbers from the cell orders alone (records or digests alike).
+
+    Parameters
+    ----------
+    assemblies : sequence of SystemStructure or digest assemblies
+        One per assembly (seeds pooled); ``order``, ``mu``, the initial state and ``summary["z_mean"]`` are read.
+    n_boot : int
+        Bootstrap resamples of the free cut's error (:func:`free_cut_bootstrap`, seed 0).
+
+    Returns
+    -------
+    numbers : dict
+        ``sigma_r``, ``sigma_r_err`` (the fit with the cut fixed, :func:`fit_order_collapse`), ``sigma_chi2`` (nan:
+        the fits are unweighted), ``sigma_r_free``, ``e_cut_free``, ``e_cut_free_err`` (the free fit and its
+        bootstrap error), ``e_prime_min`` (the smallest e′ of any point), ``n_below_cut`` (points with e′ below
+        :data:`~quadrons.assemblies.PAPER_E_CUT`) and the numbers of :func:`sigma_r_per_assembly`.
+    sigma_fit, free_fit : FitResult
+        The fits with the cut fixed and free.
+    weighted : bool
+        Whether the fits are weighted (False).
+    """
+    sigma_fit, free_fit, weighted, x = fit_order_collapse(assemblies)
     numbers = dict(sigma_r=sigma_fit.params["sigma_r"], sigma_r_err=sigma_fit.errors["sigma_r"],
                    sigma_chi2=sigma_fit.reduced_chi2 if weighted else math.nan,
                    sigma_r_free=free_fit.params["sigma_r"], e_cut_free=free_fit.params["e_cut"],
@@ -249,7 +333,23 @@ def cut_and_sigma_numbers(assemblies: Sequence[Any], n_boot: int) -> tuple[dict[
 
 def order_collapse_metrics(assemblies: Sequence[Any], n_boot: int) -> tuple[Any, Any]:
     """Collapse of ē e Q(e) against e′ and of e Q(e) against e (each record needs ``order``, ``cell_order`` and
-    ``cell``); (None, None) below two assemblies."""
+    ``cell``); (None, None) below two assemblies.
+
+    Each quadron's order is spread over its interval (:func:`spread_orders`, a generator seeded 0) and the samples
+    compared by :func:`~quadrons.statistics.collapse_metric`, the cells as clusters.
+
+    Parameters
+    ----------
+    assemblies : sequence of SystemStructure
+        One per assembly (seeds pooled), with ``order`` (per cell), ``cell_order`` and ``cell`` (per quadron).
+    n_boot : int
+        Bootstrap resamples (cells resampled) of the metrics.
+
+    Returns
+    -------
+    collapsed, raw : CollapseMetric or None
+        The collapse of ē e Q(e) against e′ and of e Q(e) against e; both None with fewer than two assemblies.
+    """
     if len(assemblies) < 2:
         return None, None
     rng = np.random.default_rng(0)
@@ -271,6 +371,14 @@ def cell_order_evidence(assemblies: Sequence[Any], n_boot: int = 200) -> CellOrd
         One per assembly (seeds pooled).
     n_boot : int
         Bootstrap resamples (cells resampled) for the errors and the collapse metrics.
+
+    Returns
+    -------
+    CellOrderEvidence
+        ``numbers`` holds ``mu_low``, ``mu_high``, ``large_low``, ``large_high`` (the fraction of cells of order
+        >= 6, mean over the assemblies at that mu), the numbers of :func:`cut_and_sigma_numbers`,
+        ``ratio_collapsed``, ``ratio_raw``, ``ks_collapsed``, ``ks_raw`` (+ ``_err``; nan below two assemblies)
+        and those of :func:`qe_initial_state_ks`.
     """
     mus = np.array([float(s.mu) for s in assemblies])
     large = np.array([float(np.mean(s.order >= 6)) for s in assemblies])

@@ -48,7 +48,20 @@ class ConditionalEvidence:
 def cluster_mean_error(values: Any, clusters: Any) -> float:
     """Standard error of the mean of ``values`` when they come in clusters (the quadrons of one cell): the
     cluster-robust (linearised ratio) estimator, sqrt(C / (C - 1) sum_c (S_c - m n_c)^2) / N, with S_c and n_c the
-    sum and count of cluster c, m the mean, N the number of values, C the number of clusters."""
+    sum and count of cluster c, m the mean, N the number of values, C the number of clusters.
+
+    Parameters
+    ----------
+    values : (n,) float array_like
+        The values (e.g. quadron volumes v).
+    clusters : (n,) array_like
+        The cluster of each value (e.g. its cell's id); any labels ``numpy.unique`` can sort.
+
+    Returns
+    -------
+    float
+        The standard error of the mean of ``values``, in their units; nan with fewer than two clusters.
+    """
     x = np.asarray(values, dtype=float)
     _, codes = np.unique(np.asarray(clusters), return_inverse=True)
     c = int(codes.max()) + 1 if codes.size else 0
@@ -82,6 +95,12 @@ def gamma_minimum_sets(states: Sequence[str], gammas: Sequence[Any], orders: Seq
         Each assembly's γ(e) (:func:`quadrons.statistics.gamma_ratio`).
     orders : sequence of ndarray
         Each assembly's cell orders (one per cell).
+    min_cells : int
+        Fewest cells of an order in every assembly of a state for the order to enter that state's γ_S(e)
+        (default :data:`GAMMA_MIN_CELLS`, the rule's).
+    n_errors : float
+        The width of the accepted set, in standard errors of the difference from the smallest (default the
+        ``gamma_min`` rule's, :data:`quadrons.verdicts.THRESHOLDS`).
 
     Returns
     -------
@@ -118,7 +137,21 @@ def gamma_minimum_sets(states: Sequence[str], gammas: Sequence[Any], orders: Seq
 
 def rpc_violations(gammas: Sequence[Any], n_errors: float = THRESHOLDS["rpc_bound"]["n_errors"]) -> int:
     """Points (assembly, e) whose γ(e) lies above the RPC bound γ = 1 by more than ``n_errors`` standard errors
-    (a point without an error counts if it lies above at all)."""
+    (a point without an error counts if it lies above at all).
+
+    Parameters
+    ----------
+    gammas : sequence of GammaRatio
+        Each assembly's γ(e) with its errors (:func:`rpc_bound_gammas`, :func:`quadrons.statistics.gamma_ratio`).
+    n_errors : float
+        Standard errors above 1 a point must lie to count (default the ``rpc_bound`` rule's,
+        :data:`quadrons.verdicts.THRESHOLDS`).
+
+    Returns
+    -------
+    int
+        The number of such points (assembly, e), over all assemblies.
+    """
     n = 0
     for g in gammas:
         err = np.where(np.isfinite(g.error), g.error, 0.0)
@@ -155,7 +188,21 @@ def rpc_bound_gammas(assemblies: Sequence[Any], n_boot: int = 200, min_cells: in
 def rpc_bound_numbers(gammas: Sequence[Any], suffix: str = "") -> dict[str, int]:
     """The counts the ``rpc_bound`` rule reads, from :func:`rpc_bound_gammas`: ``n_points`` (assembly, e),
     ``n_above_rpc`` (γ > 1 at all) and ``n_above_rpc_sig`` (γ > 1 beyond the rule's errors), each name followed
-    by ``suffix`` (chapter 05 gives the disc-centre vertex's as ``_centre``)."""
+    by ``suffix`` (chapter 05 gives the disc-centre vertex's as ``_centre``).
+
+    Parameters
+    ----------
+    gammas : sequence of GammaRatio
+        Each assembly's γ(e) with its errors (:func:`rpc_bound_gammas`).
+    suffix : str
+        Appended to each name (default none: the contact-point centroid's counts, chapter 04's).
+
+    Returns
+    -------
+    dict
+        ``n_points<suffix>``, ``n_above_rpc<suffix>`` and ``n_above_rpc_sig<suffix>`` (:func:`rpc_violations`
+        with the rule's ``n_errors``), each an int.
+    """
     return {f"n_points{suffix}": int(sum(len(g.gamma) for g in gammas)),
             f"n_above_rpc{suffix}": int(sum(np.count_nonzero(g.gamma > 1) for g in gammas)),
             f"n_above_rpc_sig{suffix}": rpc_violations(gammas)}
@@ -176,6 +223,14 @@ def conditional_evidence(assemblies: Sequence[Any], n_boot: int = 200, min_cells
         Fewest cells of an order for a point of γ(e).
     min_quadrons : int
         Fewest quadrons of an order in an assembly for it to enter the collapse metric of P(v|e).
+
+    Returns
+    -------
+    ConditionalEvidence
+        ``numbers`` holds the counts of :func:`rpc_bound_numbers`, the minima of :func:`gamma_minimum_sets`,
+        ``mu_low``, ``mu_high``, ``gamma_low_e<e>``, ``gamma_high_e<e>`` (e = 4, 5, 6), ``argmin_low``,
+        ``argmin_high``, ``ratio_e<e>``, ``ks_e<e>``, ``ks_e<e>_err`` (e = 3 ... 10), ``ratio_u``, ``ratio_eq``,
+        ``r_within``, ``r_within_lo``, ``r_within_hi``, ``r_pooled`` (nan where the records cannot give them).
     """
     import pandas as pd
 

@@ -75,7 +75,20 @@ def _gamma_points(records: Sequence[Any], column: str, min_cells: int):
 def fcm_gamma_error(fc: Any) -> float:
     """Standard error of a free-cell ensemble's γ_FCM(e): the cluster-robust error of its mean quadron volume
     (each cell's e quadrons a cluster; the cells are independent draws) over v_RPC(e). A :class:`FreeCellMeans`
-    carries it as ``gamma_error``."""
+    carries it as ``gamma_error``.
+
+    Parameters
+    ----------
+    fc : FreeCells or FreeCellMeans
+        The ensemble of one order (:class:`quadrons.freecell.FreeCells`: its ``v``, ``n_cells``, ``order`` and
+        ``v_rpc`` are read), or its means, whose ``gamma_error`` is returned as it is.
+
+    Returns
+    -------
+    float
+        The standard error of γ_FCM(e) (:func:`cluster_mean_error` of the quadron volumes over v_RPC(e),
+        dimensionless); nan for an empty ensemble.
+    """
     if hasattr(fc, "gamma_error"):
         return float(fc.gamma_error)
     if not fc.n_cells:
@@ -86,7 +99,23 @@ def fcm_gamma_error(fc: Any) -> float:
 def fcm_rises(gamma: Mapping[int, float], errors: Mapping[int, float],
               n_errors: float = THRESHOLDS["fcm_gamma"]["n_errors"]) -> int:
     """Orders after the minimum of γ_FCM(e) where it lies above the minimum by more than ``n_errors`` errors (of
-    the difference); nan errors count as zero."""
+    the difference); nan errors count as zero.
+
+    Parameters
+    ----------
+    gamma : mapping int -> float
+        γ_FCM(e) per order e.
+    errors : mapping int -> float
+        Its standard error per order (:func:`fcm_gamma_error`); a missing or nan error counts as zero.
+    n_errors : float
+        Standard errors of the difference (the two errors in quadrature) a rise must exceed (default the
+        ``fcm_gamma`` rule's, :data:`quadrons.verdicts.THRESHOLDS`).
+
+    Returns
+    -------
+    int
+        The number of orders above the argmin of γ_FCM whose γ_FCM exceeds the minimum by more than that.
+    """
     es = sorted(gamma)
     j = min(es, key=lambda e: gamma[e])
     err = {e: (errors.get(e) if errors.get(e) is not None and math.isfinite(errors.get(e)) else 0.0) for e in es}
@@ -248,7 +277,20 @@ def free_cell_evidence(runs: Sequence[TessellatedRun], free_cells: Mapping[int, 
 class FreeCellMeans:
     """The numbers chapter 05 reads of a free-cell ensemble of one order (in place of the ensemble, whose arrays
     are large): its γ_FCM(e), its standard error (:func:`fcm_gamma_error`) and its mean quadron volume v̄_FCM(e)
-    (disc-centre vertex)."""
+    (disc-centre vertex).
+
+    Attributes
+    ----------
+    order : int
+        The cell order e.
+    gamma : float
+        γ_FCM(e) = v̄_FCM(e)/v_RPC(e) (:attr:`quadrons.freecell.FreeCells.gamma`), dimensionless.
+    v_mean : float
+        v̄_FCM(e): the mean quadron volume over the parent mean grain area
+        (:attr:`~quadrons.freecell.FreeCells.v_mean`).
+    gamma_error : float
+        The standard error of ``gamma`` (:func:`fcm_gamma_error`); nan if not known.
+    """
 
     order: int
     gamma: float

@@ -56,6 +56,12 @@ def z_phi_scatter(systems: Sequence[Any]) -> dict[str, float]:
     """Is z̄ one function of φ′ for all initial states (Sec. IV A)? The scatter of z̄ about one quadratic in φ′
     against the same in φ, over all runs.
 
+    Parameters
+    ----------
+    systems : sequence of SystemStructure
+        One per run, with ``summary["z_mean"]``, ``summary["phi"]`` and ``summary["phi_prime"]`` (the curves are
+        least-squares quadratics, a line with two runs; fewer than two runs: nan).
+
     Returns
     -------
     dict
@@ -109,6 +115,13 @@ def pu_tail_numbers(pdfs: Sequence[Any]) -> dict[str, float]:
     ----------
     pdfs : sequence of Pdf
         Each assembly's P(u) on common bins (``quadrons.digest.U_EDGES``), with counts.
+
+    Returns
+    -------
+    dict
+        ``pu_tail_curvature``, ``pu_tail_slope``, ``pu_tail_slope_dev``, ``pu_tail_lo``, ``pu_tail_hi``; all nan
+        without a pdf or with fewer than 4 tail bins (``pu_tail_slope_dev`` nan when no assembly has 3 occupied
+        tail bins).
     """
     t = THRESHOLDS["pu_tail"]
     nan = {k: math.nan for k in ("pu_tail_curvature", "pu_tail_slope", "pu_tail_slope_dev", "pu_tail_lo",
@@ -150,6 +163,13 @@ def pu_evidence(assemblies: Sequence[Any], bins: Any = 50, n_boot: int = 200, pu
     bins, n_boot : see :func:`~quadrons.statistics.fit_pu`
     pu_form : str, optional
         A key of :data:`~quadrons.statistics.PU_FORMS`; None tries them all and keeps the best.
+
+    Returns
+    -------
+    PuEvidence
+        ``numbers`` holds ``pu_form``, ``alpha``, ``alpha_err``, ``pu_chi2``, ``pu_ks``, ``ratio_u``, ``ratio_v``,
+        ``ks_u``, ``ks_v``, ``ks_u_err``, ``ks_v_err`` (the collapse metrics nan below two assemblies shown) and
+        the numbers of :func:`pu_tail_numbers`.
     """
     from ..structure import pooled
 

@@ -53,7 +53,20 @@ class UniformMeasureEvidence:
 
 def centre_cells(runs: Sequence[TessellatedRun]) -> dict[float, dict[str, np.ndarray]]:
     """Per friction, the pooled arrays of the non-wrapping cells and their quadrons, disc-centre vertex (see
-    :class:`UniformMeasureEvidence`; the initial states and seeds of one friction pooled, in run order)."""
+    :class:`UniformMeasureEvidence`; the initial states and seeds of one friction pooled, in run order).
+
+    Parameters
+    ----------
+    runs : sequence of TessellatedRun
+        Every run (:func:`tessellate_runs`); their ``cells`` (the disc-centre tessellation's non-wrapping cells)
+        and ``mu`` are read.
+
+    Returns
+    -------
+    dict
+        mu (float, increasing) -> ``{name: array}``: the runs' ``cells`` arrays of that friction concatenated, per
+        quadron ``v``, ``quadron_order`` and per cell ``volume``, ``own``, ``aspect``, ``order``.
+    """
     dem: dict[float, dict[str, list]] = {}
     for r in runs:
         d = dem.setdefault(float(r.mu), {k: [] for k in r.cells})
@@ -69,6 +82,8 @@ def uniform_measure_evidence(runs: Sequence[TessellatedRun], free_cells: Mapping
     """The numbers of chapter 06: divergences of P(v|e) and of the cells' aspect ratio from the free cell model,
     and the equal-volume test of the uniform measure (:mod:`quadrons.uniform_measure`) with its checks.
 
+    The parameters are the chapter's of the same names.
+
     Parameters
     ----------
     runs : sequence of TessellatedRun
@@ -76,8 +91,28 @@ def uniform_measure_evidence(runs: Sequence[TessellatedRun], free_cells: Mapping
     free_cells : mapping int -> FreeCells
         The free cell model at (at least) each of ``orders``; the first half of each ensemble is the reference of
         the calibration check, the second half its synthetic packings.
-    orders, bins, shape_bins, volume_bins, n_boot, n_null, min_cells, fcm_factor, fcm_seed
-        The chapter's parameters of the same names.
+    orders : sequence of int
+        The cell orders compared (each must be a key of ``free_cells``).
+    bins : int
+        Bins of the Jensen-Shannon divergences of v and of the aspect ratio
+        (:func:`quadrons.uniform_measure.divergence`).
+    shape_bins : int
+        Aspect-ratio bins of the equal-volume tests (:func:`quadrons.uniform_measure.equal_volume_test`).
+    volume_bins : int
+        Volume bins of the equal-volume tests (the check with finer bins uses twice as many).
+    n_boot : int
+        Bootstrap resamples of the divergences (>= 10), and the null rounds of the checks of the equal-volume test
+        with finer volume bins and with free cells as packings (>= 20).
+    n_null : int
+        Null rounds of the equal-volume test and of its check in units of the cells' own discs (>= 20; p is
+        resolved to 1/(n_null + 1)).
+    min_cells : int
+        Fewest packing cells of an order (with an aspect ratio) at a friction for the pair (e, mu) to be compared.
+    fcm_factor : int
+        The free cells' sample in a divergence: its first values, at most ``fcm_factor`` per packing value and at
+        least 10,000.
+    fcm_seed : int
+        Seed of the check with free cells as packings and of the calibration trials.
 
     Returns
     -------
@@ -242,6 +277,20 @@ def marginal_roundness(dem: Mapping[float, Mapping[str, np.ndarray]], fcm: Mappi
 
     Each cell's aspect ratio (>= 1; 1 for a regular polygon) is one sample (cells are the units, so the error of a
     mean is the standard deviation over the square root of the number of cells).
+
+    Parameters
+    ----------
+    dem : mapping float -> mapping str -> ndarray
+        Per friction mu, the packings' cells (:func:`centre_cells`): ``aspect`` and ``order``, one per cell.
+    fcm : mapping int -> mapping str -> ndarray
+        Per order e, the free cells' ``aspect`` (one per cell); an order missing is not compared with the model.
+    orders : sequence of int
+        The cell orders compared (default :data:`ROUND_ORDERS`).
+    min_cells : int
+        Fewest cells of a sample (packings pooled, model, lowest or highest mu) for its comparison.
+    n_errors : float
+        Standard errors of the difference (the two errors in quadrature) a difference of means must exceed
+        (default the ``round_cells`` rule's, :data:`quadrons.verdicts.THRESHOLDS`).
 
     Returns
     -------

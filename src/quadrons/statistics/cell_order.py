@@ -19,7 +19,7 @@ from scipy import special
 from ..assemblies import PAPER_E_CUT, PAPER_SIGMA_R
 from ._validation import check_n_boot, float_1d, int_1d, make_rng, positive_scalar, same_length
 from .fitting import FitResult, least_squares_fit
-from .results import Result, plain
+from .results import Result, tuple_to_dict
 
 __all__ = [
     "OrderDistribution",
@@ -94,20 +94,7 @@ class CollapsedOrder(NamedTuple):
     y: np.ndarray
     y_err: np.ndarray
 
-    def to_dict(self, lists: bool = False) -> dict[str, Any]:
-        """The fields as a dict; ``lists=True`` turns arrays into lists (JSON-ready).
-
-        Parameters
-        ----------
-        lists : bool
-            True: arrays become lists (see :func:`plain`). False (default): arrays are returned as they are.
-
-        Returns
-        -------
-        dict[str, Any]
-            Field name to value, in the order of the fields.
-        """
-        return {k: plain(v, lists) for k, v in self._asdict().items()}
+    to_dict = tuple_to_dict
 
 
 # ----------------------------------------------------------------------------------------------------------------

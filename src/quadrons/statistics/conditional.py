@@ -16,7 +16,7 @@ import numpy as np
 
 from ._validation import bin_edges, bin_index, check_n_boot, float_1d, int_1d, make_rng, same_length
 from .pdfs import Pdf, bootstrap_mean, histogram_pdf
-from .results import Result, plain
+from .results import Result, tuple_to_dict
 
 __all__ = [
     "DecompositionCheck",
@@ -90,20 +90,7 @@ class ConditionalMeans(NamedTuple):
     mean: np.ndarray
     error: np.ndarray
 
-    def to_dict(self, lists: bool = False) -> dict[str, Any]:
-        """The fields as a dict; ``lists=True`` turns arrays into lists (JSON-ready).
-
-        Parameters
-        ----------
-        lists : bool
-            True: arrays become lists (see :func:`plain`). False (default): arrays are returned as they are.
-
-        Returns
-        -------
-        dict[str, Any]
-            Field name to value, in the order of the fields.
-        """
-        return {k: plain(v, lists) for k, v in self._asdict().items()}
+    to_dict = tuple_to_dict
 
 
 class GammaRatio(NamedTuple):
@@ -126,20 +113,7 @@ class GammaRatio(NamedTuple):
     gamma: np.ndarray
     error: np.ndarray
 
-    def to_dict(self, lists: bool = False) -> dict[str, Any]:
-        """The fields as a dict; ``lists=True`` turns arrays into lists (JSON-ready).
-
-        Parameters
-        ----------
-        lists : bool
-            True: arrays become lists (see :func:`plain`). False (default): arrays are returned as they are.
-
-        Returns
-        -------
-        dict[str, Any]
-            Field name to value, in the order of the fields.
-        """
-        return {k: plain(v, lists) for k, v in self._asdict().items()}
+    to_dict = tuple_to_dict
 
 
 # ----------------------------------------------------------------------------------------------------------------

@@ -14,7 +14,7 @@ import numpy as np
 
 from ._validation import int_1d
 from .conditional import v_rpc
-from .results import plain
+from .results import tuple_to_dict
 
 __all__ = ["VbarPrediction", "vbar_prediction"]
 
@@ -46,20 +46,7 @@ class VbarPrediction(NamedTuple):
     weight: np.ndarray
     vbar_by_order: np.ndarray
 
-    def to_dict(self, lists: bool = False) -> dict[str, Any]:
-        """The fields as a dict; ``lists=True`` turns arrays into lists (JSON-ready).
-
-        Parameters
-        ----------
-        lists : bool
-            True: arrays become lists (see :func:`plain`). False (default): arrays are returned as they are.
-
-        Returns
-        -------
-        dict[str, Any]
-            Field name to value, in the order of the fields.
-        """
-        return {k: plain(v, lists) for k, v in self._asdict().items()}
+    to_dict = tuple_to_dict
 
 
 def vbar_prediction(order: Any, vbar_by_order: Any, extrapolate: bool = True) -> VbarPrediction:

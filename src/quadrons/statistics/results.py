@@ -2,7 +2,8 @@
 
 Holds :class:`Result`, the mixin of the frozen result dataclasses (each keeps an own, read-only copy of its
 arrays and turns into a dict, nested results included), and :func:`plain`, which makes a value JSON-friendly
-(arrays to lists, numpy scalars to Python numbers); the named-tuple results use it in their ``to_dict``. No
+(arrays to lists, numpy scalars to Python numbers), and :func:`tuple_to_dict`, the ``to_dict`` the named-tuple
+results share. No
 equation of the paper: the result types themselves live with the functions that make them.
 """
 
@@ -13,7 +14,7 @@ from typing import Any
 
 import numpy as np
 
-__all__ = ["Result", "plain"]
+__all__ = ["Result", "plain", "tuple_to_dict"]
 
 
 def plain(value: Any, lists: bool) -> Any:
@@ -46,6 +47,25 @@ def plain(value: Any, lists: bool) -> Any:
     if isinstance(value, np.generic):
         return value.item()
     return value
+
+
+def tuple_to_dict(self: Any, lists: bool = False) -> dict[str, Any]:
+    """The fields as a dict; ``lists=True`` turns arrays into lists (JSON-ready).
+
+    The ``to_dict`` of the named-tuple results (``to_dict = tuple_to_dict`` in the class body: a named tuple takes
+    no mixin), so the one definition serves them all.
+
+    Parameters
+    ----------
+    lists : bool
+        True: arrays become lists (see :func:`plain`). False (default): arrays are returned as they are.
+
+    Returns
+    -------
+    dict[str, Any]
+        Field name to value, in the order of the fields.
+    """
+    return {k: plain(v, lists) for k, v in self._asdict().items()}
 
 
 class Result:
