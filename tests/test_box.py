@@ -3,23 +3,12 @@ shortest lattice image, wrapping lands in the cell and leaves points inside it u
 
 from __future__ import annotations
 
-import itertools
-
 import numpy as np
 import pytest
+from naive import shortest_image
 
 from quadrons.box import Box, lattice_images, minimum_image_vectors, wrap_into_box
 from quadrons.packing import Packing
-
-
-def _brute_shortest(d: np.ndarray, box: Box, reach: int = 3) -> np.ndarray:
-    """The shortest of d + m a + n b over |m|, |n| <= reach (a brute-force reference)."""
-    best = np.array(d, dtype=float)
-    for m, n in itertools.product(range(-reach, reach + 1), repeat=2):
-        cand = d + m * box.lattice[0] + n * box.lattice[1]
-        shorter = np.hypot(*cand.T) < np.hypot(*best.T) - 1e-12
-        best[shorter] = cand[shorter]
-    return best
 
 
 @pytest.mark.parametrize("tilt", [0.0, 0.7, -1.9])
@@ -31,7 +20,7 @@ def test_minimum_image_is_the_shortest_image_of_short_separations(tilt):
     k = rng.integers(-3, 4, (500, 2))
     raw = short + k[:, :1] * box.lattice[0] + k[:, 1:] * box.lattice[1]
     got = box.minimum_image(raw)
-    assert np.allclose(got, _brute_shortest(raw, box), atol=1e-12)
+    assert np.allclose(got, shortest_image(raw, box), atol=1e-12)
     assert np.array_equal(got, minimum_image_vectors(raw, box.lengths, box.tilt, box.periodic))
 
 

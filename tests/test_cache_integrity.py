@@ -15,7 +15,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from test_ensemble import CALLS, fake, fake_initial_state, fake_packing, same_packing, spec  # noqa: F401 (fixture)
+from fakes import CALLS, fake_initial_state, fake_packing, same_packing, spec
 
 import quadrons.dem.protocol as protocol
 from quadrons import ensemble, quarantine

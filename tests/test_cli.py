@@ -13,7 +13,7 @@ import sys
 
 import numpy as np
 import pytest
-from test_ensemble import CALLS, fake_packing, fake_run_protocol
+from fakes import CALLS, fake_packing, fake_run_protocol
 
 import quadrons.dem.protocol as protocol
 from quadrons import ensemble
@@ -23,6 +23,8 @@ from quadrons.packing import Packing, load_packing
 
 @pytest.fixture
 def fake(monkeypatch, tmp_path):
+    """In place of ``conftest.py``'s ``fake``: the fake runner of ``fakes.py`` (the initial states are the
+    protocol's own), the cache in a fresh folder, no dask scheduler from the environment."""
     CALLS.clear()
     monkeypatch.setattr(protocol, "run_protocol", fake_run_protocol)
     monkeypatch.setenv("QUADRONS_CACHE", str(tmp_path / "cache"))

@@ -4,6 +4,7 @@ import math
 
 import numpy as np
 import pytest
+from naive import plain_forces
 from scipy.optimize import brentq
 
 from quadrons.dem.forces import contact_forces
@@ -161,78 +162,6 @@ def test_stress_of_a_single_contact():
 
 
 # --------------------------------------------------------------------------- the kernel against the plain law
-def _plain_forces(x, v, w, r, m, box, edot, pi, pj, hist, kn, kt, mu, gamma_n, dt):
-    """The contact law of the module docstring as a plain Python loop over the pairs, in pair order, branches and
-    all (Python floats are IEEE doubles, as the kernel's): forces (N, 2), torques (N,), the four stress sums times
-    the area, and the per-block figures (sum of force magnitudes, energy, largest squared force change, largest
-    overlap, contacts, sliding contacts). ``hist`` is updated in place."""
-    n = len(r)
-    f = [[0.0, 0.0] for _ in range(n)]
-    tq = [0.0] * n
-    s = [0.0] * 4
-    sum_force = energy = max_df2 = max_overlap = 0.0
-    nc = ns = 0
-    lx, ly = float(box[0]), float(box[1])
-    for k in range(len(pi)):
-        i, j = int(pi[k]), int(pj[k])
-        dx = float(x[j, 0]) - float(x[i, 0])
-        dx = dx - lx if dx >= 0.5 * lx else (dx + lx if dx < -0.5 * lx else dx)
-        dy = float(x[j, 1]) - float(x[i, 1])
-        dy = dy - ly if dy >= 0.5 * ly else (dy + ly if dy < -0.5 * ly else dy)
-        h = [float(c) for c in hist[k]]
-        rs = float(r[i]) + float(r[j])
-        if dx * dx + dy * dy >= rs * rs:
-            max_df2 = max(max_df2, h[2] * h[2] + h[3] * h[3])
-            hist[k] = 0.0
-            continue
-        d = math.sqrt(dx * dx + dy * dy)
-        nx, ny = (dx / d, dy / d) if d > 1e-300 else (1.0, 0.0)
-        delta = rs - d
-        max_overlap = max(max_overlap, delta)
-        ai, aj = float(r[i]) - 0.5 * delta, float(r[j]) - 0.5 * delta
-        wsum = float(w[i]) * ai + float(w[j]) * aj
-        vrx = float(v[i, 0]) - float(v[j, 0]) - float(edot[0]) * dx - ny * wsum
-        vry = float(v[i, 1]) - float(v[j, 1]) - float(edot[1]) * dy + nx * wsum
-        vn = vrx * nx + vry * ny
-        meff = float(m[i]) * float(m[j]) / (float(m[i]) + float(m[j]))
-        fn = kn * delta + gamma_n * meff * vn
-        if fn < 0.0:
-            fn = 0.0
-        vtx, vty = vrx - vn * nx, vry - vn * ny
-        sx, sy = h[0], h[1]
-        if sx != 0.0 or sy != 0.0:
-            mag_old = math.sqrt(sx * sx + sy * sy)
-            sn = sx * nx + sy * ny
-            sx, sy = sx - sn * nx, sy - sn * ny
-            mag_new = math.sqrt(sx * sx + sy * sy)
-            if mag_new > 0.0:
-                sx, sy = sx * (mag_old / mag_new), sy * (mag_old / mag_new)
-        sx, sy = sx + vtx * dt, sy + vty * dt
-        ftx, fty = -kt * sx, -kt * sy
-        fmax = mu * fn
-        if ftx * ftx + fty * fty > fmax * fmax:
-            ratio = fmax / math.sqrt(ftx * ftx + fty * fty)
-            ftx, fty = ftx * ratio, fty * ratio
-            if kt > 0.0:
-                sx, sy = -ftx / kt, -fty / kt
-            ns += 1
-        fix, fiy = -fn * nx + ftx, -fn * ny + fty
-        tc = nx * fty - ny * ftx
-        f[i][0] += fix
-        f[i][1] += fiy
-        tq[i] += ai * tc
-        f[j][0] -= fix
-        f[j][1] -= fiy
-        tq[j] += aj * tc
-        s = [s[0] - fix * dx, s[1] - fix * dy, s[2] - fiy * dx, s[3] - fiy * dy]
-        max_df2 = max(max_df2, (fix - h[2]) ** 2 + (fiy - h[3]) ** 2)
-        hist[k] = [sx, sy, fix, fiy]
-        sum_force += math.sqrt(fix * fix + fiy * fiy)
-        nc += 1
-        energy += 0.5 * kn * delta * delta + 0.5 * kt * (sx * sx + sy * sy)
-    return np.array(f), np.array(tq), np.array(s + [sum_force, energy, max_df2, max_overlap, nc, ns])
-
-
 def _random_state(n, phi, seed, coincident=False):
     """Discs at random in a periodic box, numbered cell by cell, with random velocities, spins and history."""
     from quadrons.dem.neighbours import build_pairs, spatial_order
@@ -299,7 +228,7 @@ def test_tiled_kernel_is_the_plain_law_bit_for_bit(phi, coincident):
         for edot in (np.zeros(2), np.array([1e-4, -2e-4])):
             hist = st["hist"].copy()
             for _ in range(3):
-                want_f, want_tq, want_sums = _plain_forces(st["x"], st["v"], st["w"], st["r"], st["m"], st["box"],
+                want_f, want_tq, want_sums = plain_forces(st["x"], st["v"], st["w"], st["r"], st["m"], st["box"],
                                                            edot, st["pi"], st["pj"], hist, *law)
             for kernel in (block_forces_serial, block_forces):
                 f, tq, got_hist, bsum = _run_kernel(kernel, st, law, edot, calls=3)
@@ -321,7 +250,7 @@ def test_tiled_kernel_many_blocks_and_threads():
     law = LAWS[0]
     edot = np.array([1e-4, -2e-4])
     hist = st["hist"].copy()
-    want_f, want_tq, _ = _plain_forces(st["x"], st["v"], st["w"], st["r"], st["m"], st["box"], edot, st["pi"],
+    want_f, want_tq, _ = plain_forces(st["x"], st["v"], st["w"], st["r"], st["m"], st["box"], edot, st["pi"],
                                        st["pj"], hist, *law)
     f1, tq1, h1, b1 = _run_kernel(block_forces_serial, st, law, edot, calls=1)
     f2, tq2, h2, b2 = _run_kernel(block_forces, st, law, edot, calls=1)

@@ -11,6 +11,7 @@ import numpy as np
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
+from naive import min_relative_gap
 
 from quadrons.dem import hard_discs as hd
 from quadrons.sizes import lognormal_diameters
@@ -22,16 +23,6 @@ def _draw(n, phi0, seed, sigma=0.2):
     radii = 0.5 * lognormal_diameters(n, sigma=sigma, rng=rng)
     side = math.sqrt(math.pi * float(np.sum(radii**2)) / phi0)
     return rng, radii, np.array([side, side])
-
-
-def _brute_min_relative_gap(x, r, box):
-    """min over all pairs of d_ij / (r_i + r_j) - 1, by the O(N^2) minimum image (independent of the cells)."""
-    d = x[:, None, :] - x[None, :, :]
-    d -= box * np.floor(d / box + 0.5)
-    dist = np.hypot(d[..., 0], d[..., 1])
-    rel = dist / (r[:, None] + r[None, :]) - 1.0
-    np.fill_diagonal(rel, np.inf)
-    return float(rel.min())
 
 
 @pytest.mark.parametrize("phi", [0.3, 0.5, 0.65])
@@ -63,7 +54,7 @@ def test_grown_state_never_overlaps(seed, phi0, n):
     assert r.tobytes() == radii.tobytes()
     assert math.pi * np.sum(r**2) / (box[0] * box[1]) == pytest.approx(phi0, rel=1e-12)
     assert x.shape == (n, 2) and np.all((x >= 0) & (x < box))
-    gap = _brute_min_relative_gap(x, r, box)
+    gap = min_relative_gap(x, r, box)
     assert gap > -hd.OVERLAP_EPS
     assert gap >= 0.5 * hd.GAP_TOL  # kept open, not merely rounded to contact
     assert info["overlaps"] == 0 and info["min_gap"] > 0
@@ -177,7 +168,7 @@ def test_event_growth_never_overlaps(seed, phi0, n, frac):
     assert r.tobytes() == radii.tobytes()
     assert math.pi * np.sum(r**2) / (box[0] * box[1]) == pytest.approx(phi0, rel=1e-12)
     assert x.shape == (n, 2) and np.all((x >= 0) & (x < box))
-    gap = _brute_min_relative_gap(x, r, box)
+    gap = min_relative_gap(x, r, box)
     assert gap > 0
     assert hd.count_overlaps(x, r, box) == 0 and info["overlaps"] == 0 and info["min_gap"] > 0
     assert info["min_gap_relative"] == pytest.approx(gap, rel=1e-6, abs=1e-15)
@@ -190,7 +181,7 @@ def test_event_growth_never_overlaps(seed, phi0, n, frac):
     v = hd._thermal_velocities(radii, rng)
     status, stats = hd._event_run(x, v, radii, box, s_ref=s0, gamma=1e-2, s_end=s_end, kt_target=1.0)
     assert status == hd.RUN_DONE and stats[hd.EV_SCALE] == s_end
-    assert _brute_min_relative_gap(x, s_end * radii, box) > -1e-12
+    assert min_relative_gap(x, s_end * radii, box) > -1e-12
 
 
 def _event_start(radii, box, s0, rng):

@@ -22,6 +22,7 @@ between CPUs; a bound set just above one machine's drift failed on the next). Wh
 
 import numpy as np
 import pytest
+from lattices import compressed_triangular_lattice
 
 from quadrons.dem.minimize import fire_relax
 from quadrons.dem.simulation import Simulation, disc_masses
@@ -132,15 +133,6 @@ def test_energy_is_conserved_without_damping_frictionless(dense_state):
     assert sim.elastic_energy() > 0.1 * e0  # the test really exercised the contacts
 
 
-def _compressed_triangular_lattice(nx=8, ny=8, spacing=0.99):
-    """Unit discs (r = 0.5) on a triangular lattice with nearest-neighbour distance ``spacing``: every grain has six
-    contacts with overlap 1 - spacing, and the forces balance exactly."""
-    i, j = np.meshgrid(np.arange(nx), np.arange(ny), indexing="ij")
-    x = np.stack([(i + 0.5 * (j % 2)) * spacing, j * spacing * np.sqrt(3) / 2], axis=-1).reshape(-1, 2)
-    box = np.array([nx * spacing, ny * spacing * np.sqrt(3) / 2])
-    return x + 0.25, np.full(nx * ny, 0.5), box
-
-
 def test_energy_is_conserved_with_sticking_friction():
     """Friction that never slips (mu huge) on a contact network that does not change (a compressed triangular
     crystal, velocities and spins perturbed): the tangential springs store the work of the tangential forces and
@@ -150,7 +142,7 @@ def test_energy_is_conserved_with_sticking_friction():
     into the tangent plane is the only non-conservative step, second order in the contact rotation). The network
     never changes and the trajectory is not chaotic, so the error at dt/2 is 1/4 of it (:data:`ORDER_RATIO_BAND`;
     measured 3.95)."""
-    x, r, box = _compressed_triangular_lattice()
+    x, r, box = compressed_triangular_lattice()
     drifts = []
     for refine in (1, 2):
         rng = np.random.default_rng(11)

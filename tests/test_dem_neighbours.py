@@ -2,18 +2,11 @@
 
 import numpy as np
 import pytest
+from naive import pairs_within_skin
 
 from quadrons.dem.neighbours import build_pairs, transfer_history
 from quadrons.dem.simulation import Simulation
 from quadrons.sizes import lognormal_diameters
-
-
-def _brute_pairs(x, r, box, skin):
-    d = x[None, :, :] - x[:, None, :]
-    d -= box * np.floor(d / box + 0.5)
-    dist = np.hypot(d[..., 0], d[..., 1])
-    i, j = np.nonzero(np.triu(dist < r[:, None] + r[None, :] + skin, k=1))
-    return set(zip(i.tolist(), j.tolist()))
 
 
 @pytest.mark.parametrize("n, side", [(30, 6.0), (400, 18.0), (900, 27.0)])
@@ -26,7 +19,7 @@ def test_pair_list_equals_brute_force(n, side):
     got = set(zip(pi.tolist(), pj.tolist()))
     assert len(got) == pi.size  # no duplicates
     assert np.all(pi < pj)
-    assert got == _brute_pairs(x, r, box, 0.3)
+    assert got == pairs_within_skin(x, r, box, 0.3)
 
 
 def test_history_transfer_follows_the_pair_not_the_row():

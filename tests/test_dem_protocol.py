@@ -7,22 +7,20 @@ import signal
 
 import numpy as np
 import pytest
+from naive import pair_gaps
 
-from quadrons import ensemble
 from quadrons.cache import cache_key, initial_state_key
 from quadrons.dem import protocol
 from quadrons.dem.protocol import ProtocolParams, run_protocol
 from quadrons.dem.simulation import Simulation
 from quadrons.network import contact_network
-from quadrons.presets import get_preset
 
 
 @pytest.fixture(scope="module")
-def smoke_lis():
-    """The smoke preset's LIS assemblies at mu = 0.01 and mu = 10 (through the cache the notebooks share)."""
-    specs = get_preset("smoke").specs(mu_values=[0.01, 10.0], initial_phis=[0.76])
-    packings = ensemble.run(specs, progress=False)
-    return dict(zip([0.01, 10.0], packings))
+def smoke_lis(smoke_lis_assemblies):
+    """The smoke preset's LIS assemblies at mu = 0.01 and mu = 10 (through the cache the notebooks share), by mu
+    (``conftest.py``)."""
+    return dict(zip([0.01, 10.0], smoke_lis_assemblies[1]))
 
 
 def _static_residuals(p):
@@ -435,20 +433,13 @@ def test_metadata_records_convergence_steps_and_wall_time():
     assert abs(init["phi"] / _small().initial_phi - 1) <= protocol.PHI_ROUNDING
 
 
-def _brute_gaps(x, r, box):
-    i, j = np.triu_indices(r.size, k=1)
-    d = x[j] - x[i]
-    d -= box * np.round(d / box)
-    return np.hypot(d[:, 0], d[:, 1]) - r[i] - r[j]
-
-
 @pytest.mark.parametrize("phi0", [0.76, 0.82, 0.84])
 def test_initial_states_are_hard_discs_at_phi0(phi0):
     """The paper's three initial states (300 discs): no pair overlaps or touches (checked here by brute force over
     all pairs), no force under the DEM contact law, phi = phi0 to rounding, the check recorded in the info."""
     params = ProtocolParams(n_grains=300, mu=0.5, initial_phi=phi0, seed=3)
     x, r, box, info = protocol.initial_state(params)
-    gaps = _brute_gaps(x, r, box)
+    gaps = pair_gaps(x, r, box)
     assert gaps.min() > 0 and info["min_gap"] == pytest.approx(gaps.min(), rel=1e-9)
     assert info["contact_pressure"] == 0.0 and info["max_contact_force"] == 0.0 and info["contacts"] == 0
     assert abs(math.pi * np.sum(r**2) / (box[0] * box[1]) / phi0 - 1) <= protocol.PHI_ROUNDING

@@ -11,7 +11,7 @@ matplotlib.use("Agg")
 import numpy as np
 import pytest
 
-from quadrons import digest, ensemble, figures, statistics, structure, verdicts
+from quadrons import digest, figures, statistics, structure, verdicts
 from quadrons.assemblies import assembly_label
 from quadrons.cache import Cache, cache_key
 from quadrons.cli import main
@@ -19,10 +19,10 @@ from quadrons.presets import get_preset
 
 
 @pytest.fixture(scope="module")
-def smoke():
-    """Three cached smoke packings (LIS at mu = 0.01 and 10, DIS at 10), their records and digests."""
-    specs = get_preset("smoke").specs(mu_values=[0.01, 10.0], initial_phis=[0.76, 0.84])[:3]
-    packings = ensemble.run(specs, progress=False)
+def smoke(smoke_lis_dis_assemblies):
+    """Three cached smoke packings (LIS at mu = 0.01 and 10, DIS at 10), their records and digests (the first
+    three of ``conftest.py``'s four)."""
+    specs, packings = (x[:3] for x in smoke_lis_dis_assemblies)
     systems = [structure.structure_of(p, s) for p, s in zip(packings, specs)]
     digests = [digest.digest_assembly(s, p.metadata, n_boot=50) for s, p in zip(systems, packings)]
     return specs, packings, systems, digests

@@ -1,7 +1,7 @@
 """Ensemble: content-addressed cache, executors, checkpoints, summary CSV, parameter checks.
 
-The DEM is replaced by a fake runner (a small synthetic packing) so these tests do not depend on the engine; one
-slow test runs the real protocol at tiny N.
+The DEM is replaced by a fake runner (a small synthetic packing: ``fakes.py``, installed by the ``fake`` fixture of
+``conftest.py``) so these tests do not depend on the engine; one slow test runs the real protocol at tiny N.
 """
 
 from __future__ import annotations
@@ -17,6 +17,17 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from fakes import (
+    CALLS,
+    INITIAL,
+    RELAXED,
+    fake_initial_state,
+    fake_packing,
+    fake_run_protocol,
+    pool_workers,
+    same_packing,
+    spec,
+)
 
 import quadrons.dem.protocol as protocol
 from quadrons import ensemble, workers
@@ -31,74 +42,6 @@ from quadrons.ensemble import (
 )
 from quadrons.network import contact_network
 from quadrons.packing import Packing
-
-CALLS: list[tuple] = []
-_LOCK = threading.Lock()
-
-
-def fake_packing(params: ProtocolParams) -> Packing:
-    """A triangular lattice of touching discs with one seeded rattler in a hole; metadata like the protocol's."""
-    nx, ny = 6, 4
-    j, i = np.mgrid[0:ny, 0:nx]
-    pos = np.column_stack([(i + 0.5 * (j % 2)).ravel(), (j * np.sqrt(3) / 2).ravel()])
-    box = np.array([nx, ny * np.sqrt(3) / 2])
-    rng = np.random.default_rng(params.seed)
-    hole = pos[0] + np.array([0.5, np.sqrt(3) / 6]) + rng.uniform(-0.01, 0.01, 2)
-    positions = np.vstack([pos, hole])
-    radii = np.append(np.full(nx * ny, 0.5), 0.05)
-    p = Packing(positions=positions, radii=radii, box=box)
-    contacts = contact_network(p, tol=1e-9).contacts
-    forces = np.tile([params.mu, 1.0], (contacts.shape[0], 1))
-    meta = {"params": params.to_dict(), "model_version": protocol.DEM_MODEL_VERSION, "steps": 100 + params.seed,
-            "wall_s": 0.25, "convergence": {"stress_error": 1e-4}}
-    return Packing(positions=positions, radii=radii, box=box, contacts=contacts, forces=forces, metadata=meta)
-
-
-INITIAL: dict = {}  # the initial state each fake run was handed, by params
-RELAXED: list = []  # the params of each fake relaxation
-
-
-def fake_run_protocol(params, checkpoint=None, progress=True, initial_cache=None, initial=None, **_):
-    # **_: run()'s stop hook and keep_checkpoint, which a fake that returns at once has no use for
-    with _LOCK:
-        CALLS.append((params, checkpoint, progress))
-        INITIAL[params] = initial
-    return fake_packing(params)
-
-
-_REAL_INITIAL_STATE = protocol.initial_state
-
-
-def fake_initial_state(params, cache_dir=None):
-    """The protocol's own initial state (hard discs grown to phi0: a fraction of a second at these sizes), counted:
-    what the ensemble's growth tasks return. The cache is left to the ensemble."""
-    with _LOCK:
-        RELAXED.append(params)
-    return _REAL_INITIAL_STATE(params)
-
-
-@pytest.fixture
-def fake(monkeypatch, tmp_path):
-    CALLS.clear()
-    INITIAL.clear()
-    RELAXED.clear()
-    monkeypatch.setattr(protocol, "run_protocol", fake_run_protocol)
-    monkeypatch.setattr(protocol, "initial_state", fake_initial_state)
-    monkeypatch.setenv("QUADRONS_CACHE", str(tmp_path / "cache"))
-    return tmp_path / "cache"
-
-
-def spec(**kw):
-    base = dict(n_grains=200, mu=0.5, initial_phi=0.82, seed=0)
-    base.update(kw)
-    return ProtocolParams(**base)
-
-
-def same_packing(a: Packing, b: Packing) -> bool:
-    return all(
-        np.array_equal(getattr(a, k), getattr(b, k)) for k in ("positions", "radii", "box", "contacts", "forces")
-    ) and a.metadata == b.metadata
-
 
 # ---------------------------------------------------------------- cache key
 #: Fields that change the packing only together with another (ProtocolParams.to_dict leaves them out otherwise):
@@ -334,19 +277,6 @@ ensemble.run(specs, cache_dir=sys.argv[1], workers=2, progress=False)
 """
 
 
-def _pool_workers(parent: int) -> list[int]:
-    out = []
-    for stat in Path("/proc").glob("[0-9]*/stat"):
-        try:
-            fields = stat.read_text().rsplit(")", 1)[1].split()
-            cmd = (stat.parent / "cmdline").read_bytes()
-        except OSError:
-            continue
-        if int(fields[1]) == parent and b"spawn_main" in cmd:
-            out.append(int(stat.parent.name))
-    return out
-
-
 @pytest.mark.skipif(not sys.platform.startswith("linux"), reason="PR_SET_PDEATHSIG is Linux's")
 def test_pool_workers_of_a_killed_caller_save_their_checkpoints_and_end(tmp_path):
     """SIGKILL the process that runs an ensemble on its own pool: its workers do not run on, orphaned, to results
@@ -358,10 +288,10 @@ def test_pool_workers_of_a_killed_caller_save_their_checkpoints_and_end(tmp_path
     parent = subprocess.Popen([sys.executable, "-c", _ORPHAN_SCRIPT, str(cache)])
     try:
         deadline = time.time() + 120
-        while len(list((cache / "checkpoints").glob("*.ckpt"))) < 2 or len(_pool_workers(parent.pid)) < 2:
+        while len(list((cache / "checkpoints").glob("*.ckpt"))) < 2 or len(pool_workers(parent.pid)) < 2:
             assert time.time() < deadline and parent.poll() is None, "the two runs did not start"
             time.sleep(0.2)
-        workers = _pool_workers(parent.pid)
+        workers = pool_workers(parent.pid)
         time.sleep(1.0)
     finally:
         killed = time.time()

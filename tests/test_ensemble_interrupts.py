@@ -22,7 +22,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from test_ensemble import _pool_workers, fake_packing
+from fakes import fake_packing, pool_workers
 
 import quadrons.dem.protocol as protocol
 from quadrons import ensemble, presets
@@ -134,7 +134,7 @@ def test_an_interrupt_checkpoints_the_running_runs_starts_none_and_the_rerun_is_
             assert time.time() < deadline, "the two runs did not start"
             time.sleep(0.02)
         running = checkpoints(cache)
-        workers = _pool_workers(proc.pid)
+        workers = pool_workers(proc.pid)
         assert len(workers) == 2
         (os.killpg if group else os.kill)(proc.pid, signum)
         _, err = proc.communicate(timeout=STOP_S)

@@ -9,15 +9,13 @@ import numpy as np
 import pytest
 
 from quadrons import digest, ensemble, evidence, statistics, structure
-from quadrons.presets import get_preset
 from quadrons.verdicts import RULES
 
 
 @pytest.fixture(scope="module")
-def smoke4():
-    """The four smoke packings LIS and DIS at mu = 0.01 and 10, their specs and records."""
-    specs = get_preset("smoke").specs(mu_values=[0.01, 10.0], initial_phis=[0.76, 0.84])
-    packings = ensemble.run(specs, progress=False)
+def smoke4(smoke_lis_dis_assemblies):
+    """The four smoke packings LIS and DIS at mu = 0.01 and 10, their specs and records (``conftest.py``)."""
+    specs, packings = smoke_lis_dis_assemblies
     systems = [structure.structure_of(p, s) for p, s in zip(packings, specs)]
     return specs, systems
 

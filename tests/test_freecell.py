@@ -9,6 +9,8 @@ import pytest
 from quadrons.freecell import STATUS, cell_geometry, free_cells, solve_cell, v_rpc
 from quadrons.sizes import parent_mean_grain_area
 
+pytestmark = pytest.mark.jit_free  # all of them: none needs a DEM packing
+
 
 def shoelace(p):
     x, y = p[:, 0], p[:, 1]

@@ -185,3 +185,17 @@ def test_ruff_is_clean():
     out = subprocess.run([ruff, "check", "--no-cache", "--output-format", "concise", "src", "tests", "benchmarks"],
                          cwd=root, capture_output=True, text=True)
     assert out.returncode == 0, out.stdout + out.stderr
+
+
+def test_test_modules_do_not_import_each_other():
+    """A test module imports shared set-up from its homes (``naive.py``: brute-force references; ``lattices.py``:
+    lattice builders; ``fakes.py``: the fake DEM; ``conftest.py``: fixtures), never from another test module, whose
+    tests would then run (or be collected) twice and whose helpers nobody would look for there."""
+    tests = SRC.parent / "tests"
+    problems = []
+    for path in sorted(tests.glob("*.py")):
+        for node in ast.walk(ast.parse(path.read_text(), str(path))):
+            names = ([node.module or ""] if isinstance(node, ast.ImportFrom)
+                     else [a.name for a in node.names] if isinstance(node, ast.Import) else [])
+            problems += [f"{path.name}:{node.lineno} imports {n}" for n in names if n.split(".")[0].startswith("test_")]
+    assert problems == []

@@ -4,47 +4,21 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from test_packing import shortest_image_distances
+from lattices import square_lattice, triangular_lattice
+from naive import contacts_by_lattice_images, contacts_by_minimum_image
 
 from quadrons.network import (
     contact_geometry,
     contact_network,
     contacts_from_geometry,
     grain_centroids,
-    minimum_image,
     rattler_mask,
 )
 from quadrons.packing import Packing
 
 
-def triangular_lattice(nx=8, ny=6, d=1.0, shift=(0.3, 0.1)):
-    """Touching equal discs (diameter d) on a triangular lattice filling a periodic box (ny even)."""
-    j, i = np.mgrid[0:ny, 0:nx]
-    x = (i + 0.5 * (j % 2)) * d
-    y = j * d * np.sqrt(3) / 2
-    box = np.array([nx * d, ny * d * np.sqrt(3) / 2])
-    pos = np.column_stack([x.ravel(), y.ravel()]) + np.asarray(shift)
-    return Packing(positions=pos, radii=np.full(nx * ny, d / 2), box=box)
-
-
-def square_lattice(n=7, d=1.0, shift=(0.0, 0.0)):
-    j, i = np.mgrid[0:n, 0:n]
-    pos = np.column_stack([i.ravel(), j.ravel()]) * d + np.asarray(shift)
-    return Packing(positions=pos, radii=np.full(n * n, d / 2), box=np.array([n * d, n * d]))
-
-
-def brute_force_contacts(p: Packing, tol: float) -> set[tuple[int, int]]:
-    out = set()
-    for a in range(p.n_grains):
-        for b in range(a + 1, p.n_grains):
-            d = minimum_image(p.positions[b] - p.positions[a], p.box)
-            if p.radii[a] + p.radii[b] - np.hypot(*d) > -tol:
-                out.add((a, b))
-    return out
-
-
 def test_triangular_lattice_is_exact():
-    p = triangular_lattice()
+    p = triangular_lattice(shift=(0.3, 0.1))
     net = contact_network(p)
     assert net.from_geometry
     assert net.contacts.shape[0] == 3 * p.n_grains  # six neighbours each, every contact shared by two
@@ -121,21 +95,12 @@ def test_geometric_contacts_match_brute_force_across_the_boundary():
     for tol in (1e-6, 0.05, -0.05):
         got = contacts_from_geometry(p, tol=tol)
         assert got.dtype == np.int64 and np.all(got[:, 0] < got[:, 1])
-        assert set(map(tuple, got.tolist())) == brute_force_contacts(p, tol)
+        assert set(map(tuple, got.tolist())) == contacts_by_minimum_image(p, tol)
         assert np.array_equal(got, got[np.lexsort((got[:, 1], got[:, 0]))])
     # at least one contact crosses the periodic boundary, so the test exercises minimum image
     c = contacts_from_geometry(p)
     raw = p.positions[c[:, 1]] - p.positions[c[:, 0]]
     assert np.any(np.abs(raw) > box / 2)
-
-
-def brute_force_contacts_lattice(p: Packing, tol: float) -> set[tuple[int, int]]:
-    """Every pair whose closest image over 7 x 7 lattice translations (along the periodic axes) overlaps by more
-    than -tol."""
-    best = shortest_image_distances(p)
-    i, j = np.triu_indices(p.n_grains, 1)
-    hit = p.radii[i] + p.radii[j] - best[i, j] > -tol
-    return set(zip(i[hit].tolist(), j[hit].tolist()))
 
 
 @pytest.mark.parametrize("tilt", [0.0, 2.6, -5.4, 4.9])
@@ -151,7 +116,7 @@ def test_geometric_contacts_in_a_tilted_box_match_brute_force(tilt):
         got = contacts_from_geometry(p, tol=tol)
         assert got.dtype == np.int64 and np.all(got[:, 0] < got[:, 1])
         assert np.array_equal(got, got[np.lexsort((got[:, 1], got[:, 0]))])
-        assert set(map(tuple, got.tolist())) == brute_force_contacts_lattice(p, tol)
+        assert set(map(tuple, got.tolist())) == contacts_by_lattice_images(p, tol)
     # contacts across the slanted edges are found: some pair's raw separation is not its minimum image
     c = contacts_from_geometry(p)
     raw = p.positions[c[:, 1]] - p.positions[c[:, 0]]
@@ -167,7 +132,7 @@ def test_geometric_contacts_in_a_bounded_box_match_brute_force(periodic):
     box = np.array([12.0, 10.0])
     p = Packing(positions=rng.random((n, 2)) * box, radii=radii, box=box, periodic=periodic)
     got = contacts_from_geometry(p, tol=1e-6)
-    assert set(map(tuple, got.tolist())) == brute_force_contacts_lattice(p, 1e-6)
+    assert set(map(tuple, got.tolist())) == contacts_by_lattice_images(p, 1e-6)
     # the doubly periodic packing has more (those across the edges)
     assert len(contacts_from_geometry(Packing(positions=p.positions, radii=radii, box=box), tol=1e-6)) > len(got)
 
@@ -215,7 +180,7 @@ def test_statistics_invariant_under_translation_and_relabelling():
 
 
 def test_explicit_list_can_be_overridden_by_geometry():
-    lat = triangular_lattice(nx=6, ny=4)
+    lat = triangular_lattice(nx=6, ny=4, shift=(0.3, 0.1))
     p = Packing(positions=lat.positions, radii=lat.radii, box=lat.box, contacts=[[0, 1]], forces=[[1.0, 0.0]])
     assert contact_network(p).contacts.shape[0] == 1
     assert contact_network(p, from_geometry=True).z_mean == 6.0
@@ -234,7 +199,7 @@ def test_contact_points_and_centroids():
     # the same point seen from j: x_j - (r_j - delta/2) n
     assert g.points[0, 0] - 10.0 == pytest.approx(0.5 - (0.3 - 0.05))
     # triangular lattice: each grain's contact points are symmetric about its centre
-    lat = triangular_lattice()
+    lat = triangular_lattice(shift=(0.3, 0.1))
     cl = contacts_from_geometry(lat)
     cen = grain_centroids(lat, cl)
     assert np.abs(cen - lat.positions).max() < 1e-12

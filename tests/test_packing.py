@@ -8,6 +8,7 @@ import subprocess
 
 import numpy as np
 import pytest
+from naive import shortest_image_distances
 
 from quadrons.packing import Packing, load_packing
 
@@ -154,17 +155,6 @@ def test_bad_tilt_in_npz_is_named(tmp_path):
     np.savez(tmp_path / "b.npz", positions=[[1.0, 1.0], [3.0, 3.0]], radii=[0.5, 0.5], box=[6.0, 6.0], tilt=[1.0, 2.0])
     with pytest.raises(ValueError, match=r"'tilt' must be one number"):
         load_packing(tmp_path / "b.npz")
-
-
-def shortest_image_distances(p: Packing, reach: int = 3) -> np.ndarray:
-    """Brute force: |x_j - x_i + m a + n b| minimised over |m|, |n| <= reach along the periodic axes, shape (N, N)."""
-    d = p.positions[None, :, :] - p.positions[:, None, :]
-    best = np.full(d.shape[:2], np.inf)
-    for m in range(-reach, reach + 1) if p.periodic[0] else (0,):
-        for k in range(-reach, reach + 1) if p.periodic[1] else (0,):
-            img = d + m * p.lattice[0] + k * p.lattice[1]
-            best = np.minimum(best, np.hypot(img[..., 0], img[..., 1]))
-    return best
 
 
 @pytest.mark.parametrize("tilt", [1.7, -3.1])

@@ -6,34 +6,28 @@ import dataclasses
 
 import numpy as np
 import pytest
+from lattices import square_grid
 
-from quadrons import ensemble, structure
+from quadrons import structure
 from quadrons.packing import Packing
-from quadrons.presets import get_preset
 from quadrons.tessellation import tessellate
 
 
 @pytest.fixture(scope="module")
-def smoke():
-    """Two cached smoke packings (LIS at mu = 0.01 and 10) and their specs."""
-    specs = get_preset("smoke").specs(mu_values=[0.01, 10.0], initial_phis=[0.76])
-    return specs, ensemble.run(specs, progress=False)
+def smoke(smoke_lis_assemblies):
+    """Two cached smoke packings (LIS at mu = 0.01 and 10) and their specs (``conftest.py``)."""
+    return smoke_lis_assemblies
 
 
 def square_grid_packing(nx=6, ny=6, cut_rows=None):
     """A periodic square lattice with nearest-neighbour contacts (radius 0.1: contact points at the midpoints);
     ``cut_rows=(2, 3)`` removes the vertical contacts between those rows, so two faces wind around the box."""
-    rows, cols = np.meshgrid(np.arange(ny), np.arange(nx), indexing="ij")
-    pos = np.column_stack([cols.ravel(), rows.ravel()]).astype(float)
-    idx = rows * nx + cols
-    right = np.column_stack([idx.ravel(), (rows * nx + (cols + 1) % nx).ravel()])
-    up = np.column_stack([idx.ravel(), (((rows + 1) % ny) * nx + cols).ravel()])
-    c = np.vstack([right, up])
+    pos, c, box = square_grid(nx, ny)
     if cut_rows is not None:
         a, b = cut_rows
         c = c[~np.array([(i // nx == a and j // nx == b) for i, j in c])]
     c = np.unique(np.sort(c, axis=1), axis=0)
-    return Packing(positions=pos, radii=np.full(nx * ny, 0.1), box=np.array([float(nx), float(ny)]), contacts=c,
+    return Packing(positions=pos, radii=np.full(nx * ny, 0.1), box=box, contacts=c,
                    metadata={"params": {"mu": 0.5, "initial_phi": 0.82, "seed": 3}})
 
 

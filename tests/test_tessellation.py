@@ -8,35 +8,15 @@ import numpy as np
 import pytest
 from hypothesis import HealthCheck, assume, given, settings
 from hypothesis import strategies as st
+from lattices import square_grid, triangular_lattice
 
-from quadrons import ensemble
 from quadrons.packing import Packing
-from quadrons.presets import get_preset
 from quadrons.tessellation import EPSILON, tessellate
 
 SQRT3 = math.sqrt(3.0)
 
 
 # ---------------------------------------------------------------------------------------------------------- builders
-def triangular(nx, ny, d=1.0, jitter=0.0, seed=0):
-    rows, cols = np.meshgrid(np.arange(ny), np.arange(nx), indexing="ij")
-    x = (cols + 0.5 * (rows % 2)) * d
-    y = rows * d * SQRT3 / 2
-    pos = np.column_stack([x.ravel(), y.ravel()])
-    pos += jitter * np.random.default_rng(seed).standard_normal(pos.shape)
-    return Packing(positions=pos, radii=np.full(nx * ny, d / 2), box=np.array([nx * d, ny * d * SQRT3 / 2]))
-
-
-def square_grid(nx, ny, d=1.0):
-    """Positions and the nearest-neighbour contact list of a periodic square lattice (index = row * nx + col)."""
-    rows, cols = np.meshgrid(np.arange(ny), np.arange(nx), indexing="ij")
-    pos = np.column_stack([cols.ravel() * d, rows.ravel() * d]).astype(float)
-    idx = rows * nx + cols
-    right = np.column_stack([idx.ravel(), (rows * nx + (cols + 1) % nx).ravel()])
-    up = np.column_stack([idx.ravel(), (((rows + 1) % ny) * nx + cols).ravel()])
-    return pos, np.vstack([right, up]), np.array([nx * d, ny * d])
-
-
 def graph_packing(pos, contacts, box, radius=0.1):
     """A packing with an explicit contact list. Equal radii put every contact point at the midpoint of its pair."""
     c = np.sort(np.asarray(contacts, dtype=np.int64), axis=1)
@@ -67,8 +47,9 @@ def check_identities(t, box_area, rel=1e-12):
 
 
 # ---------------------------------------------------------------------------------------------------------- lattices
+@pytest.mark.jit_free
 def test_triangular_lattice_all_cells_of_order_three_and_equal_quadrons():
-    p = triangular(8, 6)
+    p = triangular_lattice(8, 6)
     t = tessellate(p)
     assert np.all(t.order == 3)
     assert t.n_cells == 2 * p.n_grains
@@ -81,6 +62,7 @@ def test_triangular_lattice_all_cells_of_order_three_and_equal_quadrons():
     assert t.z_mean == 6.0 and t.e_mean == 2 * 6 / (6 - 2)
 
 
+@pytest.mark.jit_free
 def test_square_lattice_order_four():
     nx, ny = 5, 7
     pos, _, box = square_grid(nx, ny)
@@ -93,6 +75,7 @@ def test_square_lattice_order_four():
     assert np.allclose(t.aspect_ratio, 1.0)
 
 
+@pytest.mark.jit_free
 def test_quadron_vectors_on_the_square_lattice():
     """r circulates the grain anticlockwise; R points from the grain centre to the cell centre."""
     pos, c, box = square_grid(4, 4)
@@ -107,6 +90,7 @@ def test_quadron_vectors_on_the_square_lattice():
     assert np.allclose(er[:, 0], t.r[:, 1]) and np.allclose(er[:, 1], -t.r[:, 0])
 
 
+@pytest.mark.jit_free
 def test_stretched_lattice_aspect_ratio():
     """A rectangular lattice a x b has rectangular cells; the second-moment ellipse of an a x b rectangle has axis ratio a/b."""
     pos, c, box = square_grid(4, 6)
@@ -137,6 +121,7 @@ def _reindex(pos, contacts, removed):
     return pos[alive], new[contacts]
 
 
+@pytest.mark.jit_free
 def test_hole_is_one_cell_of_order_twelve():
     pos, c, box, idx, removed = _holed_square()
     pos, c = _reindex(pos, c, removed)
@@ -152,6 +137,7 @@ def test_hole_is_one_cell_of_order_twelve():
     assert np.allclose(t.cell_centroid[big], [3.5, 3.5])
 
 
+@pytest.mark.jit_free
 def test_bridge_grain_visited_twice():
     """A triangle hung in the hole by one contact chain: the chain's grains are visited twice by the hole cell."""
     pos, c, box, idx, removed = _holed_square()
@@ -179,6 +165,7 @@ def test_bridge_grain_visited_twice():
     assert t.summary()["n_cells_with_repeated_grain"] == 1
 
 
+@pytest.mark.jit_free
 def test_island_is_dropped_and_counted():
     pos, c, box, idx, removed = _holed_square()
     n0 = len(pos)
@@ -196,9 +183,10 @@ def test_island_is_dropped_and_counted():
     assert s["n_islands"] == 1 and s["e_mean"] == pytest.approx(s["e_mean_euler"])
 
 
+@pytest.mark.jit_free
 def test_cells_crossing_the_boundary_are_whole():
     """Translate a jittered lattice so that cells straddle the periodic boundary: nothing changes."""
-    p = triangular(6, 6, jitter=0.05, seed=3)  # overlaps up to ~20%: switch the overlap guard off
+    p = triangular_lattice(6, 6, jitter=0.05, seed=3)  # overlaps up to ~20%: switch the overlap guard off
     t0 = tessellate(p, max_overlap=None)
     shifted = Packing(positions=p.positions + np.array([2.71, -1.3]), radii=p.radii, box=p.box)
     t1 = tessellate(shifted, max_overlap=None)
@@ -206,6 +194,7 @@ def test_cells_crossing_the_boundary_are_whole():
     check_identities(t1, p.box_area)
 
 
+@pytest.mark.jit_free
 def test_network_that_does_not_span_has_wrapping_cells():
     """Cut the vertical contacts between two rows: the cut is a face winding around the box; it is flagged."""
     nx, ny = 6, 6
@@ -221,6 +210,7 @@ def test_network_that_does_not_span_has_wrapping_cells():
     assert t.summary()["n_wrapping_cells"] == 2
 
 
+@pytest.mark.jit_free
 def test_grain_with_collinear_contacts():
     """A grain inserted at the midpoint of a lattice contact has two opposite contacts (collinear contact points)."""
     pos, c, box = square_grid(5, 5)
@@ -241,14 +231,16 @@ def test_grain_with_collinear_contacts():
     assert mine.sum() == 2 and np.allclose(t.area[mine], 0.1, rtol=1e-12)
 
 
+@pytest.mark.jit_free
 def test_overlapping_everything_is_a_clear_error():
     """Radii given as diameters: every neighbour pair overlaps by half its radii sum."""
-    p = triangular(6, 6)
+    p = triangular_lattice(6, 6)
     doubled = Packing(positions=p.positions, radii=2 * p.radii, box=p.box)
     with pytest.raises(ValueError, match=r"overlap by 50% of their radii sum"):
         tessellate(doubled)
 
 
+@pytest.mark.jit_free
 def test_no_network_is_a_clear_error():
     pos = np.array([[1.0, 1.0], [5.0, 5.0]])
     with pytest.raises(ValueError, match="no contacts"):
@@ -293,6 +285,7 @@ def periodic_delaunay(n, seed, remove_frac):
     return pos, pairs[keep], np.array([L, L])
 
 
+@pytest.mark.jit_free
 @settings(max_examples=25, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 @given(
     n=st.integers(30, 120),
@@ -334,6 +327,7 @@ def test_random_planar_graphs_identities_and_invariance(n, seed, remove, shift, 
     assert np.allclose(multiset(t), multiset(t2), atol=1e-9)
 
 
+@pytest.mark.jit_free
 def test_periodic_replica_repeats_every_quadron():
     """Tiling the torus 2 x 3 times (Packing.replicate) repeats every (e, V_q) six times."""
     built = periodic_delaunay(60, 11, 0.2)
@@ -348,6 +342,7 @@ def test_periodic_replica_repeats_every_quadron():
 
 
 # ---------------------------------------------------------------------------------------------------------- tilted boxes
+@pytest.mark.jit_free
 @pytest.mark.parametrize("seed, gamma", [(3, 0.3), (5, -0.45), (7, 0.12), (9, 1.0)])
 def test_sheared_graph_keeps_every_quadron_area(seed, gamma):
     """Shear a periodic graph affinely, x' = x + gamma y, into a tilted box (tilt gamma Ly, reduced): an
@@ -525,6 +520,7 @@ def test_field_of_view_keeps_the_bulk_cells(smoke_packings, periodic, n_outer):
     assert 0 < tw.signed_area.sum() < w.box_area
 
 
+@pytest.mark.jit_free
 def test_open_square_patch():
     """A bounded n x n square grid: (n-1)^2 cells of order 4, V - E + F = 1; the cells away from the rim are unit
     squares (their grains' centroids are their centres), the rim ring's are not."""
@@ -542,6 +538,7 @@ def test_open_square_patch():
     assert not np.allclose(t.cell_area[t.boundary], 1.0)
 
 
+@pytest.mark.jit_free
 def test_crossing_contacts_on_a_plane_are_refused():
     """Two contacts that cross (not a packing of touching discs): the faces of the rotation system are not those
     of a plane graph (V - E + F = -1, not 1)."""
@@ -575,9 +572,9 @@ run 3000""")
 
 # ---------------------------------------------------------------------------------------------------------- DEM packings
 @pytest.fixture(scope="module")
-def smoke_packings():
-    specs = get_preset("smoke").specs(mu_values=[0.01, 10.0], initial_phis=[0.76])
-    return ensemble.run(specs, progress=False)
+def smoke_packings(smoke_lis_assemblies):
+    """The smoke preset's LIS packings at mu = 0.01 and 10 (``conftest.py``)."""
+    return smoke_lis_assemblies[1]
 
 
 def test_dem_packings_exact_identities(smoke_packings):
@@ -624,7 +621,7 @@ def test_disc_centre_as_grain_vertex(smoke_packings):
     assert np.allclose(t.grain_centroids[t.in_network], p.positions[t.in_network])
     t0 = tessellate(p)
     assert not np.allclose(t.area, t0.area)
-    lat = triangular(4, 4)
+    lat = triangular_lattice(4, 4)
     assert np.allclose(tessellate(lat, grain_vertex="centre").area, tessellate(lat).area)
     with pytest.raises(ValueError, match="grain_vertex"):
         tessellate(p, grain_vertex="middle")

@@ -83,7 +83,7 @@ EPSILON = np.array([[0.0, 1.0], [-1.0, 0.0]])
 
 
 @nb.njit(cache=True)
-def _walk_faces(next_he, vec):  # pragma: no cover - compiled
+def _walk_faces(next_he, vec):
     """Cycles of the face permutation ``next_he``.
 
     Returns face id per half-edge, the half-edges grouped by face in traversal order, the face pointer array
@@ -123,7 +123,7 @@ def _walk_faces(next_he, vec):  # pragma: no cover - compiled
 
 
 @nb.njit(cache=True)
-def _sort_by_angle(by_src, start, angle):  # pragma: no cover - compiled
+def _sort_by_angle(by_src, start, angle):
     """Sort each grain's slice of ``by_src`` by angle in place (insertion sort: degrees are small).
 
     Returns the first grain with two half-edges of equal angle, or -1.
@@ -147,7 +147,7 @@ def _sort_by_angle(by_src, start, angle):  # pragma: no cover - compiled
 
 
 @nb.njit(cache=True)
-def _next_half_edge(by_src, start, src, dst):  # pragma: no cover - compiled
+def _next_half_edge(by_src, start, src, dst):
     """The face permutation: after u -> g comes the half-edge of g next clockwise from g -> u (face on the left)."""
     n_he = by_src.shape[0]
     pos = np.empty(n_he, dtype=np.int64)
@@ -166,7 +166,7 @@ def _next_half_edge(by_src, start, src, dst):  # pragma: no cover - compiled
 
 
 @nb.njit(cache=True)
-def _quadron_geometry(order, offset, ptr, nxt, src, dst, x, box, tilt, arm_src, arm_dst, c_off):  # pragma: no cover
+def _quadron_geometry(order, offset, ptr, nxt, src, dst, x, box, tilt, arm_src, arm_dst, c_off):
     """Per-quadron r, R, signed area and per-cell centroid, area, distinct grains, winding, second moments.
 
     Cell f's quadrons are ``order[ptr[f]:ptr[f+1]]``; quadron h (half-edge u -> g) has the contact points
