@@ -819,9 +819,9 @@ def tessellate(
 
 
 def _outer_faces(packing: Packing, face: np.ndarray, dst: np.ndarray, cell_area: np.ndarray, wraps: np.ndarray,
-                 n: int) -> tuple[np.ndarray, np.ndarray]:
-    """The outer face(s) of a packing with a bounded axis, the cells along them (per face, bool) and the grains on
-    them (per grain, bool).
+                 n: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The outer face(s) of a packing with a bounded axis (per face, bool), the cells along them (per face, bool)
+    and the grains on them (per grain, bool).
 
     On a plane (both axes bounded) the network's outer face is the one face whose boundary walk runs clockwise:
     negative signed area. With one periodic axis (a cylinder) the faces that wind around it (the two ends of a
