@@ -34,6 +34,7 @@ Usage::
     NUMBA_NUM_THREADS=1 python benchmarks/protocol_candidates.py --candidates dem-5 dt0.2 --seeds 0 1 2 --workers 2
     python benchmarks/protocol_candidates.py --report             # the comparison of what is there, no runs
     python benchmarks/protocol_candidates.py --report --baseline dt0.2   # the later candidates against dt0.2
+    python benchmarks/protocol_candidates.py --report --seeds 3 4 5      # only these seeds (a fresh test)
 
 Rows are appended to ``benchmarks/out/protocol_candidates.csv`` (one per run, with the CPU model).
 """
@@ -159,10 +160,15 @@ def rule_b(per_assembly: dict) -> tuple[bool | None, list[str]]:
     return ok, lines
 
 
-def report(preset: str, baseline: str = "dem-5") -> None:
-    rows = [r for r in read() if r["preset"] == preset]
+def report(preset: str, baseline: str = "dem-5", seeds: list[int] | None = None) -> None:
+    """Print each candidate against ``baseline``, assembly by assembly, and the two rules' verdicts.
+
+    ``seeds``: compare only these seeds (a fresh test on seeds a rule has not seen); None pools every seed the CSV
+    holds for both.
+    """
+    rows = [r for r in read() if r["preset"] == preset and (seeds is None or int(r["seed"]) in seeds)]
     if not rows:
-        print(f"no rows for preset {preset!r} in {OUT}")
+        print(f"no rows for preset {preset!r}" + (f" and seeds {seeds}" if seeds is not None else "") + f" in {OUT}")
         return
     by: dict[tuple, dict[str, list]] = {}
     for r in rows:
@@ -222,7 +228,8 @@ def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--preset", default="default")
     ap.add_argument("--candidates", nargs="+", default=["dem-5", "dt0.2"], choices=sorted(CANDIDATES))
-    ap.add_argument("--seeds", nargs="+", type=int, default=[0, 1, 2])
+    ap.add_argument("--seeds", nargs="+", type=int, default=None,
+                    help="seeds to run (default 0 1 2); with --report, the seeds compared (default: every seed)")
     ap.add_argument("--workers", type=int, default=1)
     ap.add_argument("--cache", default=None, help="cache folder (default: the package's)")
     ap.add_argument("--report", action="store_true", help="only compare the rows already in the CSV")
@@ -230,11 +237,11 @@ def main(argv: list[str] | None = None) -> int:
     args = ap.parse_args(argv)
     if not args.report:
         try:
-            run(args.preset, args.candidates, args.seeds, args.workers, args.cache)
+            run(args.preset, args.candidates, args.seeds or [0, 1, 2], args.workers, args.cache)
         except KeyboardInterrupt:
             print("interrupted: the running assemblies are checkpointed; the same command goes on", file=sys.stderr)
             return 130
-    report(args.preset, baseline=args.baseline)
+    report(args.preset, baseline=args.baseline, seeds=args.seeds)
     return 0
 
 
