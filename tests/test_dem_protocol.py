@@ -559,3 +559,26 @@ def test_the_relaxation_stage_starts_after_the_compaction_and_ends_static(tmp_pa
     assert resumed.metadata["protocol"]["damping"]["relax_step"] == damping["relax_step"]
     for k in ("positions", "radii", "box", "contacts", "forces"):
         assert np.array_equal(getattr(resumed, k), getattr(ref, k)), k
+
+
+def test_initial_jamming_density_is_kept_beside_the_state_and_a_damaged_or_stale_file_is_recomputed(tmp_path):
+    params = ProtocolParams(n_grains=64, mu=0.5, initial_phi=0.82, seed=3)
+    first = protocol.initial_jamming_density(params, tmp_path)
+    # the bracket: unjammed below, jammed above, as narrow as the settings ask; above phi0, below close packing
+    assert first["phi_lo"] < first["phi_j"] < first["phi_hi"]
+    assert first["phi_hi"] - first["phi_lo"] <= protocol.JAMMING_SETTINGS["tol"]
+    assert 0.82 < first["phi_lo"] and first["phi_hi"] < 0.9069
+    path = protocol.initial_jamming_path(params, tmp_path)
+    assert path.is_file() and path.name == f"{initial_state_key(params)}.jamming.json"
+    assert (tmp_path / f"{initial_state_key(params)}.npz").is_file()  # the state it was computed from, kept too
+    # the same initial state at another mu reads the kept result: nothing computed (same wall time recorded)
+    again = protocol.initial_jamming_density(ProtocolParams(n_grains=64, mu=10.0, initial_phi=0.82, seed=3), tmp_path)
+    assert again == first
+    # a damaged file and one made with other settings are moved aside and computed again (deterministic: the same)
+    for n_bad, damage in enumerate(("{not json", json.dumps({**first, "settings": {**first["settings"], "tol": 1e-3}})), 1):
+        path.write_text(damage)
+        with pytest.warns(RuntimeWarning, match="ignoring kept jamming density"):
+            redone = protocol.initial_jamming_density(params, tmp_path)
+        assert redone["phi_j"] == first["phi_j"] and redone["settings"] == protocol.JAMMING_SETTINGS
+        assert len(list(tmp_path.glob("*.jamming.json.bad-*"))) == n_bad
+        assert json.loads(path.read_text()) == redone

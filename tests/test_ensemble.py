@@ -720,3 +720,19 @@ def test_status_reports_done_checkpointed_and_not_started(tmp_path, monkeypatch,
     out = capsys.readouterr().out.splitlines()
     assert len(out) == 1 + 3 + 1 and out[-1].startswith("0 done, 0 checkpointed, 3 not started, of 3 assemblies")
     assert "gap0/D0" in out[0]
+
+
+def test_jamming_densities_computes_each_initial_state_once_into_the_caches_initial_folder(tmp_path, monkeypatch):
+    calls = []
+
+    def fake(params, folder):  # the real one is tested in test_dem_protocol; here only the grouping and the folder
+        calls.append((params.initial_phi, params.seed, params.n_grains, Path(folder)))
+        return {"phi_j": 0.8 + params.initial_phi / 100}
+
+    monkeypatch.setattr(protocol, "initial_jamming_density", fake)
+    specs = [ProtocolParams(n_grains=n, mu=mu, initial_phi=phi, seed=seed)
+             for phi, n in ((0.76, 64), (0.84, 70)) for mu in (0.01, 10.0) for seed in (0, 1)]
+    out = ensemble.jamming_densities(specs, cache_dir=tmp_path, progress=False)
+    assert list(out) == [(0.76, 0, 64), (0.76, 1, 64), (0.84, 0, 70), (0.84, 1, 70)]  # one per state, in order
+    assert len(calls) == 4 and {c[3] for c in calls} == {Cache(tmp_path).initial}
+    assert out[(0.84, 1, 70)] == {"phi_j": 0.8 + 0.84 / 100}

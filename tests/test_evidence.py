@@ -446,6 +446,30 @@ def test_initial_state_table_has_one_row_per_state_and_seed():
         evidence.initial_state_table([runs[0][0], runs[1][0]], [runs[0][1]])
 
 
+def test_initial_state_numbers_judge_the_verge_from_the_dense_states_jamming_densities():
+    def run(phi0, seed):
+        return (SimpleNamespace(initial_phi=phi0, seed=seed, mu=0.1),
+                SimpleNamespace(n_grains=100, metadata={"initial_state": {"min_gap": 1e-3, "contact_pressure": 0.0}}))
+
+    runs = [run(0.76, 0), run(0.84, 0), run(0.84, 1)]
+    jam = {(0.76, 0, 100): {"phi_j": 0.8431}, (0.84, 0, 100): {"phi_j": 0.8429}, (0.84, 1, 100): {"phi_j": 0.8449}}
+    table = evidence.initial_state_table(*zip(*runs), jamming=jam)
+    assert table["phi_J"].tolist() == [0.8431, 0.8429, 0.8449]
+    n = evidence.initial_state_numbers(table)
+    assert n["phi_j_LIS"] == 0.8431 and n["phi_j_DIS_min"] == 0.8429 and n["phi_j_DIS_max"] == 0.8449
+    assert n["phi_j_DIS"] == pytest.approx(0.8439, abs=1e-12)
+    assert n["phi_j_margin_min"] == pytest.approx(0.0029, abs=1e-12) and n["on_the_verge"] == "yes"
+    assert math.isnan(n["phi_j_IIS"])  # the paper's three states always have their figures
+    # one dense state jammed 0.0051 above phi0, past the margin: not on the verge; one at phi0 itself: neither
+    for phi_j in (0.8451, 0.84):
+        jam[(0.84, 1, 100)] = {"phi_j": phi_j}
+        assert evidence.initial_state_numbers(evidence.initial_state_table(*zip(*runs), jamming=jam))[
+            "on_the_verge"] == "no"
+    # without jamming densities: no phi_j figures and no verdict
+    assert not any(k.startswith(("phi_j", "on_the")) for k in evidence.initial_state_numbers(
+        evidence.initial_state_table(*zip(*runs))))
+
+
 def _volume_records(rattlers_smaller: bool):
     """Runs whose mean volumes are the paper's prediction (all quadrons, off by 1 % in the second run) and the
     exact one (the non-rattlers), with phi' above or below (1 - eta_r) phi."""

@@ -8,6 +8,8 @@ version can never be served an old result. Layout (:class:`Cache`)::
     <cache>/checkpoints/<key>.ckpt   the run's checkpoint while it runs (deleted once its packing is cached)
     <cache>/initial/<key>.npz        a grown initial state, shared by the runs of one N, phi0 and seed at every mu
                                      (key: :func:`initial_state_key`), written atomically
+    <cache>/initial/<key>.jamming.json  its frictionless jamming density (JSON, atomically;
+                                     :func:`quadrons.dem.protocol.initial_jamming_density`)
     <cache>/fcm/<key>.npz            an ensemble of free cells, radii and angles (:func:`cached_free_cells`; key:
                                      :func:`fcm_cache_key`, the canonical free-cell parameters + FCM_MODEL_VERSION)
 

@@ -94,6 +94,7 @@ __all__ = [
     "check_protocol_params",
     "compute_packing",
     "relax_initial_state",
+    "jamming_densities",
     "pack",
     "run",
     "summary_table",
@@ -225,6 +226,47 @@ def relax_initial_state(params) -> tuple:
     not_if_stopping(own_pool_stop())
     with worker_threads():
         return protocol.initial_state(params)
+
+
+def jamming_densities(specs: Iterable[Any], cache_dir: str | os.PathLike | None = None,
+                      progress: bool = True) -> dict[tuple[float, int, int], dict]:
+    """The frictionless jamming density of each initial state of ``specs`` (issue 17; the methods chapter shows
+    them): :func:`quadrons.dem.protocol.initial_jamming_density`, once per initial state (the runs of one
+    ``initial_phi``, ``seed`` and ``n_grains`` share it), kept beside the state in the cache's ``initial/`` folder
+    and read back from there on the next call. Computed here, one after the other, on the threads numba has.
+
+    Parameters
+    ----------
+    specs : iterable of ProtocolParams
+        The runs (their initial states are read, or grown and kept, in the cache).
+    cache_dir : path, optional
+        The cache folder (default :func:`~quadrons.cache.default_cache_dir`).
+    progress : bool
+        A progress bar over the initial states still to compute.
+
+    Returns
+    -------
+    dict
+        ``(initial_phi, seed, n_grains) -> result`` (its ``phi_j``, ``phi_lo``, ``phi_hi``, ...), one entry per
+        initial state, in the order of ``specs``.
+    """
+    from .dem import protocol
+    from .progress import progress_bar
+
+    cache = Cache(cache_dir)
+    unique: dict[tuple[float, int, int], Any] = {}
+    for s in specs:
+        check_protocol_params(s)
+        unique.setdefault((float(s.initial_phi), int(s.seed), int(s.n_grains)), s)
+    folder = cache.initial
+    todo = [k for k, s in unique.items() if not protocol.initial_jamming_path(s, folder).is_file()]
+    out = {}
+    with progress_bar(total=len(todo), desc="jamming densities", unit="state", disable=not progress or not todo) as bar:
+        for k, s in unique.items():
+            out[k] = protocol.initial_jamming_density(s, folder)
+            if k in todo:
+                bar.update(1)
+    return out
 
 
 def pack(

@@ -78,7 +78,7 @@ from ..packing import Packing
 from ..quarantine import move_aside
 from ..sizes import lognormal_diameters
 from .box import STRESS_XX, STRESS_YY, max_strain_rate
-from .hard_discs import EVENT_GROWTH_RATE, grow_event_driven, min_gap
+from .hard_discs import EVENT_GROWTH_RATE, grow_event_driven, jamming_density, min_gap
 from .integrate import FIRE, PRM
 from .interrupts import DeferredSignals, RunInterrupted
 from .neighbours import spatial_order
@@ -87,7 +87,8 @@ from .simulation import AREAL_DENSITY, Simulation
 
 __all__ = ["DEM_MODEL_VERSION", "ProtocolParams", "run_protocol", "initial_state", "initial_packing",
            "initial_summary", "INITIAL_SUMMARY", "cached_initial_state", "store_initial_state", "check_initial_state",
-           "read_initial_state", "read_checkpoint", "usable_checkpoint",
+           "read_initial_state", "read_checkpoint", "usable_checkpoint", "initial_jamming_density",
+           "initial_jamming_path", "JAMMING_SETTINGS", "VERGE_MARGIN",
            "ProtocolError", "InitialStateError"]
 
 # The initial state's growth (module docstring, item 2). Not fields of ProtocolParams (they would change every cache
@@ -424,6 +425,99 @@ def initial_summary(metadata) -> dict:
     for column, key in INITIAL_SUMMARY.items():
         value = info.get(key)
         out[column] = float(value) if isinstance(value, (int, float)) and not isinstance(value, bool) else None
+    return out
+
+
+#: The bracket of :func:`initial_jamming_density` (arguments of :func:`quadrons.dem.hard_discs.jamming_density`):
+#: compressions in steps of 1e-3 in phi, each relaxed by FIRE; jammed once the relaxed energy per disc exceeds
+#: 1e-12 kn D0^2; then bisection to a bracket 2e-5 wide. Stored with each result, which is recomputed if they differ.
+JAMMING_SETTINGS = {"dphi": 1e-3, "tol": 2e-5, "energy_tol": 1e-12}
+
+#: The verge of jamming (issue 17): the dense initial state (phi0 = 0.84) is on the verge when its own frictionless
+#: jamming density lies in (phi0, phi0 + VERGE_MARGIN].
+VERGE_MARGIN = 0.005
+
+
+def initial_jamming_path(params: ProtocolParams, cache_dir: str | Path) -> Path:
+    """The file of :func:`initial_jamming_density`'s result for ``params``: ``<key>.jamming.json`` beside the
+    initial state (``<cache>/initial/<key>.npz``, :func:`quadrons.cache.initial_state_path`).
+
+    Parameters
+    ----------
+    params : ProtocolParams
+        The assembly's parameters (its initial state's ``n_grains``, ``initial_phi``, ``seed``, ``size_sigma``).
+    cache_dir : str or pathlib.Path
+        The folder of initial states.
+
+    Returns
+    -------
+    pathlib.Path
+    """
+    path = initial_state_path(params, cache_dir)
+    return path.with_name(path.stem + ".jamming.json")
+
+
+def initial_jamming_density(params: ProtocolParams, cache_dir: str | Path | None = None) -> dict:
+    """The frictionless jamming density phi_J of the initial state of ``params`` (issue 17: the state is "on the
+    verge of jamming" when phi_J lies just above phi0; the methods chapter shows it for every initial state).
+
+    The initial state (:func:`initial_state`, from ``cache_dir`` when it is there) is compressed without friction
+    by :func:`quadrons.dem.hard_discs.jamming_density` with :data:`JAMMING_SETTINGS`: affine steps of the radii,
+    each relaxed by FIRE, then bisection. With ``cache_dir`` the result is kept beside the state
+    (:func:`initial_jamming_path`, JSON, written atomically); a kept result made with other settings or another
+    model version, or unreadable, is moved aside (``.bad-<time>``) with a RuntimeWarning and computed again.
+
+    Parameters
+    ----------
+    params : ProtocolParams
+        The assembly's parameters (only what its initial state depends on is read).
+    cache_dir : str or pathlib.Path, optional
+        The folder of initial states (``<cache>/initial``); None computes without keeping anything.
+
+    Returns
+    -------
+    dict
+        ``phi_j`` (the midpoint of the bracket), ``phi_lo`` (unjammed), ``phi_hi`` (jammed), ``phi0``,
+        ``relaxations``, ``fire_iterations``, ``wall_s`` (of the computation, not of a read), ``settings``
+        (:data:`JAMMING_SETTINGS`), ``model_version``.
+
+    Raises
+    ------
+    ValueError
+        The initial state is already jammed at phi0 (cannot happen to one that passed its check: no contact).
+
+    Cost: about 14 minutes on one core for the dense state of the default preset (2,049 discs; 12 relaxations,
+    1.5 million FIRE iterations), most of it in the relaxations next to jamming.
+    """
+    path = initial_jamming_path(params, cache_dir) if cache_dir is not None else None
+    if path is not None:
+        try:
+            seen = path.stat()
+        except FileNotFoundError:
+            seen = None
+        if seen is not None:
+            try:
+                kept = json.loads(path.read_text())
+                if kept.get("settings") != JAMMING_SETTINGS or kept.get("model_version") != DEM_MODEL_VERSION:
+                    raise ValueError("made with other settings or another model version")
+                if not all(isinstance(kept.get(k), float) for k in ("phi_j", "phi_lo", "phi_hi")):
+                    raise ValueError("no phi_j bracket")
+                return kept
+            except (ValueError, OSError, AttributeError) as exc:
+                moved = move_aside(path, seen)
+                where = f"moved aside to {moved.name}; " if moved is not None else ""
+                warnings.warn(f"ignoring kept jamming density {path.parent.name}/{path.name}: {exc}; {where}"
+                              "computing it again", RuntimeWarning, stacklevel=2)
+    x, radii, box, _ = initial_state(params, cache_dir=cache_dir)
+    phi_j, info = jamming_density(x, radii, box, **JAMMING_SETTINGS)
+    out = {"phi_j": float(phi_j), "phi_lo": float(info["phi_lo"]), "phi_hi": float(info["phi_hi"]),
+           "phi0": float(params.initial_phi), "relaxations": int(info["relaxations"]),
+           "fire_iterations": int(info["fire_iterations"]), "wall_s": float(info["wall_s"]),
+           "settings": dict(JAMMING_SETTINGS), "model_version": DEM_MODEL_VERSION}
+    if path is not None:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        with atomic_write(path, "w") as fh:
+            json.dump(out, fh, indent=1)
     return out
 
 

@@ -13,6 +13,7 @@ and records it in its provenance JSON. The ones a record gives (its ``summary``:
 
 from __future__ import annotations
 
+import math
 from collections.abc import Mapping, Sequence
 from typing import Any
 
@@ -27,7 +28,8 @@ __all__ = ["convergence_numbers", "initial_state_table", "initial_state_numbers"
            "fcm_vertex_numbers", "INITIAL_STATE_COLUMNS"]
 
 #: The columns of :func:`initial_state_table`, after ``state`` and ``seed``.
-INITIAL_STATE_COLUMNS = ("phi0", "N", "events per disc", "Z = PA/(N kT)", "smallest gap / D0", "contact pressure")
+INITIAL_STATE_COLUMNS = ("phi0", "N", "events per disc", "Z = PA/(N kT)", "smallest gap / D0", "contact pressure",
+                         "phi_J")
 
 _CONVERGENCE = ("position_fluctuation", "force_fluctuation", "stress_error")
 
@@ -81,7 +83,8 @@ def convergence_numbers(metadata: Sequence[Mapping[str, Any]]) -> dict[str, Any]
     return out
 
 
-def initial_state_table(specs: Sequence[Any], packings: Sequence[Any]) -> Any:
+def initial_state_table(specs: Sequence[Any], packings: Sequence[Any],
+                        jamming: Mapping[tuple[float, int, int], Mapping[str, Any]] | None = None) -> Any:
     """The initial states of the runs (chapter 01; the methods chapter, "Initial states"): each one's check and its
     generator's record, read from the packings' metadata, one row per initial state and seed (the frictions of
     one state and seed share it: the first run's row is kept).
@@ -93,11 +96,15 @@ def initial_state_table(specs: Sequence[Any], packings: Sequence[Any]) -> Any:
     packings : sequence of Packing
         Their packings, in the same order (``n_grains`` and the metadata's ``initial_state``: ``events_per_disc``,
         ``pressure_z``, ``min_gap``, ``contact_pressure``).
+    jamming : mapping, optional
+        ``(initial_phi, seed, n_grains) -> {"phi_j": ...}``, the initial states' frictionless jamming densities
+        (:func:`quadrons.ensemble.jamming_densities`); they fill the column ``phi_J`` (None where absent).
 
     Returns
     -------
     pandas.DataFrame
-        Columns ``state``, ``seed`` and :data:`INITIAL_STATE_COLUMNS`; a figure the metadata lack is None.
+        Columns ``state``, ``seed`` and :data:`INITIAL_STATE_COLUMNS` (the last, ``phi_J``, from ``jamming``); a
+        figure the metadata lack is None.
 
     Raises
     ------
@@ -112,35 +119,63 @@ def initial_state_table(specs: Sequence[Any], packings: Sequence[Any]) -> Any:
     rows: dict[tuple[str, int], dict[str, Any]] = {}
     for s, p in zip(specs, packings):
         init = p.metadata.get("initial_state", {})
+        jam = (jamming or {}).get((float(s.initial_phi), int(s.seed), int(p.n_grains))) or {}
         rows.setdefault((state_name(s.initial_phi), int(s.seed)), {
             "phi0": float(s.initial_phi), "N": p.n_grains, "events per disc": init.get("events_per_disc"),
             "Z = PA/(N kT)": init.get("pressure_z"), "smallest gap / D0": init.get("min_gap"),
-            "contact pressure": init.get("contact_pressure")})
+            "contact pressure": init.get("contact_pressure"), "phi_J": jam.get("phi_j")})
     return pd.DataFrame([{"state": k[0], "seed": k[1], **v} for k, v in rows.items()],
                         columns=["state", "seed", *INITIAL_STATE_COLUMNS])
 
 
-def initial_state_numbers(table: Any) -> dict[str, float]:
-    """The initial states' check in two numbers (chapter 01): the smallest gap between two discs of any initial
-    state, and the largest contact pressure the DEM's contact law finds on one (zero: no disc touches another).
+def initial_state_numbers(table: Any, verge_margin: float = 0.005) -> dict[str, Any]:
+    """The initial states' check in numbers (chapter 01): the smallest gap between two discs of any initial
+    state, the largest contact pressure the DEM's contact law finds on one (zero: no disc touches another), and,
+    where the table has the column ``phi_J``, each initial state's frictionless jamming density (the mean over its
+    seeds, and the range) with the dense state's margin above its phi0 (issue 17: "on the verge" is
+    ``0 < phi_J - phi0 <= verge_margin`` for the dense state, phi0 = 0.84).
 
     Parameters
     ----------
     table : pandas.DataFrame or sequence of mapping
-        :func:`initial_state_table` (its columns ``smallest gap / D0`` and ``contact pressure``).
+        :func:`initial_state_table` (its columns ``smallest gap / D0``, ``contact pressure``, and ``state``,
+        ``phi0``, ``phi_J`` for the jamming densities).
+    verge_margin : float
+        The width of the verge above phi0 (:data:`quadrons.dem.protocol.VERGE_MARGIN`).
 
     Returns
     -------
     dict
         ``initial_gap_min`` (in D0) and ``initial_pressure_max`` (the largest absolute pressure); nan where no
-        initial state has the figure.
+        initial state has the figure. With jamming densities also, per initial state name X (``LIS``, ``IIS``,
+        ``DIS``): ``phi_j_X`` (mean over seeds), ``phi_j_X_min``, ``phi_j_X_max``; and ``phi_j_margin_min``,
+        ``phi_j_margin_max`` (the range of phi_J - phi0 over the states with phi0 = 0.84) and ``on_the_verge``
+        ("yes" when every one lies in (0, verge_margin], "no" otherwise, "no dense state"); the figures of a
+        state of the three that the table lacks are nan.
     """
     import pandas as pd
 
     table = table if isinstance(table, pd.DataFrame) else pd.DataFrame(list(table))
     gap = pd.to_numeric(table["smallest gap / D0"], errors="coerce")
     pressure = pd.to_numeric(table["contact pressure"], errors="coerce")
-    return {"initial_gap_min": float(gap.min()), "initial_pressure_max": float(pressure.abs().max())}
+    out: dict[str, Any] = {"initial_gap_min": float(gap.min()), "initial_pressure_max": float(pressure.abs().max())}
+    if "phi_J" not in table:
+        return out
+    jam = table.assign(phi_J=pd.to_numeric(table["phi_J"], errors="coerce")).dropna(subset=["phi_J"])
+    if jam.empty:
+        return out
+    for state in dict.fromkeys(("LIS", "IIS", "DIS", *jam["state"])):  # the paper's three always, nan if absent
+        group = jam.loc[jam["state"] == state, "phi_J"]
+        out[f"phi_j_{state}"] = float(group.mean()) if len(group) else math.nan
+        out[f"phi_j_{state}_min"] = float(group.min()) if len(group) else math.nan
+        out[f"phi_j_{state}_max"] = float(group.max()) if len(group) else math.nan
+    dense = jam[np.isclose(jam["phi0"].astype(float), 0.84)]
+    margin = dense["phi_J"] - dense["phi0"].astype(float)
+    out["phi_j_margin_min"] = float(margin.min()) if len(dense) else math.nan
+    out["phi_j_margin_max"] = float(margin.max()) if len(dense) else math.nan
+    out["on_the_verge"] = ("no dense state" if not len(dense) else
+                           "yes" if bool(((margin > 0) & (margin <= verge_margin)).all()) else "no")
+    return out
 
 
 def vmean_numbers(systems: Sequence[Any]) -> dict[str, Any]:
