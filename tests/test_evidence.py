@@ -437,8 +437,10 @@ def test_initial_state_table_has_one_row_per_state_and_seed():
     assert list(zip(table["state"], table["seed"])) == [("LIS", 0), ("DIS", 0), ("DIS", 1)]
     assert table["smallest gap / D0"].tolist() == [1e-3, 2e-4, 5e-4]
     n = evidence.initial_state_numbers(table)
-    assert n == {"initial_gap_min": 2e-4, "initial_pressure_max": 3e-12}  # the largest |pressure|
-    assert evidence.initial_state_numbers(table.to_dict("records")) == n
+    assert (n["initial_gap_min"], n["initial_pressure_max"]) == (2e-4, 3e-12)  # the largest |pressure|
+    again = evidence.initial_state_numbers(table.to_dict("records"))
+    assert (again["initial_gap_min"], again["initial_pressure_max"], again["on_the_verge"]) == (
+        2e-4, 3e-12, "not computed")
     bare = evidence.initial_state_table([SimpleNamespace(initial_phi=0.82, seed=0)],
                                         [SimpleNamespace(n_grains=10, metadata={})])
     assert bare["state"].tolist() == ["IIS"] and math.isnan(evidence.initial_state_numbers(bare)["initial_gap_min"])
@@ -465,9 +467,26 @@ def test_initial_state_numbers_judge_the_verge_from_the_dense_states_jamming_den
         jam[(0.84, 1, 100)] = {"phi_j": phi_j}
         assert evidence.initial_state_numbers(evidence.initial_state_table(*zip(*runs), jamming=jam))[
             "on_the_verge"] == "no"
-    # without jamming densities: no phi_j figures and no verdict
-    assert not any(k.startswith(("phi_j", "on_the")) for k in evidence.initial_state_numbers(
-        evidence.initial_state_table(*zip(*runs))))
+    # without jamming densities: nan figures and no verdict, and the text says they were not computed
+    bare = evidence.initial_state_numbers(evidence.initial_state_table(*zip(*runs)))
+    assert bare["on_the_verge"] == "not computed" and math.isnan(bare["phi_j_DIS"])
+    assert evidence.jamming_text(bare, max_grains=5000) == ("The frictionless jamming densities of the initial "
+                                                            "states were not computed at this size (they are "
+                                                            "computed for states of at most 5,000 discs).")
+
+
+def test_jamming_text_gives_the_dense_states_margin_and_verdict_then_the_others():
+    n = {"phi_j_DIS": 0.8445, "phi_j_margin_min": 0.0045, "phi_j_margin_max": 0.0045, "on_the_verge": "yes",
+         "phi_j_LIS": 0.8440, "phi_j_IIS": math.nan}
+    text = evidence.jamming_text(n)
+    assert text == ("Compressed without friction, the dense initial state jams at φJ = 0.8445 (0.0045 above "
+                    "φ0 = 0.84): on the verge of jamming as read here (0 < φJ − 0.84 ≤ 0.005). The other initial "
+                    "states jam, LIS at 0.8440.")
+    n |= {"phi_j_margin_max": 0.0066, "on_the_verge": "no", "phi_j_IIS": 0.8441}
+    text = evidence.jamming_text(n)
+    assert "(0.0045 to 0.0066 above φ0 = 0.84): not on the verge" in text and "LIS at 0.8440 and IIS at 0.8441" in text
+    assert evidence.jamming_text({"on_the_verge": "no dense state", "phi_j_LIS": 0.844}) == (
+        "Compressed without friction, the initial states jam, LIS at 0.8440.")
 
 
 def _volume_records(rattlers_smaller: bool):

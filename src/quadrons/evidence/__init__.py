@@ -93,6 +93,7 @@ from .chapters import (
     fcm_vertex_numbers,
     initial_state_numbers,
     initial_state_table,
+    jamming_text,
     phi_prime_numbers,
     scheme_differences,
     vmean_numbers,
@@ -120,7 +121,7 @@ __all__ = ["PAPER_MU001", "PAPER_STATES", "CHAPTERS", "packing_numbers", "z_phi_
            "mu_tag", "QE_MUS", "ConditionalEvidence", "conditional_evidence", "evidence", "FCM_CHAPTERS",
            "FCM_ORDERS", "UNIFORM_ORDERS", "TessellatedRun", "tessellate_runs", "FreeCellEvidence",
            "free_cell_evidence", "UniformMeasureEvidence", "centre_cells", "uniform_measure_evidence",
-           "fcm_evidence", "FreeCellMeans", "convergence_numbers", "initial_state_table", "initial_state_numbers",
+           "fcm_evidence", "FreeCellMeans", "convergence_numbers", "initial_state_table", "initial_state_numbers", "jamming_text",
            "INITIAL_STATE_COLUMNS", "vmean_numbers", "phi_prime_numbers", "euler_numbers", "decomposition_numbers",
            "scheme_differences", "fcm_vertex_numbers"]
 

@@ -23,7 +23,7 @@ from .. import statistics
 from ..assemblies import state_name
 from ..structure import record_value
 
-__all__ = ["convergence_numbers", "initial_state_table", "initial_state_numbers", "vmean_numbers",
+__all__ = ["convergence_numbers", "initial_state_table", "initial_state_numbers", "jamming_text", "vmean_numbers",
            "phi_prime_numbers", "euler_numbers", "decomposition_numbers", "scheme_differences",
            "fcm_vertex_numbers", "INITIAL_STATE_COLUMNS"]
 
@@ -162,8 +162,6 @@ def initial_state_numbers(table: Any, verge_margin: float = 0.005) -> dict[str, 
     if "phi_J" not in table:
         return out
     jam = table.assign(phi_J=pd.to_numeric(table["phi_J"], errors="coerce")).dropna(subset=["phi_J"])
-    if jam.empty:
-        return out
     for state in dict.fromkeys(("LIS", "IIS", "DIS", *jam["state"])):  # the paper's three always, nan if absent
         group = jam.loc[jam["state"] == state, "phi_J"]
         out[f"phi_j_{state}"] = float(group.mean()) if len(group) else math.nan
@@ -173,9 +171,47 @@ def initial_state_numbers(table: Any, verge_margin: float = 0.005) -> dict[str, 
     margin = dense["phi_J"] - dense["phi0"].astype(float)
     out["phi_j_margin_min"] = float(margin.min()) if len(dense) else math.nan
     out["phi_j_margin_max"] = float(margin.max()) if len(dense) else math.nan
-    out["on_the_verge"] = ("no dense state" if not len(dense) else
+    out["on_the_verge"] = ("not computed" if jam.empty else "no dense state" if not len(dense) else
                            "yes" if bool(((margin > 0) & (margin <= verge_margin)).all()) else "no")
     return out
+
+
+def jamming_text(numbers: Mapping[str, Any], max_grains: int | None = None, verge_margin: float = 0.005) -> str:
+    """One sentence on the initial states' frictionless jamming densities, for the text (chapter 01 and the
+    methods chapter): the dense state's phi_J, its margin above phi0 = 0.84 and the verdict, then the loose and
+    intermediate states'; or why there are none.
+
+    Parameters
+    ----------
+    numbers : mapping
+        :func:`initial_state_numbers` of a table with the column ``phi_J``.
+    max_grains : int, optional
+        The size above which the densities were not computed (named in the sentence when there are none).
+    verge_margin : float
+        The width of the verge above phi0 (:data:`quadrons.dem.protocol.VERGE_MARGIN`).
+
+    Returns
+    -------
+    str
+        Plain text (Unicode, no markup).
+    """
+    verdict = numbers.get("on_the_verge", "not computed")
+    if verdict == "not computed":
+        limit = f" (they are computed for states of at most {max_grains:,} discs)" if max_grains is not None else ""
+        return f"The frictionless jamming densities of the initial states were not computed at this size{limit}."
+    parts = []
+    if verdict != "no dense state":
+        lo, hi = numbers["phi_j_margin_min"], numbers["phi_j_margin_max"]
+        spread = f"{lo:.4f} above φ0 = 0.84" if f"{lo:.4f}" == f"{hi:.4f}" else f"{lo:.4f} to {hi:.4f} above φ0 = 0.84"
+        said = "on the verge" if verdict == "yes" else "not on the verge"
+        parts.append(f"Compressed without friction, the dense initial state jams at φJ = {numbers['phi_j_DIS']:.4f} "
+                     f"({spread}): {said} of jamming as read here (0 < φJ − 0.84 ≤ {verge_margin:g}).")
+    others = [(name, numbers.get(f"phi_j_{name}", math.nan)) for name in ("LIS", "IIS")]
+    others = [f"{name} at {v:.4f}" for name, v in others if math.isfinite(v)]
+    if others:
+        parts.append(("The other initial states jam, " if parts else "Compressed without friction, the initial "
+                      "states jam, ") + " and ".join(others) + ".")
+    return " ".join(parts)
 
 
 def vmean_numbers(systems: Sequence[Any]) -> dict[str, Any]:
