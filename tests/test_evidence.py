@@ -479,14 +479,13 @@ def test_jamming_text_gives_the_dense_states_margin_and_verdict_then_the_others(
     n = {"phi_j_DIS": 0.8445, "phi_j_margin_min": 0.0045, "phi_j_margin_max": 0.0045, "on_the_verge": "yes",
          "phi_j_LIS": 0.8440, "phi_j_IIS": math.nan}
     text = evidence.jamming_text(n)
-    assert text == ("Compressed without friction, the dense initial state jams at φJ = 0.8445 (0.0045 above "
-                    "φ0 = 0.84): on the verge of jamming as read here (0 < φJ − 0.84 ≤ 0.005). The other initial "
-                    "states jam, LIS at 0.8440.")
+    assert text == ("Without friction the dense initial state jams at φJ = 0.8445 (0.0045 above φ0 = 0.84): "
+                    "on the verge of jamming as read here (0 < φJ − 0.84 ≤ 0.005). The others jam at 0.8440 (LIS).")
     n |= {"phi_j_margin_max": 0.0066, "on_the_verge": "no", "phi_j_IIS": 0.8441}
     text = evidence.jamming_text(n)
-    assert "(0.0045 to 0.0066 above φ0 = 0.84): not on the verge" in text and "LIS at 0.8440 and IIS at 0.8441" in text
+    assert "(0.0045 to 0.0066 above φ0 = 0.84): not on the verge" in text and "jam at 0.8440 (LIS) and 0.8441 (IIS)." in text
     assert evidence.jamming_text({"on_the_verge": "no dense state", "phi_j_LIS": 0.844}) == (
-        "Compressed without friction, the initial states jam, LIS at 0.8440.")
+        "Without friction the initial states jam at 0.8440 (LIS).")
 
 
 def _volume_records(rattlers_smaller: bool):

@@ -204,13 +204,13 @@ def jamming_text(numbers: Mapping[str, Any], max_grains: int | None = None, verg
         lo, hi = numbers["phi_j_margin_min"], numbers["phi_j_margin_max"]
         spread = f"{lo:.4f} above φ0 = 0.84" if f"{lo:.4f}" == f"{hi:.4f}" else f"{lo:.4f} to {hi:.4f} above φ0 = 0.84"
         said = "on the verge" if verdict == "yes" else "not on the verge"
-        parts.append(f"Compressed without friction, the dense initial state jams at φJ = {numbers['phi_j_DIS']:.4f} "
+        parts.append(f"Without friction the dense initial state jams at φJ = {numbers['phi_j_DIS']:.4f} "
                      f"({spread}): {said} of jamming as read here (0 < φJ − 0.84 ≤ {verge_margin:g}).")
     others = [(name, numbers.get(f"phi_j_{name}", math.nan)) for name in ("LIS", "IIS")]
-    others = [f"{name} at {v:.4f}" for name, v in others if math.isfinite(v)]
+    others = [f"{v:.4f} ({name})" for name, v in others if math.isfinite(v)]
     if others:
-        parts.append(("The other initial states jam, " if parts else "Compressed without friction, the initial "
-                      "states jam, ") + " and ".join(others) + ".")
+        parts.append(("The others jam at " if parts else "Without friction the initial states jam at ")
+                     + " and ".join(others) + ".")
     return " ".join(parts)
 
 
