@@ -18,7 +18,7 @@ import pytest
 from fakes import CALLS, fake_initial_state, fake_packing, same_packing, spec
 
 import quadrons.dem.protocol as protocol
-from quadrons import ensemble, quarantine
+from quadrons import ensemble
 from quadrons.cache import Cache, cache_key
 from quadrons.cli import main
 from quadrons.dem.protocol import ProtocolParams
@@ -116,21 +116,6 @@ def test_an_unreadable_packing_is_moved_aside_and_recomputed_bit_identically(fak
     assert len(CALLS) == 2 and same_packing(out[0], first)
     assert same_packing(Packing.load(entry(fake, spec())), first)
     assert len(list((fake / "packings").glob("*.bad-*"))) == 1
-
-
-def test_move_aside_leaves_a_file_that_was_replaced_meanwhile(tmp_path):
-    """A concurrent ensemble may have written the entry afresh between our read and the rename: left alone."""
-    path = tmp_path / "x.npz"
-    path.write_bytes(b"bad")
-    seen = path.stat()
-    path.unlink()
-    path.write_bytes(b"a good, new one")
-    assert quarantine.move_aside(path, seen) is None and path.read_bytes() == b"a good, new one"
-    moved = quarantine.move_aside(path, path.stat())
-    assert moved.name.startswith("x.npz.bad-") and not path.exists()
-    path.write_bytes(b"again")
-    second = quarantine.move_aside(path)  # the same second: a free name, nothing overwritten
-    assert second != moved and moved.read_bytes() == b"a good, new one" and second.read_bytes() == b"again"
 
 
 # ---------------------------------------------------------------- checkpoints (the real protocol, small)

@@ -56,7 +56,6 @@ import multiprocessing
 import os
 import signal
 import time
-import warnings
 from concurrent.futures import FIRST_COMPLETED, Executor, ProcessPoolExecutor, wait
 from concurrent.futures.process import BrokenProcessPool
 from pathlib import Path
@@ -316,17 +315,6 @@ def pack(
     return compute_packing(spec, checkpoint=checkpoint, progress=progress)
 
 
-def _set_aside(path: Path, seen: os.stat_result, cache: Cache, params, reason: object, then: str) -> None:
-    """Move the damaged cache entry ``path`` aside and warn in one line: which file, whose, what is wrong, ``then``."""
-    from .quarantine import move_aside
-
-    moved = move_aside(path, seen)
-    shown = cache.shown(path)
-    where = f"moved aside to {moved.name}; " if moved is not None else ""
-    label = assembly_label(params.initial_phi, params.mu, params.seed)
-    warnings.warn(f"ignoring cache entry {shown} ({label}): {reason}; {where}{then}", RuntimeWarning, stacklevel=3)
-
-
 def _load_cached(cache: Cache, key: str, params) -> Packing | None:
     """The cached packing of ``params`` (cache key ``key``) in ``cache``, or None if it must be computed.
 
@@ -335,16 +323,15 @@ def _load_cached(cache: Cache, key: str, params) -> Packing | None:
     worker would check it again): one that is unreadable or another run's is moved aside with a warning, so the run
     starts afresh rather than failing (:func:`quadrons.dem.protocol.usable_checkpoint`).
     """
+    from .quarantine import read_or_set_aside
+
     path = cache.packing(key)
-    try:
-        seen = path.stat()
-    except FileNotFoundError:
-        seen = None
-    if seen is not None:
-        try:
-            return check_cached_packing(path, params)
-        except DamagedEntry as exc:
-            _set_aside(path, seen, cache, params, exc, "recomputing")
+    label = assembly_label(params.initial_phi, params.mu, params.seed)
+    packing = read_or_set_aside(path, lambda p: check_cached_packing(p, params),
+                                f"cache entry {cache.shown(path)} ({label})", "recomputing", errors=(DamagedEntry,),
+                                stacklevel=2)
+    if packing is not None:
+        return packing
     from .dem import protocol
 
     protocol.usable_checkpoint(cache.checkpoint(key), params)

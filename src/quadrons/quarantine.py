@@ -5,6 +5,10 @@ renamed beside itself to ``<name>.bad-<UTC time>`` (e.g. ``packings/<key>.npz.ba
 next run neither trips over it again nor throws away what someone may want to look at; the caller then recomputes.
 Nothing that lists ``*.npz`` or ``*.ckpt`` sees the renamed file.
 
+Every reader of a cache entry follows one pattern, :func:`read_or_set_aside`: no file, nothing to read (None); a
+file that reads and checks, its content; one that does not, moved aside with a one-line RuntimeWarning naming it,
+what is wrong and what happens next (None: the caller recomputes).
+
 Ground floor: imports nothing of the package.
 """
 
@@ -12,9 +16,14 @@ from __future__ import annotations
 
 import os
 import time
+import warnings
+from collections.abc import Callable
 from pathlib import Path
+from typing import TypeVar
 
-__all__ = ["move_aside", "same_file"]
+__all__ = ["move_aside", "read_or_set_aside", "same_file", "set_aside"]
+
+T = TypeVar("T")
 
 
 def same_file(path: str | os.PathLike, seen: os.stat_result | None) -> bool:
@@ -73,3 +82,73 @@ def move_aside(path: str | os.PathLike, seen: os.stat_result | None = None) -> P
     except OSError:
         return None
     return target
+
+
+def set_aside(path: str | os.PathLike, seen: os.stat_result | None, what: str, reason: object, then: str, *,
+              stacklevel: int = 1) -> Path | None:
+    """Move the damaged entry ``path`` aside (:func:`move_aside`) and warn in one line.
+
+    The warning reads ``ignoring <what>: <reason>; moved aside to <name>; <then>`` (without the middle part when the
+    file was not moved: gone, replaced meanwhile, or a read-only cache).
+
+    Parameters
+    ----------
+    path : path-like
+        The damaged file.
+    seen : os.stat_result or None
+        The file as it was read (see :func:`move_aside`).
+    what : str
+        The entry as the reader should know it (``"checkpoint runs/x.ckpt"``).
+    reason : object
+        What is wrong with it (an exception or a phrase).
+    then : str
+        What happens next (``"recomputing"``).
+    stacklevel : int
+        Whose line the warning names, counted from the caller of this function (1: the caller).
+
+    Returns
+    -------
+    pathlib.Path or None
+        Where the file went (:func:`move_aside`).
+    """
+    moved = move_aside(path, seen)
+    where = f"moved aside to {moved.name}; " if moved is not None else ""
+    warnings.warn(f"ignoring {what}: {reason}; {where}{then}", RuntimeWarning, stacklevel=stacklevel + 1)
+    return moved
+
+
+def read_or_set_aside(path: str | os.PathLike, read: Callable[[Path], T], what: str, then: str, *,
+                      errors: tuple[type[BaseException], ...] = (ValueError,),
+                      reason: Callable[[BaseException], object] = str, stacklevel: int = 1) -> T | None:
+    """``read(path)``, or None when there is no file or it fails: then it is set aside (:func:`set_aside`).
+
+    Parameters
+    ----------
+    path : path-like
+        The cache entry.
+    read : callable
+        ``read(path) -> T``: reads the file and checks it is the entry asked for, raising one of ``errors`` if not.
+    what, then : str
+        For the warning (:func:`set_aside`).
+    errors : tuple of exception types
+        What ``read`` raises for a damaged or foreign file (default ValueError); anything else propagates.
+    reason : callable
+        The warning's account of the error (default ``str``).
+    stacklevel : int
+        Whose line the warning names, counted from the caller of this function (1: the caller).
+
+    Returns
+    -------
+    object or None
+        What ``read`` returned; None if the file is absent or was set aside.
+    """
+    path = Path(path)
+    try:
+        seen = path.stat()
+    except FileNotFoundError:
+        return None
+    try:
+        return read(path)
+    except errors as exc:
+        set_aside(path, seen, what, reason(exc), then, stacklevel=stacklevel + 1)
+        return None

@@ -66,7 +66,6 @@ from __future__ import annotations
 import json
 import math
 import time
-import warnings
 from pathlib import Path
 from typing import Callable
 
@@ -75,7 +74,7 @@ import numpy as np
 from ..atomic import atomic_write
 from ..cache import initial_state_path
 from ..packing import Packing
-from ..quarantine import move_aside
+from ..quarantine import read_or_set_aside
 from ..sizes import lognormal_diameters
 from .box import STRESS_XX, STRESS_YY, max_strain_rate
 from .hard_discs import EVENT_GROWTH_RATE, grow_event_driven, jamming_density, min_gap
@@ -208,24 +207,18 @@ def cached_initial_state(params: ProtocolParams, cache_dir: str | Path
         there is no usable file.
     """
     path = initial_state_path(params, cache_dir)
-    try:
-        seen = path.stat()
-    except FileNotFoundError:
-        return None
-    _, radii, side = _draw_sizes(params)
-    try:
+
+    def read(path: Path):
+        _, radii, side = _draw_sizes(params)
         state = _matching_state(read_initial_state(path), params, radii, side)
         if state is None:
             raise ValueError(f"not the initial state of N = {params.n_grains}, phi0 = {params.initial_phi}, "
                              f"seed = {params.seed} (other radii, box or positions)")
         check_initial_state(state[0], state[1], state[2], params.initial_phi)  # InitialStateError: a ValueError
-    except ValueError as exc:
-        moved = move_aside(path, seen)
-        where = f"moved aside to {moved.name}; " if moved is not None else ""
-        warnings.warn(f"ignoring cached initial state {path.parent.name}/{path.name}: {exc}; {where}growing it "
-                      f"again", RuntimeWarning, stacklevel=2)
-        return None
-    return state
+        return state
+
+    return read_or_set_aside(path, read, f"cached initial state {path.parent.name}/{path.name}", "growing it again",
+                             stacklevel=2)
 
 
 def store_initial_state(params: ProtocolParams, state, cache_dir: str | Path) -> Path:
@@ -490,24 +483,20 @@ def initial_jamming_density(params: ProtocolParams, cache_dir: str | Path | None
     1.5 million FIRE iterations), most of it in the relaxations next to jamming.
     """
     path = initial_jamming_path(params, cache_dir) if cache_dir is not None else None
+
+    def read(path: Path) -> dict:
+        kept = json.loads(path.read_text())
+        if kept.get("settings") != JAMMING_SETTINGS or kept.get("model_version") != DEM_MODEL_VERSION:
+            raise ValueError("made with other settings or another model version")
+        if not all(isinstance(kept.get(k), float) for k in ("phi_j", "phi_lo", "phi_hi")):
+            raise ValueError("no phi_j bracket")
+        return kept
+
     if path is not None:
-        try:
-            seen = path.stat()
-        except FileNotFoundError:
-            seen = None
-        if seen is not None:
-            try:
-                kept = json.loads(path.read_text())
-                if kept.get("settings") != JAMMING_SETTINGS or kept.get("model_version") != DEM_MODEL_VERSION:
-                    raise ValueError("made with other settings or another model version")
-                if not all(isinstance(kept.get(k), float) for k in ("phi_j", "phi_lo", "phi_hi")):
-                    raise ValueError("no phi_j bracket")
-                return kept
-            except (ValueError, OSError, AttributeError) as exc:
-                moved = move_aside(path, seen)
-                where = f"moved aside to {moved.name}; " if moved is not None else ""
-                warnings.warn(f"ignoring kept jamming density {path.parent.name}/{path.name}: {exc}; {where}"
-                              "computing it again", RuntimeWarning, stacklevel=2)
+        kept = read_or_set_aside(path, read, f"kept jamming density {path.parent.name}/{path.name}",
+                                 "computing it again", errors=(ValueError, OSError, AttributeError), stacklevel=2)
+        if kept is not None:
+            return kept
     x, radii, box, _ = initial_state(params, cache_dir=cache_dir)
     phi_j, info = jamming_density(x, radii, box, **JAMMING_SETTINGS)
     out = {"phi_j": float(phi_j), "phi_lo": float(info["phi_lo"]), "phi_hi": float(info["phi_hi"]),
@@ -654,18 +643,8 @@ def usable_checkpoint(path: str | Path, params: ProtocolParams) -> tuple[Simulat
         aside.
     """
     path = Path(path)
-    try:
-        seen = path.stat()
-    except FileNotFoundError:
-        return None
-    try:
-        return read_checkpoint(path, params)
-    except ValueError as exc:
-        moved = move_aside(path, seen)
-        where = f"moved aside to {moved.name}; " if moved is not None else ""
-        warnings.warn(f"ignoring checkpoint {path}: it {exc}; {where}the run starts afresh", RuntimeWarning,
-                      stacklevel=2)
-        return None
+    return read_or_set_aside(path, lambda p: read_checkpoint(p, params), f"checkpoint {path}",
+                             "the run starts afresh", reason=lambda exc: f"it {exc}", stacklevel=2)
 
 
 # ----------------------------------------------------------------------------- the run
