@@ -28,6 +28,9 @@ Two rules, each fixed before the data it judges:
   friction coefficient, the mean difference over the three initial states and the seeds lies within three standard
   errors (10 tests, about a 5 % family-wise error, Bonferroni). Used for every later candidate; reported for
   ``dt0.2`` too, but not used to decide it.
+- **Rule C** (stop 21, before any run at the paper's size): the full-size check the issue asks for, one assembly of
+  the slowest class, LIS (phi0 = 0.76) at mu = 0.2, seed 0, at the ``paper`` preset's size (19,834 discs): neutral
+  where |dphi| <= 1e-3 and |dz| <= 0.02, rule B's margins (one seed gives no scatter, so no shift test).
 
 Usage::
 
@@ -35,6 +38,10 @@ Usage::
     python benchmarks/protocol_candidates.py --report             # the comparison of what is there, no runs
     python benchmarks/protocol_candidates.py --report --baseline dt0.2   # the later candidates against dt0.2
     python benchmarks/protocol_candidates.py --report --seeds 3 4 5      # only these seeds (a fresh test)
+    # rule C: the full-size check, one run each
+    NUMBA_NUM_THREADS=1 python benchmarks/protocol_candidates.py --preset paper --candidates dem-5 dt0.2 \
+        --seeds 0 --mu 0.2 --initial-phi 0.76 --workers 2
+    python benchmarks/protocol_candidates.py --report --preset paper
 
 Rows are appended to ``benchmarks/out/protocol_candidates.csv`` (one per run, with the CPU model).
 """
@@ -81,21 +88,25 @@ def cpu_model() -> str:
     return platform.processor() or platform.machine()
 
 
-def specs_for(preset: str, candidate: str, seed: int) -> list:
+def specs_for(preset: str, candidate: str, seed: int, mu_values: list[float] | None = None,
+              initial_phis: list[float] | None = None) -> list:
+    """The preset's runs at ``seed`` (only ``mu_values`` and ``initial_phis`` where given), changed by ``candidate``."""
     from quadrons.presets import get_preset
 
     change = CANDIDATES[candidate]
-    return [dataclasses.replace(s, **change) for s in get_preset(preset).specs(seeds=[seed])]
+    specs = get_preset(preset).specs(seeds=[seed], mu_values=mu_values, initial_phis=initial_phis)
+    return [dataclasses.replace(s, **change) for s in specs]
 
 
-def run(preset: str, candidates: list[str], seeds: list[int], workers: int, cache: str | None) -> list[dict]:
+def run(preset: str, candidates: list[str], seeds: list[int], workers: int, cache: str | None,
+        mu_values: list[float] | None = None, initial_phis: list[float] | None = None) -> list[dict]:
     from quadrons import ensemble
 
     rows = []
     cpu = cpu_model()
     for seed in seeds:  # seed by seed, so that each finished seed can be compared at once
         for candidate in candidates:
-            specs = specs_for(preset, candidate, seed)
+            specs = specs_for(preset, candidate, seed, mu_values, initial_phis)
             print(f"{candidate} seed {seed}: {len(specs)} assemblies", file=sys.stderr, flush=True)
             packings = ensemble.run(specs, cache_dir=cache, workers=workers, progress=True)
             block = [{"candidate": candidate, "preset": preset, "seed": seed, "initial_phi": r["initial_phi"],
@@ -160,6 +171,17 @@ def rule_b(per_assembly: dict) -> tuple[bool | None, list[str]]:
     return ok, lines
 
 
+def rule_c(per_assembly: dict) -> tuple[bool, list[str]]:
+    """Rule C on one assembly's ``{(phi0, mu): {"phi": (d, nan), "z_mean": (d, nan)}}``: rule B's margins alone."""
+    lines, ok = [], True
+    for a, q in sorted(per_assembly.items()):
+        for name, margin in (("phi", RULE_B_DPHI), ("z_mean", RULE_B_DZ)):
+            if abs(q[name][0]) > margin:
+                ok = False
+                lines.append(f"phi0 {a[0]:.2f} mu {a[1]:g}: |d{name}| {abs(q[name][0]):.5f} > {margin:g}")
+    return ok, lines
+
+
 def report(preset: str, baseline: str = "dem-5", seeds: list[int] | None = None) -> None:
     """Print each candidate against ``baseline``, assembly by assembly, and the two rules' verdicts.
 
@@ -219,6 +241,12 @@ def report(preset: str, baseline: str = "dem-5", seeds: list[int] | None = None)
             print(f"largest |dphi| {worst['phi']:.5f}, |dz| {worst['z_mean']:.4f}; rule A: {said} "
                   "(neutral: every mean difference within 2 standard errors)")
             ok_b, why = rule_b(per_assembly)
+            if len(per_assembly) == 1 and all(not math.isfinite(q[1]) for q in next(iter(per_assembly.values())).values()):
+                # one assembly at one seed: the full-size check (rule C), rule B's margins without the shift test
+                ok_c, why = rule_c(per_assembly)
+                print(f"rule C: {'neutral' if ok_c else 'NOT neutral'} (|dphi| <= {RULE_B_DPHI:g} and |dz| <= "
+                      f"{RULE_B_DZ:g}, one assembly, one seed)" + "".join(f"\n  {w}" for w in why))
+                continue
             print(f"rule B: {'undecided' if ok_b is None else 'neutral' if ok_b else 'NOT neutral'} (|dphi| <= {RULE_B_DPHI:g} and |dz| <= "
                   f"{RULE_B_DZ:g} everywhere, no shift beyond {RULE_B_SE:g} se at any mu)"
                   + "".join(f"\n  {w}" for w in why))
@@ -230,6 +258,8 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--candidates", nargs="+", default=["dem-5", "dt0.2"], choices=sorted(CANDIDATES))
     ap.add_argument("--seeds", nargs="+", type=int, default=None,
                     help="seeds to run (default 0 1 2); with --report, the seeds compared (default: every seed)")
+    ap.add_argument("--mu", nargs="+", type=float, default=None, help="only these friction coefficients")
+    ap.add_argument("--initial-phi", nargs="+", type=float, default=None, help="only these initial states (phi0)")
     ap.add_argument("--workers", type=int, default=1)
     ap.add_argument("--cache", default=None, help="cache folder (default: the package's)")
     ap.add_argument("--report", action="store_true", help="only compare the rows already in the CSV")
@@ -237,7 +267,8 @@ def main(argv: list[str] | None = None) -> int:
     args = ap.parse_args(argv)
     if not args.report:
         try:
-            run(args.preset, args.candidates, args.seeds or [0, 1, 2], args.workers, args.cache)
+            run(args.preset, args.candidates, args.seeds or [0, 1, 2], args.workers, args.cache, args.mu,
+                args.initial_phi)
         except KeyboardInterrupt:
             print("interrupted: the running assemblies are checkpointed; the same command goes on", file=sys.stderr)
             return 130
