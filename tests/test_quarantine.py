@@ -70,24 +70,27 @@ def test_the_reason_can_be_phrased_and_only_the_named_errors_are_caught(tmp_path
     assert path.read_text() == "y"  # a bug in the reader moves nothing
 
 
-def test_set_aside_says_nothing_moved_when_the_entry_was_replaced_meanwhile(tmp_path):
+@pytest.fixture
+def replaced(tmp_path):
+    """An entry seen damaged (its ``stat`` kept), then replaced by a good one: (path, the stat seen)."""
     path = tmp_path / "x.npz"
     path.write_bytes(b"bad")
     seen = path.stat()
     path.unlink()
     path.write_bytes(b"a good, new one")
+    return path, seen
+
+
+def test_set_aside_says_nothing_moved_when_the_entry_was_replaced_meanwhile(replaced):
+    path, seen = replaced
     with pytest.warns(RuntimeWarning, match=r"^ignoring entry x.npz: damaged; recomputing$"):
         assert quarantine.set_aside(path, seen, "entry x.npz", "damaged", "recomputing") is None
     assert path.read_bytes() == b"a good, new one"
 
 
-def test_move_aside_leaves_a_file_that_was_replaced_meanwhile(tmp_path):
+def test_move_aside_leaves_a_file_that_was_replaced_meanwhile(replaced):
     """A concurrent ensemble may have written the entry afresh between our read and the rename: left alone."""
-    path = tmp_path / "x.npz"
-    path.write_bytes(b"bad")
-    seen = path.stat()
-    path.unlink()
-    path.write_bytes(b"a good, new one")
+    path, seen = replaced
     assert quarantine.move_aside(path, seen) is None and path.read_bytes() == b"a good, new one"
     moved = quarantine.move_aside(path, path.stat())
     assert moved.name.startswith("x.npz.bad-") and not path.exists()
