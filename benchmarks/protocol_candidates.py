@@ -61,15 +61,17 @@ import numpy as np
 
 OUT = Path(__file__).resolve().parent / "out" / "protocol_candidates.csv"
 
-#: Candidate name -> the ProtocolParams fields it changes (``dem-5``: the protocol in force).
+#: Candidate name -> the ProtocolParams fields it sets. ``dem-5``: the protocol the candidates were measured against
+#: (time step 0.1 sqrt(m_min / kn)); ``dt0.2`` has been the default since it passed rules B and C, so every
+#: candidate names its time step and keeps the cache key it was run with.
 CANDIDATES = {
-    "dem-5": {},
+    "dem-5": {"dt_factor": 0.1},
     "dt0.2": {"dt_factor": 0.2},
     # the relaxation stage (Cundall's local damping, alpha = 0.7, PFC's customary value, on contact-carrying grains
     # once the stress is within 1 % of the target) and the servo's own gain on the stress anisotropy (10 x the
     # volumetric gain), each against the protocol in force; both fixed before any run
-    "relax": {"relax_damping": 0.7},
-    "dev10": {"servo_gain_dev": 10.0},
+    "relax": {"dt_factor": 0.1, "relax_damping": 0.7},
+    "dev10": {"dt_factor": 0.1, "servo_gain_dev": 10.0},
     # the same on top of dt0.2 (compare with --baseline dt0.2)
     "dt0.2+relax": {"dt_factor": 0.2, "relax_damping": 0.7},
     "dt0.2+dev10": {"dt_factor": 0.2, "servo_gain_dev": 10.0},

@@ -33,12 +33,13 @@ import numpy as np
 
 HERE = Path(__file__).resolve().parent
 
-#: The seeded DEM run of an entry: ~64 discs, three windows.
+#: The seeded DEM run of an entry: ~64 discs, three windows. Both DEM parts are pinned at the time step they were
+#: recorded with (0.1, the default until issue 17 made it 0.2), so a change of the default is not a change of them.
 DEM_RUN = {"n_grains": 64, "mu": 0.5, "initial_phi": 0.82, "seed": 0, "check_every": 500, "max_steps": 1500,
-           "inertial_number": 0.05}
+           "inertial_number": 0.05, "dt_factor": 0.1}
 #: A second initial state alone: the dense one of the smoke preset (205 discs), grown to the verge of jamming (64
 #: discs at seed 0 jam first, at phi = 0.8398: small systems scatter widely about their jamming density).
-DEM_INITIAL_ONLY = {"n_grains": 205, "mu": 0.5, "initial_phi": 0.84, "seed": 0}
+DEM_INITIAL_ONLY = {"n_grains": 205, "mu": 0.5, "initial_phi": 0.84, "seed": 0, "dt_factor": 0.1}
 #: The free cell draws of an entry: (order, cells, seed).
 FCM_DRAWS = [(4, 20, 0), (6, 20, 0)]
 

@@ -112,7 +112,7 @@ class ProtocolParams:
     gamma_n: float = 0.5           # normal dashpot, 1/time
     gamma_global: float = 0.005    # global drag on peculiar velocities, 1/time
     fire: bool = False             # FIRE velocity control (instead of, or with, the drag)
-    dt_factor: float = 0.1         # dt = dt_factor sqrt(m_min / kn)
+    dt_factor: float = 0.2         # dt = dt_factor sqrt(m_min / kn); 0.1 up to issue 17 (protocol.py, item 5)
     skin: float = 0.3              # Verlet skin / D0
     check_every: int = 1000        # steps per convergence window
     # Protocol candidates of issue 17 (off by default; left out of to_dict, so of the cache key, when off):

@@ -28,13 +28,18 @@ One assembly (:func:`run_protocol`):
    gamma_g = 0.005 / time on the peculiar velocities and spins. That is about critical damping of the slowest
    mode the target stress sets, 2 sqrt(sigma_c / rho) / D_mean = 0.0055: the soft modes that ring for a long time
    at the low target stress are damped in a few periods, while the compression is not slowed. Measured at N = 400
-   from LIS (steps to the static state, mu = 0.01 / 0.1 / 0.2 / 0.5 / 10): gamma_g = 0.005 needs 924k / 440k /
+   and the time step 0.1 then in force, from LIS (steps to the static state, mu = 0.01 / 0.1 / 0.2 / 0.5 / 10): gamma_g = 0.005 needs 924k / 440k /
    582k / 798k / 259k; FIRE velocity control instead (``fire=True``, gamma_g = 0) 572k / 510k / 625k / 628k / 877k
    and stops the mu = 0.01 compaction early (phi 0.832 against 0.840); at mu = 10, gamma_g = 0.002 / 0.02 need
    419k / 554k and 0.05 (overdamped) does not converge in 3M steps. FIRE (:mod:`quadrons.dem.integrate`) stays
    available as an option.
-5. **Time step** dt = 0.1 sqrt(m_min / kn) (m_min the lightest disc): about 1/30 of the shortest contact period.
-   Verlet skin 0.3 D0.
+5. **Time step** dt = 0.2 sqrt(m_min / kn) (m_min the lightest disc). The shortest contact, two of the lightest
+   discs (m_eff = m_min / 2), lasts pi sqrt(m_min / (2 kn)) = 2.2 sqrt(m_min / kn), some 11 steps; velocity Verlet's
+   two-body stability limit, 2 sqrt(m_min / (2 kn)) = 1.41 sqrt(m_min / kn), is seven times the step. Up to issue 17
+   the step was 0.1; 0.2 was adopted after ``benchmarks/protocol_candidates.py`` found it neutral by rule B (the
+   default preset, seeds 3-5, which no rule had seen: largest mean |dphi| 0.00052, |dz| 0.0099, no shift beyond
+   three standard errors at any mu; 1.82 times fewer steps in all) and by rule C (the full-size check, LIS
+   mu = 0.2, seed 0, 19,834 discs: dphi +6e-5, dz -0.0042, 1.185 M steps against 1.694 M). Verlet skin 0.3 D0.
 6. **Convergence**, checked every ``check_every`` steps over that window of steps (the paper's criteria, made precise):
 
    - position fluctuation: the largest per-step non-affine displacement |v_i| dt of any grain over the window,
