@@ -243,13 +243,15 @@ def report(preset: str, baseline: str = "dem-5", seeds: list[int] | None = None)
             print(f"largest |dphi| {worst['phi']:.5f}, |dz| {worst['z_mean']:.4f}; rule A: {said} "
                   "(neutral: every mean difference within 2 standard errors)")
             ok_b, why = rule_b(per_assembly)
-            if len(per_assembly) == 1 and all(not math.isfinite(q[1]) for q in next(iter(per_assembly.values())).values()):
+            only = next(iter(per_assembly.values()))
+            if len(per_assembly) == 1 and not any(math.isfinite(q[1]) for q in only.values()):
                 # one assembly at one seed: the full-size check (rule C), rule B's margins without the shift test
                 ok_c, why = rule_c(per_assembly)
                 print(f"rule C: {'neutral' if ok_c else 'NOT neutral'} (|dphi| <= {RULE_B_DPHI:g} and |dz| <= "
                       f"{RULE_B_DZ:g}, one assembly, one seed)" + "".join(f"\n  {w}" for w in why))
                 continue
-            print(f"rule B: {'undecided' if ok_b is None else 'neutral' if ok_b else 'NOT neutral'} (|dphi| <= {RULE_B_DPHI:g} and |dz| <= "
+            said_b = "undecided" if ok_b is None else "neutral" if ok_b else "NOT neutral"
+            print(f"rule B: {said_b} (|dphi| <= {RULE_B_DPHI:g} and |dz| <= "
                   f"{RULE_B_DZ:g} everywhere, no shift beyond {RULE_B_SE:g} se at any mu)"
                   + "".join(f"\n  {w}" for w in why))
 

@@ -28,11 +28,11 @@ One assembly (:func:`run_protocol`):
    gamma_g = 0.005 / time on the peculiar velocities and spins. That is about critical damping of the slowest
    mode the target stress sets, 2 sqrt(sigma_c / rho) / D_mean = 0.0055: the soft modes that ring for a long time
    at the low target stress are damped in a few periods, while the compression is not slowed. Measured at N = 400
-   and the time step 0.1 then in force, from LIS (steps to the static state, mu = 0.01 / 0.1 / 0.2 / 0.5 / 10): gamma_g = 0.005 needs 924k / 440k /
-   582k / 798k / 259k; FIRE velocity control instead (``fire=True``, gamma_g = 0) 572k / 510k / 625k / 628k / 877k
-   and stops the mu = 0.01 compaction early (phi 0.832 against 0.840); at mu = 10, gamma_g = 0.002 / 0.02 need
-   419k / 554k and 0.05 (overdamped) does not converge in 3M steps. FIRE (:mod:`quadrons.dem.integrate`) stays
-   available as an option.
+   and the time step 0.1 then in force, from LIS (steps to the static state, mu = 0.01 / 0.1 / 0.2 / 0.5 / 10):
+   gamma_g = 0.005 needs 924k / 440k / 582k / 798k / 259k; FIRE velocity control instead (``fire=True``,
+   gamma_g = 0) 572k / 510k / 625k / 628k / 877k and stops the mu = 0.01 compaction early (phi 0.832 against
+   0.840); at mu = 10, gamma_g = 0.002 / 0.02 need 419k / 554k and 0.05 (overdamped) does not converge in 3M
+   steps. FIRE (:mod:`quadrons.dem.integrate`) stays available as an option.
 5. **Time step** dt = 0.2 sqrt(m_min / kn) (m_min the lightest disc). The shortest contact, two of the lightest
    discs (m_eff = m_min / 2), lasts pi sqrt(m_min / (2 kn)) = 2.2 sqrt(m_min / kn), some 11 steps; velocity Verlet's
    two-body stability limit, 2 sqrt(m_min / (2 kn)) = 1.41 sqrt(m_min / kn), is seven times the step. Up to issue 17
