@@ -151,15 +151,19 @@ RULE_B_DZ = 0.02
 RULE_B_SE = 3.0
 
 
+def beyond_margins(per_assembly: dict) -> list[str]:
+    """Rules B and C's margins on ``{(phi0, mu): {"phi": (d, se), "z_mean": (d, se)}}``: a line for each mean
+    difference beyond |dphi| <= RULE_B_DPHI or |dz| <= RULE_B_DZ (none: within them everywhere)."""
+    return [f"phi0 {a[0]:.2f} mu {a[1]:g}: |d{name}| {abs(q[name][0]):.5f} > {margin:g}"
+            for a, q in sorted(per_assembly.items())
+            for name, margin in (("phi", RULE_B_DPHI), ("z_mean", RULE_B_DZ)) if abs(q[name][0]) > margin]
+
+
 def rule_b(per_assembly: dict) -> tuple[bool | None, list[str]]:
     """Rule B on ``{(phi0, mu): {"phi": (d, se), "z_mean": (d, se)}}`` (mean difference over the seeds and its
     standard error, nan with one seed): (neutral, or None when undecided; the lines that say why)."""
-    lines, ok = [], True
-    for a, q in sorted(per_assembly.items()):
-        for name, margin in (("phi", RULE_B_DPHI), ("z_mean", RULE_B_DZ)):
-            if abs(q[name][0]) > margin:
-                ok = False
-                lines.append(f"phi0 {a[0]:.2f} mu {a[1]:g}: |d{name}| {abs(q[name][0]):.5f} > {margin:g}")
+    lines = beyond_margins(per_assembly)
+    ok = not lines
     for mu in sorted({a[1] for a in per_assembly}):
         group = [q for a, q in per_assembly.items() if a[1] == mu]
         for name in ("phi", "z_mean"):
@@ -175,13 +179,8 @@ def rule_b(per_assembly: dict) -> tuple[bool | None, list[str]]:
 
 def rule_c(per_assembly: dict) -> tuple[bool, list[str]]:
     """Rule C on one assembly's ``{(phi0, mu): {"phi": (d, nan), "z_mean": (d, nan)}}``: rule B's margins alone."""
-    lines, ok = [], True
-    for a, q in sorted(per_assembly.items()):
-        for name, margin in (("phi", RULE_B_DPHI), ("z_mean", RULE_B_DZ)):
-            if abs(q[name][0]) > margin:
-                ok = False
-                lines.append(f"phi0 {a[0]:.2f} mu {a[1]:g}: |d{name}| {abs(q[name][0]):.5f} > {margin:g}")
-    return ok, lines
+    lines = beyond_margins(per_assembly)
+    return not lines, lines
 
 
 def report(preset: str, baseline: str = "dem-5", seeds: list[int] | None = None) -> None:
